@@ -128,13 +128,17 @@ def section_builders(quick: bool) -> list[SectionBuilder]:
     from sbw_design.report_sections import (
         section_closed_loop,
         section_errata,
-        section_lmi,
         section_mpc,
         section_thesis_tables,
     )
+    from sbw_design.report_theorems import (
+        section_theorem51,
+        section_theorem52,
+        section_theorem53,
+    )
 
-    return [section_plant, section_lmi, section_mpc, section_closed_loop, section_thesis_tables,
-            section_errata]
+    return [section_plant, section_theorem51, section_theorem52, section_theorem53, section_mpc,
+            section_closed_loop, section_thesis_tables, section_errata]
 
 
 def _checks_table(sections: list[Section]) -> Table:

@@ -1,4 +1,4 @@
-"""Report sections beyond the plant: LMI designs, MPC QPs, closed loop, thesis tables, errata.
+"""Report sections: MPC QPs, closed loop, thesis tables, errata (theorems: report_theorems.py).
 
 Each builder runs the tool and writes what it saw; thesis values are shown beside ours and never
 claimed as reproduced unless the run shows it.
@@ -6,128 +6,11 @@ claimed as reproduced unless the run shows it.
 
 from __future__ import annotations
 
-import numpy as np
-
 from sbw_design.reportdoc import Check, Figure, Para, Section, Table
 
 
 def _g(x: float) -> str:
     return f"{x:.4g}"
-
-
-def section_lmi(ctx) -> Section:
-    """LMI designs: Theorems 5.1-5.3 printed (proof of infeasibility) and repaired (certified)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from lmi import certificate, theorem51, theorem52
-    from lmi.exceptions import LMIError
-    from sbw_design.delta import c2delta
-    from sbw_design.plant import builtin
-    from sbw_design.simulate import default_decay
-    from sbw_design.thesis_data import reported_gains
-
-    try:
-        from lmi import theorem53
-    except ImportError:  # pragma: no cover - landed later
-        theorem53 = None
-    sec = Section("lmi", "Theorems 5.1, 5.2, 5.3: printed and repaired LMIs")
-    p = builtin("sbw2")
-    Ts = (0.01, 0.001) if ctx.quick else (0.1, 0.01, 0.001, 1e-4)
-    mods = {"5.1": theorem51, "5.2": theorem52, "5.3": theorem53}
-    rows, printed_rows, res = [], [], {}
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4))
-    for th, mod in mods.items():
-        if mod is None:
-            continue
-        for T in Ts:
-            m = c2delta(p, T)
-            a = default_decay(T)
-            try:
-                d = mod.repaired(m.A, m.B, m.C, m.E, T, decay=a)
-                c = d.certificate
-                rows.append((th, f"{T:g}", _g(a), "PASS" if c.holds else "FAIL",
-                             _g(c.spectral_radius), _g(d.solve_time),
-                             "; ".join(f"{k}={np.array2string(v.ravel(), precision=4)}"
-                                       for k, v in d.gains.items())))
-                res[f"{th}@{T:g}"] = {"holds": c.holds, "spectral_radius": c.spectral_radius,
-                                      "solve_time": d.solve_time,
-                                      "gains": {k: v.tolist() for k, v in d.gains.items()}}
-                sec.checks.append(Check(f"repaired Theorem {th} certified on sbw2 at T = {T:g}",
-                                        "numpy re-check: LMI eigenvalues at the recovered point "
-                                        "and ρ(I + T·A_err) < 1", bool(c.holds), "#lmi",
-                                        f"ρ = {c.spectral_radius:.6f}"))
-                if T == 0.01:
-                    A_err = (certificate.error_matrix_51(m.A, m.C, m.E, d.gains["L"],
-                                                         d.gains["Gamma"],
-                                                         float(d.gains["theta"][0, 0]))
-                             if th == "5.1" else
-                             certificate.error_matrix_52(m.A, m.B, m.C, d.gains["K"],
-                                                         d.gains["L"], d.gains.get("G",
-                                                         d.gains.get("H"))))
-                    ax = axes[list(mods).index(th)]
-                    lam = np.linalg.eigvals(A_err)
-                    circ = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
-                    ax.plot(((circ - 1) / T).real, ((circ - 1) / T).imag, "k-", lw=0.8)
-                    ax.plot(lam.real, lam.imag, "rx")
-                    ax.set_title(f"Theorem {th} error poles, T = {T:g} s")
-                    ax.set_xlabel("Re γ [1/s]")
-                    ax.set_aspect("equal", adjustable="datalim")
-                    ax.grid(alpha=0.3)
-            except LMIError as exc:
-                rows.append((th, f"{T:g}", _g(a), "FAIL", "-", "-", str(exc)[:120]))
-                sec.checks.append(Check(f"repaired Theorem {th} certified on sbw2 at T = {T:g}",
-                                        "solve + numpy re-check", False, "#lmi", str(exc)[:160]))
-        try:
-            m = c2delta(p, 0.01)
-            mod.printed(m.A, m.B, m.C, m.E, 0.01)
-            printed_rows.append((th, "solved (no structural infeasibility)", ""))
-            expect_infeasible = th in ("5.2", "5.3")
-            sec.checks.append(Check(f"printed Theorem {th} is infeasible by construction",
-                                    "structural check", not expect_infeasible, "#lmi"))
-        except LMIError as exc:
-            printed_rows.append((th, type(exc).__name__, str(exc)[:300]))
-            if th in ("5.2", "5.3"):
-                sec.checks.append(Check(f"printed Theorem {th} proven infeasible with a "
-                                        "diagnostic naming block and equation",
-                                        "structural check before any solve",
-                                        type(exc).__name__ == "InfeasibleByConstruction",
-                                        "#lmi", str(exc)[:160]))
-    sec.blocks.append(Para(
-        "Repaired forms (ours, documented in docs/lmi.md): true LMIs with the thesis's observer "
-        "and FTC structure; decay rate α = min(30, 0.5/T) 1/s (the certificate asks "
-        "|1 + Tλ|² ≤ 1 − αT for every error eigenvalue). Certificates are recomputed in numpy, "
-        "independently of the solver."))
-    sec.blocks.append(Table(("theorem", "T [s]", "α [1/s]", "certificate", "ρ(I+T·A_err)",
-                             "solve [s]", "gains"), tuple(rows),
-                            caption="Repaired designs on sbw2"))
-    sec.blocks.append(Table(("theorem", "outcome", "diagnostic"), tuple(printed_rows),
-                            caption="Printed forms at T = 0.01 s on sbw2"))
-    sec.blocks.append(Figure(ctx.savefig(fig, "lmi_poles.png"),
-                             "δ-plane error poles of the repaired designs at T = 0.01 s with the "
-                             "stability circle |1 + Tγ| = 1"))
-    # the thesis's own Theorem 5.3 gains (2-state, T = 0.01)
-    try:
-        rg = reported_gains("5.3", 0.01)
-        m = c2delta(p, 0.01)
-        c = certificate.check_theorem53(m.A, m.B, m.C, 0.01, rg.gains["K"], rg.gains["L"],
-                                        rg.gains["H"])
-        res["thesis_5.3_gains"] = {"holds": c.holds, "spectral_radius": c.spectral_radius}
-        sec.blocks.append(Para(
-            f"The thesis's reported Theorem 5.3 gains at T = 0.01 s on sbw2: certificate "
-            f"{'holds' if c.holds else 'does NOT hold'}, ρ(I + T·A_err) = "
-            f"{c.spectral_radius:.4f} (thesis gains: "
-            + "; ".join(f"{k}={np.array2string(v.ravel(), precision=4)}"
-                        for k, v in rg.gains.items()) + ")."))
-        sec.checks.append(Check("the thesis's Theorem 5.3 gains are rejected by verify on sbw2 "
-                                "(they are not δ-stable)", "check_theorem53 with the thesis gains",
-                                not c.holds, "#lmi", f"ρ = {c.spectral_radius:.4f}"))
-    except Exception as exc:  # noqa: BLE001 - shown in the report
-        sec.blocks.append(Para(f"Thesis Theorem 5.3 gains could not be checked: {exc}"))
-    sec.results.update(res)
-    return sec
 
 
 def section_mpc(ctx) -> Section:
@@ -179,8 +62,9 @@ def section_closed_loop(ctx) -> Section:
     import matplotlib.pyplot as plt
 
     from sbw_design.closedloop import plot_run
+    from sbw_design.comparisons import compare_operators
     from sbw_design.plant import builtin
-    from sbw_design.simulate import compare_operators, run_controller
+    from sbw_design.simulate import run_controller
 
     sec = Section("closed-loop", "Closed-loop simulation: FTC δ-MPC, q-MPC, classic MPC")
     p = builtin("sbw2")

@@ -22,7 +22,8 @@ def quick_report(tmp_path_factory):
 
 @pytest.mark.slow
 def test_report_files_and_checks(quick_report) -> None:
-    for name in ("index.html", "report.md", "results.json", "plant_bode.png", "lmi_poles.png"):
+    for name in ("index.html", "report.md", "results.json", "plant_bode.png", "poles_thm51.png",
+                 "freq_thm52.png"):
         assert (quick_report / name).is_file(), name
     res = json.loads((quick_report / "results.json").read_text())
     assert res["schema"] == "sbw-design/report/v1"
