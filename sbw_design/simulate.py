@@ -2,8 +2,8 @@
 
 ``run_controller`` assembles a controller (sbw_design.controller) from a gain file or from gains
 designed on the spot with the repaired LMIs, and runs it through a thesis scenario with
-:func:`sbw_design.closedloop.simulate_loop`. ``compare_operators`` is the Fig 5-5 comparison
-(δ-MPC vs q-MPC vs classic MPC over sampling periods).
+:func:`sbw_design.closedloop.simulate_loop`. The thesis's comparisons (Fig 5-5, Table 5-3,
+Fig 5-12) built on it are in :mod:`sbw_design.comparisons`.
 """
 
 from __future__ import annotations
@@ -69,18 +69,3 @@ def run_controller(plant: Any, controller: str, scenario: str, *, T: float, dura
                              "section": section, "qp_solver": qp_solver})
     return Run(res, summ, controller, scheme, T)
 
-
-def compare_operators(plant: Any, scenario: str, Ts: tuple[float, ...], *, duration: float,
-                      section: str = "5.4", scheme: str = "5.4") -> list[dict[str, Any]]:
-    """Fig 5-5: δ-MPC vs q-MPC vs classic MPC at each T (same gains for δ and q)."""
-    rows = []
-    for T in Ts:
-        th = required_theorem("delta-mpc", scheme)
-        g = design_gains(th, plant, T) if th else None
-        for ctrl in ("delta-mpc", "q-mpc", "classic-mpc"):
-            r = run_controller(plant, ctrl, scenario, T=T, duration=duration, section=section,
-                               scheme=scheme, gains=g)
-            rows.append({"T": T, "controller": ctrl, **r.summary["metrics"],
-                         "u_max_abs": r.summary["constraints"]["u_max_abs"],
-                         "qp_failures": r.summary["constraints"]["qp_failures"]})
-    return rows
