@@ -50,6 +50,45 @@ def section_mpc(ctx) -> Section:
         "which is why we solve in a T-scaled basis."))
     sec.blocks.append(Table(("T [s]", "max |u_δ − u_q|", *cd.keys()), tuple(rows),
                             caption="Move agreement and cond(H) per decision basis (sbw2)"))
+    # §5.5 minimax: printed (best case) vs exact min-max vs the code-generatable tightened QP
+    from mpc_qp import minimax as mm
+
+    m = c2delta(p, 0.01)
+    w_max = 0.05
+    mp = mm.minimax_problem(m.A, m.B, m.C, m.B, 0.01, 6, 2, w_max=w_max, Ed=m.E)
+    mrows, excess, exact_gap, order_ok = [], [], [], True
+    for _ in range(5 if ctx.quick else 20):
+        x = rng.normal(0, [1.0, 0.1]).reshape(-1, 1)
+        pv = pack_p(mp.qp, x, u_prev=float(rng.uniform(-1, 1)), r=float(rng.uniform(-0.2, 0.2)),
+                    f_hat=float(rng.uniform(-0.05, 0.05)))
+        c = mm.conservatism(mp, pv)
+        v = mm.worst_case(mp, pv, method="vertex")
+        exact_gap.append(abs(v.cost - c["J_wc_opt"]) / max(v.cost, 1e-12))
+        excess.append(c["rel_excess"])
+        order_ok &= c["J_printed"] <= c["J_nominal"] + 1e-9 <= c["J_wc_opt"] + 2e-9
+        mrows.append(tuple(_g(c[k]) for k in ("J_printed", "J_nominal", "J_wc_opt",
+                                               "J_wc_tightened")) + (f"{c['rel_excess']:.1e}",))
+    sec.results["minimax"] = {"Ny": 6, "Nu": 2, "w_max": w_max, "rel_excess": excess,
+                              "cutting_plane_vs_vertex_rel_gap": exact_gap}
+    sec.blocks.append(Para(
+        "Minimax δ-MPC of §5.5 (5-105…5-130), Ny = 6, Nu = 2 (the thesis's Table 5-3 horizons), "
+        f"T = 0.01 s, a disturbance through the input channel with |w| ≤ {w_max} V (our "
+        "assumption: the thesis gives neither G nor w_max). The printed QCQP (5-129)/(5-130) "
+        "minimises over u and w jointly, i.e. it is the best case; the exact min-max is solved "
+        "by cutting planes and checked against full vertex enumeration (2^6 vertices). "
+        "Measured: the move of the nominal/tightened QP (the one the controller and the "
+        "generated C use) has a worst-case cost within the relative excess below of the exact "
+        "min-max optimum: with input-only constraints and an additive disturbance the min-max "
+        "move is practically the nominal move."))
+    sec.blocks.append(Table(("J printed (best case)", "J nominal", "J min-max (exact)",
+                             "J worst of tightened move", "relative excess"), tuple(mrows),
+                            caption="Minimax costs at random states (sbw2, T = 0.01 s)"))
+    sec.checks.append(Check("cutting-plane minimax equals full vertex enumeration",
+                            "worst_case(cutting_plane) vs worst_case(vertex), random states",
+                            max(exact_gap) < 1e-6, "#mpc", f"max rel. gap {max(exact_gap):.1e}"))
+    sec.checks.append(Check("the printed §5.5 QCQP is the best case, not the worst case",
+                            "J_printed ≤ J_nominal ≤ J_min-max at every sampled state", order_ok,
+                            "#mpc"))
     sec.results.update(res)
     return sec
 
@@ -102,6 +141,30 @@ def section_closed_loop(ctx) -> Section:
                                 "|RMSE_δ − RMSE_q|",
                                 abs(by["delta-mpc"]["rmse"] - by["q-mpc"]["rmse"]) < 1e-6,
                                 "#closed-loop"))
+    # §5.5: Theorem 5.3 + minimax (tightened) δ-MPC vs the §5.4 FTC and classic MPC
+    mrows, mres = [], {}
+    for scen in ("f2", "f4"):
+        for ctrl in ("minimax", "delta-mpc", "classic-mpc"):
+            run = run_controller(p, ctrl, scen, T=0.01, duration=dur, section="5.5")
+            mt = run.summary["metrics"]
+            mres[f"{ctrl}/{scen}"] = {"rmse": mt["rmse"], "mae": mt["mae"], "sd": mt["sd"]}
+            mrows.append((scen, ctrl, _g(mt["rmse"]), _g(mt["mae"]), _g(mt["sd"]),
+                          str(run.summary["constraints"]["qp_failures"])))
+        better = mres[f"minimax/{scen}"]["rmse"] < mres[f"classic-mpc/{scen}"]["rmse"]
+        sec.checks.append(Check(f"§5.5 minimax FTC beats classic MPC on fault {scen}",
+                                "closed-loop RMSE, T = 0.01 s, V = 12 m/s", better,
+                                "#closed-loop", f"{mres[f'minimax/{scen}']['rmse']:.4g} vs "
+                                f"{mres[f'classic-mpc/{scen}']['rmse']:.4g}"))
+    sec.results["section_5_5"] = mres
+    sec.blocks.append(Para(
+        "§5.5 scenarios (V = 12 m/s): the minimax controller is the Theorem 5.3 non-fragile "
+        "observer + FTC law with the tightened minimax QP (equal to the nominal QP with "
+        "input-only limits; see the MPC section for how close its move is to the exact min-max "
+        "optimum); 'delta-mpc' is the §5.4 design with Theorem 5.2 gains."))
+    sec.blocks.append(Table(("scenario", "controller", "RMSE [rad]", "MAE [rad]", "SD [rad]",
+                             "QP failures"), tuple(mrows),
+                            caption="§5.5 faults, T = 0.01 s (ours; the thesis shows figures "
+                                    "only)"))
     for scen in ("f1", "f3"):
         run = run_controller(p, "delta-mpc", scen, T=0.01, duration=dur)
         name = f"run_{scen}.png"
