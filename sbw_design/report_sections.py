@@ -215,4 +215,42 @@ def section_errata(ctx) -> Section:
                             tuple((e.id, e.chapter, e.equation, e.severity, e.summary,
                                    e.our_handling) for e in ERRATA)))
     sec.results["n_errata"] = len(ERRATA)
+    n = 0
+    for heading, header, rows in assumption_tables():
+        sec.blocks.append(Table(header, rows, caption=f"Assumptions: {heading}"))
+        n += len(rows)
+    sec.results["n_assumptions"] = n
+    pending = sum(1 for _, _, rows in assumption_tables() for r in rows
+                  if "pending" in r[-1].lower())
+    sec.checks.append(Check("every value the thesis does not give is listed with its source, "
+                            "none left pending", "docs/assumptions.md tables",
+                            pending == 0 and n > 0, "#errata",
+                            f"{n} assumptions, {pending} pending"))
     return sec
+
+
+def assumption_tables() -> list[tuple[str, tuple[str, ...], tuple[tuple[str, ...], ...]]]:
+    """The markdown tables of docs/assumptions.md as (section heading, header, rows)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "docs" / "assumptions.md"
+    if not path.is_file():
+        return []
+    out, heading, header, rows = [], "", None, []
+
+    def cells(line: str) -> tuple[str, ...]:
+        body = line.strip()[1:-1].replace("\\|", "\x00")
+        return tuple(c.strip().replace("\x00", "|") for c in body.split("|"))
+
+    for line in [*path.read_text(encoding="utf-8").splitlines(), ""]:
+        if line.startswith("## "):
+            heading = line[3:].strip()
+        if line.startswith("|"):
+            if header is None:
+                header = cells(line)
+            elif not set(line) <= set("|-: "):
+                rows.append(cells(line))
+        elif header is not None:
+            out.append((heading, header, tuple(rows)))
+            header, rows = None, []
+    return out
