@@ -1,0 +1,712 @@
+"""Integer-only C99 for a controller program, bit-exact with :class:`codegen.fixed.FixedController`.
+
+:func:`emit_fixed_c` writes a self-checking output directory (like
+:func:`codegen.build.emit_float_c`, atomically): ``sbw_ctrl.h`` (the stable API of issue 7),
+``sbw_ctrl.c`` (init + step: integers only), ``sbw_io.c`` (``sbw_from_double`` /
+``sbw_to_double``, the only floating point, kept out of the step's translation unit),
+``sbw_golden.c/.h`` (integer inputs and the integer outputs of the Python evaluator on the
+*same* :class:`~codegen.fixed.FixedPlan`), ``test_main.c`` (golden harness, exact comparison;
+on the host it also replays "y r …" rows from a file or stdin), ``startup_m4.c`` +
+``mps2_an386.ld`` and a ``Makefile`` (``make test`` = host + address/undefined sanitizer build,
+``make mcu-test`` = Cortex-M4 (no FPU, ``-mfloat-abi=soft``) under qemu ``-M mps2-an386``,
+``make size``).
+
+Targets and their configurations (:func:`target_config`)
+--------------------------------------------------------
+``c-fixed16``: ``FixedConfig(16, signal_word=16)`` -- 16-bit coefficients, inputs, outputs and
+temporaries (``sbw_real`` = ``int16_t``), states and accumulators at the config default
+min(2W, 62) = 32 bits (an int16 DSP datapath with a 32-bit MAC and double-width states).
+``c-fixed32``: ``FixedConfig(32, signal_word=32)`` -- 32-bit coefficients and signals
+(``sbw_real`` = ``int32_t``), states and accumulators at 62 bits (held in ``int64_t``).
+Any other :class:`~codegen.fixed.FixedConfig` is accepted (rounding, overflow, margin, …) as long
+as every input/output format fits ``sbw_real`` and every op runs in integers
+(``quantize_groups`` covers the whole program: no floating point in the step).
+
+I/O Q format
+------------
+The API converts every input and output with one format (``sbw_from_double(double)`` has no
+channel argument), so the plan gives every input and output signal the *same* range: the
+largest range among them (:func:`fixed_c_plan`).  All I/O signals then share one Q format
+``SBW_IO_FRAC`` at ``signal_word`` bits and the C step takes and returns raw integers of that
+format, exactly as the evaluator holds them.  Consequence: the angle channels get the
+resolution of the widest channel (the aligning torque τ_a, 400 N·m): at 16 bits that is 2^-5
+rad, at 32 bits 2^-21 rad.  ``sbw_from_double`` quantises like
+:func:`codegen.fixed.quantize_int` (config rounding and overflow; NaN → 0, ±inf saturate), so
+``sbw_to_double(step(sbw_from_double(y), …))`` equals ``FixedController.step`` on the same
+doubles.
+
+Arithmetic (the contract of :mod:`codegen.fixed`, written without undefined behaviour)
+--------------------------------------------------------------------------------------
+Every intermediate is an ``int64_t`` whose bound the plan has verified (products and row sums
+< 2^62, other values < 2^63), so no signed overflow.  ``floor_shift(v, k)`` is
+``v >= 0 ? v >> k : ~(~v >> k)`` (never a right shift of a negative value); exact left shifts
+(negative shift counts of the contract) are multiplications by the constant 2^k; two's
+complement wrap goes through ``uint64_t`` (defined modulo 2^64); ``around`` takes the remainder
+from the ``uint64_t`` bits.  Signals are stored in the narrowest of int16/int32/int64 holding
+their word.  An Affine computes all rows into a local int64 accumulator before storing (it may
+write one of its own inputs).  Products: term matrices with at most ``UNROLL_NNZ`` non-zeros
+are unrolled over their non-zeros, denser ones are row loops over a ``static const`` table;
+a pre-shifted operand (``pre_shift`` > 0) is shifted once into a local buffer of the narrowest
+type that holds it (int32 when it fits, so the Cortex-M4 multiplies with SMLAL).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .build import golden_inputs
+from .exceptions import FixedPointError, ProgramError
+from .fixed import (
+    AffinePlan,
+    AssignPlan,
+    ClampPlan,
+    FixedConfig,
+    FixedController,
+    FixedPlan,
+    FloatOpPlan,
+    IntegratePlan,
+    QFormat,
+    plan_fixed,
+)
+from .floateval import FloatController
+from .program import Program, QPSolve, expand_qp
+
+__all__ = ["TARGETS", "UNROLL_NNZ", "RANGE_STEPS", "RANGE_SEED", "target_config",
+           "fill_ranges", "fixed_c_plan", "emit_fixed_c", "golden_fixed", "FixedGolden"]
+
+#: target -> width of sbw_real (bits)
+TARGETS = {"c-fixed16": 16, "c-fixed32": 32}
+#: term matrices with at most this many non-zeros are unrolled
+UNROLL_NNZ = 32
+#: signals without a given or declared range get the max |value| of a float run over
+#: ``golden_inputs(program, RANGE_STEPS, RANGE_SEED)`` (deterministic, so the CLI's ``step``
+#: reproduces the plan)
+RANGE_STEPS = 500
+RANGE_SEED = 20260101
+_TEMPLATES = {"test_main.c": "fixed_test_main.c", "startup_m4.c": "startup_m4.c",
+              "mps2_an386.ld": "mps2_an386.ld"}
+
+
+def target_config(target: str, **kw: Any) -> FixedConfig:
+    """The FixedConfig of a target (module doc); ``kw`` overrides (rounding, overflow, …)."""
+    if target not in TARGETS:
+        raise ProgramError(f"fixed_c: target must be one of {', '.join(TARGETS)}, "
+                           f"got {target!r}")
+    w = TARGETS[target]
+    return FixedConfig(w, **{"signal_word": w, **kw})
+
+
+def fill_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict[str, float]:
+    """max |value| of every signal: ``ranges`` entry, else the declared range, else a float run
+    of the (expanded) program over ``golden_inputs(program, RANGE_STEPS, RANGE_SEED)``."""
+    given = dict(ranges or {})
+    out: dict[str, float] = {}
+    missing = []
+    for n in program.signals:
+        v = given.get(n)
+        if v is None:
+            v = program.declared_range(n)
+        if v is None:
+            missing.append(n)
+        else:
+            out[n] = float(v)
+    if missing:
+        fc = FloatController(program, track_ranges=True)
+        seq = golden_inputs(program, RANGE_STEPS, RANGE_SEED)
+        for k in range(RANGE_STEPS):
+            fc.step(**{x: seq[x][k] for x in program.input_names})
+        fr = fc.ranges()
+        for n in missing:
+            out[n] = float(fr[n])
+    return out
+
+
+def _io_names(program: Program) -> list[str]:
+    return list(program.input_names) + [o for o in program.outputs
+                                        if o not in program.input_names]
+
+
+def fixed_c_plan(program: Program, config: FixedConfig | None,
+                 ranges: Mapping[str, float] | None, target: str = "c-fixed16",
+                 qp_iters: int | None = None) -> FixedPlan:
+    """The plan :func:`emit_fixed_c` emits (QP expanded, ranges filled, one I/O range).
+
+    ``config`` None → :func:`target_config`. Raises FixedPointError when the I/O formats do not
+    fit ``sbw_real`` or some op would run in float.
+    """
+    if target not in TARGETS:
+        raise ProgramError(f"fixed_c: target must be one of {', '.join(TARGETS)}, "
+                           f"got {target!r}")
+    cfg = target_config(target) if config is None else config
+    if not isinstance(cfg, FixedConfig):
+        raise FixedPointError(f"fixed_c: config must be a FixedConfig, got {cfg!r}")
+    if any(isinstance(op, QPSolve) for op in program.ops):
+        program = expand_qp(program, iters=qp_iters)
+    if "y" not in program.input_names:
+        raise ProgramError("fixed_c: the program needs an input named 'y'")
+    rng = fill_ranges(program, ranges)
+    io = _io_names(program)
+    r_io = max(rng[n] for n in io)
+    for n in io:
+        rng[n] = r_io
+    plan = plan_fixed(program, cfg, rng)
+    width = TARGETS[target]
+    fmts = {plan.formats[n] for n in io}
+    if len(fmts) != 1:
+        raise FixedPointError(
+            "fixed_c: inputs and outputs must share one Q format (an output is a state with a "
+            f"different word?): {', '.join(f'{n}={plan.formats[n]}' for n in io)}")
+    q = fmts.pop()
+    if q.word > width:
+        raise FixedPointError(
+            f"fixed_c: {target}: the I/O format {q} is wider than the {width}-bit sbw_real; "
+            f"use signal_word ≤ {width} (e.g. codegen.fixed_c.target_config({target!r}))")
+    floats = [p.uid for p in plan.flat if isinstance(p, FloatOpPlan)]
+    if floats:
+        raise FixedPointError(f"fixed_c: ops {', '.join(floats)} would run in floating point; "
+                              "the C step is integer-only (quantize_groups must cover them)")
+    return plan
+
+
+# --------------------------------------------------------------------------------------------
+# C text helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _ctype(word: int) -> str:
+    return "int16_t" if word <= 16 else "int32_t" if word <= 32 else "int64_t"
+
+
+def _lit(v: int, ctype: str) -> str:
+    v = int(v)
+    if ctype == "int64_t":
+        if v == -(1 << 63):
+            return "(-INT64_C(9223372036854775807) - 1)"
+        return f"INT64_C({v})"
+    if ctype == "int32_t" and v == -(1 << 31):
+        return "(-2147483647 - 1)"
+    return str(v)
+
+
+def _table(ctype: str, name: str, vals: Any, per_line: int = 8) -> str:
+    vals = [int(v) for v in np.asarray(vals).reshape(-1)] or [0]
+    lines = ["    " + ", ".join(_lit(v, ctype) for v in vals[i:i + per_line])
+             for i in range(0, len(vals), per_line)]
+    return f"static const {ctype} {name}[{len(vals)}] = {{\n" + ",\n".join(lines) + "\n};\n"
+
+
+def _p2(k: int) -> str:
+    return f"((int64_t)1 << {k})"
+
+
+def _rshift(expr: str, k: int) -> str:
+    """round_shift(expr, k) with the config's mode (k may be ≤ 0: exact left shift)."""
+    if k == 0:
+        return expr
+    if k < 0:
+        return f"({expr}) * {_p2(-k)}"
+    return f"sbw_rshr({expr}, {k})"
+
+
+def _fshift(expr: str, k: int) -> str:
+    if k == 0:
+        return expr
+    if k < 0:
+        return f"({expr}) * {_p2(-k)}"
+    return f"sbw_fshr({expr}, {k})"
+
+
+def _fit(expr: str, q: QFormat, overflow: str) -> str:
+    if overflow == "saturate":
+        return f"sbw_sat({expr}, {_lit(q.min_int, 'int64_t')}, {_lit(q.max_int, 'int64_t')})"
+    return f"sbw_wrap({expr}, {q.word})"
+
+
+def _store(expr: str, sh: int, q: QFormat, overflow: str) -> str:
+    """fit(round_shift(v, sh), q) as FixedController._store (left shifts tested before)."""
+    if sh >= 0:
+        return _fit(_rshift(expr, sh), q, overflow)
+    ls = -sh
+    if overflow == "saturate":
+        hi = q.max_int >> ls
+        lo = -((-q.min_int) >> ls)
+        return (f"sbw_satl({expr}, {_lit(lo, 'int64_t')}, {_lit(hi, 'int64_t')}, "
+                f"{_lit(q.min_int, 'int64_t')}, {_lit(q.max_int, 'int64_t')}, {_p2(ls)})")
+    return f"sbw_wrap({expr}, {q.word - ls}) * {_p2(ls)}"
+
+
+_HELPERS = r"""
+/* floor(v / 2^k), k >= 0, without shifting a negative value */
+static inline int64_t sbw_fshr(int64_t v, int k)
+{
+    if (k >= 63) return v < 0 ? -1 : 0;
+    return v >= 0 ? (v >> k) : ~((~v) >> k);
+}
+
+/* round(v / 2^k), k > 0, rounding mode "@ROUNDING@" (codegen.fixed.round_shift) */
+static inline int64_t sbw_rshr(int64_t v, int k)
+{
+@RSHR@
+}
+
+static inline int64_t sbw_sat(int64_t v, int64_t lo, int64_t hi)
+{
+    return v > hi ? hi : (v < lo ? lo : v);
+}
+
+/* saturate the exact value v * p (p = 2^ls) into [mn, mx]: v is tested against [lo, hi] */
+static inline int64_t sbw_satl(int64_t v, int64_t lo, int64_t hi, int64_t mn, int64_t mx, int64_t p)
+{
+    return v > hi ? mx : (v < lo ? mn : v * p);
+}
+
+/* two's complement wrap of v into w bits (1 <= w <= 62) */
+static inline int64_t sbw_wrap(int64_t v, int w)
+{
+    uint64_t m = ((uint64_t)1 << w) - 1u, h = (uint64_t)1 << (w - 1), u = (uint64_t)v & m;
+    return u >= h ? (int64_t)(u - h) - (int64_t)h : (int64_t)u;
+}
+"""
+
+_RSHR = {
+    "floor": "    return sbw_fshr(v, k);",
+    "ceil": "    return -sbw_fshr(-v, k);",
+    "trunc": "    return v < 0 ? -sbw_fshr(-v, k) : sbw_fshr(v, k);",
+    "fix": "    return v < 0 ? -sbw_fshr(-v, k) : sbw_fshr(v, k);",
+    "around": """    uint64_t rem, half;
+    int64_t q;
+    if (k > 62) return 0;
+    q = sbw_fshr(v, k);
+    rem = (uint64_t)v & (((uint64_t)1 << k) - 1u);
+    half = (uint64_t)1 << (k - 1);
+    return q + ((rem > half || (rem == half && ((uint64_t)q & 1u))) ? 1 : 0);""",
+}
+
+
+@dataclass
+class _Emit:
+    plan: FixedPlan
+    consts: list[str]
+    code: list[str]
+    n_const: int = 0
+    max_acc: int = 1
+    max_buf: int = 1
+    uses_sched: bool = False
+
+    def const(self, ctype: str, vals: Any, what: str) -> str:
+        name = f"sbw_k{self.n_const}"
+        self.n_const += 1
+        self.consts.append(f"/* {what} */\n" + _table(ctype, name, vals))
+        return name
+
+
+def _sig(name: str) -> str:
+    return f"s->v_{name}"
+
+
+def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
+    prog, ovf = e.plan.program, e.plan.config.overflow
+    n = prog.sizes[p.out]
+    e.max_acc = max(e.max_acc, n)
+    c = e.code
+    c.append(f"{ind}{{ /* op {p.uid}: {p.out} = affine, acc {p.acc_q}, out {p.out_q} */\n")
+    c.append(f"{ind}    int64_t acc[{n}];\n")
+    if p.bias_acc is not None:
+        b = e.const("int64_t", p.bias_acc, f"op {p.uid}: bias aligned to acc {p.acc_q}")
+        c.append(f"{ind}    for (i = 0; i < {n}; ++i) acc[i] = {b}[i];\n")
+    else:
+        c.append(f"{ind}    for (i = 0; i < {n}; ++i) acc[i] = 0;\n")
+    for ti, t in enumerate(p.terms):
+        ni = prog.sizes[t.input]
+        src = _sig(t.input)
+        xs = src
+        if t.pre_shift:
+            xt = _ctype(t.in_q.word - t.pre_shift)
+            xs = f"xs{ti}"
+            c.append(f"{ind}    {{\n{ind}    {xt} {xs}[{ni}];\n"
+                     f"{ind}    for (j = 0; j < {ni}; ++j) {xs}[j] = ({xt})"
+                     f"sbw_fshr({src}[j], {t.pre_shift});\n")
+        ct = _ctype(t.coef_q.word)
+        what = (f"op {p.uid} term {ti}: coefficients of {t.input} in {t.coef_q}, operand "
+                f"{t.in_q} >> {t.pre_shift}, align >> {t.align_shift}")
+        if t.scheduled:
+            k = e.const(ct, t.coef, what + " (schedule)")
+            c.append(f"{ind}    for (i = 0; i < {n}; ++i) acc[i] += "
+                     + _fshift(f"(int64_t){k}[{kvar}] * (int64_t){xs}[i]", t.align_shift)
+                     + ";\n")
+        else:
+            M = np.asarray(t.coef, dtype=np.int64)
+            nnz = int(np.count_nonzero(M))
+            if nnz <= UNROLL_NNZ:
+                rows, cols = np.nonzero(M)
+                k = e.const(ct, M[rows, cols], what + f", non-zeros of {M.shape[0]}x"
+                            f"{M.shape[1]}")
+                for i in range(n):
+                    idx = [m for m in range(nnz) if rows[m] == i]
+                    if not idx:
+                        continue
+                    terms = " + ".join(f"(int64_t){k}[{m}] * (int64_t){xs}[{cols[m]}]"
+                                       for m in idx)
+                    expr = terms if len(idx) == 1 else f"({terms})"
+                    c.append(f"{ind}    acc[{i}] += {_fshift(expr, t.align_shift)};\n")
+            else:
+                k = e.const(ct, M, what + f", dense {M.shape[0]}x{M.shape[1]}")
+                c.append(f"{ind}    for (i = 0; i < {n}; ++i) {{\n"
+                         f"{ind}        int64_t pr = 0;\n"
+                         f"{ind}        for (j = 0; j < {ni}; ++j) pr += (int64_t){k}"
+                         f"[i * {ni} + j] * (int64_t){xs}[j];\n"
+                         f"{ind}        acc[i] += {_fshift('pr', t.align_shift)};\n"
+                         f"{ind}    }}\n")
+        if t.pre_shift:
+            c.append(f"{ind}    }}\n")
+    ot = _ctype(p.out_q.word)
+    c.append(f"{ind}    for (i = 0; i < {n}; ++i) {{\n"
+             f"{ind}        int64_t a = {_fit('acc[i]', p.acc_q, ovf)};\n"
+             f"{ind}        {_sig(p.out)}[i] = ({ot}){_store('a', p.store_shift, p.out_q, ovf)};\n"
+             f"{ind}    }}\n{ind}}}\n")
+
+
+def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
+    prog, ovf = e.plan.program, e.plan.config.overflow
+    n = prog.sizes[p.out]
+    ot = _ctype(p.out_q.word)
+    v = _store(f"(int64_t){_sig(p.inp)}[i]", p.shift, p.out_q, ovf)
+    c = e.code
+    kind = "clamp" if isinstance(p, ClampPlan) else "assign"
+    c.append(f"{ind}/* op {p.uid}: {p.out} = {kind}({p.inp}), {p.in_q} -> {p.out_q} */\n"
+             f"{ind}for (i = 0; i < {n}; ++i) {{\n{ind}    int64_t v = {v};\n")
+    if isinstance(p, ClampPlan):
+        lo = np.broadcast_to(p.lo, (n, 1)).reshape(-1)
+        hi = np.broadcast_to(p.hi, (n, 1)).reshape(-1)
+        if np.all(lo == lo[0]) and np.all(hi == hi[0]):
+            los, his = _lit(lo[0], "int64_t"), _lit(hi[0], "int64_t")
+        else:
+            los = e.const("int64_t", lo, f"op {p.uid}: lower bounds in {p.out_q}") + "[i]"
+            his = e.const("int64_t", hi, f"op {p.uid}: upper bounds in {p.out_q}") + "[i]"
+        if lo.min() > p.out_q.min_int:
+            c.append(f"{ind}    if (v < {los}) v = {los};\n")
+        if hi.max() < p.out_q.max_int:
+            c.append(f"{ind}    if (v > {his}) v = {his};\n")
+    c.append(f"{ind}    {_sig(p.out)}[i] = ({ot})v;\n{ind}}}\n")
+
+
+def _emit_integrate(e: _Emit, p: IntegratePlan, ind: str) -> None:
+    prog, ovf = e.plan.program, e.plan.config.overflow
+    n = prog.sizes[p.state]
+    st = _ctype(p.state_q.word)
+    r = _fshift(f"(int64_t){_sig(p.rate)}[i]", p.pre_shift)
+    inc = _rshift(f"{_lit(p.T_int, 'int64_t')} * {r}", p.shift)
+    e.code.append(
+        f"{ind}/* op {p.uid}: {p.state} += T*{p.rate}, T = {p.T_int} in {p.T_q}, rate "
+        f"{p.rate_q} >> {p.pre_shift}, state {p.state_q} */\n"
+        f"{ind}for (i = 0; i < {n}; ++i) {{\n"
+        f"{ind}    int64_t inc = {inc};\n"
+        f"{ind}    {_sig(p.state)}[i] = ({st}){_fit(f'(int64_t){_sig(p.state)}[i] + inc', p.state_q, ovf)};\n"  # noqa: E501
+        f"{ind}}}\n")
+
+
+def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> None:
+    ind = "    " * (depth + 1)
+    for p in ops:
+        if isinstance(p, tuple):
+            _, uid, iters, body = p
+            kv = f"k{depth}"
+            e.code.append(f"{ind}/* loop {uid}: {iters} iterations */\n"
+                          f"{ind}for ({kv} = 0; {kv} < {iters}; ++{kv}) {{\n")
+            _emit_ops(e, body, depth + 1, kv)
+            e.code.append(f"{ind}}}\n")
+            e.max_buf = max(e.max_buf, depth + 1)
+            e.uses_sched = True
+        elif isinstance(p, AffinePlan):
+            _emit_affine(e, p, ind, kvar)
+        elif isinstance(p, (ClampPlan, AssignPlan)):
+            _emit_copy(e, p, ind)
+        elif isinstance(p, IntegratePlan):
+            _emit_integrate(e, p, ind)
+        else:  # pragma: no cover - fixed_c_plan refuses float ops
+            raise FixedPointError(f"fixed_c: cannot emit {p!r}")
+
+
+def _loop_depth(ops: tuple[Any, ...]) -> int:
+    d = 0
+    for p in ops:
+        if isinstance(p, tuple):
+            d = max(d, 1 + _loop_depth(p[3]))
+    return d
+
+
+def _io_split(program: Program) -> tuple[list[str], list[str]]:
+    return ([n for n in program.input_names if n == "y"],
+            [n for n in program.input_names if n != "y"])
+
+
+def _sources(plan: FixedPlan, target: str) -> dict[str, str]:
+    prog, cfg = plan.program, plan.config
+    width = TARGETS[target]
+    real = f"int{width}_t"
+    io_q = plan.formats[prog.input_names[0]]
+    ys, rs = _io_split(prog)
+    n_y = sum(prog.sizes[n] for n in ys)
+    n_r = sum(prog.sizes[n] for n in rs)
+    n_u = sum(prog.sizes[n] for n in prog.outputs)
+    e = _Emit(plan, [], [])
+    _emit_ops(e, plan.ops, 0, None)
+    depth = _loop_depth(plan.ops)
+    members = []
+    for n in prog.signals:
+        q = plan.formats[n]
+        kind = "state" if prog.is_state(n) else "input" if prog.is_input(n) else "temporary"
+        members.append(f"    {_ctype(q.word)} v_{n}[{prog.sizes[n]}]; /* {kind}, {q} */\n")
+    r_doc = ", ".join(f"{n}[{prog.sizes[n]}]" for n in rs) or "(none)"
+    h = f"""/* sbw_ctrl.h -- generated by codegen.fixed_c (target {target});
+ * controller "{prog.name}", T = {prog.T!r} s, {prog.operator} realisation.  Do not edit.
+ *
+ * Integer-only realisation, bit-exact with codegen.fixed.FixedController on the same plan:
+ *   word {cfg.word} (coefficients), signals {cfg.signal_word}, states {cfg.state_word},
+ *   accumulators {cfg.acc_word} bits; rounding "{cfg.rounding}", overflow "{cfg.overflow}".
+ * Stable API (issue 7), identical for every target:
+ *   sbw_ctrl_init(s)           reset to the declared initial states
+ *   sbw_ctrl_step(s, y, r, u)  one controller step; returns 0
+ *     y : SBW_NY = {n_y} measured output(s): y [rad] (front-wheel angle)
+ *     r : SBW_NR = {n_r} reference inputs, in this order: {r_doc}
+ *     u : SBW_NU = {n_u} output(s): {", ".join(prog.outputs)} [V]
+ *   every y, r, u value is a raw integer of the I/O Q format {io_q} (value = raw * 2^-SBW_IO_FRAC);
+ *   sbw_from_double / sbw_to_double convert (rounding "{cfg.rounding}", overflow "{cfg.overflow}").
+ * No heap, no recursion, no floating point in init/step, bounded loops.
+ */
+#ifndef SBW_CTRL_H
+#define SBW_CTRL_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {{
+#endif
+
+typedef {real} sbw_real;
+
+#define SBW_NY {n_y}
+#define SBW_NR {n_r}
+#define SBW_NU {n_u}
+#define SBW_IO_WORD {io_q.word}
+#define SBW_IO_FRAC {io_q.frac}
+
+typedef struct {{
+{"".join(members)}}} sbw_ctrl_state;
+
+void     sbw_ctrl_init(sbw_ctrl_state *s);
+int      sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_real *u);
+sbw_real sbw_from_double(double v);
+double   sbw_to_double(sbw_real v);
+
+#ifdef __cplusplus
+}}
+#endif
+
+#endif /* SBW_CTRL_H */
+"""
+    init = []
+    for st in prog.states:
+        q = plan.formats[st.name]
+        raw = q.to_int(st.init, cfg.rounding, "saturate").reshape(-1)
+        for i, v in enumerate(raw):
+            if v:
+                init.append(f"    s->v_{st.name}[{i}] = {_lit(v, _ctype(q.word))};\n")
+    io_in = []
+    pos = 0
+    for n in ys:
+        io_in.append(f"    for (i = 0; i < {prog.sizes[n]}; ++i) {_sig(n)}[i] = "
+                     f"({_ctype(plan.formats[n].word)})y[{pos} + i];\n")
+        pos += prog.sizes[n]
+    pos = 0
+    for n in rs:
+        io_in.append(f"    for (i = 0; i < {prog.sizes[n]}; ++i) {_sig(n)}[i] = "
+                     f"({_ctype(plan.formats[n].word)})r[{pos} + i];\n")
+        pos += prog.sizes[n]
+    io_out = []
+    pos = 0
+    for o in prog.outputs:
+        io_out.append(f"    for (i = 0; i < {prog.sizes[o]}; ++i) u[{pos} + i] = "
+                      f"(sbw_real){_sig(o)}[i];\n")
+        pos += prog.sizes[o]
+    kdecl = "".join(f"    int k{d};\n" for d in range(depth))
+    helpers = _HELPERS.replace("@ROUNDING@", cfg.rounding).replace("@RSHR@",
+                                                                    _RSHR[cfg.rounding])
+    c = (f"""/* sbw_ctrl.c -- generated by codegen.fixed_c (target {target});
+ * controller "{prog.name}".
+ * Integer-only C99 from the codegen.fixed plan (arithmetic contract: codegen/fixed.py module
+ * docstring).  Every intermediate is int64_t with a bound verified at plan time.  Do not edit.
+ */
+#include <string.h>
+#include "sbw_ctrl.h"
+""" + helpers + "\n" + "".join(e.consts) + """
+void sbw_ctrl_init(sbw_ctrl_state *s)
+{
+    memset(s, 0, sizeof *s);
+""" + "".join(init) + """}
+
+int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_real *u)
+{
+    int i, j;
+""" + kdecl + "    (void)j;\n" + "".join(io_in) + "".join(e.code) + "".join(io_out)
+        + "    return 0;\n}\n")
+    rnd = {"floor": "floor(x)", "ceil": "ceil(x)", "trunc": "trunc(x)", "fix": "trunc(x)",
+           "around": "sbw_round_even(x)"}[cfg.rounding]
+    lo, hi = io_q.min_int, io_q.max_int
+    if cfg.overflow == "saturate":
+        ovf = (f"    if (r >= {float(hi + 1)!r}) return (sbw_real){_lit(hi, real)};\n"
+               f"    if (r < {float(lo)!r}) return (sbw_real){_lit(lo, real)};\n"
+               "    return (sbw_real)r;\n")
+    else:
+        m = float(1 << io_q.word)
+        ovf = ("    if (isinf(x)) return (sbw_real)(x > 0 ? " + _lit(hi, real) + " : "
+               + _lit(lo, real) + ");\n"
+               f"    r = fmod(r, {m!r});\n"
+               f"    if (r < 0.0) r += {m!r};\n"
+               f"    if (r >= {float(hi + 1)!r}) r -= {m!r};\n"
+               "    return (sbw_real)r;\n")
+    round_even = ("" if cfg.rounding != "around" else
+                  "static double sbw_round_even(double x)\n{\n    double f = floor(x), d = x - f;\n"
+                  "    if (d > 0.5) return f + 1.0;\n    if (d < 0.5) return f;\n"
+                  "    return fmod(f, 2.0) == 0.0 ? f : f + 1.0;\n}\n\n")
+    io = f"""/* sbw_io.c -- generated by codegen.fixed_c (target {target}): conversions
+ * between double and the I/O Q format {io_q} (codegen.fixed.quantize_int:
+ * rounding "{cfg.rounding}", overflow "{cfg.overflow}"; NaN -> 0, +-inf saturate).
+ * Not used by sbw_ctrl_step. */
+#include <math.h>
+#include "sbw_ctrl.h"
+
+{round_even}sbw_real sbw_from_double(double v)
+{{
+    double x, r;
+    if (isnan(v)) return 0;
+    x = ldexp(v, SBW_IO_FRAC);
+    r = {rnd};
+{ovf}}}
+
+double sbw_to_double(sbw_real v)
+{{
+    return ldexp((double)v, -SBW_IO_FRAC);
+}}
+"""
+    return {"sbw_ctrl.h": h, "sbw_ctrl.c": c, "sbw_io.c": io}
+
+
+# --------------------------------------------------------------------------------------------
+# golden vectors
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FixedGolden:
+    """Raw I/O integers of a golden run: y (N, NY), r (N, NR), u (N, NU)."""
+
+    y: np.ndarray
+    r: np.ndarray
+    u: np.ndarray
+
+
+def golden_fixed(plan: FixedPlan, seq: Mapping[str, np.ndarray]) -> FixedGolden:
+    """Quantise ``seq`` (name -> (N, size) doubles) into the I/O format and run the evaluator.
+
+    The evaluator is fed the represented values of the raw inputs, which it quantises back to
+    the same integers (exact), so the C gets exactly the evaluator's inputs.
+    """
+    prog, cfg = plan.program, plan.config
+    names = prog.input_names
+    q = plan.formats[names[0]]
+    raw = {n: q.to_int(np.asarray(seq[n], dtype=float), cfg.rounding, cfg.overflow)
+           for n in names}
+    N = next(iter(raw.values())).shape[0]
+    fc = FixedController(plan)
+    outs = []
+    for k in range(N):
+        res = fc.step_raw(**{n: q.to_float(raw[n][k]) for n in names})
+        res = res if isinstance(res, tuple) else (res,)
+        outs.append(np.concatenate([np.asarray(o, dtype=np.int64).reshape(-1) for o in res]))
+    ys, rs = _io_split(prog)
+    y = np.hstack([raw[n].reshape(N, -1) for n in ys])
+    r = np.hstack([raw[n].reshape(N, -1) for n in rs]) if rs else np.zeros((N, 1), np.int64)
+    return FixedGolden(y, r, np.array(outs, dtype=np.int64))
+
+
+def _golden_files(g: FixedGolden, target: str, real: str) -> tuple[str, str]:
+    n = g.y.shape[0]
+    h = (f"/* sbw_golden.h -- golden vectors from codegen.fixed.FixedController (bit-true), "
+         f"target {target}: raw I/O integers, compared exactly. */\n"
+         "#ifndef SBW_GOLDEN_H\n#define SBW_GOLDEN_H\n#include \"sbw_ctrl.h\"\n"
+         f"#define SBW_GOLDEN_N {n}\n#define SBW_TARGET \"{target}\"\n"
+         "extern const sbw_real sbw_golden_y[];\nextern const sbw_real sbw_golden_r[];\n"
+         "extern const sbw_real sbw_golden_u[];\n#endif\n")
+
+    def arr(name: str, a: np.ndarray) -> str:
+        return _table(real, name, a, 12).replace("static const", "const")
+
+    c = ("/* sbw_golden.c -- per step: inputs y, r (other inputs in program order) and the "
+         "evaluator's outputs u, raw integers of the I/O Q format. */\n"
+         "#include \"sbw_golden.h\"\n" + arr("sbw_golden_y", g.y) + arr("sbw_golden_r", g.r)
+         + arr("sbw_golden_u", g.u))
+    return h, c
+
+
+# --------------------------------------------------------------------------------------------
+# output directory
+# --------------------------------------------------------------------------------------------
+
+
+def _template(name: str) -> str:
+    return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
+
+
+def _write_atomic(files: Mapping[str, str], out_dir: str | os.PathLike[str]) -> Path:
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        for name, text in files.items():
+            (tmp / name).write_text(text, encoding="utf-8")
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.rename(out, old / "d")
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def emit_fixed_c(program: Program, config: FixedConfig | None,
+                 ranges: Mapping[str, float] | None, out_dir: str | os.PathLike[str],
+                 target: str = "c-fixed16", n_vectors: int = 200, seed: int = 0,
+                 qp_iters: int | None = None) -> Path:
+    """Write the fixed-point C output directory for ``target``; returns its path.
+
+    ``config`` None → :func:`target_config` (target); ``ranges`` (max |value| per signal, e.g.
+    ``run_float(...).ranges``) may be partial or None (:func:`fill_ranges`); a QPSolve is
+    expanded with ``qp_iters``.  The plan is :func:`fixed_c_plan`; golden vectors are
+    ``n_vectors`` steps of ``golden_inputs(program, n_vectors, seed)`` through the evaluator.
+    """
+    if int(n_vectors) != n_vectors or n_vectors < 1:
+        raise ProgramError(f"emit_fixed_c: n_vectors must be an integer ≥ 1, got {n_vectors!r}")
+    plan = fixed_c_plan(program, config, ranges, target, qp_iters)
+    files = _sources(plan, target)
+    seq = golden_inputs(plan.program, int(n_vectors), seed)
+    g = golden_fixed(plan, seq)
+    real = f"int{TARGETS[target]}_t"
+    files["sbw_golden.h"], files["sbw_golden.c"] = _golden_files(g, target, real)
+    for dst, src in _TEMPLATES.items():
+        files[dst] = _template(src)
+    files["Makefile"] = _template("fixed_Makefile.in").replace("@TARGET@", target)
+    return _write_atomic(files, out_dir)
