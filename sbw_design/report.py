@@ -129,6 +129,7 @@ def section_builders(quick: bool) -> list[SectionBuilder]:
         section_closed_loop,
         section_errata,
         section_mpc,
+        section_table5_3,
         section_thesis_tables,
     )
     from sbw_design.report_theorems import (
@@ -138,7 +139,7 @@ def section_builders(quick: bool) -> list[SectionBuilder]:
     )
 
     return [section_plant, section_theorem51, section_theorem52, section_theorem53, section_mpc,
-            section_closed_loop, section_thesis_tables, section_errata]
+            section_closed_loop, section_table5_3, section_thesis_tables, section_errata]
 
 
 def _checks_table(sections: list[Section]) -> Table:

@@ -179,6 +179,88 @@ def section_closed_loop(ctx) -> Section:
     return sec
 
 
+def section_table5_3(ctx) -> Section:
+    """Table 5-3 (robustness to A variation) and Fig 5-12 (SD vs horizons), ours vs thesis."""
+    from sbw_design.comparisons import (
+        fig5_12,
+        plot_fig5_12,
+        plot_table5_3,
+        table5_3,
+        table5_3_ordering,
+    )
+    from sbw_design.controller import MPCSettings
+    from sbw_design.plant import builtin
+
+    sec = Section("table5-3", "Table 5-3 and Fig 5-12: robustness and horizons")
+    p = builtin("sbw2")
+    sec.blocks.append(Para(
+        "Table 5-3 protocol (§5.5.3 scenario 2, docs/simulation.md §8): the (5-131) fault, "
+        "r = 0.2 rad, the disturbance from t = 8 s, V = 12 m/s, T = 0.01 s, 10 s; A is varied "
+        "by 5/15/25 % in the simulated plant only (every controller designed on the nominal "
+        "model). 'δ-MPC' = Theorem 5.3 + minimax δ-MPC; the thesis's 'MPC' is ambiguous, so "
+        "both readings run: nominal δ-MPC without fault information (classic-mpc) and the "
+        "shift-operator MPC with fault information (q-mpc); PD gains kp = 5, kd = 0.5 (not "
+        "printed in the thesis, not tuned). MAE and SD by (5-132)."))
+    settings = {"thesis horizons Ny = 6, Nu = 2": MPCSettings(Ny=6, Nu=2),
+                "our horizons Ny = 20, Nu = 4 (§5.3/§5.4 values)": MPCSettings(Ny=20, Nu=4)}
+    for k, (label, st) in enumerate(settings.items()):
+        rows = table5_3(p, settings=st)
+        sec.results[f"table5_3_Ny{st.Ny}_Nu{st.Nu}"] = rows
+        sec.blocks.append(Table(
+            ("A variation", "method", "controller", "MAE ours", "MAE thesis", "SD ours",
+             "SD thesis", "max|u| [V]"),
+            tuple((f"{r['variation']:.0%}", r["method"], r["controller"], _g(r["mae"]),
+                   "-" if r["thesis_mae"] is None else _g(r["thesis_mae"]), _g(r["sd"]),
+                   "-" if r["thesis_sd"] is None else _g(r["thesis_sd"]), _g(r["u_max_abs"]))
+                  for r in rows), caption=f"Table 5-3, {label} [rad]"))
+        name = f"table5_3_{k}.png"
+        plot_table5_3(rows, ctx.out / name)
+        sec.blocks.append(Figure(name, f"Table 5-3 bars, {label}: ours (solid) vs thesis "
+                                       "(hatched), log scale"))
+        orders = table5_3_ordering(rows, mpc="classic-mpc")
+        sec.results[f"table5_3_ordering_Ny{st.Ny}_Nu{st.Nu}"] = orders
+        d_mpc = all(o["delta_lt_mpc"] for o in orders)
+        mpc_pd = all(o["mpc_lt_pd"] for o in orders)
+        d_pd = all(o["delta"] < o["PD"] for o in orders)
+        where = "#table5-3"
+        sec.checks.append(Check(f"Table 5-3 ({label}): δ-MPC beats MPC at every variation",
+                                "MAE and SD, δ-MPC (minimax) vs nominal MPC", d_mpc, where))
+        sec.checks.append(Check(f"Table 5-3 ({label}): δ-MPC beats PD at every variation",
+                                "MAE and SD, δ-MPC (minimax) vs PD", d_pd, where))
+        sec.checks.append(Check(f"Table 5-3 ({label}): MPC beats PD at every variation "
+                                "(thesis ordering δ-MPC < MPC < PD)",
+                                "MAE and SD, nominal MPC vs PD", mpc_pd, where))
+    sec.blocks.append(Para(
+        "Where our run contradicts the thesis (measured, not tuned away): at the thesis's "
+        "Ny = 6, Nu = 2 every MPC variant saturates and fails to track on sbw2: with a cost on "
+        "the output only and no terminal cost, a 60 ms horizon is shorter than the plant's "
+        "0.2 s time constant and the unconstrained nominal MPC loop is unstable (spectral "
+        "radius 1.017, computed independently of mpc_qp in tests/test_comparisons.py); PD is "
+        "then best. At Ny = 20, Nu = 4 δ-MPC beats both, but nominal MPC (no fault "
+        "information) loses to PD: it carries the fault as tracking error."))
+    rows = fig5_12(p, Ny_values=(5, 10, 20) if ctx.quick else (5, 10, 20, 40),
+                   Nu_values=(1, 2, 4))
+    sec.results["fig5_12"] = rows
+    plot_fig5_12(rows, ctx.out / "fig5_12.png")
+    sec.blocks.append(Table(("Ny", "Nu", "SD [rad]", "MAE [rad]", "max|u| [V]"),
+                            tuple((str(r["Ny"]), str(r["Nu"]), _g(r["sd"]), _g(r["mae"]),
+                                   _g(r["u_max_abs"])) for r in rows),
+                            caption="Fig 5-12 grid (f3, scheme 5.4, T = 0.01 s, population SD)"))
+    sec.blocks.append(Figure("fig5_12.png", "Fig 5-12: SD of the tracking error vs Ny and Nu"))
+    sd_at = {(r["Ny"], r["Nu"]): r["sd"] for r in rows}
+    falls = all(sd_at[(5, nu)] > sd_at[(10, nu)] > sd_at[(20, nu)] for nu in (1, 2, 4))
+    ny_spread = max(max(sd_at[(ny, nu)] for ny in (5, 10, 20)) -
+                    min(sd_at[(ny, nu)] for ny in (5, 10, 20)) for nu in (1, 2, 4))
+    nu_spread = max(max(sd_at[(ny, nu)] for nu in (1, 2, 4)) -
+                    min(sd_at[(ny, nu)] for nu in (1, 2, 4)) for ny in (5, 10, 20))
+    sec.checks.append(Check("Fig 5-12: a longer prediction horizon lowers SD (Ny 5 → 10 → 20)",
+                            "closed-loop SD over the grid", falls, "#table5-3"))
+    sec.checks.append(Check("Fig 5-12: Ny matters more than Nu", "SD spread over Ny vs over Nu",
+                            ny_spread > nu_spread, "#table5-3",
+                            f"{ny_spread:.3g} vs {nu_spread:.3g} rad"))
+    return sec
+
+
 def section_thesis_tables(ctx) -> Section:
     """The thesis's word-length and comparison tables (5-1 ... 5-4), and where ours stand."""
     from sbw_design.thesis_data import table
@@ -189,7 +271,7 @@ def section_thesis_tables(ctx) -> Section:
         "word-length study (issue 6) is not part of this version: the fixed-point evaluator "
         "exists (codegen/fixed.py) but the study protocol and CLI are not finished, so no "
         "value of ours stands beside these yet, and the checks below are marked failed."))
-    for tid in ("5-1", "5-2", "5-3", "5-4"):
+    for tid in ("5-1", "5-2", "5-4"):
         t = table(tid)
         sec.blocks.append(Table((t.corner or "", *(" / ".join(c) for c in t.col_labels)),
                                 tuple((rn, *row) for rn, row in zip(t.row_names(), t.cells,
