@@ -11,7 +11,7 @@ import typer
 
 from sbw_design.errors import SbwError
 
-COMMAND_MODULES: tuple[str, ...] = ("plant", "report", "mpc", "simulate", "design")
+COMMAND_MODULES: tuple[str, ...] = ("plant", "report", "mpc", "simulate", "design", "wordlength")
 
 app = typer.Typer(
     name="sbw-design",
