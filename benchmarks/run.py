@@ -43,7 +43,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -185,10 +185,12 @@ def case_lmi(sz: Sizes) -> list[Result]:
     cc, cs = designs["clarabel"].certificate, designs["scs"].certificate
 
     def lmi_min(c: Any) -> float:
-        v = [m for k, m in c.margins.items() if k.startswith(("lmi:", "stability"))]
+        v = [m for k, m in c.margins.items() if k.startswith("lmi:")]
         return float(min(v)) if v else float("nan")
 
-    tighter = bool(cc.holds and (not cs.holds or lmi_min(cc) >= lmi_min(cs)))
+    # tight = little slack: both certificates hold and ours satisfies the assembled LMIs closer
+    # to their boundary (the optimum of the same problem) than SCS's solution does
+    tighter = bool(cc.holds and cs.holds and lmi_min(cc) <= lmi_min(cs))
     faster = t_cl < t_scs
     res = [Result(
         "lmi_theorem52", t_cl, "SCS (same CVXPY problem)", t_scs, "s", _ratio(t_scs, t_cl),
@@ -202,8 +204,12 @@ def case_lmi(sz: Sizes) -> list[Result]:
          "certificate_scs": {"holds": cs.holds, "spectral_radius": cs.spectral_radius,
                              "margins": cs.margins},
          "tighter": tighter,
-         "tighter_definition": "ours holds and its worst LMI/stability margin (−max eig of the "
-                               "assembled LMIs at the recovered gains; 1 − ρ) ≥ SCS's",
+         "tighter_definition": "both certificates hold and ours has less slack: its worst LMI "
+                               "margin (−max eig of the assembled LMIs at the recovered gains) "
+                               "≤ SCS's. SCS needs a 100× larger strictness margin (1e-4 vs "
+                               "1e-6, ≥ 10× its tolerance), so its LMIs hold with more slack; "
+                               "compare the stability margins (1 − ρ) too",
+         "worst_lmi_margin": {"clarabel": lmi_min(cc), "scs": lmi_min(cs)},
          "faster": faster, "under_0.2s": t_cl < 0.2})]
 
     Ts = [float(x) for x in np.logspace(-1, -4, sz.sweep_points)]
@@ -269,6 +275,13 @@ def controller(sz: Sizes) -> Ctrl:
     c = Ctrl(prog, ex, qp, golden_inputs(ex, n_in, seed=11), n_in)
     _CTRL[key] = c
     return c
+
+
+def _iters(sz: Sizes) -> int:
+    """Embedded-QP iteration count actually used."""
+    from mpc_qp.solvers import DEFAULT_ITERS
+
+    return int(sz.qp_iters or DEFAULT_ITERS)
 
 
 def _emit(ctrl: Ctrl, out: Path) -> Path:
@@ -411,7 +424,7 @@ def case_qp_step(sz: Sizes, tmp: Path) -> list[Result]:
         "c_ns_per_step_repeats": rec["ns_per_step"], "c_steps_per_repeat": sz.c_steps,
         "c_step_fails": rec["fails"],
         "qp": {"nz": ctrl.qp.nz, "nc": ctrl.qp.nc, "np": ctrl.qp.np_,
-               "embedded_iters": sz.qp_iters or "mpc_qp default"},
+               "embedded_iters": _iters(sz)},
         "distinct_parameters": len(ps),
         "c_vs_python_reference_max_abs_u": c_vs_ref,
         "embedded_vs_exact_max_abs_u": float(np.max(np.abs(un - u_ref))),
@@ -489,7 +502,7 @@ def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
     res.append(Result("controller_step_instructions/c-double", n, None, None, "instructions",
                       None, fig, bool(n <= 20000),
                       "one sbw_ctrl_step of the CasADi c-double C, host x86-64; " + how,
-                      {"qp_iters": sz.qp_iters or "mpc_qp default"}))
+                      {"qp_iters": _iters(sz)}))
     try:
         fixed_c = importlib.import_module("codegen.fixed_c")
         emit_fixed_c = fixed_c.emit_fixed_c
@@ -499,15 +512,16 @@ def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
                           f"not available: codegen.fixed_c.emit_fixed_c missing ({exc})", {}))
         return res
     try:
-        from codegen.fixed import FixedConfig
-
         outf = tmp / "cg_fixed16"
-        emit_fixed_c(ctrl.expanded, FixedConfig(16), _ranges(ctrl), outf, target="c-fixed16")
+        emit_fixed_c(ctrl.expanded, None, _ranges(ctrl), outf, target="c-fixed16", n_vectors=2)
         n16, how16 = _instructions(ctrl, outf, sz.callgrind_steps)
+        cfg = fixed_c.target_config("c-fixed16") if hasattr(fixed_c, "target_config") else None
         res.append(Result("controller_step_instructions/c-fixed16", n16, None, None,
                           "instructions", None, fig, bool(n16 <= 20000),
-                          "one sbw_ctrl_step of the fixed-point C (int16 words, FixedConfig(16)), "
-                          "host x86-64; " + how16, {}))
+                          "one sbw_ctrl_step of the fixed-point C from codegen.fixed_c."
+                          "emit_fixed_c(target='c-fixed16', its default config), host x86-64; "
+                          + how16, {"config": None if cfg is None else repr(cfg),
+                                    "qp_iters": _iters(sz)}))
     except Exception as exc:  # noqa: BLE001 - report, do not hide
         res.append(Result("controller_step_instructions/c-fixed16", None, None, None,
                           "instructions", None, fig, None,
@@ -587,7 +601,7 @@ def case_fixed(sz: Sizes) -> list[Result]:
         "floor, saturate), from reset over the same inputs, per-step mean, median over repeats",
         {"integers_equal": eq["equal"], "mismatches": eq["mismatches"],
          "signal_comparisons": eq["signals_compared"], "steps": steps,
-         "qp_iters": sz.qp_iters or "mpc_qp default"})]
+         "qp_iters": _iters(sz)})]
 
 
 # --------------------------------------------------------------------------------- simulation
@@ -727,7 +741,9 @@ def markdown(results: list[Result], mach: dict[str, Any], sz: Sizes, provisional
                   "cores; the lead re-runs the full benchmark on a quiet machine.", ""]
     lines += [f"Generated by `python benchmarks/run.py` (mode: {sz.mode}, {sz.repeats} repeats, "
               "median) on " + time.strftime("%Y-%m-%d %H:%M:%S %Z") + ". speedup = peer / ours "
-              "(> 1: ours faster).", "",
+              "(> 1: ours faster). Generated controller: δ-MPC FTC scheme 5.4 on sbw2, T = "
+              f"{T_CTRL} s, Ny = 20, Nu = 4, embedded dual-FGM QP with {_iters(sz)} iterations "
+              "(mpc_qp.solvers.DEFAULT_ITERS unless `--qp-iters`).", "",
               "| case | ours | peer | peer value | speedup | figure to reach | met |",
               "|---|---|---|---|---|---|---|"]
     for r in results:
@@ -756,7 +772,8 @@ def table(results: list[Result]) -> None:
     for r in results:
         t.add_row(r.case, _fmt(r.ours, r.unit), r.peer or "none", _fmt(r.peer_value, r.unit),
                   "—" if r.speedup is None else f"{r.speedup:.1f}×", r.figure, _met(r.met))
-    Console().print(t)
+    con = Console()
+    Console(width=max(con.width, 150)).print(t)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -768,9 +785,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=None, help=f"comma list of cases: {', '.join(CASES)}")
     ap.add_argument("--provisional", action="store_true",
                     help="mark the report 'provisional (contended machine)'")
+    ap.add_argument("--qp-iters", type=int, default=None,
+                    help="embedded-QP iterations of the generated controller (default: mpc_qp's)")
     ap.add_argument("--smoke", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     sz = MODES["smoke" if a.smoke else "quick" if a.quick else "full"]
+    if a.qp_iters is not None:
+        if a.qp_iters < 1:
+            ap.error("--qp-iters must be ≥ 1")
+        sz = replace(sz, qp_iters=a.qp_iters)
     only = set(CASES) if a.only is None else {c.strip() for c in a.only.split(",") if c.strip()}
     unknown = only - set(CASES)
     if unknown:
