@@ -79,9 +79,17 @@ class Segment:
     writes: tuple[str, ...]
 
 
-def layout_of(program: Program) -> Layout:
+def layout_of(program: Program, segs: list[Segment] | None = None) -> Layout:
+    """Offsets in ``env``: inputs, states, then the stored writes of every Loop segment
+    contiguously in their packed order (one ``memcpy`` per iteration), then the other
+    temporaries in first-write order."""
+    order = [x.name for x in program.inputs] + [s.name for s in program.states]
+    for seg in segs or []:
+        if seg.iters is not None:
+            order += [w for w in seg.writes if w not in order]
+    order += [n for n in program.signals if n not in order]
     offsets, off = {}, 0
-    for name in program.signals:
+    for name in order:
         offsets[name] = off
         off += program.sizes[name]
     return Layout(offsets, dict(program.sizes), off)
@@ -96,14 +104,29 @@ def _writes(ops: tuple[Any, ...]) -> tuple[str, ...]:
     return tuple(seen)
 
 
+def _exposed_reads(ops: tuple[Any, ...]) -> set[str]:
+    """Signals an op run reads before writing them (upward-exposed reads)."""
+    written: set[str] = set()
+    out: set[str] = set()
+    for op in ops:
+        out |= {r for r in op.reads if r not in written}
+        written |= set(op.writes)
+    return out
+
+
 def segments_of(program: Program) -> list[Segment]:
-    """Cut the top-level ops into straight-line segments and Loop bodies (in order)."""
-    segs: list[Segment] = []
+    """Cut the top-level ops into straight-line segments and Loop bodies (in order).
+
+    ``Segment.writes`` keeps only the writes that are *live* afterwards (read by a later op,
+    by the next Loop iteration, a state or an output): the C stores nothing else back into
+    ``env``.
+    """
+    raw: list[tuple[tuple[Any, ...], Loop | None]] = []
     run: list[Any] = []
 
     def flush() -> None:
         if run:
-            segs.append(Segment(tuple(run), None, None, _writes(tuple(run))))
+            raw.append((tuple(run), None))
             run.clear()
 
     for op in program.ops:
@@ -115,13 +138,28 @@ def segments_of(program: Program) -> list[Segment]:
             for b in op.body:
                 if isinstance(b, (Loop, QPSolve)):
                     raise ProgramError("casadi_c: nested Loop/QPSolve in a Loop body")
-            rows = [M for b in op.body if isinstance(b, Affine) for M, _ in b.terms if M.ndim == 1]
-            sched = np.array(rows, dtype=float).reshape(len(rows), op.iters)
-            segs.append(Segment(op.body, op.iters, sched, _writes(op.body)))
+            raw.append((op.body, op))
         else:
             run.append(op)
     flush()
-    return segs
+    # backward liveness over the segments; states and outputs are live at the end of a step
+    live = set(program.state_names) | set(program.outputs)
+    segs: list[Segment] = []
+    for ops, loop in reversed(raw):
+        exposed = _exposed_reads(ops)
+        keep = live | exposed if loop is not None else live
+        writes = tuple(w for w in _writes(ops) if w in keep)
+        if loop is None:
+            for op in reversed(ops):
+                live -= set(op.writes)
+                live |= set(op.reads)
+            segs.append(Segment(ops, None, None, writes))
+        else:
+            live = live | exposed
+            rows = [M for b in ops if isinstance(b, Affine) for M, _ in b.terms if M.ndim == 1]
+            sched = np.array(rows, dtype=float).reshape(len(rows), loop.iters)
+            segs.append(Segment(ops, loop.iters, sched, writes))
+    return segs[::-1]
 
 
 def _col(v: Any, n: int) -> list[float]:
@@ -181,7 +219,8 @@ def segment_function(seg: Segment, layout: Layout, name: str,
 
 def step_function(program: Program, sym: type = ca.MX) -> ca.Function:
     """The whole step ``(states…, inputs…) -> (new states…, outputs…)``; Loops via ``fold``."""
-    lay = layout_of(program)
+    segs = segments_of(program)
+    lay = layout_of(program, segs)
     st = [sym.sym(s.name, s.size) for s in program.states]
     ins = [sym.sym(x.name, int(x.size)) for x in program.inputs]
     # env starts with inputs and states; temporaries are defined before use (Program checks it)
@@ -191,7 +230,7 @@ def step_function(program: Program, sym: type = ca.MX) -> ca.Function:
     for name in program.signals:
         env_parts.append(given.get(name, sym.zeros(lay.sizes[name], 1)))
     env = ca.vertcat(*env_parts)
-    for k, seg in enumerate(segments_of(program)):
+    for k, seg in enumerate(segs):
         f = segment_function(seg, lay, f"seg{k}", ca.SX)
         if seg.iters is None:
             packed = f(env)
@@ -265,14 +304,14 @@ def emit_c(program: Program, target: str = "c-double") -> CEmission:
     real = TARGETS[target]
     if "y" not in program.input_names:
         raise ProgramError("casadi_c: the program needs an input named 'y'")
-    lay = layout_of(program)
     segs = segments_of(program)
+    lay = layout_of(program, segs)
     funcs = [segment_function(s, lay, f"sbw_seg{k}") for k, s in enumerate(segs)]
     cg = ca.CodeGenerator("sbw_casadi.c", {"with_header": True, "casadi_real": real,
                                            "casadi_int": "int", "prefix": "sbw_cs_"})
     for f in funcs:
         cg.add(f)
-    code = cg.dump()
+    code = _lean(cg.dump())
     header = "".join(_header_decls(funcs, real))
     sz_w = max(1, *(int(f.sz_w()) for f in funcs))
     sz_iw = max(1, *(int(f.sz_iw()) for f in funcs))
@@ -286,6 +325,43 @@ def emit_c(program: Program, target: str = "c-double") -> CEmission:
         "sbw_ctrl.c": _ctrl_c(program, lay, segs, funcs, real, sz_arg, sz_res),
     }
     return CEmission(files, real, lay.n_env, sz_w, sz_iw, n_tmp, lay)
+
+
+_FMAX = """casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmax(x, y);
+#endif
+}"""
+_FMIN = _FMAX.replace("fmax", "fmin").replace("x>y", "x<y")
+
+
+def _lean(code: str) -> str:
+    """Post-process CasADi's C for a microcontroller (every rewrite is exact for our calls).
+
+    * ``casadi_fmax/fmin`` call the *double* libm ``fmax``/``fmin`` even when casadi_real is
+      float (a soft-double call on a Cortex-M4F): replaced by the comparison form, which
+      gives the same result for every non-NaN second argument (the clamp bounds are
+      constants) and the same result as fmax/fmin for a NaN first argument.
+    * ``arg[i]? arg[i][j] : 0`` and ``if (res[i]!=0)``: sbw_ctrl.c always passes non-null
+      argument and result pointers, so the null tests (a branch per element, and gcc's
+      duplicated code paths for them) are dropped.
+    """
+    import re
+
+    for old in (_FMAX, _FMIN):
+        if old not in code:
+            raise ProgramError("casadi_c: unexpected CasADi fmax/fmin definition "
+                               "(CasADi version changed?)")
+    code = code.replace(_FMAX, "static casadi_real casadi_fmax(casadi_real x, casadi_real y) "
+                               "{\n  return x>y ? x : y;\n}")
+    code = code.replace(_FMIN, "static casadi_real casadi_fmin(casadi_real x, casadi_real y) "
+                               "{\n  return x<y ? x : y;\n}")
+    code = re.sub(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0", r"arg[\1][\2]", code)
+    code = re.sub(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)", r"\2", code)
+    return code
 
 
 def _header_decls(funcs: list[ca.Function], real: str) -> list[str]:
@@ -366,6 +442,20 @@ double   sbw_to_double(sbw_real v);
 """
 
 
+def _runs(seg: Segment, lay: Layout) -> list[tuple[int, int, int]]:
+    """(tmp offset, env offset, length) of the contiguous runs of a segment's packed writes."""
+    out: list[list[int]] = []
+    src = 0
+    for w in seg.writes:
+        d, n = lay.offsets[w], lay.sizes[w]
+        if out and out[-1][0] + out[-1][2] == src and out[-1][1] + out[-1][2] == d:
+            out[-1][2] += n
+        else:
+            out.append([src, d, n])
+        src += n
+    return [(a, b, c) for a, b, c in out]
+
+
 def _ctrl_c(program: Program, lay: Layout, segs: list[Segment], funcs: list[ca.Function],
             real: str, sz_arg: int, sz_res: int) -> str:
     ys, rs = _io_split(program)
@@ -386,20 +476,10 @@ def _ctrl_c(program: Program, lay: Layout, segs: list[Segment], funcs: list[ca.F
 
 """, _c_array("sbw_real", "sbw_env_init", init)]
     for k, seg in enumerate(segs):
-        dst = [lay.offsets[w] + i for w in seg.writes for i in range(lay.sizes[w])]
-        parts.append(_c_array("int", f"sbw_dst{k}", dst, 12))
         if seg.iters is not None:
             parts.append(_c_array("sbw_real", f"sbw_sched{k}",
                                   seg.sched.T.reshape(-1) if seg.sched.size else [0.0]))
     parts.append("""
-static void sbw_scatter(sbw_real *env, const sbw_real *src, const int *dst, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        env[dst[i]] = src[i];
-    }
-}
-
 sbw_real sbw_from_double(double v) { return (sbw_real)v; }
 
 double sbw_to_double(sbw_real v) { return (double)v; }
@@ -432,9 +512,10 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
         pos += program.sizes[n]
     parts.append("    arg[0] = s->env;\n    res[0] = s->tmp;\n")
     for k, (seg, f) in enumerate(zip(segs, funcs, strict=True)):
-        nd = sum(lay.sizes[w] for w in seg.writes)
-        call = (f"if ({f.name()}(arg, res, s->iw, s->w, 0) != 0) return 1;\n"
-                f"{{ind}}sbw_scatter(s->env, s->tmp, sbw_dst{k}, {nd});\n")
+        copies = "".join(
+            f"{{ind}}memcpy(&s->env[{d}], &s->tmp[{src}], {n} * sizeof(sbw_real));\n"
+            for src, d, n in _runs(seg, lay))
+        call = f"if ({f.name()}(arg, res, s->iw, s->w, 0) != 0) return 1;\n" + copies
         if seg.iters is None:
             parts.append(f"    /* segment {k}: {len(seg.ops)} straight-line ops */\n    "
                          + call.format(ind="    "))

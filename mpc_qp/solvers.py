@@ -8,18 +8,28 @@ feasibility (max violation ≤ ``feas_tol``) before it is returned.  Anything el
 
 Embedded method (``embedded_matrices`` / ``embedded_solve``): dual fast gradient projection
 (Nesterov / FISTA on the dual of the condensed QP, Patrinos & Bemporad style) with diagonal
-row scaling of the constraints.  With the precomputed constants
+row scaling of the constraints, on the *two-sided* rows: the nc one-sided rows come in pairs
+(u_max/u_min, Δu_max/Δu_min: a row and its negation with opposite p-shift), so the dual has
+nr = nc/2 entries and each is projected onto a box (a quarter of the work of the nc-row form
+per iteration).  With the precomputed constants
 
-    c   = g0 + Gp p                                  (nc)
+    c   = g0 + Gp p                                  (nr)
     y₀ = y₋₁ = 0
-    for k = 0 … iters−1:   w = y_k + β_k (y_k − y_{k−1});   y_{k+1} = max(0, Gm w − c)
+    for k = 0 … iters−1:   w = y_k + β_k (y_k − y_{k−1});   t = Gm w − c;
+                           y_{k+1} = t − clamp(t, lo, hi)
     u   = clamp(Ku_p p + Ku_y y, max(u_min, u_prev+du_min), min(u_max, u_prev+du_max))
 
 it is a fixed sequence of matrix–vector products, additions and max/min clamps: no
 allocation, no data-dependent branching, so it maps 1:1 onto a controller program / C.
-Gm = I − M/L with M = Â H⁻¹ Âᵀ the dual Hessian of the row-scaled constraints Â = diag(rs) A
-(rs_i = 1/√(A H⁻¹ Aᵀ)_ii, so diag M = 1) and L = λ_max(M); g0 = rs⊙b0/L, Gp = rs⊙(S − A Z0)/L;
+The y step is the proximal gradient step of the dual f(y) = ½yᵀMy + yᵀc + σ(y) (σ the
+support function of the row box, prox by Moreau: v − Π(v)); y = ŷ_upper − ŷ_lower.
+Gm = I − M/L with M = Â H⁻¹ Âᵀ the dual Hessian of the row-scaled upper rows Â = diag(rs) A
+(rs_i = 1/√(A H⁻¹ Aᵀ)_ii, so diag M = 1) and L = λ_max(M); hi = rs⊙b0_upper/L,
+lo = −rs⊙b0_lower/L (−inf for an unpaired row), Gp = rs⊙(S_upper − A Z0)/L, g0 = 0;
 Z0 = −H⁻¹F is the unconstrained solution map; Ku_p = u_z Z0 + u_p, Ku_y = −u_z H⁻¹Âᵀ.
+``restart`` = R resets the momentum every R iterations (β schedule only): on these QPs the
+dual restricted to the range of M is well conditioned (κ ≈ 2.6 at T = 0.01, 35 at T = 0.1 on
+sbw2), so the restarted method converges linearly, far faster than the 1/k² of plain FISTA.
 
 Iteration count.  For FGM on the dual, d* − d(y_k) ≤ 2L‖y*‖²/(k+1)², and the primal iterate
 satisfies ‖z_k − z*‖_H² ≤ 2(d* − d(y_k)), hence
@@ -197,11 +207,16 @@ def solve(qp: CondensedQP, p, solver: str = "clarabel", *, tol: float = 1e-10,
 class EmbeddedData:
     """Constant data of the embedded dual FGM (all float64 arrays; quantise as you like).
 
-    Gm (nc,nc), g0 (nc,1), Gp (nc,np): dual step y⁺ = max(0, Gm w − (g0 + Gp p));
-    beta (iters,): momentum coefficients; Ku_p (1,np), Ku_y (1,nc): u = Ku_p p + Ku_y y;
-    Zp (nz,np), Zy (nz,nc): z = Zp p + Zy y (full primal, for diagnostics);
+    The nc one-sided rows of ``A_in z ≤ b0 + S p`` are grouped into nr two-sided rows
+    lo_j ≤ â_j z − ê_j p ≤ hi_j (a row and its negation with opposite p-shift form one pair;
+    an unpaired row gets lo = −inf).  Gm (nr,nr), g0 (nr,1), Gp (nr,np): dual step
+    t = Gm w − (g0 + Gp p), y⁺ = t − clamp(t, lo, hi); beta (iters,): momentum schedule;
+    Ku_p (1,np), Ku_y (1,nr): u = Ku_p p + Ku_y y; Zp (nz,np), Zy (nz,nr): z = Zp p + Zy y;
     clamp: u clamped to [max(u_min, u_prev+du_min), min(u_max, u_prev+du_max)] with
-    u_prev = p[i_uprev]; L: Lipschitz constant of the scaled dual gradient; row_scale (nc,).
+    u_prev = p[i_uprev]; L: Lipschitz constant of the scaled dual gradient; row_scale (nc,):
+    scale of every one-sided row (a pair shares it); rows (nr, 2): one-sided row indices of
+    each two-sided row (upper, lower; −1 = none); restart: momentum restart period (None:
+    plain FISTA, for which :func:`embedded_bound` holds).
     """
 
     Gm: np.ndarray
@@ -221,55 +236,102 @@ class EmbeddedData:
     sigma_u: float
     row_scale: np.ndarray
     iters: int
+    lo: np.ndarray
+    hi: np.ndarray
+    rows: np.ndarray
+    restart: int | None = None
 
 
 DEFAULT_ITERS = 300  # |u − u*| ≤ 1e-4 at T ≤ 0.01 on sbw2/sbw6 (docs/mpc.md)
 
 
-def _fista_betas(iters: int) -> np.ndarray:
+def _fista_betas(iters: int, restart: int | None = None) -> np.ndarray:
+    """FISTA momentum β_k = (t_k − 1)/t_{k+1}; with ``restart`` R, t is reset every R steps."""
     t = 1.0
     out = np.zeros(iters)
     for k in range(iters):
+        if restart is not None and k % restart == 0:
+            t = 1.0
         t_next = 0.5 * (1.0 + np.sqrt(1.0 + 4.0 * t * t))
         out[k] = (t - 1.0) / t_next
         t = t_next
     return out
 
 
-def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS) -> EmbeddedData:
-    """Precompute the constants of the embedded dual FGM for ``qp`` (see module docstring)."""
+def _pair_rows(qp: CondensedQP) -> list[tuple[int, int]]:
+    """(upper, lower) one-sided row pairs with A_l = −A_u and S_l = −S_u (lower −1: unpaired)."""
+    A, S = qp.A_in, qp.S
+    used: set[int] = set()
+    out = []
+    for i in range(A.shape[0]):
+        if i in used:
+            continue
+        used.add(i)
+        mate = -1
+        for j in range(i + 1, A.shape[0]):
+            if j not in used and np.array_equal(A[j], -A[i]) and np.array_equal(S[j], -S[i]):
+                mate = j
+                used.add(j)
+                break
+        out.append((i, mate))
+    return out
+
+
+def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS,
+                      restart: int | None = None) -> EmbeddedData:
+    """Precompute the constants of the embedded dual FGM for ``qp`` (see module docstring).
+
+    ``restart``: reset the FISTA momentum every ``restart`` iterations (fixed-period restart:
+    linear convergence on the well-conditioned two-sided dual, far fewer iterations for a
+    given accuracy; no a-priori bound, the accuracy is measured against Clarabel).
+    """
     if iters < 1:
         raise QPParameterError("iters must be >= 1")
+    if restart is not None and (int(restart) != restart or restart < 1):
+        raise QPParameterError(f"restart must be an integer >= 1 or None, got {restart!r}")
     Hinv = np.linalg.inv(qp.H)
     Hinv = 0.5 * (Hinv + Hinv.T)
     Z0 = -Hinv @ qp.F
-    A = qp.A_in
+    pairs = _pair_rows(qp)
+    iu = np.array([i for i, _ in pairs])
+    A = qp.A_in[iu]
     M0 = A @ Hinv @ A.T
     rs = 1.0 / np.sqrt(np.maximum(np.diag(M0), np.finfo(float).tiny))
     As = rs[:, None] * A
     M = As @ Hinv @ As.T
     M = 0.5 * (M + M.T)
     L = float(np.max(np.linalg.eigvalsh(M)))
-    Gm = np.eye(A.shape[0]) - M / L
-    g0 = rs[:, None] * qp.b0 / L
-    Gp = rs[:, None] * (qp.S - A @ Z0) / L
+    Gm = np.eye(len(pairs)) - M / L
+    hi = rs[:, None] * qp.b0[iu] / L
+    lo = np.array([[-rs[k] * qp.b0[j, 0] / L if j >= 0 else -np.inf]
+                   for k, (_, j) in enumerate(pairs)])
+    # t = Gm w + Â z0(p)/L − ê p/L;  z0(p) = Z0 p, ê = row-scaled S of the upper rows
+    Gp = rs[:, None] * (qp.S[iu] - A @ Z0) / L
+    g0 = np.zeros((len(pairs), 1))
     Zy = -Hinv @ As.T  # z = Z0 p − H⁻¹Âᵀŷ
     Ku_p = qp.u_z @ Z0 + qp.u_p
     Ku_y = qp.u_z @ Zy
     sigma_u = float(np.sqrt((qp.u_z @ Hinv @ qp.u_z.T).item()))
-    return EmbeddedData(Gm=Gm, g0=g0, Gp=Gp, beta=_fista_betas(iters), Ku_p=Ku_p, Ku_y=Ku_y,
-                        Zp=Z0, Zy=Zy, i_uprev=qp.slice_of("u_prev").start, u_min=qp.u_min,
-                        u_max=qp.u_max, du_min=qp.du_min, du_max=qp.du_max, L=L,
-                        sigma_u=sigma_u, row_scale=rs, iters=iters)
+    row_scale = np.empty(qp.nc)
+    for k, (i, j) in enumerate(pairs):
+        row_scale[i] = rs[k]
+        if j >= 0:
+            row_scale[j] = rs[k]
+    return EmbeddedData(Gm=Gm, g0=g0, Gp=Gp, beta=_fista_betas(iters, restart), Ku_p=Ku_p,
+                        Ku_y=Ku_y, Zp=Z0, Zy=Zy, i_uprev=qp.slice_of("u_prev").start,
+                        u_min=qp.u_min, u_max=qp.u_max, du_min=qp.du_min, du_max=qp.du_max,
+                        L=L, sigma_u=sigma_u, row_scale=row_scale, iters=iters, lo=lo, hi=hi,
+                        rows=np.array(pairs, dtype=int).reshape(-1, 2), restart=restart)
 
 
 def embedded_solve(data: EmbeddedData, p: np.ndarray, return_all: bool = False):
     """Run the fixed-iteration dual FGM with the constants only (plain numpy, no branching).
 
-    y is the FISTA iterate for the dual min_{ŷ≥0} ½ŷᵀMŷ + ŷᵀc(p), an estimate of the
-    multipliers ŷ of the row-scaled constraints Â z ≤ b̂ (Â = diag(rs) A).  Returns u (float),
-    or (u, z, y) with ``return_all``.  NaN in p is *not* checked here (the wrapper ``solve``
-    does; a fixed-point target checks its inputs before the op).
+    y is the FISTA iterate for the two-sided dual min_ŷ ½ŷᵀMŷ + ŷᵀc(p) + σ(ŷ) (σ: support
+    function of [lo, hi]), an estimate of the multipliers ŷ = ŷ_upper − ŷ_lower of the
+    row-scaled constraints.  Returns u (float), or (u, z, y) with ``return_all`` (y as nc
+    one-sided multipliers ≥ 0 of the *unscaled* rows A_in z ≤ b).  NaN in p is *not* checked
+    here (the wrapper ``solve`` does; a fixed-point target checks its inputs before the op).
     """
     p = np.asarray(p, dtype=float).reshape(-1, 1)
     c = data.g0 + data.Gp @ p
@@ -278,7 +340,8 @@ def embedded_solve(data: EmbeddedData, p: np.ndarray, return_all: bool = False):
     for k in range(data.iters):
         w = y + data.beta[k] * (y - y_old)
         y_old = y
-        y = np.maximum(0.0, data.Gm @ w - c)
+        t = data.Gm @ w - c
+        y = t - np.minimum(np.maximum(t, data.lo), data.hi)
     u = (data.Ku_p @ p + data.Ku_y @ y).item()
     u_prev = float(p[data.i_uprev, 0])
     lo = max(data.u_min, u_prev + data.du_min)
@@ -286,15 +349,24 @@ def embedded_solve(data: EmbeddedData, p: np.ndarray, return_all: bool = False):
     u = min(max(u, lo), hi)
     if return_all:
         z = data.Zp @ p + data.Zy @ y
-        return u, z, y
+        dual = np.zeros((data.row_scale.shape[0], 1))
+        for k, (i, j) in enumerate(data.rows):
+            dual[i, 0] = max(y[k, 0], 0.0) * data.row_scale[i]
+            if j >= 0:
+                dual[j, 0] = max(-y[k, 0], 0.0) * data.row_scale[j]
+        return u, z, dual
     return u
 
 
 def embedded_bound(data: EmbeddedData, R: float, iters: int | None = None) -> float:
     """A-priori bound on |u_k − u*| after ``iters`` FGM steps when ‖ŷ*‖ ≤ R (scaled rows).
 
-    ŷ* are the multipliers of the row-scaled QP (rows of A divided by ``row_scale``⁻¹).
+    ŷ* are the multipliers of the row-scaled QP (rows of A multiplied by ``row_scale``); the
+    norm of the nc one-sided multipliers bounds that of the two-sided ones.  Only for plain
+    FISTA (``restart`` None): a restarted schedule has no such bound (QPParameterError).
     """
+    if data.restart is not None:
+        raise QPParameterError("embedded_bound: no a-priori bound for a restarted schedule")
     k = data.iters if iters is None else iters
     return data.sigma_u * 2.0 * np.sqrt(data.L) * R / (k + 1)
 

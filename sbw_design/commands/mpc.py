@@ -192,7 +192,8 @@ def qp_export(
         arrays["raw_scale"] = scale
     if iters:
         e = embedded_matrices(qp, iters)
-        for k in ("Gm", "g0", "Gp", "beta", "Ku_p", "Ku_y", "Zp", "Zy", "row_scale"):
+        for k in ("Gm", "g0", "Gp", "beta", "lo", "hi", "rows", "Ku_p", "Ku_y", "Zp", "Zy",
+                  "row_scale"):
             arrays[f"embedded_{k}"] = getattr(e, k)
     meta = {"plant": plant, "operator": qp.operator, "basis": qp.basis, "T": qp.T,
             "Ny": qp.Ny, "Nu": qp.Nu, "lambda": qp.lam, "u_min": qp.u_min, "u_max": qp.u_max,
