@@ -313,6 +313,22 @@ def _sig(name: str) -> str:
     return f"s->v_{name}"
 
 
+def _acc_bound(p: AffinePlan) -> int:
+    """Integer bound of |Σ a_i + b| (before fit): when it is ≤ the accumulator's max_int the
+    fit is the identity and is left out of the C (the result is the same integer)."""
+    total = 0 if p.bias_acc is None else int(np.max(np.abs(p.bias_acc)))
+    for t in p.terms:
+        xm = t.in_q.max_abs_int
+        if t.pre_shift:
+            xm = max(1, xm >> t.pre_shift)
+        a = np.abs(np.asarray(t.coef).astype(object))
+        row = int(a.max()) if t.scheduled else int(a.sum(axis=1).max())
+        pb = row * xm
+        s = t.align_shift
+        total += -(-pb >> s) if s > 0 else pb << -s  # ceil for s > 0: floor of a negative
+    return total
+
+
 def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
     prog, ovf = e.plan.program, e.plan.config.overflow
     n = prog.sizes[p.out]
@@ -369,8 +385,9 @@ def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
         if t.pre_shift:
             c.append(f"{ind}    }}\n")
     ot = _ctype(p.out_q.word)
+    a = "acc[i]" if _acc_bound(p) <= p.acc_q.max_int else _fit("acc[i]", p.acc_q, ovf)
     c.append(f"{ind}    for (i = 0; i < {n}; ++i) {{\n"
-             f"{ind}        int64_t a = {_fit('acc[i]', p.acc_q, ovf)};\n"
+             f"{ind}        int64_t a = {a};\n"
              f"{ind}        {_sig(p.out)}[i] = ({ot}){_store('a', p.store_shift, p.out_q, ovf)};\n"
              f"{ind}    }}\n{ind}}}\n")
 
@@ -379,7 +396,9 @@ def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
     prog, ovf = e.plan.program, e.plan.config.overflow
     n = prog.sizes[p.out]
     ot = _ctype(p.out_q.word)
-    v = _store(f"(int64_t){_sig(p.inp)}[i]", p.shift, p.out_q, ovf)
+    v = f"(int64_t){_sig(p.inp)}[i]"
+    if not (p.shift == 0 and p.in_q.word <= p.out_q.word):  # else the store is the identity
+        v = _store(v, p.shift, p.out_q, ovf)
     c = e.code
     kind = "clamp" if isinstance(p, ClampPlan) else "assign"
     c.append(f"{ind}/* op {p.uid}: {p.out} = {kind}({p.inp}), {p.in_q} -> {p.out_q} */\n"
@@ -387,15 +406,13 @@ def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
     if isinstance(p, ClampPlan):
         lo = np.broadcast_to(p.lo, (n, 1)).reshape(-1)
         hi = np.broadcast_to(p.hi, (n, 1)).reshape(-1)
-        if np.all(lo == lo[0]) and np.all(hi == hi[0]):
-            los, his = _lit(lo[0], "int64_t"), _lit(hi[0], "int64_t")
-        else:
-            los = e.const("int64_t", lo, f"op {p.uid}: lower bounds in {p.out_q}") + "[i]"
-            his = e.const("int64_t", hi, f"op {p.uid}: upper bounds in {p.out_q}") + "[i]"
-        if lo.min() > p.out_q.min_int:
-            c.append(f"{ind}    if (v < {los}) v = {los};\n")
-        if hi.max() < p.out_q.max_int:
-            c.append(f"{ind}    if (v > {his}) v = {his};\n")
+        for b, cmp, what, skip in ((lo, "<", "lower", p.out_q.min_int),
+                                   (hi, ">", "upper", p.out_q.max_int)):
+            if np.all(b == skip):  # bound at the format's extreme: v is already inside
+                continue
+            bs = (_lit(b[0], "int64_t") if np.all(b == b[0]) else
+                  e.const("int64_t", b, f"op {p.uid}: {what} bounds in {p.out_q}") + "[i]")
+            c.append(f"{ind}    if (v {cmp} {bs}) v = {bs};\n")
     c.append(f"{ind}    {_sig(p.out)}[i] = ({ot})v;\n{ind}}}\n")
 
 

@@ -8,8 +8,8 @@
  *
  * Host build only (SBW_HOST_IO): `test_main FILE` (or `-` for stdin) reads rows of
  * SBW_NY + SBW_NR doubles ("y r ..." in sbw_ctrl.h order), converts them with sbw_from_double,
- * steps from sbw_ctrl_init and prints, per row, the SBW_NU raw outputs and their
- * sbw_to_double values ("raw ... value ..."). */
+ * steps from sbw_ctrl_init and prints, per row, the SBW_NU raw outputs, their
+ * sbw_to_double values and the raw inputs the step received ("u_raw... u... y_raw... r_raw..."). */
 #include <stdio.h>
 #include <string.h>
 #include "sbw_ctrl.h"
@@ -69,6 +69,8 @@ static int sbw_rows(FILE *f)
         if (sbw_ctrl_step(&sbw_state, y, r, u) != 0) return 1;
         for (i = 0; i < SBW_NU; ++i) printf("%s%ld", i ? " " : "", (long)u[i]);
         for (i = 0; i < SBW_NU; ++i) printf(" %.17g", sbw_to_double(u[i]));
+        for (i = 0; i < SBW_NY; ++i) printf(" %ld", (long)y[i]);
+        for (i = 0; i < SBW_NR; ++i) printf(" %ld", (long)r[i]);
         printf("\n");
         ++n;
     }
