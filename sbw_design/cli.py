@@ -11,7 +11,8 @@ import typer
 
 from sbw_design.errors import SbwError
 
-COMMAND_MODULES: tuple[str, ...] = ("plant", "report", "mpc", "simulate", "design", "wordlength")
+COMMAND_MODULES: tuple[str, ...] = ("plant", "report", "mpc", "simulate", "design", "wordlength",
+                                 "codegen")
 
 app = typer.Typer(
     name="sbw-design",

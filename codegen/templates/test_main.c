@@ -6,9 +6,14 @@
  * On the Cortex-M4 build every sbw_ctrl_step call is timed with SysTick (core clock) and a
  * calibration loop of a known instruction count is timed the same way; under
  * `qemu -icount shift=0` (one instruction per virtual ns) that turns ticks into executed
- * instructions (codegen.measure.qemu_instructions).  On hardware the ticks are core cycles. */
+ * instructions (codegen.measure.qemu_instructions).  On hardware the ticks are core cycles.
+ * Host builds (SBW_HOST_IO): `test_main FILE|-` instead replays rows "y r [tau]" (doubles,
+ * whitespace separated; blank lines and lines starting with '#' skipped; a row of two numbers
+ * has tau = 0) from sbw_ctrl_init and prints one u per line (%.17g), like `sbw-design step`. */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 #include "sbw_ctrl.h"
 #include "sbw_golden.h"
 
@@ -44,7 +49,42 @@ static unsigned long sbw_calibrate(void)
 }
 #endif
 
-int main(void)
+#ifdef SBW_HOST_IO
+static int sbw_rows(FILE *f)
+{
+    char line[1024];
+    double v[SBW_NY + SBW_NR];
+    sbw_real y[SBW_NY], r[SBW_NR], u[SBW_NU];
+    int i, n, row = 0;
+
+    sbw_ctrl_init(&sbw_state);
+    while (fgets(line, sizeof line, f) != NULL) {
+        char *p = line, *end;
+        ++row;
+        while (*p == ' ' || *p == '\t') ++p;
+        if (*p == '#' || *p == '\n' || *p == '\r' || *p == '\0') continue;
+        for (n = 0; n < SBW_NY + SBW_NR; ++n) {
+            v[n] = strtod(p, &end);
+            if (end == p) break;
+            p = end;
+        }
+        while (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r') ++p;
+        if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2)) {
+            fprintf(stderr, "row %d: expected 2 or %d numbers\n", row, SBW_NY + SBW_NR);
+            return 2;
+        }
+        for (i = n; i < SBW_NY + SBW_NR; ++i) v[i] = 0.0;
+        for (i = 0; i < SBW_NY; ++i) y[i] = sbw_from_double(v[i]);
+        for (i = 0; i < SBW_NR; ++i) r[i] = sbw_from_double(v[SBW_NY + i]);
+        if (sbw_ctrl_step(&sbw_state, y, r, u) != 0) return 1;
+        for (i = 0; i < SBW_NU; ++i) printf("%s%.17g", i ? " " : "", sbw_to_double(u[i]));
+        printf("\n");
+    }
+    return 0;
+}
+#endif
+
+static int sbw_golden_run(void)
 {
     sbw_real y[SBW_NY], r[SBW_NR], u[SBW_NU];
     double max_err = 0.0;
@@ -92,3 +132,26 @@ int main(void)
 #endif
     return fails ? 1 : 0;
 }
+
+#ifdef SBW_HOST_IO
+int main(int argc, char **argv)
+{
+    if (argc > 1) {
+        int rc;
+        FILE *f = strcmp(argv[1], "-") == 0 ? stdin : fopen(argv[1], "r");
+        if (f == NULL) {
+            fprintf(stderr, "cannot open %s\n", argv[1]);
+            return 2;
+        }
+        rc = sbw_rows(f);
+        if (f != stdin) fclose(f);
+        return rc;
+    }
+    return sbw_golden_run();
+}
+#else
+int main(void)
+{
+    return sbw_golden_run();
+}
+#endif
