@@ -45,7 +45,9 @@ complement wrap goes through ``uint64_t`` (defined modulo 2^64); ``around`` take
 from the ``uint64_t`` bits.  Signals are stored in the narrowest of int16/int32/int64 holding
 their word.  An Affine computes all rows into a local int64 accumulator before storing (it may
 write one of its own inputs).  Products: term matrices with at most ``UNROLL_NNZ`` non-zeros
-are unrolled over their non-zeros, denser ones are row loops over a ``static const`` table;
+are unrolled over their non-zeros (the δ-MPC's 10×10 dual Hessian included: measured 34 k → 22 k
+host instructions per step at 20 QP iterations, +1.3 KiB flash), denser ones are row loops over a
+``static const`` table;
 a pre-shifted operand (``pre_shift`` > 0) is shifted once into a local buffer of the narrowest
 type that holds it (int32 when it fits, so the Cortex-M4 multiplies with SMLAL).
 """
@@ -86,7 +88,7 @@ __all__ = ["TARGETS", "UNROLL_NNZ", "RANGE_STEPS", "RANGE_SEED", "target_config"
 #: target -> width of sbw_real (bits)
 TARGETS = {"c-fixed16": 16, "c-fixed32": 32}
 #: term matrices with at most this many non-zeros are unrolled
-UNROLL_NNZ = 32
+UNROLL_NNZ = 128
 #: signals without a given or declared range get the max |value| of a float run over
 #: ``golden_inputs(program, RANGE_STEPS, RANGE_SEED)`` (deterministic, so the CLI's ``step``
 #: reproduces the plan)

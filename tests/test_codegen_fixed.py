@@ -283,6 +283,15 @@ def test_modes_bit_exact_with_overflow(model, gains, tmp_path, controller, targe
     _check_inputs(plan, rows, out)
 
 
+def test_dense_loop_products_bit_exact(dmpc, tmp_path, monkeypatch):
+    """The row-loop form of the products (used above UNROLL_NNZ non-zeros) is bit-exact too."""
+    monkeypatch.setattr(fixed_c, "UNROLL_NNZ", 0)
+    d = emit_fixed_c(dmpc, target_config("c-fixed32", rounding="around"), None, tmp_path / "o",
+                     "c-fixed32", n_vectors=N_VEC, seed=8, qp_iters=ITERS)
+    assert "; ++j) pr += (int64_t)" in (d / "sbw_ctrl.c").read_text()
+    _check_pass(_make(d, "test"))
+
+
 # --------------------------------------------------------------------------------------------
 # Cortex-M4 under qemu, size
 # --------------------------------------------------------------------------------------------

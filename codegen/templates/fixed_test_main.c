@@ -5,6 +5,10 @@
  * sbw_ctrl_init and compares every raw integer output with the Python bit-true evaluator
  * (codegen.fixed.FixedController): pass iff they are equal at every step (zero tolerance).
  * Exit status 0 = pass, 1 = fail (on the MCU passed to qemu through semihosting SYS_EXIT).
+ * On the Cortex-M4 build every sbw_ctrl_step call is timed with SysTick (core clock) and a
+ * calibration loop of a known instruction count is timed the same way; under
+ * `qemu -icount shift=0` (one instruction per virtual ns, `make mcu-count`) that turns ticks
+ * into executed instructions (codegen.measure.qemu_instructions).
  *
  * Host build only (SBW_HOST_IO): `test_main FILE` (or `-` for stdin) reads rows of
  * SBW_NY + SBW_NR doubles ("y r ..." in sbw_ctrl.h order), converts them with sbw_from_double,
@@ -17,16 +21,56 @@
 
 static sbw_ctrl_state sbw_state;
 
+#if defined(__arm__)
+#define SBW_SYST_CSR (*(volatile unsigned long *)0xE000E010u)
+#define SBW_SYST_RVR (*(volatile unsigned long *)0xE000E014u)
+#define SBW_SYST_CVR (*(volatile unsigned long *)0xE000E018u)
+#define SBW_CALIB_LOOPS 100000ul /* subs + bne: 2 instructions per loop */
+
+static void sbw_timer_start(void)
+{
+    SBW_SYST_RVR = 0xFFFFFFul;
+    SBW_SYST_CVR = 0ul;
+    SBW_SYST_CSR = 5ul; /* enable, core clock, no interrupt */
+}
+
+static unsigned long sbw_ticks(void) { return SBW_SYST_CVR; }
+
+static unsigned long sbw_elapsed(unsigned long t0, unsigned long t1)
+{
+    return (t0 - t1) & 0xFFFFFFul; /* down-counter */
+}
+
+static unsigned long sbw_calibrate(void)
+{
+    unsigned long n = SBW_CALIB_LOOPS, t0, t1;
+    t0 = sbw_ticks();
+    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
+    t1 = sbw_ticks();
+    return sbw_elapsed(t0, t1);
+}
+#endif
+
 static int sbw_golden_run(void)
 {
     sbw_real y[SBW_NY], r[SBW_NR], u[SBW_NU];
     int k, i, rc, fails = 0;
+#if defined(__arm__)
+    unsigned long step_ticks = 0ul, t0;
+    sbw_timer_start();
+#endif
 
     sbw_ctrl_init(&sbw_state);
     for (k = 0; k < SBW_GOLDEN_N; ++k) {
         for (i = 0; i < SBW_NY; ++i) y[i] = sbw_golden_y[k * SBW_NY + i];
         for (i = 0; i < SBW_NR; ++i) r[i] = sbw_golden_r[k * SBW_NR + i];
+#if defined(__arm__)
+        t0 = sbw_ticks();
         rc = sbw_ctrl_step(&sbw_state, y, r, u);
+        step_ticks += sbw_elapsed(t0, sbw_ticks());
+#else
+        rc = sbw_ctrl_step(&sbw_state, y, r, u);
+#endif
         if (rc != 0) {
             printf("step %d: sbw_ctrl_step returned %d\n", k, rc);
             ++fails;
@@ -44,6 +88,10 @@ static int sbw_golden_run(void)
     printf("sbw golden %s: %d steps, bit-exact, %d mismatches, "
            "sizeof(sbw_ctrl_state) = %u bytes: %s\n", SBW_TARGET, SBW_GOLDEN_N, fails,
            (unsigned)sizeof(sbw_ctrl_state), fails ? "FAIL" : "PASS");
+#if defined(__arm__)
+    printf("sbw timing: steps %d step_ticks %lu calib_ticks %lu calib_instructions %lu\n",
+           SBW_GOLDEN_N, step_ticks, sbw_calibrate(), 2ul * SBW_CALIB_LOOPS);
+#endif
     return fails ? 1 : 0;
 }
 
