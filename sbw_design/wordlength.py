@@ -85,6 +85,9 @@ SWEEP_BITS = tuple(range(4, 25))
 #: float reference runs the same 30-iteration method, so rmse_vs_float isolates quantisation.
 DEFAULT_QP_ITERS = 30
 THESIS_TABLE = {"5.3": "5-1", "5.4": "5-2", "5.5": "5-4"}
+#: δ-margin 1 − ρ below which a loop counts as not δ-stable (a mode on the unit circle to
+#: rounding, e.g. an observer frozen by T quantised to 0, is not asymptotically stable)
+STABLE_MARGIN = 1e-9
 _THEOREM = {"5.3": "5.1", "5.4": "5.2", "5.5": "5.3"}
 _GROUPS = {"all": None, "observer": frozenset({"observer"}), "mpc": frozenset({"mpc"})}
 
@@ -115,7 +118,10 @@ class StudyConfig:
     round(v·2^F)). ``law``: MPC move realisation, ``unconstrained`` (the thesis's closed-form
     optimal solution (5-36)/(5-69) with the constraints by saturation, :func:`unconstrained_law`)
     or ``embedded`` (dual fast gradient, ``qp_iters`` iterations); float reference and fixed
-    runs use the same realisation, so rmse_vs_float isolates quantisation.
+    runs use the same realisation, so rmse_vs_float isolates quantisation. ``Ny``: prediction
+    horizon, default round(0.2 s / T) (the thesis's window "within 0.2 s the driver's intention
+    doesn't change", Ny·T = 0.2 s: Ny = 20 at T = 0.01; with Ny = 20 at T = 0.001 the
+    unconstrained loop is not stable, ρ ≈ 1.0038); ``Nu``: control horizon (thesis 4).
     """
 
     plant: str = "sbw2"
@@ -126,6 +132,8 @@ class StudyConfig:
     mode: str = "coefficients"
     quantize: str = "all"
     duration: float = 10.0
+    Ny: int | None = None
+    Nu: int = 4
     law: str = "unconstrained"
     qp_iters: int = DEFAULT_QP_ITERS
     rounding: str = "around"
@@ -153,6 +161,19 @@ class StudyConfig:
                 or not 1 <= self.qp_iters <= 10000:
             raise InputError("--qp-iters", f"must be an integer in 1…10000, got {self.qp_iters}")
         object.__setattr__(self, "qp_iters", int(self.qp_iters))
+        ny = max(1, int(round(0.2 / self.T))) if self.Ny is None else self.Ny
+        for name, v in (("--Ny", ny), ("--Nu", self.Nu)):
+            if isinstance(v, bool) or int(v) != v or not 1 <= v <= 2000:
+                raise InputError(name, f"must be an integer in 1…2000, got {v!r}")
+        if self.Nu > ny:
+            raise InputError("--Nu", f"must not exceed Ny = {ny}, got {self.Nu}")
+        object.__setattr__(self, "Ny", int(ny))
+        object.__setattr__(self, "Nu", int(self.Nu))
+
+    @property
+    def mpc_settings(self) -> MPCSettings:
+        """Thesis MPC settings (λ = 1, |u| ≤ 2.5 V, |Δu| ≤ 0.2 V) with this Ny, Nu."""
+        return MPCSettings(Ny=int(self.Ny or 20), Nu=self.Nu)
 
     @property
     def section(self) -> str:
@@ -483,15 +504,22 @@ def quantised_gains(program: Program, plan: FixedPlan | None = None) -> dict[str
     q = program.operator == "q"
     xo, fo = ("xh", "fh_next") if q else ("dxh", "dfh")
     s = 1.0 / T if q else 1.0
-    g: dict[str, np.ndarray] = {"L": _term(program, plan, xo, "e") * s}
     has_ftc = any(isinstance(op, Affine) and op.out == "u_raw" for op in program.ops)
+    g: dict[str, np.ndarray] = {}
+
+    def put(name: str, out: str, inp: str, f: Any) -> None:
+        try:
+            g[name] = f(_term(program, plan, out, inp))
+        except KeyError:  # not part of this program (e.g. classic MPC has no f̂)
+            pass
+
+    put("L", xo, "e", lambda M: M * s)
     if has_ftc:
-        g["K"] = -_term(program, plan, "u_raw", "xh")
-        g["G"] = _term(program, plan, fo, "e") * s
+        put("K", "u_raw", "xh", lambda M: -M)
+        put("G", fo, "e", lambda M: M * s)
     else:
-        g["Gamma"] = -_term(program, plan, fo, "e") * s
-        c = _term(program, plan, fo, "fh")
-        g["theta"] = (c - 1.0) / T if q else c
+        put("Gamma", fo, "e", lambda M: -M * s)
+        put("theta", fo, "fh", lambda M: (M - 1.0) / T if q else M)
     return g
 
 
@@ -607,7 +635,8 @@ def prepare(cfg: StudyConfig, *, plant: Any = None,
     if cfg.theorem == "5.3":
         design["uncertainty"] = plant_uncertainty(p)
     design["gains"] = {k: np.asarray(v, dtype=float) for k, v in gains.items()}
-    progs = build_pair(model, gains, cfg.scheme, settings=settings, law=cfg.law,
+    progs = build_pair(model, gains, cfg.scheme, settings=settings or cfg.mpc_settings,
+                       law=cfg.law,
                        qp_iters=cfg.qp_iters)
     sc = make_scenario(cfg.scenario, cfg.section)
     floats, ranges = {}, {}
@@ -638,7 +667,7 @@ def evaluate(ctx: _Context, cfg: StudyConfig, operator: str, bits: int,
     rho, margin = closed_loop_radius(prog, ctx.model, plan)
     row.update(rmse_vs_float=_rmse(res.delta_f - ref.delta_f), rmse_tracking=_rmse(res.error),
                u_rmse_vs_float=_rmse(res.u - ref.u), overflows=int(cnt["overflows"]),
-               stable=bool(rho < 1.0), rho=rho, delta_margin=margin, counters=cnt)
+               stable=bool(margin > STABLE_MARGIN), rho=rho, delta_margin=margin, counters=cnt)
     frag = cfg.fragility if with_fragility is None else with_fragility
     if frag:
         d = ctx.design
@@ -655,7 +684,7 @@ def _float_summary(ctx: _Context, op: str) -> dict[str, Any]:
     res = ctx.floats[op]
     rho, margin = closed_loop_radius(ctx.programs[op], ctx.model, None)
     return {"rmse_tracking": _rmse(res.error), "rho": rho, "delta_margin": margin,
-            "stable": bool(rho < 1.0), "u_max_abs": float(np.max(np.abs(res.u))),
+            "stable": bool(margin > STABLE_MARGIN), "u_max_abs": float(np.max(np.abs(res.u))),
             "du_max_abs": float(np.max(np.abs(res.du)))}
 
 
@@ -667,7 +696,8 @@ def _settings(cfg: StudyConfig, ctx: _Context) -> dict[str, Any]:
              plant_in="float64", rmse_units="rad (front-wheel angle δ_f)",
              rmse_vs_float="RMSE of δ_f(fixed) − δ_f(float64) of the same operator",
              rmse_tracking="RMSE of r − δ_f of the fixed-point run",
-             stable="ρ(Φ) < 1: spectral radius of the one-step matrix of the linear loop (ZOH "
+             stable="1 − ρ(Φ) > 1e-9; ρ(Φ): spectral radius of the one-step matrix of the linear "
+                    "loop (ZOH "
                     "design plant + controller with quantised constants, clamps inactive, QP "
                     "multipliers 0) = max|1 + Tλ(A_cl,δ)|",
              data_word="min(2W, 62)" if cfg.mode == "coefficients" else "W",
@@ -787,7 +817,8 @@ def markdown_table(study: Study) -> str:
                                 f"{_fmt(f['holds_decay'])} ({f['margin_decay']:.2g})")
         lines.append(f"| {r['operator']} | {r['bits']} | {_fmt(r['rmse_vs_float'])} | "
                      f"{_fmt(r['rmse_tracking'])} | {r['overflows']} | "
-                     f"{r['counters']['underflow']} | {_fmt(r['stable'])} ({r['rho']:.6f}) | "
+                     f"{r['counters']['underflow']} | {_fmt(r['stable'])} ({r['rho']:.6f}, "
+                     f"1 − ρ = {r['delta_margin']:.2g}) | "
                      f"{fr} |")
     lines += ["", f"RMSE in rad of front-wheel angle over {s['duration']:g} s "
                   f"({s['samples']} samples); plant in float64; data path {s['data_word']} bits; "
