@@ -7,9 +7,10 @@
  * calibration loop of a known instruction count is timed the same way; under
  * `qemu -icount shift=0` (one instruction per virtual ns) that turns ticks into executed
  * instructions (codegen.measure.qemu_instructions).  On hardware the ticks are core cycles.
- * Host builds (SBW_HOST_IO): `test_main FILE|-` instead replays rows "y r [tau]" (doubles,
- * whitespace separated; blank lines and lines starting with '#' skipped; a row of two numbers
- * has tau = 0) from sbw_ctrl_init and prints one u per line (%.17g), like `sbw-design step`. */
+ * Host builds (SBW_HOST_IO): `test_main FILE|-` instead replays rows "y r [tau]" (doubles
+ * separated by whitespace or commas; blank lines and lines starting with '#' skipped; a row
+ * of two numbers has tau = 0) from sbw_ctrl_init and prints one u per line (%.17g), like
+ * `sbw-design step`. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -64,11 +65,12 @@ static int sbw_rows(FILE *f)
         while (*p == ' ' || *p == '\t') ++p;
         if (*p == '#' || *p == '\n' || *p == '\r' || *p == '\0') continue;
         for (n = 0; n < SBW_NY + SBW_NR; ++n) {
+            while (*p == ' ' || *p == '\t' || *p == ',') ++p;
             v[n] = strtod(p, &end);
             if (end == p) break;
             p = end;
         }
-        while (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r') ++p;
+        while (*p == ' ' || *p == '\t' || *p == ',' || *p == '\n' || *p == '\r') ++p;
         if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2)) {
             fprintf(stderr, "row %d: expected 2 or %d numbers\n", row, SBW_NY + SBW_NR);
             return 2;
