@@ -2,9 +2,11 @@
 
 The controller is the real δ-MPC FTC of scheme 5.4 on sbw2 at T = 0.01 s, with gains from an
 independent python-control design (dlqr K on the shift model, pole-placement observer L, a
-fault gain G), QP expanded with few iterations to keep the test fast.  The generated C is
-compiled and run by its own Makefile: host gcc (strict warnings), the address/undefined
-sanitizer build, and the Cortex-M4F build under qemu mps2-an386.
+fault gain G), QP expanded as ``sbw-design codegen`` does by default (40 iterations of the
+two-sided dual fast gradient method, momentum restart every 10).  The generated C is compiled
+and run by its own Makefile: host gcc (strict warnings), the address/undefined sanitizer build,
+and the Cortex-M4F build under qemu mps2-an386; hypothesis input rows are replayed through the
+compiled harness and compared with the float64 evaluator.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from pathlib import Path
 import control
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import codegen.build as cbuild
 from codegen.build import emit_float_c, golden_inputs
@@ -30,15 +34,17 @@ from sbw_design.plant import builtin
 
 T = 0.01
 ITERS = 40
+RESTART = 10
 
 
-def _program(iters: int = ITERS):
+def _program(iters: int = ITERS, restart: int | None = RESTART):
     m = c2delta(builtin("sbw2"), T)
     q = m.shift()
     K, _, _ = control.dlqr(q.A, q.B, np.diag([1.0, 10.0]), np.eye(1))
     Lq = np.asarray(control.place(q.A.T, q.C.T, [0.6, 0.65])).T
     gains = {"K": -np.asarray(K), "L": Lq / T, "G": np.array([[-0.5]])}
-    return expand_qp(build_program("delta-mpc", m, gains, scheme="5.4"), iters=iters)
+    return expand_qp(build_program("delta-mpc", m, gains, scheme="5.4"), iters=iters,
+                     restart=restart)
 
 
 @pytest.fixture(scope="module")
@@ -147,3 +153,63 @@ def test_rejects_bad_target_and_unexpanded_qp(program):
                                          "G": np.ones((1, 1))}, scheme="5.4")
     with pytest.raises(ProgramError, match="expand_qp"):
         emit_c(raw, "c-double")
+
+
+@pytest.fixture(scope="module")
+def host_double(out_double):
+    r = _make(out_double, "build/host/test_main")
+    assert r.returncode == 0, r.stdout + r.stderr
+    return out_double / "build" / "host" / "test_main"
+
+
+_row = st.tuples(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8), st.floats(-400.0, 400.0))
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(rows=st.lists(_row, min_size=1, max_size=60))
+def test_c_equals_reference_on_random_rows(program, host_double, rows):
+    """Any input sequence in the declared ranges: C double == float64 evaluator within 1e-9."""
+    text = "".join(f"{y!r} {r!r} {t!r}\n" for y, r, t in rows)
+    res = subprocess.run([str(host_double), "-"], input=text, capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 0, res.stderr
+    c_u = np.array([float(v) for v in res.stdout.split()])
+    fc = FloatController(program)
+    ref = np.array([fc.step(y, r, t)[0, 0] for y, r, t in rows])
+    np.testing.assert_allclose(c_u, ref, rtol=1e-9, atol=1e-9)
+
+
+def test_generated_c_is_lean(out_double):
+    """No per-element null tests, no double libm fmax/fmin, loop carries copied by memcpy."""
+    cs = (out_double / "sbw_casadi.c").read_text()
+    assert "arg[0]?" not in cs and "if (res[0]!=0)" not in cs
+    assert "fmax(x, y)" not in cs and "return x>y ? x : y;" in cs
+    ctrl = (out_double / "sbw_ctrl.c").read_text()
+    loop = ctrl[ctrl.index("for (k = 0; k < 40; ++k)"):]
+    loop = loop[:loop.index("    }\n")]
+    assert loop.count("memcpy") == 1  # y and y_old are adjacent in env: one copy
+
+
+def test_default_qp_setting_accuracy_vs_clarabel():
+    """The QP as emitted (40 iterations, restart 10) against Clarabel at T = 0.01 on the
+    parameter box of the mpc_qp hypothesis test: |u − u*| ≤ 1e-4 V."""
+    from mpc_qp.condensed import delta_mpc, pack_p
+    from mpc_qp.exceptions import QPInfeasible
+    from mpc_qp.solvers import embedded_matrices, embedded_solve, solve
+
+    m = c2delta(builtin("sbw2"), T)
+    qp = delta_mpc(m.A, m.B, m.C, m.E, T, 20, 4, Bt=m.Bt)
+    emb = embedded_matrices(qp, ITERS, RESTART)
+    rng = np.random.default_rng(11)
+    n_active = 0
+    for _ in range(60):
+        p = pack_p(qp, [rng.uniform(-3, 3), rng.uniform(-0.5, 0.5)], rng.uniform(-2.4, 2.4),
+                   rng.uniform(-1, 1), rng.uniform(-0.1, 0.1), rng.uniform(-200, 200))
+        try:
+            ref = solve(qp, p, "clarabel", tol=1e-11)
+        except QPInfeasible:
+            continue
+        n_active += bool(np.any(qp.A_in @ ref.z - qp.b(p) > -1e-7))
+        assert abs(embedded_solve(emb, p) - ref.u) <= 1e-4
+    assert n_active >= 10  # constraints really bind in the sample
