@@ -300,9 +300,6 @@ class _Emit:
     consts: list[str]
     code: list[str]
     n_const: int = 0
-    max_acc: int = 1
-    max_buf: int = 1
-    uses_sched: bool = False
 
     def const(self, ctype: str, vals: Any, what: str) -> str:
         name = f"sbw_k{self.n_const}"
@@ -334,7 +331,6 @@ def _acc_bound(p: AffinePlan) -> int:
 def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
     prog, ovf = e.plan.program, e.plan.config.overflow
     n = prog.sizes[p.out]
-    e.max_acc = max(e.max_acc, n)
     c = e.code
     c.append(f"{ind}{{ /* op {p.uid}: {p.out} = affine, acc {p.acc_q}, out {p.out_q} */\n")
     c.append(f"{ind}    int64_t acc[{n}];\n")
@@ -443,8 +439,6 @@ def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> N
                           f"{ind}for ({kv} = 0; {kv} < {iters}; ++{kv}) {{\n")
             _emit_ops(e, body, depth + 1, kv)
             e.code.append(f"{ind}}}\n")
-            e.max_buf = max(e.max_buf, depth + 1)
-            e.uses_sched = True
         elif isinstance(p, AffinePlan):
             _emit_affine(e, p, ind, kvar)
         elif isinstance(p, (ClampPlan, AssignPlan)):
