@@ -69,7 +69,8 @@ from sbw_design.errors import InputError
 __all__ = [
     "OPERATORS", "SCHEMES", "MODES", "QUANTIZE", "DEFAULT_BITS", "SWEEP_BITS",
     "DEFAULT_QP_ITERS", "THESIS_TABLE", "StudyConfig", "Study", "LoopAdapter", "build_pair",
-    "fixed_config", "float_reference", "fixed_adapter", "closed_loop_matrix",
+    "fixed_config", "float_reference", "fixed_adapter", "closed_loop_matrix", "LAWS",
+    "unconstrained_law", "prediction_law", "prediction_matrices", "STABLE_MARGIN",
     "closed_loop_radius", "quantised_gains", "fragility", "run_study", "min_bits", "sweep",
     "thesis_rows", "markdown_table", "plot_sweep", "check_bits",
 ]
@@ -78,7 +79,7 @@ OPERATORS = ("delta", "q")
 SCHEMES = ("5.3", "5.4", "5.5")
 MODES = ("coefficients", "all")
 QUANTIZE = ("all", "observer", "mpc")
-LAWS = ("unconstrained", "embedded")
+LAWS = ("unconstrained", "prediction", "embedded")
 DEFAULT_BITS = (4, 8, 12, 16)
 SWEEP_BITS = tuple(range(4, 25))
 #: embedded dual-FGM iterations of the fixed-point MPC move (docs/wordlength.md §QP): the
@@ -117,7 +118,9 @@ class StudyConfig:
     fxpmath-named mode of every store and constant (default ``around``: the spec protocol's
     round(v·2^F)). ``law``: MPC move realisation, ``unconstrained`` (the thesis's closed-form
     optimal solution (5-36)/(5-69) with the constraints by saturation, :func:`unconstrained_law`)
-    or ``embedded`` (dual fast gradient, ``qp_iters`` iterations); float reference and fixed
+    ``prediction`` (the same closed form evaluated the thesis's way, free response first:
+    :func:`prediction_law`) or ``embedded`` (dual fast gradient, ``qp_iters`` iterations);
+    float reference and fixed
     runs use the same realisation, so rmse_vs_float isolates quantisation. ``Ny``: prediction
     horizon, default round(0.2 s / T) (the thesis's window "within 0.2 s the driver's intention
     doesn't change", Ny·T = 0.2 s: Ny = 20 at T = 0.01; with Ny = 20 at T = 0.001 the
@@ -229,6 +232,79 @@ def unconstrained_law(program: Program) -> Program:
     return replace(program, ops=tuple(ops), meta={**program.meta, "qp_law": "unconstrained"})
 
 
+def prediction_matrices(qp: Any, model: DeltaModel, operator: str
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(W_op, K_op, K_e) with u_unc = K_op (W_op p) + K_e p = Ku_p p (first unconstrained move).
+
+    Sample domain (ch5-thm52.md §2.5): y − r = G_u U + C_c p, J = ‖G_u U + C_c p‖² +
+    λ‖D U + E_e p‖², so u = −e₀ᵀ H_s⁻¹ (G_uᵀ C_c p + λ Dᵀ E_e p), H_s = G_uᵀG_u + λDᵀD, and
+    K_s = −e₀ᵀ H_s⁻¹ G_uᵀ acts on the free response. ``q``: W_q = C_c (output samples
+    y(t_{k+j}) − r, entries C A_q^j = O(1)), K_q = K_s. ``delta``: the thesis's δ-derivative
+    free response w = [δ⁰(y − r); δ¹y; …; δ^{Ny}y] (5-19)/(5-44): rows C A_δ^j for x̂,
+    [0; C E_δ; C A_δ E_δ; …] for f̂ (and B_t for τ_a), −e₀ for r, built from powers of A_δ
+    (entries up to ‖A_δ‖^{Ny}), and K_δ = K_s Γ_{Ny} (binomial, entries C(j,i) T^i), since
+    samples = Γ_{Ny} · δ-derivatives (5-46).
+    """
+    pr = qp.pred
+    if pr is None:
+        raise InputError("--law", "the QP carries no sample prediction (prediction law n/a)")
+    Gu, Cc, Ee, D, lam = pr.Gu, pr.Cc, pr.Ee, pr.D, qp.lam
+    Hs = Gu.T @ Gu + lam * D.T @ D
+    e0 = np.zeros((1, Hs.shape[0]))
+    e0[0, 0] = 1.0
+    Ks = -e0 @ np.linalg.solve(Hs, Gu.T)
+    Ke = -e0 @ np.linalg.solve(Hs, lam * D.T @ Ee)
+    if operator == "q":
+        return np.array(Cc, dtype=float), Ks, Ke
+    from mpc_qp.condensed import binomial_matrix
+
+    Ny = qp.Ny
+    Ad, Cd = model.A, model.C
+    Wd = np.zeros_like(Cc, dtype=float)
+    sl = {name: slice(a, b) for name, a, b in qp.p_layout}
+    cols = {"f_hat": model.E, "tau_a": model.Bt}
+    Ap = np.eye(Ad.shape[0])
+    for j in range(Ny + 1):
+        Wd[j, sl["x"]] = (Cd @ Ap)[0]
+        if j >= 1:
+            for name, Bm in cols.items():
+                if name in sl:
+                    Wd[j, sl[name]] = (Cd @ np.linalg.matrix_power(Ad, j - 1) @ Bm)[0]
+        Ap = Ap @ Ad
+    Wd[0, sl["r"]] = -1.0
+    return Wd, Ks @ binomial_matrix(Ny, model.T), Ke
+
+
+def prediction_law(program: Program, model: DeltaModel) -> Program:
+    """``program`` with every QPSolve replaced by the closed-form move computed the thesis's
+    way (:func:`prediction_matrices`, operator of the program) plus saturation::
+
+        w = W_op p;  u1 = clamp(K_op w + K_e p, u_min, u_max);
+        d = clamp(u1 − u_prev, du_min, du_max);  u = u_prev + d
+    """
+    if not any(isinstance(op, QPSolve) for op in program.ops):
+        return program
+    ops: list[Any] = []
+    eye1 = np.eye(1)
+    what = "δ-derivatives" if program.operator == "delta" else "samples"
+    for k, op in enumerate(program.ops):
+        if not isinstance(op, QPSolve):
+            ops.append(op)
+            continue
+        qp = op.qp
+        Wm, Km, Ke = prediction_matrices(qp, model, program.operator)
+        e = np.zeros((1, Wm.shape[1]))
+        e[0, qp.slice_of("u_prev").start] = 1.0
+        w, u1, dd, g = f"qp{k}_w", f"qp{k}_u1", f"qp{k}_d", op.group
+        ops += [Affine(w, ((Wm, op.p),), group=g, label=f"mpc: free response w = W p ({what})"),
+                Affine(u1, ((Km, w), (Ke, op.p)), group=g, label="mpc: u = K w + K_e p"),
+                Clamp(u1, u1, qp.u_min, qp.u_max, group=g, label="mpc: u in [u_min, u_max]"),
+                Affine(dd, ((eye1, u1), (-e, op.p)), group=g, label="mpc: du = u − u_prev"),
+                Clamp(dd, dd, qp.du_min, qp.du_max, group=g, label="mpc: du in [du_min, du_max]"),
+                Affine(op.out, ((e, op.p), (eye1, dd)), group=g, label="mpc: u = u_prev + du")]
+    return replace(program, ops=tuple(ops), meta={**program.meta, "qp_law": "prediction"})
+
+
 def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, *,
                settings: MPCSettings | None = None, law: str = "unconstrained",
                qp_iters: int = DEFAULT_QP_ITERS) -> dict[str, Program]:
@@ -256,6 +332,8 @@ def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, 
         raise InputError("--scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     if law == "unconstrained":
         return {k: unconstrained_law(p) for k, p in progs.items()}
+    if law == "prediction":
+        return {k: prediction_law(p, model) for k, p in progs.items()}
     return {k: expand_qp(p, qp_iters) for k, p in progs.items()}
 
 
@@ -702,8 +780,10 @@ def _settings(cfg: StudyConfig, ctx: _Context) -> dict[str, Any]:
                     "multipliers 0) = max|1 + Tλ(A_cl,δ)|",
              data_word="min(2W, 62)" if cfg.mode == "coefficients" else "W",
              thesis_table=THESIS_TABLE[cfg.scheme],
-             mpc_move=("unconstrained law + saturation" if cfg.law == "unconstrained"
-                       else f"embedded dual FGM, {cfg.qp_iters} iterations"))
+             mpc_move={"unconstrained": "unconstrained law + saturation",
+                       "prediction": "unconstrained law via the free response W p "
+                                     "(thesis form) + saturation",
+                       "embedded": f"embedded dual FGM, {cfg.qp_iters} iterations"}[cfg.law])
     return s
 
 

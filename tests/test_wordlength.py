@@ -268,3 +268,29 @@ def test_bad_formats():
         QFormat(8, 9)  # frac > word
     with pytest.raises(InputError):
         min_bits(CFG, -1.0)
+
+
+def test_prediction_law_matrices_and_delta_dynamic_range(ctx):
+    """Thesis-form law: Γ_Ny W_δ = C_c (samples = Γ · δ-derivatives, 5-46), K W + K_e = Ku_p
+    (the embedded method's unconstrained move) for both operators; ‖W_δ‖ grows like ‖A_δ‖^Ny,
+    so at 16 bits the δ form is not realisable while q is."""
+    from mpc_qp.condensed import binomial_matrix
+    from mpc_qp.solvers import embedded_matrices
+    from sbw_design.wordlength import prediction_matrices
+
+    prog = build_program("delta-mpc", ctx.model, ctx.design["gains"], scheme="5.4",
+                         settings=CFG.mpc_settings)
+    qp = next(op for op in prog.ops if type(op).__name__ == "QPSolve").qp
+    Ku = embedded_matrices(qp, 1).Ku_p
+    Wd, Kd, Ked = prediction_matrices(qp, ctx.model, "delta")
+    Wq, Kq, Keq = prediction_matrices(qp, ctx.model, "q")
+    assert np.allclose(binomial_matrix(qp.Ny, CFG.T) @ Wd, qp.pred.Cc, atol=1e-12)
+    for K, W, Ke in ((Kd, Wd, Ked), (Kq, Wq, Keq)):
+        assert np.allclose(K @ W + Ke, Ku, rtol=0, atol=1e-12 * np.abs(Ku).max())
+    An = np.linalg.norm(ctx.model.A, 2)
+    assert np.abs(Wd).max() > 0.1 * An ** qp.Ny and np.abs(Wq).max() <= 1.0 + 1e-12
+    cfg = replace(CFG, law="prediction", fragility=False)
+    c = prepare(cfg)
+    assert evaluate(c, cfg, "delta", 16)["error"].startswith("not realisable")
+    rq = evaluate(c, cfg, "q", 16)
+    assert rq["error"] is None and rq["rmse_vs_float"] < 0.01
