@@ -14,10 +14,14 @@ Tolerances of the golden comparison (|u_C − u_ref| ≤ atol + rtol·|u_ref|, u
 * ``c-double``: atol = rtol = 1e-9.  Same operations as the reference in IEEE double; only the
   summation order inside a matrix product (and FMA contraction) differs, ~1e-15 relative per op.
 * ``c-float``: atol = 2e-3 V, rtol = 1e-3.  float32 has ε = 1.2e-7; the observer/nominal-model
-  states are recursions x ← x + T·δx with T = 0.01 s that integrate the rounding error over the
-  run, and the dual fast-gradient iterations amplify the perturbation of the QP data by the
-  condition of Gm (measured on the tests' δ-MPC, 40 and 300 iterations: 5.4e-6 V); 2 mV is 0.08 % of
-  the 2.5 V input range, below the actuator's resolution.
+  states are recursions x ← x + T·δx that integrate the rounding error over the run, and the
+  dual fast-gradient iterations amplify the perturbation of the QP data.  Measured max error
+  over 200 golden steps (δ-MPC FTC, sbw2, repaired Theorem 5.2 gains, ``sbw-design codegen``):
+  with the CLI default QP (40 iterations, momentum restart 10) 1.5e-5 V at T = 0.1, 1.6e-6 V at
+  T = 0.01, 2.7e-7 V at T = 0.001; with 300 *plain* FISTA iterations 6e-6 V at T = 0.01 but
+  4e-3 V at T = 0.1 (FISTA far from converged there, its non-monotone iterates amplify the
+  rounding): that combination fails ``make test`` in float; use the restarted schedule.
+  2 mV is 0.08 % of the 2.5 V input range, below the actuator's resolution.
 """
 
 from __future__ import annotations

@@ -20,7 +20,8 @@ All three build the directory's own ``Makefile`` targets (``codegen.build``) in 
   ticks × calib_instructions / calib_ticks.
 
 Each raises :class:`ToolMissing` when its tools are not installed and
-:class:`~codegen.exceptions.ProgramError` when a build or run fails.
+:class:`~codegen.exceptions.ProgramError` when a build or tool run fails; a harness whose golden
+comparison fails still gives its count (``Instructions.passed`` is then False).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class Instructions:
     total: int
     steps: int
     how: str
+    passed: bool = True  # the harness's golden comparison passed during the measured run
 
     @property
     def per_step(self) -> float:
@@ -106,9 +108,10 @@ def _copy(build_dir: str | os.PathLike[str]) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _run(cmd: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProcess[str]:
+def _run(cmd: list[str], cwd: Path, timeout: float,
+         ok: tuple[int, ...] = (0,)) -> subprocess.CompletedProcess[str]:
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-    if r.returncode != 0:
+    if r.returncode not in ok:
         raise ProgramError(f"measure: {' '.join(cmd)} failed ({r.returncode}):\n"
                            f"{r.stdout[-2000:]}{r.stderr[-2000:]}")
     return r
@@ -129,11 +132,13 @@ def callgrind_instructions(build_dir: str | os.PathLike[str], cflags: str = "-O2
         _run(["make", "-s", f"CFLAGS={cflags}", "build/host/test_main"], d, timeout)
         out = d / "callgrind.out"
         r = _run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-                  "--toggle-collect=sbw_ctrl_step", "./build/host/test_main"], d, timeout)
+                  "--toggle-collect=sbw_ctrl_step", "./build/host/test_main"], d, timeout,
+                 ok=(0, 1))
         m = re.search(r"Collected\s*:\s*(\d+)", r.stderr)
         if not m:
             raise ProgramError("measure: no 'Collected' line in callgrind output")
-        return Instructions(int(m.group(1)), _golden_n(d), f"callgrind x86-64 {cflags}")
+        return Instructions(int(m.group(1)), _golden_n(d), f"callgrind x86-64 {cflags}",
+                            r.returncode == 0)
 
 
 def _stack(d: Path) -> int:
@@ -162,7 +167,7 @@ def mcu_size(build_dir: str | os.PathLike[str], timeout: float = 300) -> McuSize
         if not tot:
             raise ProgramError("measure: no TOTALS line from arm-none-eabi-size")
         text, data, bss = (int(v) for v in tot[0].split()[:3])
-        h = _run(["make", "-s", "test-host"], d, timeout)
+        h = _run(["make", "-s", "test-host"], d, timeout, ok=(0, 2))
         m = re.search(r"sizeof\(sbw_ctrl_state\) = (\d+)", h.stdout)
         if not m:
             raise ProgramError("measure: the harness did not print sizeof(sbw_ctrl_state)")
@@ -173,7 +178,8 @@ def qemu_instructions(build_dir: str | os.PathLike[str], timeout: float = 300) -
     """Cortex-M4 instructions of ``sbw_ctrl_step`` under ``qemu -icount shift=0``."""
     _need("make", "arm-none-eabi-gcc", "qemu-system-arm")
     with _copy(build_dir) as d:
-        r = _run(["make", "-s", "mcu-count"], d, timeout)
+        _run(["make", "-s", "build/m4/test_main.elf"], d, timeout)
+        r = _run(["make", "-s", "mcu-count"], d, timeout, ok=(0, 2))  # make: 2 = harness fail
         m = re.search(r"sbw timing: steps (\d+) step_ticks (\d+) calib_ticks (\d+) "
                       r"calib_instructions (\d+)", r.stdout)
         if not m:
@@ -182,4 +188,5 @@ def qemu_instructions(build_dir: str | os.PathLike[str], timeout: float = 300) -
         if cticks <= 0:
             raise ProgramError("measure: calibration loop took 0 ticks")
         return Instructions(round(ticks * cins / cticks), steps,
-                            "qemu-system-arm mps2-an386 -icount shift=0, Thumb-2 -Os")
+                            "qemu-system-arm mps2-an386 -icount shift=0, Thumb-2 -Os",
+                            r.returncode == 0)

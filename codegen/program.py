@@ -662,5 +662,4 @@ def expand_qp(program: Program, iters: int | None = None,
         else:
             ops.append(op)
     return _replace(program, ops=tuple(ops), meta={**program.meta, "qp_expanded": True,
-                                                 "qp_iters": n_it,
-                                                 "qp_restart": restart})
+                                                 "qp_iters": n_it, "qp_restart": restart})
