@@ -3,11 +3,13 @@
 Usage::
 
     python benchmarks/codegen_figures.py [-o reports/codegen-figures.md] [--Ts 0.1,0.01,0.001]
+        [--settings 40/10,300/0]
 
 For every T: a repaired Theorem 5.2 gain file (sbw2) is designed and written, and the δ-MPC FTC
 (scheme 5.4, Ny = 20, Nu = 4) is built exactly as ``sbw-design codegen`` builds it
 (:func:`sbw_design.commands.codegen.expanded_program`) for each QP setting (iterations,
-momentum restart): the CLI default and the previous default (300 plain FISTA iterations).
+momentum restart; ``--settings ITERS/RESTART,...``, restart 0 = plain FISTA): by default the
+CLI default and the previous default (300 plain FISTA iterations).
 Measured with :mod:`codegen.measure`: callgrind instructions inside ``sbw_ctrl_step`` (host,
 -O2), the qemu ``-icount`` count on the Cortex-M4F build (-Os), and the controller objects'
 flash / RAM (state + static + stack).  QP accuracy: max |u_embedded − u_Clarabel| [V] of the
@@ -82,7 +84,7 @@ def _golden_ps(program) -> list[np.ndarray]:
     return out
 
 
-def run(Ts: list[float]) -> str:
+def run(Ts: list[float], settings: tuple[tuple[int, int], ...] = SETTINGS) -> str:
     lines = [
         "# Codegen figures (issue 7, float targets)",
         "",
@@ -107,7 +109,7 @@ def run(Ts: list[float]) -> str:
             qp = next(op.qp for op in raw.ops if isinstance(op, QPSolve))
             box = _box(qp, np.random.default_rng(0), 200)
             gold = _golden_ps(raw)
-            for iters, restart in SETTINGS:
+            for iters, restart in settings:
                 prog = expanded_program(gpath, "delta-mpc", "5.4", None, MPCSettings(), iters,
                                         restart)
                 eb, nb = _accuracy(qp, iters, restart, box)
@@ -142,8 +144,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-o", "--output", type=Path, default=None)
     ap.add_argument("--Ts", default="0.1,0.01,0.001")
+    ap.add_argument("--settings", default=",".join(f"{i}/{r}" for i, r in SETTINGS))
     a = ap.parse_args()
-    text = run([float(t) for t in a.Ts.split(",")])
+    sets = tuple(tuple(int(v) for v in s.split("/")) for s in a.settings.split(","))
+    text = run([float(t) for t in a.Ts.split(",")], sets)  # type: ignore[arg-type]
     if a.output is not None:
         atomic_write_text(a.output, text)
         print(f"wrote {a.output}")

@@ -14,10 +14,19 @@ Two views of the same step (one Program, ARCHITECTURE.md):
   ``seg(env[, sched_k]) -> packed values written by the segment``, generated into one file with
   ``CodeGenerator`` (``casadi_real`` = double | float, ``casadi_int`` = int).  The wrapper
   ``sbw_ctrl.c`` keeps every signal of the program in one array ``env`` (inputs, states,
-  temporaries) inside :c:type:`sbw_ctrl_state`, calls the segments in program order, scatters their
-  results back into ``env``, and runs each Loop as a bounded C ``for`` loop over its body segment
-  (the iteration schedule β_k read from a ``static const`` table).  No heap, no recursion: CasADi's
-  work arrays (``sz_iw``, ``sz_w``, max over the segments) and a result buffer live in the state.
+  temporaries) inside :c:type:`sbw_ctrl_state`, calls the segments in program order, copies
+  their results back into ``env`` and runs each Loop as a bounded C ``for`` loop over its body
+  segment (the iteration schedule β_k read from a ``static const`` table).  No heap, no
+  recursion: CasADi's work arrays (``sz_iw``, ``sz_w``, max over the segments) and a result
+  buffer live in the state.
+
+  Cost (issue 7 targets): a segment returns only its *live* writes (read later, by the next
+  Loop iteration, a state or an output; :func:`segments_of`), the env layout puts a Loop's
+  live writes side by side in their packed order, so one iteration ends with one ``memcpy``
+  (the embedded QP: y and y_old, 2 × nr reals); :func:`_lean` drops CasADi's per-element null
+  tests and its double-precision ``fmax``/``fmin`` calls.  Measured on the δ-MPC FTC (Ny = 20,
+  Nu = 4, nr = 10), c-float, host -O2: ≈ 420 instructions per QP iteration (was ≈ 2 100 with
+  the one-sided 20-row dual, index-table scatter and libm fmax).
 
 C API (``sbw_ctrl.h``; issue 7)::
 
@@ -69,8 +78,9 @@ class Segment:
     """A straight-line run of primitive ops (``iters`` = None) or one Loop body.
 
     ``sched``: (n_sched, iters) schedule table of a Loop body (row j = schedule of the j-th
-    scheduled Affine term in body order); ``writes``: signals the segment writes, in first-write
-    order (the packed output of its CasADi function).
+    scheduled Affine term in body order); ``writes``: the *live* signals the segment writes
+    (read later, by the next iteration, a state or an output), in first-write order (the packed
+    output of its CasADi function).
     """
 
     ops: tuple[Any, ...]
@@ -352,7 +362,8 @@ def _lean(code: str) -> str:
     import re
 
     for old in (_FMAX, _FMIN):
-        if old not in code:
+        head = old.split("{", 1)[0]
+        if head in code and old not in code:
             raise ProgramError("casadi_c: unexpected CasADi fmax/fmin definition "
                                "(CasADi version changed?)")
     code = code.replace(_FMAX, "static casadi_real casadi_fmax(casadi_real x, casadi_real y) "
@@ -498,7 +509,7 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
 """)
     if any(seg.iters is not None for seg in segs):
         parts.append("    int k;\n")
-    parts.append("    (void)i;\n    memset((void *)arg, 0, sizeof arg);\n"
+    parts.append("    (void)i;\n    (void)r;\n    memset((void *)arg, 0, sizeof arg);\n"
                  "    memset((void *)res, 0, sizeof res);\n")
     pos = 0
     for n in ys:
@@ -520,10 +531,11 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
             parts.append(f"    /* segment {k}: {len(seg.ops)} straight-line ops */\n    "
                          + call.format(ind="    "))
         else:
-            ns = max(1, seg.sched.shape[0])
+            ns = seg.sched.shape[0]
+            sched = f"&sbw_sched{k}[k * {ns}]" if ns else f"sbw_sched{k}"  # no schedule: 1 zero
             parts.append(f"    /* segment {k}: loop of {seg.iters} iterations */\n"
                          f"    for (k = 0; k < {seg.iters}; ++k) {{\n"
-                         f"        arg[1] = &sbw_sched{k}[k * {ns}];\n        "
+                         f"        arg[1] = {sched};\n        "
                          + call.format(ind="        ") + "    }\n    arg[1] = 0;\n")
     pos = 0
     for o in program.outputs:

@@ -213,3 +213,31 @@ def test_default_qp_setting_accuracy_vs_clarabel():
         n_active += bool(np.any(qp.A_in @ ref.z - qp.b(p) > -1e-7))
         assert abs(embedded_solve(emb, p) - ref.u) <= 1e-4
     assert n_active >= 10  # constraints really bind in the sample
+
+
+def test_dead_writes_schedule_free_loop_and_no_r_input(tmp_path):
+    """Edge cases of the emitter: a dead temporary, a Loop without schedule whose writes are
+    all dead, no input besides y.  u_k = 2 y_k + u_{k-1} (hand recursion), and the sanitizer
+    build is clean."""
+    from codegen.program import Affine, Assign, Input, Loop, Program, State
+
+    ops = [Affine("junk", ((np.eye(1), "y"),)),
+           Loop((Affine("dead", ((np.eye(1), "y"),)),), 3),
+           Affine("u", ((2 * np.eye(1), "y"), (np.eye(1), "s"))), Assign("s", "u")]
+    prog = Program((Input("y", 1, 1.0),), (State("s", [[0.0]]),), tuple(ops), ("u",), T,
+                   "delta")
+    d = emit_float_c(prog, tmp_path / "e", "c-double", n_vectors=12, seed=4)
+    r = _make(d, "test")
+    assert r.returncode == 0, r.stdout + r.stderr
+    ys = golden_inputs(prog, 12, 4)["y"][:, 0]
+    res = subprocess.run([str(d / "build" / "host" / "test_main"), "-"], capture_output=True,
+                         text=True, input="".join(f"{float(v)!r}\n" for v in ys), timeout=30)
+    assert res.returncode == 0, res.stderr
+    np.testing.assert_allclose([float(v) for v in res.stdout.split()], np.cumsum(2 * ys),
+                               rtol=1e-12, atol=1e-12)
+    assert "junk" not in "".join(s for s in _stored(d))
+
+
+def _stored(d: Path) -> list[str]:
+    """memcpy lines of sbw_ctrl.c (what is stored back into env)."""
+    return [ln for ln in (d / "sbw_ctrl.c").read_text().splitlines() if "memcpy(&s->env" in ln]

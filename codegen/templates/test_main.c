@@ -54,8 +54,8 @@ static unsigned long sbw_calibrate(void)
 static int sbw_rows(FILE *f)
 {
     char line[1024];
-    double v[SBW_NY + SBW_NR];
-    sbw_real y[SBW_NY], r[SBW_NR], u[SBW_NU];
+    double v[SBW_NY + SBW_NR + 2];
+    sbw_real y[SBW_NY], r[SBW_NR + 1], u[SBW_NU]; /* +1: no zero-size array when SBW_NR = 0 */
     int i, n, row = 0;
 
     sbw_ctrl_init(&sbw_state);
@@ -88,7 +88,7 @@ static int sbw_rows(FILE *f)
 
 static int sbw_golden_run(void)
 {
-    sbw_real y[SBW_NY], r[SBW_NR], u[SBW_NU];
+    sbw_real y[SBW_NY], r[SBW_NR + 1], u[SBW_NU]; /* +1: no zero-size array when SBW_NR = 0 */
     double max_err = 0.0;
     int k, i, rc, fails = 0;
 #if defined(__arm__)
