@@ -196,9 +196,10 @@ def test_loop_spectrum_is_nominal_mpc_plus_theorem52_error_dynamics(ctx):
 
 def test_observer_in_fixed_point_delta_beats_q_at_fast_sampling():
     """T = 0.001, observer quantised (rest float64): δ beats q at 10, 12 and 16 bits
-    (q coefficients crowd near 1). At 8 bits it does not under this protocol: T = 0.001 is
-    below the 8-bit LSB 2^-8 of any Q format with frac ≤ word, so T·δx̂ underflows to 0 and the
-    δ observer freezes (counted; loop not δ-stable)."""
+    (q coefficients crowd near 1). 8 bits is no δ-vs-q comparison under this protocol: T = 0.001
+    is below the 8-bit LSB 2^-8 of any Q format with frac ≤ word, so T quantises to 0, every
+    T·δx̂ underflows and the δ observer freezes (counted; the loop is not δ-stable), whatever
+    the RMSE over a given run length says (docs/wordlength.md §4)."""
     cfg = StudyConfig(T=0.001, duration=1.0, quantize="observer", fragility=False)
     c = prepare(cfg)
     for W in (10, 12, 16):
