@@ -20,8 +20,13 @@ N·m), whitespace or comma separated, blank lines and ``#`` comments skipped.  T
 harness (``build/host/test_main IN``) prints the C outputs in the same format.
 
 Default QP settings (``DEFAULT_QP_ITERS`` = 40 iterations, momentum restart every
-``DEFAULT_QP_RESTART`` = 10): measured on the δ-MPC FTC (sbw2, Ny = 20, Nu = 4, T = 0.01 s)
-about 18 000 host instructions per step; see docs and reports for the accuracy at other T.
+``DEFAULT_QP_RESTART`` = 10), measured on the δ-MPC FTC (sbw2, Ny = 20, Nu = 4, repaired
+Theorem 5.2 gains; reports/codegen-figures.md, benchmarks/codegen_figures.py): c-float ≈ 18 300
+host instructions per step (callgrind -O2), ≈ 17 000 on the Cortex-M4 (qemu -icount), 4.6 kB
+flash, 0.8 kB RAM; QP move within 2e-6 V (T = 0.01) and 3e-12 V (T = 0.001) of Clarabel on the
+golden trajectory.  At T = 0.1 s the dual method is slow when the Δu limits bind with large
+multipliers: 40 iterations leave up to 0.4 V there (300 plain FISTA iterations: 1.7e-2 V) --
+give ``--qp-iters`` accordingly.
 
 Exit codes: 2 bad input (names the field), 4 gain file fails verification.
 """
