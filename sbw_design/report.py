@@ -125,6 +125,7 @@ SectionBuilder = Callable[[Context], Section]
 
 def section_builders(quick: bool) -> list[SectionBuilder]:
     """The ordered section list of the default reproduction run."""
+    from sbw_design.report_codegen import section_codegen
     from sbw_design.report_sections import (
         section_closed_loop,
         section_errata,
@@ -139,7 +140,8 @@ def section_builders(quick: bool) -> list[SectionBuilder]:
     )
 
     return [section_plant, section_theorem51, section_theorem52, section_theorem53, section_mpc,
-            section_closed_loop, section_table5_3, section_thesis_tables, section_errata]
+            section_closed_loop, section_table5_3, section_thesis_tables, section_codegen,
+            section_errata]
 
 
 def _checks_table(sections: list[Section]) -> Table:
