@@ -125,6 +125,8 @@ class StudyConfig:
     horizon, default round(0.2 s / T) (the thesis's window "within 0.2 s the driver's intention
     doesn't change", Ny·T = 0.2 s: Ny = 20 at T = 0.01; with Ny = 20 at T = 0.001 the
     unconstrained loop is not stable, ρ ≈ 1.0038); ``Nu``: control horizon (thesis 4).
+    ``split_p``: with the unconstrained law, give each source of the MPC parameter vector p its
+    own Q format (:func:`unconstrained_law`).
     """
 
     plant: str = "sbw2"
@@ -138,6 +140,7 @@ class StudyConfig:
     Ny: int | None = None
     Nu: int = 4
     law: str = "unconstrained"
+    split_p: bool = False
     qp_iters: int = DEFAULT_QP_ITERS
     rounding: str = "around"
     overflow: str = "saturate"
@@ -199,7 +202,16 @@ class StudyConfig:
 # --------------------------------------------------------------------------------------------
 
 
-def unconstrained_law(program: Program) -> Program:
+def _split_terms(M: np.ndarray, p_terms: Sequence[tuple[np.ndarray, str]] | None, p: str
+                 ) -> tuple[tuple[np.ndarray, str], ...]:
+    """M·p as terms on p itself, or (``p_terms`` = the Affine building p) on p's sources."""
+    if p_terms is None:
+        return ((M, p),)
+    out = tuple((M @ P, n) for P, n in p_terms if np.any(M @ P != 0.0))
+    return out or ((M @ p_terms[0][0], p_terms[0][1]),)
+
+
+def unconstrained_law(program: Program, split_p: bool = False) -> Program:
     """``program`` with every QPSolve replaced by the unconstrained optimum's first move plus
     saturation (thesis (5-36)/(5-69) with no active constraint)::
 
@@ -207,14 +219,23 @@ def unconstrained_law(program: Program) -> Program:
         u = u_prev + d
 
     Ku_p = u_z(−H⁻¹F) + u_p from :func:`mpc_qp.solvers.embedded_matrices` (identical to the
-    embedded method's move when its multipliers are 0).
+    embedded method's move when its multipliers are 0). ``split_p``: apply Ku_p to the sources
+    of p (x̂ or x_nom, u_prev, r, f̂, τ_a, each with its own Q format in fixed point) instead of
+    the packed vector p, whose single format is set by its largest entry (τ_a in N·m); the op
+    building p is dropped when nothing else reads it. Same function in exact arithmetic.
     """
     from mpc_qp.solvers import embedded_matrices
 
     if not any(isinstance(op, QPSolve) for op in program.ops):
         return program
+    builders = {op.out: op for op in program.ops if isinstance(op, Affine)}
+    readers: dict[str, int] = {}
+    for f in program.flat():
+        for n in f.op.reads:
+            readers[n] = readers.get(n, 0) + 1
     ops: list[Any] = []
     eye1 = np.eye(1)
+    drop: set[str] = set()
     for k, op in enumerate(program.ops):
         if not isinstance(op, QPSolve):
             ops.append(op)
@@ -223,13 +244,23 @@ def unconstrained_law(program: Program) -> Program:
         Ku = np.asarray(d.Ku_p, dtype=float).reshape(1, -1)
         e = np.zeros((1, Ku.shape[1]))
         e[0, int(d.i_uprev)] = 1.0
+        src = None
+        if split_p and op.p in builders and builders[op.p].bias is None:
+            src = builders[op.p].terms
+            if readers.get(op.p, 0) == 1:  # only the QP reads p
+                drop.add(op.p)
         u1, dd, g = f"qp{k}_u1", f"qp{k}_d", op.group
-        ops += [Affine(u1, ((Ku, op.p),), group=g, label="mpc: u = Ku_p p (unconstrained)"),
+        ops += [Affine(u1, _split_terms(Ku, src, op.p), group=g,
+                       label="mpc: u = Ku_p p (unconstrained)"),
                 Clamp(u1, u1, d.u_min, d.u_max, group=g, label="mpc: u in [u_min, u_max]"),
-                Affine(dd, ((eye1, u1), (-e, op.p)), group=g, label="mpc: du = u − u_prev"),
+                Affine(dd, ((eye1, u1), *_split_terms(-e, src, op.p)), group=g,
+                       label="mpc: du = u − u_prev"),
                 Clamp(dd, dd, d.du_min, d.du_max, group=g, label="mpc: du in [du_min, du_max]"),
-                Affine(op.out, ((e, op.p), (eye1, dd)), group=g, label="mpc: u = u_prev + du")]
-    return replace(program, ops=tuple(ops), meta={**program.meta, "qp_law": "unconstrained"})
+                Affine(op.out, (*_split_terms(e, src, op.p), (eye1, dd)), group=g,
+                       label="mpc: u = u_prev + du")]
+    ops = [op for op in ops if not (isinstance(op, Affine) and op.out in drop)]
+    return replace(program, ops=tuple(ops),
+                   meta={**program.meta, "qp_law": "unconstrained", "split_p": split_p})
 
 
 def prediction_matrices(qp: Any, model: DeltaModel, operator: str
@@ -307,7 +338,7 @@ def prediction_law(program: Program, model: DeltaModel) -> Program:
 
 def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, *,
                settings: MPCSettings | None = None, law: str = "unconstrained",
-               qp_iters: int = DEFAULT_QP_ITERS) -> dict[str, Program]:
+               qp_iters: int = DEFAULT_QP_ITERS, split_p: bool = False) -> dict[str, Program]:
     """The scheme's controller as {"delta": Program, "q": Program}, the QP realised by ``law``
     (:func:`unconstrained_law` or the embedded method, :func:`codegen.program.expand_qp`).
 
@@ -331,7 +362,7 @@ def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, 
     else:
         raise InputError("--scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     if law == "unconstrained":
-        return {k: unconstrained_law(p) for k, p in progs.items()}
+        return {k: unconstrained_law(p, split_p) for k, p in progs.items()}
     if law == "prediction":
         return {k: prediction_law(p, model) for k, p in progs.items()}
     return {k: expand_qp(p, qp_iters) for k, p in progs.items()}
@@ -692,8 +723,14 @@ class Study:
 
 def prepare(cfg: StudyConfig, *, plant: Any = None,
             gains: Mapping[str, np.ndarray] | None = None,
-            settings: MPCSettings | None = None) -> _Context:
-    """Design (unless ``gains``), build both programs and run the float references."""
+            settings: MPCSettings | None = None,
+            lyapunov: Mapping[str, Any] | None = None, decay: float = 0.0,
+            source: str = "given") -> _Context:
+    """Design (unless ``gains``), build both programs and run the float references.
+
+    With ``gains`` (δ-domain, the scheme's theorem), ``lyapunov``/``decay`` are the Lyapunov
+    matrices and decay rate [1/s] the fragility check re-evaluates (e.g. from a gain file's
+    certificate); without them only the error dynamics' δ-stability is checked."""
     from sbw_design.design import DesignOptions, plant_uncertainty, synthesize
     from sbw_design.faults import scenario as make_scenario
     from sbw_design.plant import load_plant
@@ -701,8 +738,9 @@ def prepare(cfg: StudyConfig, *, plant: Any = None,
 
     p = load_plant(cfg.plant) if plant is None else plant
     model = c2delta(p, cfg.T)
-    design: dict[str, Any] = {"lyapunov": None, "decay": 0.0, "uncertainty": None,
-                              "source": "given"}
+    design: dict[str, Any] = {"lyapunov": dict(lyapunov) if lyapunov else None,
+                              "decay": float(decay) if lyapunov else 0.0, "uncertainty": None,
+                              "source": source}
     if gains is None:
         d = synthesize(p, cfg.theorem, "repaired", cfg.T,
                        DesignOptions(decay=default_decay(cfg.T)))
@@ -714,8 +752,7 @@ def prepare(cfg: StudyConfig, *, plant: Any = None,
         design["uncertainty"] = plant_uncertainty(p)
     design["gains"] = {k: np.asarray(v, dtype=float) for k, v in gains.items()}
     progs = build_pair(model, gains, cfg.scheme, settings=settings or cfg.mpc_settings,
-                       law=cfg.law,
-                       qp_iters=cfg.qp_iters)
+                       law=cfg.law, qp_iters=cfg.qp_iters, split_p=cfg.split_p)
     sc = make_scenario(cfg.scenario, cfg.section)
     floats, ranges = {}, {}
     for op, prog in progs.items():

@@ -295,3 +295,16 @@ def test_prediction_law_matrices_and_delta_dynamic_range(ctx):
     assert evaluate(c, cfg, "delta", 16)["error"].startswith("not realisable")
     rq = evaluate(c, cfg, "q", 16)
     assert rq["error"] is None and rq["rmse_vs_float"] < 0.01
+
+
+def test_split_p_is_the_same_law_with_per_source_formats(ctx):
+    """--split-p: Ku_p applied to p's sources; float run identical, p no longer a signal, and
+    at 8 bits the sources keep their own formats (r finer than p's τ_a-set format)."""
+    cfg = replace(CFG, split_p=True, fragility=False)
+    c = prepare(cfg, gains=ctx.design["gains"])
+    for op in ("delta", "q"):
+        assert "p" not in c.programs[op].signals and "p" in ctx.programs[op].signals
+        assert np.max(np.abs(c.floats[op].u - ctx.floats[op].u)) < 1e-10
+    _, packed = fixed_adapter(ctx.programs["q"], fixed_config(8), ctx.ranges["q"])
+    _, split = fixed_adapter(c.programs["q"], fixed_config(8), c.ranges["q"])
+    assert packed.formats["p"].frac < split.formats["r"].frac

@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from sbw_design.errors import InputError
+from sbw_design.gainfile import read_gainfile
 from sbw_design.io import atomic_write_text
 from sbw_design.wordlength import (
     DEFAULT_QP_ITERS,
@@ -61,6 +62,9 @@ def wordlength(
     scheme: Annotated[str, typer.Option(
         "--scheme", help="5.3 (Thm 5.1, Table 5-1), 5.4 (Thm 5.2 + FTC, Table 5-2) or 5.5 "
                          "(Thm 5.3, Table 5-4).")] = "5.4",
+    gains: Annotated[Path | None, typer.Option(
+        "--gains", help="Gain file of the scheme's theorem at --T (default: design with the "
+                        "repaired LMIs).")] = None,
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the scheme's section (default f3, gradual loss of "
                            "effectiveness; the thesis does not say).")] = "f3",
@@ -73,6 +77,9 @@ def wordlength(
     law: Annotated[str, typer.Option(
         "--law", help="MPC move: unconstrained (thesis closed form + saturation) or embedded "
                       "(dual fast gradient, --qp-iters).")] = "unconstrained",
+    split_p: Annotated[bool, typer.Option(
+        "--split-p", help="Unconstrained law on the sources of p (x, u_prev, r, τ_a), each with "
+                          "its own Q format, instead of the packed p.")] = False,
     qp_iters: Annotated[int, typer.Option(
         "--qp-iters", help="Embedded QP iterations (with --law embedded).")] = DEFAULT_QP_ITERS,
     rounding: Annotated[str, typer.Option(
@@ -94,14 +101,27 @@ def wordlength(
     """Run the same controller in δ and q form in float64 and at each word length."""
     cfg = StudyConfig(plant=plant, T=T, bits=_parse_bits(bits), scheme=scheme,
                       scenario=scenario, mode=mode, quantize=quantize, duration=duration,
-                      law=law, qp_iters=qp_iters, rounding=rounding, overflow=overflow,
-                      fragility=not no_fragility)
+                      law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
+                      overflow=overflow, fragility=not no_fragility)
     if find_min and not (math.isfinite(tol) and tol > 0):
         raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
     if plot is not None and Path(plot).suffix.lower() not in (".png", ".pdf", ".svg"):
         raise InputError("--plot", f"suffix must be .png, .pdf or .svg, got {plot}")
     t0 = time.perf_counter()
-    ctx = prepare(cfg)
+    kw: dict[str, Any] = {}
+    if gains is not None:
+        gf = read_gainfile(gains)
+        if gf.theorem != cfg.theorem:
+            raise InputError("--gains", f"scheme {cfg.scheme} needs Theorem {cfg.theorem} gains, "
+                                        f"the file has Theorem {gf.theorem}")
+        if abs(gf.T - cfg.T) > 1e-12 * cfg.T:
+            raise InputError("--gains", f"designed for T = {gf.T}, but --T is {cfg.T}")
+        rec = dict(gf.certificate or {})
+        lyap = rec.get("lyapunov") or None
+        kw = {"gains": dict(gf.gains), "lyapunov": lyap,
+              "decay": float((rec.get("settings") or {}).get("decay", 0.0)),
+              "source": f"gain file {gains}"}
+    ctx = prepare(cfg, **kw)
     t_prep = time.perf_counter() - t0
     study = run_study(cfg, ctx=ctx)
     study.timings.update(prepare=t_prep, total=time.perf_counter() - t0)
