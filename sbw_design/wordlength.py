@@ -8,8 +8,10 @@ Protocol (spec ch5-thm52.md §5.4; choices where the thesis is silent are docume
    nominal δ-MPC; ``5.5``: the same structure with the Theorem 5.3 gains, minimax QP = nominal QP
    because only the input is constrained) once with δ coefficients (A_δ, B_δ, L, …, δ⁻¹ as
    ``x ← x + T·δx``) and once with q coefficients (A_q = I + T A_δ, L_q = T L, …), the same
-   gains for both; the QP is replaced by the embedded dual fast-gradient method with
-   ``qp_iters`` iterations (:func:`codegen.program.expand_qp`).
+   gains for both; the QP is realised as the closed-form unconstrained move plus saturation
+   (default, :func:`unconstrained_law`), the same move evaluated the thesis's way through the
+   free response (:func:`prediction_law`), or the embedded dual fast-gradient method
+   (:func:`codegen.program.expand_qp`).
 2. Float reference: each program runs in float64 on the closed loop (plant, vehicle, fault in
    float64, :func:`sbw_design.closedloop.simulate_loop`), recording the range of every signal.
 3. Fixed point: for each word length W the program is planned with :func:`codegen.fixed.plan_fixed`
@@ -72,7 +74,7 @@ __all__ = [
     "fixed_config", "float_reference", "fixed_adapter", "closed_loop_matrix", "LAWS",
     "unconstrained_law", "prediction_law", "prediction_matrices", "STABLE_MARGIN",
     "closed_loop_radius", "quantised_gains", "fragility", "run_study", "min_bits", "sweep",
-    "thesis_rows", "markdown_table", "plot_sweep", "check_bits",
+    "thesis_rows", "markdown_table", "plot_sweep", "check_bits", "prepare", "evaluate",
 ]
 
 OPERATORS = ("delta", "q")
@@ -82,8 +84,8 @@ QUANTIZE = ("all", "observer", "mpc")
 LAWS = ("unconstrained", "prediction", "embedded")
 DEFAULT_BITS = (4, 8, 12, 16)
 SWEEP_BITS = tuple(range(4, 25))
-#: embedded dual-FGM iterations of the fixed-point MPC move (docs/wordlength.md §QP): the
-#: float reference runs the same 30-iteration method, so rmse_vs_float isolates quantisation.
+#: embedded dual-FGM iterations with ``law="embedded"`` (docs/wordlength.md §2): the float
+#: reference runs the same 30-iteration method, so rmse_vs_float isolates quantisation.
 DEFAULT_QP_ITERS = 30
 THESIS_TABLE = {"5.3": "5-1", "5.4": "5-2", "5.5": "5-4"}
 #: δ-margin 1 − ρ below which a loop counts as not δ-stable (a mode on the unit circle to
@@ -979,8 +981,3 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], path: str | Path, *,
     fig.savefig(buf, format=suffix, dpi=110)
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
-
-
-def with_bits(cfg: StudyConfig, bits: Sequence[int]) -> StudyConfig:
-    """``cfg`` with other word lengths."""
-    return replace(cfg, bits=tuple(bits))
