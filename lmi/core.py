@@ -282,7 +282,7 @@ def solve(problem: cp.Problem, solver: str, what: str, margin: float) -> SolverI
     spec = solver_spec(solver)
     t0 = time.perf_counter()
     try:
-        problem.solve(solver=spec.name, **spec.options)
+        problem.solve(solver=spec.name, warm_start=False, **spec.options)
     except cp.error.SolverError as exc:
         raise SolverFailed(what, "solver_error", spec.name, str(exc)) from exc
     wall = time.perf_counter() - t0
@@ -301,6 +301,33 @@ def solve(problem: cp.Problem, solver: str, what: str, margin: float) -> SolverI
     if status == cp.INFEASIBLE:
         raise Infeasible(what, status, spec.name)
     raise SolverFailed(what, status, spec.name)
+
+
+def solve_strict(M: cp.Expression, constraints: Sequence[cp.Constraint], box: Sequence[Any],
+                 solver: str, what: str, margin: float, bound: float = 1e3) -> SolverInfo:
+    """Decide ``M ⪯ −margin·I`` by minimising s = λ_max(M) (a well-posed optimisation).
+
+    Pure feasibility problems whose infeasibility is only ``margin`` deep (a printed LMI with a
+    zero diagonal block) are near-degenerate for interior-point solvers: Clarabel then ends
+    with a numerical error instead of a certificate. Here the solver minimises s subject to
+    ``M ⪯ sI``, ``constraints`` and ``‖V‖ ≤ bound`` for every V in ``box`` (spectral norm for
+    symmetric V, Frobenius otherwise; makes the minimum attained). If s* ≥ −margin no point
+    (in the box) satisfies the strict LMI: :class:`Infeasible` (status ``"min_lambda_max"``).
+    Otherwise the variables hold a point with M ⪯ s*I ≺ −margin·I.
+    """
+    sv = cp.Variable(name="lambda_max")
+    cons = [M << sv * np.eye(M.shape[0]), *constraints]
+    for V in box:
+        if V.is_symmetric():
+            cons.append(V << bound * np.eye(V.shape[0]))
+        else:
+            cons.append(cp.norm(V, "fro") <= bound)
+    info = solve(cp.Problem(cp.Minimize(sv), cons), solver, what, margin)
+    s_opt = float(sv.value)
+    if s_opt >= -margin:
+        raise Infeasible(f"{what}: min λ_max = {s_opt:.3g} ≥ −margin {margin:g} (variables "
+                         f"bounded by {bound:g})", "min_lambda_max", info.solver)
+    return info
 
 
 # --------------------------------------------------------------------------- numpy helpers

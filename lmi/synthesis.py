@@ -23,8 +23,22 @@ product is parameter × variable):
 
 Normalisation and objective (for unique, well-conditioned gains): I ⪯ X ⪯ tI, I ⪯ P ⪯ tI,
 minimise ‖Y‖_F + μt (resp. ‖Z‖_F + μt, ‖Z_q‖_F/T + μt), μ = :data:`COND_WEIGHT`.
-The strictness margin is ``Σ ⪯ −margin·I``. The problem is solved in balanced coordinates
-(:func:`balancing`).
+
+Numerical scaling (δ operator; neither changes the feasible set nor the minimiser, so the gains
+are those of the formulas above in exact arithmetic):
+
+1. *Balanced states* (:func:`balancing`): x = diag(s)x̃, a diagonal congruence.
+2. *Time scale* ω = ‖Ã‖₂ (1/s, :func:`time_scale`): the LMIs are written for Â = Ã/ω,
+   B̂ = B̃/ω, T̂ = ωT, α̂ = α/ω (dimensionless), i.e. the congruence diag(I/√ω, I[, √ω^{±1}I]).
+   Unscaled, sbw6 (ω ≈ 280 at T = 1e-4) puts entries ~ω·λ_max(P) on the (1,1) block next to
+   a margin of 1e-6 on the solution's scale, and Clarabel's relative tolerances then end
+   "optimal_inaccurate" (or "optimal" at a point that fails the numpy re-check). In scaled form
+   K = YX⁻¹ is unchanged, L_a = ω·P⁻¹Ẑ, ε_K = ε̂_K/ω, ε_o = ωε̂_o; the observer objective is
+   divided by ω (‖Ẑ‖_F + (μ/ω)t), which has the same minimiser.
+
+The strictness margin is ``Σ̂ ⪯ −margin·I`` on the scaled matrix (⇔ Σ ⪯ −margin·diag(ωI, I, …)
+in the original one). CVXPY's warm start is off (:func:`lmi.core.solve`): its Clarabel data
+update would keep the equilibration of the previous T.
 """
 
 from __future__ import annotations
@@ -33,7 +47,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.linalg
 
-from lmi.core import SYM, SolverInfo, block_matrix, negdef, solve, strict_margin
+from lmi.core import SYM, SolverInfo, block_matrix, solve, strict_margin
 
 OPERATORS = ("delta", "shift")
 
@@ -67,6 +81,54 @@ def balancing(A: np.ndarray) -> np.ndarray:
     return np.asarray(scale, dtype=float)
 
 
+def _coords(W: np.ndarray | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+    if W is None:
+        return np.eye(n), np.eye(n)
+    W = np.asarray(W, dtype=float)
+    if W.shape != (n, n):
+        raise ValueError(f"coords must be {n}×{n}, got {W.shape}")
+    return W, np.linalg.inv(W)
+
+
+def primal_coords(P: np.ndarray) -> np.ndarray:
+    """W with WᵀPW = I (P ≻ 0 a primal Lyapunov matrix, e.g. a nominal observer's P_o).
+
+    In the coordinates e = W ẽ that Lyapunov matrix is the identity (W = L⁻ᵀ, P = LLᵀ).
+    """
+    Lc = np.linalg.cholesky(0.5 * (P + P.T))
+    return np.linalg.inv(Lc).T
+
+
+def dual_coords(X: np.ndarray) -> np.ndarray:
+    """W with W⁻¹XW⁻ᵀ = I (X = P⁻¹ ≻ 0 of the dual state-feedback LMI): W = chol(X)."""
+    return np.linalg.cholesky(0.5 * (X + X.T))
+
+
+def _split(D: np.ndarray, E: np.ndarray) -> float:
+    """c with ‖D/c‖_F = ‖cE‖_F: rescales the factors of ΔA = DFE without changing ΔA.
+
+    The Lemma-5.4 multiplier ε then is O(‖P‖) instead of ~‖D‖/‖E‖ (sbw6: 1e-3), which
+    keeps the ε row of the robust LMI on the scale of the others.
+    """
+    nd, ne = float(np.linalg.norm(D)), float(np.linalg.norm(E))
+    return float(np.sqrt(nd / ne)) if nd > 0 and ne > 0 else 1.0
+
+
+def _negdef_scaled(M: cp.Expression, margin: float, t: cp.Variable) -> cp.Constraint:
+    """M ⪯ −margin·t·I: the strictness margin on the scale t = λ_max bound of X (or P).
+
+    The solver's residuals are relative to the size of its variables (~t), so a fixed margin
+    is unreachable once cond(P) is large (sbw6 at α = 30: t ≈ 7e4, absolute residual ~1e-3 ≫
+    1e-6). Since t ≥ 1 this is at least as strict as M ⪯ −margin·I.
+    """
+    return M << -margin * t * np.eye(M.shape[0])
+
+
+def time_scale(A_bal: np.ndarray) -> float:
+    """ω = ‖Ã‖₂ (1/s), the time scale the δ LMIs are normalised by (floor 1e-6)."""
+    return float(max(np.linalg.norm(np.asarray(A_bal, dtype=float), 2), 1e-6))
+
+
 class StateFeedbackProblem:
     """Compiled δ (or shift) state-feedback LMI for sizes (n, m); see module docstring.
 
@@ -91,9 +153,10 @@ class StateFeedbackProblem:
         if operator == "delta":
             self.p_sA = cp.Parameter((n, n), name="sqrtT_A")
             self.p_sB = cp.Parameter((n, m), name="sqrtT_B")
-            S = self.p_A @ X - self.p_B @ Y
-            sS = self.p_sA @ X - self.p_sB @ Y
-            d11 = S + S.T + self.decay * X
+            self.p_alpha = cp.Parameter(nonneg=True, name="alpha_hat")
+            S = self.p_A @ X - self.p_B @ Y  # p_A = Â = Ã/ω, p_B = B̂ = B̃/ω
+            sS = self.p_sA @ X - self.p_sB @ Y  # √T̂ Ŝ, T̂ = ωT
+            d11 = S + S.T + self.p_alpha * X
             if self.robust:
                 self.M1 = np.atleast_2d(np.asarray(robust_M1, dtype=float))
                 r = self.M1.shape[0]
@@ -117,42 +180,58 @@ class StateFeedbackProblem:
             Sq = self.p_A @ X - self.p_B @ Y  # here p_A = A_q, p_B = B_q
             M = block_matrix([[-self.p_c * X, Sq], [SYM, -X]], name="shift state-feedback LMI")
         t = cp.Variable(nonneg=True, name="t_X")
-        cons = [negdef(M, self.margin), X >> np.eye(n), X << t * np.eye(n)]
+        cons = [_negdef_scaled(M, self.margin, t), X >> np.eye(n), X << t * np.eye(n)]
         self.M = M
         self.problem = cp.Problem(cp.Minimize(cp.norm(Y, "fro") + COND_WEIGHT * t), cons)
 
     def solve(self, A: np.ndarray, B: np.ndarray, T: float,
-              robust_D: np.ndarray | None = None) -> tuple[np.ndarray, dict, SolverInfo]:
-        """Solve for the δ-model (A, B) at T; returns K, {"X", ["eps_K"]}, SolverInfo."""
+              robust_D: np.ndarray | None = None, coords: np.ndarray | None = None
+              ) -> tuple[np.ndarray, dict, SolverInfo]:
+        """Solve for the δ-model (A, B) at T; returns K, {"X", ["eps_K"]}, SolverInfo.
+
+        ``coords`` (n×n, invertible) solves in the coordinates x = W x̃ instead of balanced ones; see
+        :func:`dual_coords`. The returned K, X are in the original coordinates.
+        """
         _check_decay(self.decay, T)
-        s = balancing(A)  # x = S x̃, S = diag(s): Ã = S⁻¹AS, B̃ = S⁻¹B
-        A = np.asarray(A, dtype=float) * (1.0 / s)[:, None] * s[None, :]
-        B = np.asarray(B, dtype=float) / s[:, None]
+        W, Wi = _coords(coords, self.n)
+        A = Wi @ np.asarray(A, dtype=float) @ W
+        B = Wi @ np.asarray(B, dtype=float)
+        # x = S x̃, S = diag(s): Ã = S⁻¹AS, B̃ = S⁻¹B (not on top of given coordinates)
+        s = balancing(A) if coords is None else np.ones(self.n)
+        A = A * (1.0 / s)[:, None] * s[None, :]
+        B = B / s[:, None]
+        w, c = 1.0, 1.0
         if self.operator == "delta":
-            sT = np.sqrt(T)
+            w = time_scale(A)  # Â = Ã/ω, B̂ = B̃/ω, T̂ = ωT, α̂ = α/ω; K unchanged
+            A, B = A / w, B / w
+            sT = np.sqrt(T * w)
             self.p_A.value, self.p_B.value = A, B
             self.p_sA.value, self.p_sB.value = sT * A, sT * B
+            self.p_alpha.value = self.decay / w
             if self.robust:
                 if robust_D is None:
                     raise ValueError("robust problem: pass robust_D = −B_δ E1")
-                D = np.asarray(robust_D, dtype=float) / s[:, None]
+                D = (Wi @ np.asarray(robust_D, dtype=float)) / s[:, None] / w  # D̂ = D̃/ω
+                M1 = (self.M1 @ W) * s[None, :]
+                c = _split(D, M1)  # DFM1 = (D/c)F(cM1): balanced factors, ε̂ ~ O(1)
+                D, M1 = D / c, c * M1
                 DDt = D @ D.T
                 self.p_DDt.value = 0.5 * (DDt + DDt.T)
-                self.p_M1.value = self.M1 * s[None, :]
-                self.p_sM1.value = sT * self.M1 * s[None, :]
+                self.p_M1.value = M1
+                self.p_sM1.value = sT * M1
         else:
             self.p_A.value = np.eye(self.n) + T * A
             self.p_B.value = T * B
             self.p_c.value = 1.0 - self.decay * T
-        info = solve(self.problem, self.solver, f"state-feedback LMI ({self.operator})",
-                     self.margin)
+        what = f"{'robust ' if self.robust else ''}state-feedback LMI ({self.operator})"
+        info = solve(self.problem, self.solver, what, self.margin)
         Xt = np.asarray(self.X.value)
         Kt = np.linalg.solve(Xt.T, np.asarray(self.Y.value).T).T  # K̃ = Y X̃⁻¹
-        K = Kt / s[None, :]  # K = K̃ S⁻¹
-        X = s[:, None] * Xt * s[None, :]  # X = S X̃ S
+        K = (Kt / s[None, :]) @ Wi  # K = K̃ S⁻¹ W⁻¹
+        X = W @ (s[:, None] * Xt * s[None, :]) @ W.T  # X = W S X̃ S Wᵀ
         extra = {"X": 0.5 * (X + X.T)}
         if self.eps is not None:
-            extra["eps_K"] = float(self.eps.value)
+            extra["eps_K"] = float(self.eps.value) / (w * c * c)  # ε_K = ε̂_K/(ωc²)
         return K, extra, info
 
 
@@ -174,21 +253,26 @@ class ObserverProblem:
         Co = self.p_C
         P = cp.Variable((k, k), symmetric=True, name="P_o")
         Z = cp.Variable((k, p), name="Z")
+        t = cp.Variable(nonneg=True, name="t_P")
         self.P, self.Z = P, Z
         self.p_A = cp.Parameter((k, k), name="A_o")
         self.eps = None
+        extra_cons: list[cp.Constraint] = []
         if operator == "delta":
             self.p_sA = cp.Parameter((k, k), name="sqrtT_A_o")
             self.p_sC = cp.Parameter((p, k), name="sqrtT_C_o")
-            S = P @ self.p_A - Z @ Co
-            sS = P @ self.p_sA - Z @ self.p_sC
-            d11 = S + S.T + self.decay * P
+            self.p_alpha = cp.Parameter(nonneg=True, name="alpha_hat")
+            self.p_tw = cp.Parameter(nonneg=True, name="mu_over_omega")
+            S = P @ self.p_A - Z @ Co  # p_A = Â_o = Ã_o/ω, Z = Ẑ = P L̃_a/ω
+            sS = P @ self.p_sA - Z @ self.p_sC  # √T̂ Ŝ, T̂ = ωT
+            d11 = S + S.T + self.p_alpha * P
             if robust is not None:
                 self.Do = np.atleast_2d(np.asarray(robust[0], dtype=float))
                 self.Eo = np.atleast_2d(np.asarray(robust[1], dtype=float))
                 r = self.Do.shape[1]
-                self.eps = cp.Variable(nonneg=True, name="eps_o")
-                self.p_DoT = cp.Parameter((r, k), name="DoT")
+                self.eps = cp.Variable(nonneg=True, name="eps_o")  # ε̂_o = ε_o/ω
+                self.p_w = cp.Parameter(nonneg=True, name="omega")
+                self.p_DoT = cp.Parameter((r, k), name="DoT")  # D̂_oᵀ = D̃_oᵀ/ω
                 self.p_sDoT = cp.Parameter((r, k), name="sqrtT_DoT")
                 self.p_EtE = cp.Parameter((k, k), PSD=True, name="EoT_Eo")
                 V1 = -(self.p_DoT @ P)
@@ -198,9 +282,12 @@ class ObserverProblem:
                     [SYM, -P, V2.T],
                     [SYM, SYM, -self.eps * np.eye(r)],
                 ], name="observer LMI (robust)")
+                # ε_o ≤ t keeps the multiplier on the scale of P (attained optimum)
+                extra_cons.append(self.p_w * self.eps <= t)
             else:
                 M = block_matrix([[d11, sS.T], [SYM, -P]], name="observer LMI")
-            obj = cp.norm(Z, "fro")
+            # (‖Z‖_F + μt)/ω with Z = ωẐ: same minimiser
+            obj = cp.norm(Z, "fro") + self.p_tw * t
         else:
             if robust is not None:
                 raise ValueError("robust observer LMI is implemented for operator='delta'")
@@ -208,29 +295,43 @@ class ObserverProblem:
             self.p_invT = cp.Parameter(nonneg=True, name="invT")
             Sq = P @ self.p_A - Z @ Co  # p_A = A_q,o ; Z = Z_q = P L_q
             M = block_matrix([[-self.p_c * P, Sq.T], [SYM, -P]], name="shift observer LMI")
-            obj = self.p_invT * cp.norm(Z, "fro")
+            obj = self.p_invT * cp.norm(Z, "fro") + COND_WEIGHT * t
         self.M = M
-        t = cp.Variable(nonneg=True, name="t_P")
-        cons = [negdef(M, self.margin), P >> np.eye(k), P << t * np.eye(k)]
-        if self.eps is not None:
-            cons.append(self.eps <= t)  # keeps the multiplier on the scale of P (attained optimum)
-        self.problem = cp.Problem(cp.Minimize(obj + COND_WEIGHT * t), cons)
+        cons = [_negdef_scaled(M, self.margin, t), P >> np.eye(k), P << t * np.eye(k),
+                *extra_cons]
+        self.problem = cp.Problem(cp.Minimize(obj), cons)
 
-    def solve(self, A_o: np.ndarray, T: float) -> tuple[np.ndarray, dict, SolverInfo]:
-        """Solve for A_o at T; returns the δ-domain gain L_a, {"P_o", ["eps_o"]}, SolverInfo."""
+    def solve(self, A_o: np.ndarray, T: float, coords: np.ndarray | None = None
+              ) -> tuple[np.ndarray, dict, SolverInfo]:
+        """Solve for A_o at T; returns the δ-domain gain L_a, {"P_o", ["eps_o"]}, SolverInfo.
+
+        ``coords`` (k×k, invertible) solves in the coordinates e = W ẽ instead of balanced ones; see
+        :func:`primal_coords`. The returned L_a, P_o are in the original coordinates.
+        """
         _check_decay(self.decay, T)
-        s = balancing(A_o)  # e = S ẽ: Ã_o = S⁻¹A_oS, C̃_o = C_oS, L_a = S L̃_a, P = S⁻¹P̃S⁻¹
-        A_o = np.asarray(A_o, dtype=float) * (1.0 / s)[:, None] * s[None, :]
-        Co = self.Co * s[None, :]
+        W, Wi = _coords(coords, self.k)
+        A_o = Wi @ np.asarray(A_o, dtype=float) @ W
+        # e = S ẽ: Ã_o = S⁻¹A_oS, C̃_o = C_oS, L_a = S L̃_a, P = S⁻¹P̃S⁻¹ (not on top of coords)
+        s = balancing(A_o) if coords is None else np.ones(self.k)
+        A_o = A_o * (1.0 / s)[:, None] * s[None, :]
+        Co = (self.Co @ W) * s[None, :]
         self.p_C.value = Co
+        w, c = 1.0, 1.0
         if self.operator == "delta":
-            sT = np.sqrt(T)
+            w = time_scale(A_o)  # Â_o = Ã_o/ω, T̂ = ωT, α̂ = α/ω, L̃_a = ω P̃⁻¹Ẑ
+            A_o = A_o / w
+            sT = np.sqrt(T * w)
             self.p_A.value = A_o
             self.p_sA.value = sT * A_o
             self.p_sC.value = sT * Co
+            self.p_alpha.value = self.decay / w
+            self.p_tw.value = COND_WEIGHT / w
             if self.eps is not None:
-                Do = self.Do / s[:, None]
-                Eo = self.Eo * s[None, :]
+                Do = (Wi @ self.Do) / s[:, None] / w
+                Eo = (self.Eo @ W) * s[None, :]
+                c = _split(Do, Eo)  # D_oFE_o = (D_o/c)F(cE_o): balanced factors
+                Do, Eo = Do / c, c * Eo
+                self.p_w.value = w * c * c  # ε_o = ωc²ε̂_o
                 self.p_DoT.value = Do.T
                 self.p_sDoT.value = sT * Do.T
                 EtE = Eo.T @ Eo
@@ -239,14 +340,15 @@ class ObserverProblem:
             self.p_A.value = np.eye(self.k) + T * A_o
             self.p_c.value = 1.0 - self.decay * T
             self.p_invT.value = 1.0 / T
-        info = solve(self.problem, self.solver, f"observer LMI ({self.operator})", self.margin)
+        what = f"{'robust ' if self.eps is not None else ''}observer LMI ({self.operator})"
+        info = solve(self.problem, self.solver, what, self.margin)
         Pt = np.asarray(self.P.value)
         Pt = 0.5 * (Pt + Pt.T)
-        La = s[:, None] * np.linalg.solve(Pt, np.asarray(self.Z.value))
+        La = W @ ((w * s)[:, None] * np.linalg.solve(Pt, np.asarray(self.Z.value)))
         if self.operator == "shift":
             La = La / T
-        P = Pt / s[:, None] / s[None, :]
+        P = Wi.T @ (Pt / s[:, None] / s[None, :]) @ Wi
         extra = {"P_o": 0.5 * (P + P.T)}
         if self.eps is not None:
-            extra["eps_o"] = float(self.eps.value)
+            extra["eps_o"] = float(self.eps.value) * w * c * c  # ε_o = ωc²ε̂_o
         return La, extra, info

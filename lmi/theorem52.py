@@ -19,7 +19,7 @@ import cvxpy as cp
 import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem52
-from lmi.core import SYM, Design, SolverInfo, block_matrix, negdef, posdef, solve, strict_margin
+from lmi.core import SYM, Design, SolverInfo, block_matrix, posdef, solve_strict, strict_margin
 from lmi.exceptions import InfeasibleByConstruction
 from lmi.synthesis import ObserverProblem, StateFeedbackProblem
 
@@ -119,8 +119,8 @@ def printed(Ad, Bd, Cd, Ed, T, *, K=None, tau24: float = 1.0, check_structure: b
         for j in range(i):
             rows[i][j] = SYM
     Sigma = block_matrix(rows, name="(5-76) as printed")
-    cons = [negdef(Sigma, mg)] + [posdef(V, mg) for V in (X, P2, P3, P4)]
-    info = solve(cp.Problem(cp.Minimize(0), cons), solver, "Theorem 5.2 printed LMI (5-76)", mg)
+    info = solve_strict(Sigma, [posdef(V, mg) for V in (X, P2, P3, P4)],
+                        (X, P2, P3, P4, Lb, Gb), solver, "Theorem 5.2 printed LMI (5-76)", mg)
     P2v, P3v = P2.value, P3.value
     L = np.linalg.solve(P2v, Lb.value.T)
     G = np.linalg.solve(P3v, Gb.value.T)

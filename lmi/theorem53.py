@@ -15,9 +15,9 @@ import cvxpy as cp
 import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem53
-from lmi.core import SYM, Design, block_matrix, negdef, posdef, solve, strict_margin
+from lmi.core import SYM, Design, block_matrix, posdef, solve_strict, strict_margin
 from lmi.exceptions import InfeasibleByConstruction
-from lmi.synthesis import ObserverProblem, StateFeedbackProblem
+from lmi.synthesis import ObserverProblem, StateFeedbackProblem, dual_coords, primal_coords
 from lmi.theorem52 import _arrays
 from lmi.uncertainty import Uncertainty
 
@@ -51,8 +51,10 @@ def printed(Ad, Bd, Cd, Ed, T, *, K=None, uncertainty: Uncertainty | None = None
     principal sub-matrix of Σ on slots 2–6 of Σ(1,1) (e_s, e_f and the three −TX, −TP₂, −TP₃
     Schur slots, derived entries of spec §3.4, K and ε₁…ε₃ fixed so it is an LMI in
     X, P₂, P₃, L̄, H̃): Σ ≺ 0 implies every principal sub-matrix ≺ 0, so infeasibility of this
-    LMI proves infeasibility of (5-96). Expected outcome :class:`~lmi.exceptions.Infeasible`
-    (or :class:`~lmi.exceptions.SolverFailed`); it never returns a certified design.
+    LMI proves infeasibility of (5-96). The solver minimises λ_max of that sub-matrix over
+    bounded variables (:func:`lmi.core.solve_strict`); expected outcome
+    :class:`~lmi.exceptions.Infeasible` with min λ_max ≥ 0 (the e_f slot is 0); it never
+    returns a certified design.
     """
     Ad, Bd, Cd = _arrays(Ad, Bd, Cd, Ed)
     if check_structure:
@@ -74,17 +76,19 @@ def printed(Ad, Bd, Cd, Ed, T, *, K=None, uncertainty: Uncertainty | None = None
     Ht = cp.Variable((p, q), name="H_tilde")
     unc = Pi * (u.M1.T @ u.M1 + C.T @ u.M2.T @ u.M2 @ C + C.T @ u.M3.T @ u.M3 @ C)
     O22 = A.T @ P2 + P2 @ A - C.T @ Lb - Lb.T @ C + unc
+    # Written after the congruence diag(I, I, T^-½I, T^-½I, T^-½I) (the −TX, −TP₂, −TP₃ slots
+    # become −X, −P₂, −P₃ and their borders √T·(…)): the same inequality, better scaled.
+    sT = np.sqrt(T)
     M = block_matrix([
-        [O22, -C.T @ Ht + P2 @ B, -T * (K.T @ B.T), T * (A.T @ P2) - T * (C.T @ Lb),
-         -T * (C.T @ Ht)],
-        [SYM, np.zeros((q, q)), -T * B.T, T * (B.T @ P2), np.zeros((q, q))],
-        [SYM, SYM, -T * X, 0, 0],
-        [SYM, SYM, SYM, -T * P2, 0],
-        [SYM, SYM, SYM, SYM, -T * P3],
+        [O22, -C.T @ Ht + P2 @ B, -sT * (K.T @ B.T), sT * (A.T @ P2) - sT * (C.T @ Lb),
+         -sT * (C.T @ Ht)],
+        [SYM, np.zeros((q, q)), -sT * B.T, sT * (B.T @ P2), np.zeros((q, q))],
+        [SYM, SYM, -X, 0, 0],
+        [SYM, SYM, SYM, -P2, 0],
+        [SYM, SYM, SYM, SYM, -P3],
     ], name="(5-96) slots 2-6")
-    cons = [negdef(M, mg)] + [posdef(V, mg) for V in (X, P2, P3)]
-    info = solve(cp.Problem(cp.Minimize(0), cons), solver, "Theorem 5.3 printed (5-96), slots 2-6",
-                 mg)
+    info = solve_strict(M, [posdef(V, mg) for V in (X, P2, P3)], (X, P2, P3, Lb, Ht), solver,
+                        "Theorem 5.3 printed (5-96), slots 2-6", mg)
     L = np.linalg.solve(P2.value, Lb.value.T)
     H = np.linalg.solve(P3.value, Ht.value.T)
     cert = check_theorem53(A, B, C, T, K, L, H)
@@ -100,7 +104,11 @@ def _observer_uncertainty(u: Uncertainty, n: int, m: int, Co: np.ndarray):
 
 
 class Repaired53:
-    """Compiled repaired Theorem 5.3 design for given sizes and uncertainty (reused across T)."""
+    """Compiled repaired Theorem 5.3 design for given sizes and uncertainty (reused across T).
+
+    Two stages per LMI (see :func:`repaired`): the nominal Theorem 5.2 LMI, then the robust LMI
+    in the coordinates where the nominal Lyapunov matrix is the identity.
+    """
 
     def __init__(self, Cd, m: int, *, uncertainty: Uncertainty | None = None,
                  decay: float = 1.0, solver: str = "clarabel", margin: float | None = None
@@ -110,9 +118,12 @@ class Repaired53:
         self.u = uncertainty or Uncertainty.default(self.n, m, self.p)
         self.u.validate(self.n, m, self.p)
         self.decay = decay
+        self.sf0 = StateFeedbackProblem(self.n, m, decay=decay, solver=solver, margin=margin)
         self.sf = StateFeedbackProblem(self.n, m, decay=decay, robust_M1=self.u.M1,
                                        solver=solver, margin=margin)
         Co = np.hstack([Cd, np.zeros((self.p, m))])
+        self.obs0 = ObserverProblem(self.n + m, self.p, Co, decay=decay, solver=solver,
+                                    margin=margin)
         self.obs = ObserverProblem(self.n + m, self.p, Co, decay=decay,
                                    robust=_observer_uncertainty(self.u, self.n, m, Co),
                                    solver=solver, margin=margin)
@@ -120,16 +131,19 @@ class Repaired53:
     def design(self, Ad, Bd, Cd, T: float, *, rng: np.random.Generator | None = None,
                n_samples: int = 200) -> Design:
         Ad, Bd, Cd = _arrays(Ad, Bd, Cd)
-        K, lyK, infoK = self.sf.solve(Ad, Bd, T, robust_D=-Bd @ self.u.E1)
+        _, lyK0, infoK0 = self.sf0.solve(Ad, Bd, T)
+        K, lyK, infoK = self.sf.solve(Ad, Bd, T, robust_D=-Bd @ self.u.E1,
+                                      coords=dual_coords(lyK0["X"]))
         Ao, _ = augmented_observer(Ad, Bd, Cd)
-        La, lyO, infoO = self.obs.solve(Ao, T)
+        _, lyO0, infoO0 = self.obs0.solve(Ao, T)
+        La, lyO, infoO = self.obs.solve(Ao, T, coords=primal_coords(lyO0["P_o"]))
         L, H = La[: self.n], La[self.n:]
         lyap = {**lyK, **lyO}
         rng = rng if rng is not None else np.random.default_rng(DEFAULT_SEED)
         cert = check_theorem53(Ad, Bd, Cd, T, K, L, H, uncertainty=self.u, lyapunov=lyap,
                                decay=self.decay, rng=rng, n_samples=n_samples)
         return Design("5.3", "repaired", "delta", float(T), {"K": K, "L": L, "H": H}, cert,
-                      (infoK, infoO), lyap,
+                      (infoK0, infoK, infoO0, infoO), lyap,
                       {"decay": self.decay, "margin": self.sf.margin,
                        "uncertainty": self.u.to_dict(), "n_samples": n_samples})
 

@@ -43,13 +43,12 @@ def test_repaired_51_52_certified(plant, T):
     assert rho < 1 and rho == pytest.approx(d2.certificate.spectral_radius, abs=1e-9)
 
 
-@pytest.mark.parametrize("plant", ["sbw2", pytest.param("sbw6", marks=pytest.mark.xfail(
-    reason="robust observer LMI ends optimal_inaccurate on sbw6 (Clarabel and SCS); open",
-    strict=False))])
+@pytest.mark.parametrize("plant", ["sbw2", "sbw6"])
 @pytest.mark.parametrize("T", TS)
 def test_repaired_53_robust(plant, T):
     dm = c2delta(builtin(plant), T)
     d = theorem53.repaired(dm.A, dm.B, dm.C, dm.E, T, rng=np.random.default_rng(5))
+    assert all(s.status == "optimal" for s in d.solver)  # Clarabel, no fallback
     assert d.certificate.holds
     u = Uncertainty.default(dm.A.shape[0], 1, 1)
     rng = np.random.default_rng(123)  # own sampling, independent of the certificate's
@@ -85,15 +84,23 @@ def test_printed_numeric_block_really_psd():
         assert np.linalg.eigvalsh(0.01 * dm.B.T @ P2 @ dm.B).min() >= 0
 
 
-@pytest.mark.parametrize("T", (0.1, 0.01))
-def test_printed_infeasible_by_solver(T):
-    dm = c2delta(builtin("sbw2"), T)
-    with pytest.raises(Infeasible):  # SCS returns a certificate (Clarabel: numerical error)
-        theorem52.printed(dm.A, dm.B, dm.C, dm.E, T, check_structure=False, solver="scs")
-    with pytest.raises((Infeasible, SolverFailed)):
-        theorem52.printed(dm.A, dm.B, dm.C, dm.E, T, check_structure=False)
-    with pytest.raises(Infeasible):
-        theorem53.printed(dm.A, dm.B, dm.C, dm.E, T, check_structure=False)
+@pytest.mark.parametrize("plant", ["sbw2", "sbw6"])
+@pytest.mark.parametrize("T", (0.1, 0.01, 0.001))
+def test_printed_infeasible_by_solver(plant, T):
+    """Clarabel: min λ_max of printed (5-76) / (5-96) slots 2-6 is ≥ 0 > −margin (optimal)."""
+    dm = c2delta(builtin(plant), T)
+    for mod in (theorem52, theorem53):
+        with pytest.raises(Infeasible, match="min λ_max") as ei:
+            mod.printed(dm.A, dm.B, dm.C, dm.E, T, check_structure=False)
+        s_min = float(str(ei.value).split("min λ_max = ")[1].split(" ")[0])
+        assert s_min >= 0  # a zero (5.3) / ⪰ 0 (5.2) diagonal block: λ_max ≥ 0 for every point
+
+
+def test_printed_infeasible_second_solver():
+    dm = c2delta(builtin("sbw2"), 0.1)
+    for mod in (theorem52, theorem53):
+        with pytest.raises(Infeasible):
+            mod.printed(dm.A, dm.B, dm.C, dm.E, 0.1, check_structure=False, solver="scs")
 
 
 def test_thesis_53_gains_fail_certificate():
