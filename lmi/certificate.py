@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from lmi.core import max_eig, min_eig
+from lmi.core import max_eig, min_eig, scaled_max_eig
 from lmi.uncertainty import Uncertainty
 
 # --------------------------------------------------------------------------- δ-stability
@@ -152,9 +152,12 @@ class Certificate:
     holds: all checks passed.
     spectral_radius: ρ(I + T·A_err) of the nominal error dynamics (dimensionless).
     margins: named margins, positive = satisfied: ``stability`` = 1 − ρ; ``lmi:<name>`` = −max eig
-        of the assembled LMI at the recovered point; ``lyapunov:<name>`` = min eig of a Lyapunov
-        matrix; ``robust_sampled`` = 1 − worst sampled ρ (Theorem 5.3).
-    lmi_max_eig: largest eigenvalue over all assembled LMIs checked (None if none was checked).
+        of the assembled LMI at the recovered point after symmetric Jacobi scaling
+        (:func:`lmi.core.scaled_max_eig`: same sign, relative size, no round-off from the
+        matrix norm); ``lyapunov:<name>`` = min eig of a Lyapunov matrix; ``robust_sampled`` =
+        1 − worst sampled ρ (Theorem 5.3).
+    lmi_max_eig: largest unscaled eigenvalue over all assembled LMIs checked (None if none was
+        checked); informational, ``holds`` uses the scaled test.
     robust: Theorem 5.3 sampling summary (n_samples, worst_radius, seed info) or None.
     reasons: human-readable reasons when ``holds`` is false.
     """
@@ -191,12 +194,13 @@ def _finish(theorem, A_err, T, lmis, lyaps, robust=None, extra_reasons=()) -> Ce
         reasons.append(f"error dynamics not δ-stable: ρ(I + T·A_err) = {rho:.6g} ≥ 1")
     worst = None
     for name, M in lmis.items():
-        e = max_eig(M)
+        e = scaled_max_eig(M)  # sign of λ_max(M), computed on the Jacobi-scaled matrix
         margins[f"lmi:{name}"] = -e
-        worst = e if worst is None else max(worst, e)
+        raw = max_eig(M)
+        worst = raw if worst is None else max(worst, raw)
         if not e < 0:
             reasons.append(f"LMI '{name}' not negative definite at the recovered point "
-                           f"(max eig {e:.3g})")
+                           f"(max eig of the Jacobi-scaled matrix {e:.3g}, unscaled {raw:.3g})")
     for name, P in lyaps.items():
         e = min_eig(P)
         margins[f"lyapunov:{name}"] = e

@@ -341,6 +341,24 @@ def max_eig(M: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (M + M.T)).max())
 
 
+def scaled_max_eig(M: np.ndarray) -> float:
+    """Largest eigenvalue of D·M·D, D = diag(|M_ii|)^(-1/2) (symmetric Jacobi scaling).
+
+    A diagonal congruence keeps the inertia (Sylvester), so ``scaled_max_eig(M) < 0`` ⇔
+    M ≺ 0; but the eigenvalues of the scaled matrix are computed to an absolute accuracy of
+    ~1e-16 instead of ~1e-16·‖M‖, which matters for graded matrices (sbw6's LMIs in the
+    original coordinates have entries from 1e-2 to 1e8). The value is a relative margin:
+    −1 ≤ −λ_max < … for a negative definite M with unit-size scaled diagonal.
+    """
+    M = np.asarray(M, dtype=float)
+    if not _close(M, M.T):
+        raise StructureError("scaled_max_eig: matrix is not symmetric")
+    d = np.abs(np.diag(M))
+    d = np.where(d > 0, d, 1.0) ** -0.5
+    S = 0.5 * (M + M.T) * d[:, None] * d[None, :]
+    return float(np.linalg.eigvalsh(S).max())
+
+
 def min_eig(M: np.ndarray) -> float:
     """Smallest eigenvalue of a symmetric numpy matrix (refuses a non-symmetric one)."""
     M = np.asarray(M, dtype=float)

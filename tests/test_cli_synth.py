@@ -66,4 +66,41 @@ def test_verify_rejects_thesis_53_gains(tmp_path, capsys):
 def test_sweep_table(capsys):
     assert main(["synth", "--theorem", "5.2", "--sweep-T", "0.1,0.01,0.001,0.0001"]) == 0
     out = capsys.readouterr().out
-    assert out.count("certified") == 4
+    assert out.count("certified") == 4 and "not certified" not in out
+    for col in ("rho", "1-rho", "min LMI margin", "|K|=", "|L|=", "|G|="):
+        assert col in out
+
+
+def test_sweep_json_sbw6_53():
+    """sbw6 Theorem 5.3 (was optimal_inaccurate at 0.1, 0.01, 1e-4): every row certified."""
+    rc = main(["synth", "--theorem", "5.3", "--plant", "sbw6", "--sweep-T",
+               "0.1,0.01,0.001,0.0001", "--json"])
+    assert rc == 0
+
+
+def test_sweep_infeasible_exit3(capsys):
+    assert main(["synth", "--theorem", "5.3", "--form", "printed", "--sweep-T", "0.1,0.01"]) == 3
+    assert capsys.readouterr().out.count("infeasible") >= 2
+
+
+def test_sbw6_53_synth_verify_and_tampered_plant(tmp_path):
+    out = tmp_path / "g6.json"
+    assert main(["synth", "--theorem", "5.3", "--plant", "sbw6", "--T", "0.0001", "-o",
+                 str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["certificate"]["status"] == ["optimal"] * 4
+    assert main(["verify", str(out)]) == 0
+    # a file whose continuous plant no longer matches its stored δ model is rejected
+    data["plant"]["continuous"]["A"][0][0] *= 1.01
+    bad = tmp_path / "bad6.json"
+    bad.write_text(json.dumps(data))
+    assert main(["verify", str(bad)]) == 4
+
+
+def test_printed_53_exit3_names_block(tmp_path, capsys):
+    out = tmp_path / "p53.json"
+    assert main(["synth", "--theorem", "5.3", "--form", "printed", "--T", "0.01", "-o",
+                 str(out)]) == 3
+    err = capsys.readouterr().err
+    assert "infeasible" in err and "(5-96)" in err and "slot 3" in err
+    assert not out.exists()

@@ -6,7 +6,7 @@ import pytest
 import scipy.linalg
 
 from lmi.certificate import delta_radius, error_matrix_52, observer_lmi, state_feedback_lmi
-from lmi.core import SYM, block_matrix, negdef, solve, strict_margin
+from lmi.core import SYM, block_matrix, negdef, scaled_max_eig, solve, solve_strict, strict_margin
 from lmi.exceptions import Infeasible, StructureError
 
 
@@ -87,3 +87,28 @@ def test_error_matrix_52_from_simulated_errors():
     e = np.vstack([x - xf, xf - xh, f - fh])
     de = np.vstack([dx - dxf, dxf - dxh, -dfh])   # δf = 0
     assert np.allclose(error_matrix_52(A, B, C, K, L, G) @ e, de)
+
+
+def test_scaled_max_eig_keeps_sign_and_is_congruence_invariant():
+    """Jacobi scaling: same inertia as M (Sylvester), independent of a diagonal congruence."""
+    rng = np.random.default_rng(7)
+    R = rng.standard_normal((5, 5))
+    N = -(R @ R.T) - 0.05 * np.eye(5)  # ≺ 0, moderate condition number
+    lam = np.linalg.eigvalsh(N).max()
+    D = np.diag([1e-5, 1e-2, 1.0, 1e3, 1e6])  # graded: entries of M from ~1e-10 to ~1e12
+    M = D @ N @ D
+    # same value for N and for the graded M (the scaling only depends on the diagonal)
+    assert scaled_max_eig(M) == pytest.approx(scaled_max_eig(N), rel=1e-9, abs=1e-12)
+    assert scaled_max_eig(M) < 0 and lam < 0
+    Mp = M.copy()
+    Mp[2, 2] = -Mp[2, 2]  # one positive diagonal entry: indefinite
+    assert scaled_max_eig(Mp) > 0
+
+
+def test_solve_strict_decides_by_min_lambda_max():
+    X = cp.Variable((2, 2), symmetric=True)
+    zero_block = block_matrix([[-X, 0], [SYM, np.zeros((1, 1))]])  # a zero diagonal block
+    with pytest.raises(Infeasible, match="min λ_max"):
+        solve_strict(zero_block, [X >> np.eye(2)], (X,), "clarabel", "toy", 1e-6)
+    info = solve_strict(block_matrix([[-X]]), [X >> np.eye(2)], (X,), "clarabel", "toy", 1e-6)
+    assert info.status == "optimal" and np.linalg.eigvalsh(-X.value).max() < -1e-6

@@ -11,7 +11,9 @@ from lmi.exceptions import Infeasible, InfeasibleByConstruction, SolverFailed
 from lmi.thesis_gains import thesis_gains
 from lmi.uncertainty import Uncertainty
 from sbw_design.delta import c2delta
+from sbw_design.design import DesignOptions, sweep, synthesize
 from sbw_design.plant import builtin
+from sbw_design.simulate import default_decay
 
 warnings.simplefilter("ignore")
 TS = (0.1, 0.01, 0.001, 1e-4)
@@ -57,6 +59,41 @@ def test_repaired_53_robust(plant, T):
         F = [np.sign(rng.standard_normal()) * np.ones((1, 1)) for _ in range(3)]
         dK, dL, dH = u.E1 @ F[0] @ u.M1, u.E2 * F[1] @ u.M2, u.E3 @ F[2] @ u.M3
         assert _rho(_aerr(dm, K + dK, L + dL, H + dH), T) < 1
+
+
+def _aerr51(dm, d):
+    L, Gam, th = d.gains["L"], d.gains["Gamma"], float(d.gains["theta"][0, 0])
+    return np.block([[dm.A - L @ dm.C, dm.E], [Gam @ dm.C, th * np.eye(1)]])
+
+
+@pytest.mark.parametrize("plant", ["sbw2", "sbw6"])
+@pytest.mark.parametrize("T", TS)
+def test_application_decay_certified(plant, T):
+    """simulate.default_decay (min(30, 0.5/T)) is feasible for 5.1/5.2/5.3, Clarabel optimal."""
+    a = default_decay(T)
+    dm = c2delta(builtin(plant), T)
+    for mod in (theorem51, theorem52, theorem53):
+        d = mod.repaired(dm.A, dm.B, dm.C, dm.E, T, decay=a)
+        assert [s.status for s in d.solver] == ["optimal"] * len(d.solver)
+        assert d.certificate.holds, d.certificate.reasons
+        A = _aerr51(dm, d) if mod is theorem51 else _aerr(dm, *(d.gains[k] for k in (
+            "K", "L", "G" if mod is theorem52 else "H")))
+        assert _rho(A, T) ** 2 <= 1 - a * T + 1e-9  # certified decay, plain eigenvalues
+
+
+@pytest.mark.parametrize("theorem", ["5.1", "5.3"])
+def test_sweep_reuse_equals_fresh_solve_sbw6(theorem):
+    """Re-solving the compiled problem gives the fresh-solve design at every T (was: sbw6 5.1
+    at 1e-4 failed its re-check in the sweep because Clarabel's data update kept the previous
+    T's equilibration)."""
+    p = builtin("sbw6")
+    rows = sweep(p, theorem, "repaired", list(TS))
+    for r in rows:
+        assert r["holds"], r
+        fresh = synthesize(p, theorem, "repaired", r["T"], DesignOptions())
+        assert fresh.certificate.holds
+        for k, v in fresh.gains.items():
+            assert r["gain_norms"][k] == pytest.approx(float(np.linalg.norm(v)), rel=1e-7)
 
 
 @pytest.mark.parametrize("T", (0.1, 0.01, 0.001))
@@ -111,25 +148,35 @@ def test_thesis_53_gains_fail_certificate():
     assert _rho(_aerr(dm, g["K"], g["L"], g["H"]), 0.01) > 1  # spec ch5-thm53 §4.4: 1.1045
 
 
-def test_shift_vs_delta_conditioning_at_1e4():
-    """Same observer design at T = 1e-4 in δ and q form; the q LMI is far worse conditioned."""
+@pytest.mark.parametrize("plant", ["sbw2", "sbw6"])
+def test_shift_vs_delta_conditioning_at_1e4(plant):
+    """Same designs at T = 1e-4 in δ and q form; the q LMI is far worse conditioned.
+
+    Outcomes of the q form are printed, not hidden (docs/lmi.md records them): on sbw6 the
+    Theorem 5.2 q-form observer LMI ends "optimal_inaccurate" (SolverFailed).
+    """
     T = 1e-4
-    dm = c2delta(builtin("sbw2"), T)
+    dm = c2delta(builtin(plant), T)
+    for mod, keys in ((theorem51, ("L", "Gamma")), (theorem52, ("K", "L", "G"))):
+        dd = mod.repaired(dm.A, dm.B, dm.C, dm.E, T)
+        assert dd.certificate.holds
+        try:
+            dq = mod.repaired(dm.A, dm.B, dm.C, dm.E, T, operator="shift")
+            rel = {k: float(np.linalg.norm(dq.gains[k] - dd.gains[k]) / np.linalg.norm(
+                dd.gains[k])) for k in keys}
+            print(f"{plant} {mod.__name__} shift form: certified={dq.certificate.holds}, "
+                  f"rel. gain diff {rel}")
+        except SolverFailed as exc:  # reported, not hidden
+            print(f"{plant} {mod.__name__} shift form failed: {exc}")
+    # conditioning at a common point: the δ solution of 5.1, mapped to q variables
     dd = theorem51.repaired(dm.A, dm.B, dm.C, dm.E, T)
-    assert dd.certificate.holds
-    try:
-        dq = theorem51.repaired(dm.A, dm.B, dm.C, dm.E, T, operator="shift")
-        rel = np.linalg.norm(dq.gains["L"] - dd.gains["L"]) / np.linalg.norm(dd.gains["L"])
-        print(f"shift form: certified={dq.certificate.holds}, rel. gain diff {rel:.2e}")
-    except SolverFailed as exc:  # reported, not hidden
-        print(f"shift form failed: {exc}")
-    # conditioning at a common point: the δ solution, mapped to q variables
     P = dd.lyapunov["P_o"]
     Ao, Co = augmented_observer(dm.A, dm.E, dm.C, -1.1)
     La = np.vstack([dd.gains["L"], -dd.gains["Gamma"]])
     Md = observer_lmi(Ao, Co, T, La, P, 1.0)
-    S_q = P @ (np.eye(3) + T * (Ao - La @ Co))
+    S_q = P @ (np.eye(Ao.shape[0]) + T * (Ao - La @ Co))
     Mq = np.block([[-(1 - T) * P, S_q.T], [S_q, -P]])
+    assert np.linalg.eigvalsh(Md).max() < 0 and np.linalg.eigvalsh(Mq).max() < 0
     cd, cq = np.linalg.cond(Md), np.linalg.cond(Mq)
-    print(f"cond δ LMI {cd:.3g}, cond q LMI {cq:.3g}")
+    print(f"{plant}: cond δ LMI {cd:.3g}, cond q LMI {cq:.3g}")
     assert cq > 100 * cd
