@@ -131,16 +131,16 @@ def section_builders(quick: bool) -> list[SectionBuilder]:
         section_errata,
         section_mpc,
         section_table5_3,
-        section_thesis_tables,
     )
     from sbw_design.report_theorems import (
         section_theorem51,
         section_theorem52,
         section_theorem53,
     )
+    from sbw_design.report_wordlength import section_wordlength
 
     return [section_plant, section_theorem51, section_theorem52, section_theorem53, section_mpc,
-            section_closed_loop, section_table5_3, section_thesis_tables, section_codegen,
+            section_closed_loop, section_table5_3, section_wordlength, section_codegen,
             section_errata]
 
 

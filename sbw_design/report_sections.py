@@ -1,4 +1,5 @@
-"""Report sections: MPC QPs, closed loop, thesis tables, errata (theorems: report_theorems.py).
+"""Report sections: MPC QPs, closed loop, Table 5-3, errata (also report_theorems.py,
+report_wordlength.py, report_codegen.py).
 
 Each builder runs the tool and writes what it saw; thesis values are shown beside ours and never
 claimed as reproduced unless the run shows it.
@@ -258,28 +259,6 @@ def section_table5_3(ctx) -> Section:
     sec.checks.append(Check("Fig 5-12: Ny matters more than Nu", "SD spread over Ny vs over Nu",
                             ny_spread > nu_spread, "#table5-3",
                             f"{ny_spread:.3g} vs {nu_spread:.3g} rad"))
-    return sec
-
-
-def section_thesis_tables(ctx) -> Section:
-    """The thesis's word-length and comparison tables (5-1 ... 5-4), and where ours stand."""
-    from sbw_design.thesis_data import table
-
-    sec = Section("tables", "Thesis Tables 5-1, 5-2, 5-3, 5-4")
-    sec.blocks.append(Para(
-        "The thesis's values are reproduced verbatim below (thesis numbers, not ours). Our "
-        "word-length study (issue 6) is not part of this version: the fixed-point evaluator "
-        "exists (codegen/fixed.py) but the study protocol and CLI are not finished, so no "
-        "value of ours stands beside these yet, and the checks below are marked failed."))
-    for tid in ("5-1", "5-2", "5-4"):
-        t = table(tid)
-        sec.blocks.append(Table((t.corner or "", *(" / ".join(c) for c in t.col_labels)),
-                                tuple((rn, *row) for rn, row in zip(t.row_names(), t.cells,
-                                                                    strict=True)),
-                                caption=f"Thesis Table {tid}: {t.caption} ({t.reading})"))
-        sec.checks.append(Check(f"Table {tid}: our values beside the thesis's", "word-length "
-                                "study / Table 5-3 comparison", False, "#tables",
-                                "not implemented in this version"))
     return sec
 
 
