@@ -115,7 +115,11 @@ def section_closed_loop(ctx) -> Section:
     sec.blocks.append(Para(
         "Scenario §5.4 f1 (thesis fault definitions, docs/simulation.md), 10 s, driver torque "
         "16 sin(t) N·m, V = 20 m/s, gains from the repaired Theorem 5.2 at each T. The thesis's "
-        "T = 1 s case is omitted: Ny·T = 20 s exceeds the run."))
+        "T = 1 s case is omitted: Ny·T = 20 s exceeds the run. At T = 0.1 s the sampling is "
+        "coarse for this plant (time constant J/b = 0.2 s): every controller tracks with an RMSE "
+        "of ~0.023 rad, and the fault estimate is no better than none (its RMSE ≈ 0.027 rad "
+        "for a 0.02 V fault, measured with `sbw-design simulate --T 0.1 --json`), so fault "
+        "information gains nothing there and the FTC check at T = 0.1 s fails."))
     sec.blocks.append(Table(("T [s]", "controller", "RMSE [rad]", "MAE [rad]", "SD [rad]",
                              "max|u| [V]", "QP failures"),
                             tuple((f"{r['T']:g}", r["controller"], _g(r["rmse"]), _g(r["mae"]),
