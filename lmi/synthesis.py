@@ -24,20 +24,27 @@ product is parameter × variable):
 Normalisation and objective (for unique, well-conditioned gains): I ⪯ X ⪯ tI, I ⪯ P ⪯ tI,
 minimise ‖Y‖_F + μt (resp. ‖Z‖_F + μt, ‖Z_q‖_F/T + μt), μ = :data:`COND_WEIGHT`.
 
-Numerical scaling (δ operator; neither changes the feasible set nor the minimiser, so the gains
-are those of the formulas above in exact arithmetic):
+Numerical scaling (δ operator; none changes the set of certified gains):
 
-1. *Balanced states* (:func:`balancing`): x = diag(s)x̃, a diagonal congruence.
+1. *Balanced states* (:func:`balancing`): x = diag(s)x̃, a diagonal congruence. The
+   normalisation and objective above are evaluated in these coordinates (they select one
+   point of the same feasible set).
 2. *Time scale* ω = ‖Ã‖₂ (1/s, :func:`time_scale`): the LMIs are written for Â = Ã/ω,
    B̂ = B̃/ω, T̂ = ωT, α̂ = α/ω (dimensionless), i.e. the congruence diag(I/√ω, I[, √ω^{±1}I]).
    Unscaled, sbw6 (ω ≈ 280 at T = 1e-4) puts entries ~ω·λ_max(P) on the (1,1) block next to
    a margin of 1e-6 on the solution's scale, and Clarabel's relative tolerances then end
    "optimal_inaccurate" (or "optimal" at a point that fails the numpy re-check). In scaled form
    K = YX⁻¹ is unchanged, L_a = ω·P⁻¹Ẑ, ε_K = ε̂_K/ω, ε_o = ωε̂_o; the observer objective is
-   divided by ω (‖Ẑ‖_F + (μ/ω)t), which has the same minimiser.
+   divided by ω (‖Ẑ‖_F + (μ/ω)t), which has the same minimiser: step 2 changes nothing but
+   the numerics.
+3. *Given coordinates* (``coords=W`` of :meth:`StateFeedbackProblem.solve` /
+   :meth:`ObserverProblem.solve`, replaces 1.): e.g. those in which a nominal solution's
+   Lyapunov matrix is I (Theorem 5.3's robust stage). The robust uncertainty factors are
+   rescaled to equal norms (:func:`_split`; ΔA = DFE is unchanged, ε is mapped back).
 
-The strictness margin is ``Σ̂ ⪯ −margin·I`` on the scaled matrix (⇔ Σ ⪯ −margin·diag(ωI, I, …)
-in the original one). CVXPY's warm start is off (:func:`lmi.core.solve`): its Clarabel data
+The strictness margin is ``Σ̂ ⪯ −margin·t·I`` (t ≥ 1 the bound λ_max(X) ≤ t, see
+:func:`_negdef_scaled`) on the scaled matrix, i.e. a congruence of a margin of the same
+order in the unscaled LMI. CVXPY's warm start is off (:func:`lmi.core.solve`): its Clarabel data
 update would keep the equilibration of the previous T.
 """
 
@@ -198,6 +205,7 @@ class StateFeedbackProblem:
         B = Wi @ np.asarray(B, dtype=float)
         # x = S x̃, S = diag(s): Ã = S⁻¹AS, B̃ = S⁻¹B (not on top of given coordinates)
         s = balancing(A) if coords is None else np.ones(self.n)
+        self._last = (W, s)
         A = A * (1.0 / s)[:, None] * s[None, :]
         B = B / s[:, None]
         w, c = 1.0, 1.0
@@ -228,11 +236,24 @@ class StateFeedbackProblem:
         Xt = np.asarray(self.X.value)
         Kt = np.linalg.solve(Xt.T, np.asarray(self.Y.value).T).T  # K̃ = Y X̃⁻¹
         K = (Kt / s[None, :]) @ Wi  # K = K̃ S⁻¹ W⁻¹
-        X = W @ (s[:, None] * Xt * s[None, :]) @ W.T  # X = W S X̃ S Wᵀ
-        extra = {"X": 0.5 * (X + X.T)}
+        X = self.current_lyapunov()
+        extra = {"X": X}
         if self.eps is not None:
             extra["eps_K"] = float(self.eps.value) / (w * c * c)  # ε_K = ε̂_K/(ωc²)
         return K, extra, info
+
+
+    def current_lyapunov(self) -> np.ndarray | None:
+        """X (original coordinates) at the solver's last point, also after a failed solve.
+
+        Used to iterate the solving coordinates (:func:`dual_coords`) after an
+        "optimal_inaccurate" end; never a certificate by itself.
+        """
+        if self.X.value is None or not hasattr(self, "_last"):
+            return None
+        W, s = self._last
+        X = W @ (s[:, None] * np.asarray(self.X.value) * s[None, :]) @ W.T  # X = W S X̃ S Wᵀ
+        return 0.5 * (X + X.T)
 
 
 class ObserverProblem:
@@ -313,6 +334,7 @@ class ObserverProblem:
         A_o = Wi @ np.asarray(A_o, dtype=float) @ W
         # e = S ẽ: Ã_o = S⁻¹A_oS, C̃_o = C_oS, L_a = S L̃_a, P = S⁻¹P̃S⁻¹ (not on top of coords)
         s = balancing(A_o) if coords is None else np.ones(self.k)
+        self._last = (W, Wi, s)
         A_o = A_o * (1.0 / s)[:, None] * s[None, :]
         Co = (self.Co @ W) * s[None, :]
         self.p_C.value = Co
@@ -347,8 +369,20 @@ class ObserverProblem:
         La = W @ ((w * s)[:, None] * np.linalg.solve(Pt, np.asarray(self.Z.value)))
         if self.operator == "shift":
             La = La / T
-        P = Wi.T @ (Pt / s[:, None] / s[None, :]) @ Wi
-        extra = {"P_o": 0.5 * (P + P.T)}
+        extra = {"P_o": self.current_lyapunov()}
         if self.eps is not None:
             extra["eps_o"] = float(self.eps.value) * w * c * c  # ε_o = ωc²ε̂_o
         return La, extra, info
+
+    def current_lyapunov(self) -> np.ndarray | None:
+        """P_o (original coordinates) at the solver's last point, also after a failed solve.
+
+        Used to iterate the solving coordinates (:func:`primal_coords`) after an
+        "optimal_inaccurate" end; never a certificate by itself.
+        """
+        if self.P.value is None or not hasattr(self, "_last"):
+            return None
+        W, Wi, s = self._last
+        Pt = 0.5 * (np.asarray(self.P.value) + np.asarray(self.P.value).T)
+        P = Wi.T @ (Pt / s[:, None] / s[None, :]) @ Wi
+        return 0.5 * (P + P.T)

@@ -16,7 +16,7 @@ import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem53
 from lmi.core import SYM, Design, block_matrix, posdef, solve_strict, strict_margin
-from lmi.exceptions import InfeasibleByConstruction
+from lmi.exceptions import InfeasibleByConstruction, SolverFailed
 from lmi.synthesis import ObserverProblem, StateFeedbackProblem, dual_coords, primal_coords
 from lmi.theorem52 import _arrays
 from lmi.uncertainty import Uncertainty
@@ -103,6 +103,30 @@ def _observer_uncertainty(u: Uncertainty, n: int, m: int, Co: np.ndarray):
     return Do, Eo
 
 
+#: Robust solves per LMI at most (see :func:`_iterate`).
+MAX_COORD_ITER = 3
+
+
+def _iterate(solve_in, problem, coords_of, lyap0):
+    """Solve in the coordinates of ``lyap0``; after "optimal_inaccurate", re-solve (fresh, from
+    scratch) in the coordinates of the inaccurate point's Lyapunov matrix, which is closer to
+    the solution's. Returns (result, number of solves). Only an "optimal" solve is returned;
+    any other failure, or inaccuracy after :data:`MAX_COORD_ITER` solves, raises.
+    """
+    lyap = lyap0
+    for it in range(1, MAX_COORD_ITER + 1):
+        try:
+            return solve_in(coords_of(lyap)), it
+        except SolverFailed as exc:
+            nxt = problem.current_lyapunov()
+            if exc.status != "optimal_inaccurate" or it == MAX_COORD_ITER or nxt is None:
+                raise
+            if np.linalg.eigvalsh(nxt).min() <= 0:
+                raise
+            lyap = nxt
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
 class Repaired53:
     """Compiled repaired Theorem 5.3 design for given sizes and uncertainty (reused across T).
 
@@ -132,11 +156,13 @@ class Repaired53:
                n_samples: int = 200) -> Design:
         Ad, Bd, Cd = _arrays(Ad, Bd, Cd)
         _, lyK0, infoK0 = self.sf0.solve(Ad, Bd, T)
-        K, lyK, infoK = self.sf.solve(Ad, Bd, T, robust_D=-Bd @ self.u.E1,
-                                      coords=dual_coords(lyK0["X"]))
+        (K, lyK, infoK), itK = _iterate(
+            lambda W: self.sf.solve(Ad, Bd, T, robust_D=-Bd @ self.u.E1, coords=W),
+            self.sf, dual_coords, lyK0["X"])
         Ao, _ = augmented_observer(Ad, Bd, Cd)
         _, lyO0, infoO0 = self.obs0.solve(Ao, T)
-        La, lyO, infoO = self.obs.solve(Ao, T, coords=primal_coords(lyO0["P_o"]))
+        (La, lyO, infoO), itO = _iterate(lambda W: self.obs.solve(Ao, T, coords=W), self.obs,
+                                         primal_coords, lyO0["P_o"])
         L, H = La[: self.n], La[self.n:]
         lyap = {**lyK, **lyO}
         rng = rng if rng is not None else np.random.default_rng(DEFAULT_SEED)
@@ -145,7 +171,8 @@ class Repaired53:
         return Design("5.3", "repaired", "delta", float(T), {"K": K, "L": L, "H": H}, cert,
                       (infoK0, infoK, infoO0, infoO), lyap,
                       {"decay": self.decay, "margin": self.sf.margin,
-                       "uncertainty": self.u.to_dict(), "n_samples": n_samples})
+                       "uncertainty": self.u.to_dict(), "n_samples": n_samples,
+                       "coordinate_iterations": {"controller": itK, "observer": itO}})
 
 
 def repaired(Ad, Bd, Cd, Ed, T, *, uncertainty: Uncertainty | None = None, decay: float = 1.0,
@@ -163,7 +190,16 @@ def repaired(Ad, Bd, Cd, Ed, T, *, uncertainty: Uncertainty | None = None, decay
     robust δ-stability, |1 + Tλ|² ≤ 1 − αT for every admissible F (also time-varying: a common
     quadratic Lyapunov function per block), not an H∞ bound on w. A_err stays block
     upper-triangular under every F, so the two certificates cover it.
-    The certificate also samples ``n_samples`` draws of F_i with ``rng`` (default
+    Numerics (no change of the inequalities): each robust LMI is solved in the coordinates
+    where the Lyapunov matrix of the nominal (Theorem 5.2) LMI at the same T and α is the
+    identity (:func:`lmi.synthesis.primal_coords` / :func:`~lmi.synthesis.dual_coords`), with
+    the uncertainty factors rescaled to equal norms. Solved in balanced coordinates instead, the
+    sbw6 robust observer LMI ends "optimal_inaccurate" (cond(P_o) ≈ 1e4–1e5 there); in the
+    nominal-Lyapunov coordinates cond(P̃_o) ≲ 60. The normalisation I ⪯ P̃ ⪯ tI and the
+    objective ‖Z̃‖_F + μt refer to those coordinates, so the gains are not the minimisers of
+    the balanced-coordinate objective (both are certified; only the tie-break differs).
+    Four solves per design (nominal and robust, controller and observer), all must be
+    "optimal". The certificate also samples ``n_samples`` draws of F_i with ``rng`` (default
     ``np.random.default_rng(DEFAULT_SEED)``). ``uncertainty`` defaults to
     :meth:`Uncertainty.default` (‖ΔK‖, ‖ΔL‖, ‖ΔH‖ ≤ 0.01). δ operator only.
     """

@@ -104,3 +104,44 @@ def test_printed_53_exit3_names_block(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "infeasible" in err and "(5-96)" in err and "slot 3" in err
     assert not out.exists()
+
+
+def _plant_toml(path, unc_lines):
+    p = builtin("sbw2")
+    path.write_text(
+        'name = "sbw2-unc"\n[continuous]\n'
+        f"A = {p.A.tolist()}\nB = {p.B.tolist()}\nC = {p.C.tolist()}\nE = {p.E.tolist()}\n"
+        "[uncertainty]\n" + unc_lines)
+    return path
+
+
+def test_53_takes_uncertainty_from_plant_toml(tmp_path):
+    """[uncertainty] E1..M3 of the plant file is used (and stored) instead of the default."""
+    unc = {"E1": [[0.05]], "M1": [[1.0, 0.5]], "E2": [[0.05], [0.0]], "M2": [[1.0]],
+           "E3": [[0.05]], "M3": [[1.0]]}
+    toml = _plant_toml(tmp_path / "p.toml", "".join(f"{k} = {v}\n" for k, v in unc.items()))
+    out = tmp_path / "g.json"
+    assert main(["synth", "--theorem", "5.3", "--plant", str(toml), "--T", "0.01", "-o",
+                 str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["certificate"]["settings"]["uncertainty"] == unc
+    assert main(["verify", str(out)]) == 0
+    # independent sampled check with this uncertainty: ΔK = E1 F M1 etc., |F| ≤ 1 (scalars)
+    p = builtin("sbw2")
+    dm = c2delta(p, 0.01)
+    g = {k: np.array(v) for k, v in data["gains"].items()}
+    A, B, C = dm.A, dm.B, dm.C
+    for f in (np.linspace(-1, 1, 5)):
+        K = g["K"] + f * np.array(unc["E1"]) @ np.array(unc["M1"])
+        L = g["L"] - f * np.array(unc["E2"]) @ np.array(unc["M2"])
+        H = g["H"] + f * np.array(unc["E3"]) @ np.array(unc["M3"])
+        Aerr = np.block([[A - B @ K, -B @ K, -B], [np.zeros((2, 2)), A - L @ C, B],
+                         [np.zeros((1, 2)), -H @ C, np.zeros((1, 1))]])
+        assert np.abs(np.linalg.eigvals(np.eye(5) + 0.01 * Aerr)).max() < 1
+
+
+def test_53_bad_uncertainty_shape_exit2(tmp_path, capsys):
+    toml = _plant_toml(tmp_path / "bad.toml", "E1 = [[0.05]]\nM1 = [[1.0, 0.5, 2.0]]\n"
+                       "E2 = [[0.05], [0.0]]\nM2 = [[1.0]]\nE3 = [[0.05]]\nM3 = [[1.0]]\n")
+    assert main(["synth", "--theorem", "5.3", "--plant", str(toml), "--T", "0.01"]) == 2
+    assert "uncertainty.M1" in capsys.readouterr().err
