@@ -21,6 +21,7 @@ app = typer.Typer(
     "word-length study, C code generation and verification reports.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts carry units like "[s]"; rich markup would eat them
     add_completion=False,
 )
 

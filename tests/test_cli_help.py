@@ -1,0 +1,23 @@
+"""Every command has --help, and the units in help texts survive rendering."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import run_cli
+
+COMMANDS = ("reproduce", "mpc-step", "simulate", "synth", "verify", "wordlength", "codegen",
+            "step", "plant show", "qp export")
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+def test_help(cmd: str) -> None:
+    r = run_cli(*cmd.split(), "--help")
+    assert r.returncode == 0, r.stderr
+    assert "Usage:" in r.stdout and "--help" in r.stdout
+
+
+def test_units_in_help_are_not_eaten() -> None:
+    """'[s]' would be swallowed as rich markup; the CLI renders help as plain text."""
+    r = run_cli("simulate", "--help")
+    assert "Sampling period [s]" in r.stdout
