@@ -226,7 +226,9 @@ def sweep(plant: Any, theorem: str, form: str, Ts: Sequence[float],
     """One design per T; rows {T, status, holds, spectral_radius, margins, gain norms, time}.
 
     For the repaired forms the CVXPY problem is compiled once and re-solved with new Parameter
-    values (A_δ, B_δ, √T·A_δ, ... change with T). Failures are rows, not exceptions.
+    values (A_δ, B_δ, √T·A_δ, ... change with T); each re-solve is a cold Clarabel start
+    (:func:`lmi.core.solve`), so a row equals the fresh :func:`synthesize` design at that T.
+    Failures are rows, not exceptions.
     """
     opts = options or DesignOptions()
     Ts = [_validate(theorem, form, T, opts) for T in Ts]

@@ -145,3 +145,19 @@ def test_53_bad_uncertainty_shape_exit2(tmp_path, capsys):
                        "E2 = [[0.05], [0.0]]\nM2 = [[1.0]]\nE3 = [[0.05]]\nM3 = [[1.0]]\n")
     assert main(["synth", "--theorem", "5.3", "--plant", str(toml), "--T", "0.01"]) == 2
     assert "uncertainty.M1" in capsys.readouterr().err
+
+
+def test_verify_thesis_51_52_gains_on_our_sbw6(tmp_path, capsys):
+    """The thesis's 6-state gains, checked on *our* sbw6 (not the thesis's unpublished model):
+    not δ-stable there (documented as not evidence about the thesis's own model)."""
+    p = builtin("sbw6")
+    for theorem, T in (("5.1", 0.01), ("5.2", 0.1), ("5.2", 0.01), ("5.2", 0.001)):
+        dm = c2delta(p, T)
+        gf = GainFile(theorem=theorem, form="printed", T=T, plant_name="sbw6",
+                      continuous={"A": p.A, "B": p.B, "C": p.C, "E": p.E},
+                      delta={"A": dm.A, "B": dm.B, "C": dm.C, "E": dm.E},
+                      gains=thesis_gains(theorem, T), certificate={}, provenance={})
+        f = tmp_path / f"thesis{theorem}_{T:g}.json"
+        write_gainfile(f, gf)
+        assert main(["verify", str(f)]) == 4
+        assert "not δ-stable" in capsys.readouterr().out
