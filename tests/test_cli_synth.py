@@ -161,3 +161,20 @@ def test_verify_thesis_51_52_gains_on_our_sbw6(tmp_path, capsys):
         write_gainfile(f, gf)
         assert main(["verify", str(f)]) == 4
         assert "not δ-stable" in capsys.readouterr().out
+
+
+def test_synth_exit4_no_file_when_recheck_fails(tmp_path, monkeypatch, capsys):
+    """Fault injection: the solver's point is perturbed before the (real) numpy re-check, as a
+    wrong solver answer would be; synth must exit 4 and write nothing."""
+    import lmi.theorem52 as t52
+
+    real = t52.check_theorem52
+
+    def bad_point(Ad, Bd, Cd, T, K, L, G, **kw):
+        return real(Ad, Bd, Cd, T, -20 * K, L, G, **kw)
+
+    monkeypatch.setattr(t52, "check_theorem52", bad_point)
+    out = tmp_path / "never.json"
+    assert main(["synth", "--theorem", "5.2", "--T", "0.01", "-o", str(out)]) == 4
+    assert "certificate does not hold" in capsys.readouterr().err
+    assert not out.exists()
