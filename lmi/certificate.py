@@ -80,6 +80,21 @@ def error_matrix_52(Ad, Bd, Cd, K, L, G) -> np.ndarray:
     ])
 
 
+def fault_estimate_dc_gain_51(Ad, Cd, Ed, L, Gamma, theta) -> float:
+    """Steady-state f̂/f of the Theorem 5.1 observer (5-3) for a constant scalar fault.
+
+    δe_x = (A_δ − L C) e_x + E (f − f̂), δf̂ = θ f̂ − Γ C e_x at rest gives
+    f̂/f = κ/(κ + θ), κ = −Γ C (A_δ − L C)⁻¹ E (spec ch5-thm51.md §2.3): with the leak θ < 0 the
+    estimate of a constant fault is biased unless |κ| ≫ |θ|. Dimensionless.
+    """
+    Ad, Cd, Ed = _c(Ad), _c(Cd), _c(Ed)
+    n = Ad.shape[0]
+    L, G = _c(L, n), _c(Gamma)
+    th = float(np.asarray(theta, dtype=float).ravel()[0])
+    kappa = float((-G @ Cd @ np.linalg.solve(Ad - L @ Cd, Ed)).ravel()[0])
+    return kappa / (kappa + th)
+
+
 # --------------------------------------------------------------------------- LMIs in numpy
 
 

@@ -10,14 +10,20 @@ T, reusing the compiled CVXPY problem (Parameters) where the form allows.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from lmi import theorem51, theorem52, theorem53
-from lmi.certificate import Certificate, check_theorem51, check_theorem52, check_theorem53
+from lmi.certificate import (
+    Certificate,
+    check_theorem51,
+    check_theorem52,
+    check_theorem53,
+    fault_estimate_dc_gain_51,
+)
 from lmi.core import Design
 from lmi.exceptions import InfeasibleByConstruction, LMIError
 from lmi.uncertainty import Uncertainty
@@ -28,6 +34,18 @@ from sbw_design.gainfile import GainFile, inputs_sha256
 THEOREMS = ("5.1", "5.2", "5.3")
 FORMS = ("repaired", "printed")
 GAIN_NAMES = {"5.1": ("L", "Gamma", "theta"), "5.2": ("K", "L", "G"), "5.3": ("K", "L", "H")}
+#: f̂_ss/f below which a Theorem 5.1 design is reported as biased (spec ch5-thm51.md §7)
+BIAS_WARN = 0.9
+
+
+def default_decay(T: float) -> float:
+    """Default decay rate α [1/s] of the repaired LMIs: min(30, 0.5/T).
+
+    The repaired forms certify |1 + Tλ|² ≤ 1 − αT for every error eigenvalue. α = 1 gives gains
+    too slow to track (the observer barely corrects); α = min(30, 0.5/T) is an error-decay time
+    constant of ~33 ms, capped so that αT ≤ 0.5 at coarse sampling.
+    """
+    return float(min(30.0, 0.5 / T))
 
 
 class DesignInfeasible(SbwError):
@@ -40,14 +58,15 @@ class DesignInfeasible(SbwError):
 class DesignOptions:
     """Options of one synthesis; defaults are the documented project defaults.
 
-    solver: "clarabel" | "scs"; decay: α (1/s), certified |1+Tλ|² ≤ 1 − αT; theta: θ of
+    solver: "clarabel" | "scs"; decay: α (1/s), certified |1+Tλ|² ≤ 1 − αT (None:
+    :func:`default_decay` of the design's T); theta: θ of
     Theorem 5.1 (thesis −1.1); operator: "delta" | "shift" (5.1/5.2 repaired only); margin:
     strictness margin (None = solver default); seed: seed of the Theorem 5.3 F-sampling;
     n_samples: number of F draws.
     """
 
     solver: str = "clarabel"
-    decay: float = 1.0
+    decay: float | None = None
     theta: float = theorem51.THETA_THESIS
     operator: str = "delta"
     margin: float | None = None
@@ -71,7 +90,8 @@ def _validate(theorem: str, form: str, T: float, opts: DesignOptions) -> float:
         raise InputError("T", f"must be a finite sampling period > 0 s, got {T}")
     if opts.solver.lower() not in ("clarabel", "scs"):
         raise InputError("solver", f"must be clarabel or scs, got {opts.solver!r}")
-    if not (np.isfinite(opts.decay) and opts.decay >= 0 and opts.decay * T < 1):
+    if opts.decay is not None and not (np.isfinite(opts.decay) and opts.decay >= 0
+                                       and opts.decay * T < 1):
         raise InputError("decay", f"needs 0 <= decay and decay*T < 1, got {opts.decay}")
     if opts.operator not in ("delta", "shift"):
         raise InputError("operator", f"must be delta or shift, got {opts.operator!r}")
@@ -95,6 +115,17 @@ def plant_uncertainty(plant: Any) -> Uncertainty:
         raise InputError(field, problem) from exc
 
 
+def resolved(opts: DesignOptions, T: float) -> DesignOptions:
+    """``opts`` with ``decay=None`` replaced by :func:`default_decay` at T (bad T left to
+    validation)."""
+    if opts.decay is not None:
+        return opts
+    try:
+        return replace(opts, decay=default_decay(float(T)))
+    except (TypeError, ValueError, ZeroDivisionError):
+        return replace(opts, decay=1.0)
+
+
 def _raise_design_error(exc: LMIError, theorem: str, form: str) -> None:
     if isinstance(exc, InfeasibleByConstruction):
         raise DesignInfeasible(
@@ -109,7 +140,7 @@ def synthesize(plant: Any, theorem: str, form: str, T: float,
     Raises :class:`InputError` (exit 2) on bad input and :class:`DesignInfeasible` (exit 3) when
     the LMI is infeasible by construction, infeasible, or the solver fails.
     """
-    opts = options or DesignOptions()
+    opts = resolved(options or DesignOptions(), T)
     T = _validate(theorem, form, T, opts)
     dm = c2delta(plant, T)
     kw: dict[str, Any] = {"solver": opts.solver.lower(), "margin": opts.margin}
@@ -157,15 +188,19 @@ def certificate_record(d: Design) -> dict[str, Any]:
 def design(plant: Any, theorem: str, form: str, T: float,
            options: DesignOptions | None = None) -> GainFile:
     """Synthesise and pack into a :class:`GainFile` (raises as :func:`synthesize`)."""
-    opts = options or DesignOptions()
+    opts = resolved(options or DesignOptions(), T)
     d = synthesize(plant, theorem, form, T, opts)
     dm = c2delta(plant, d.T)
     cont = {"A": plant.A, "B": plant.B, "C": plant.C, "E": plant.E}
+    cert = certificate_record(d)
+    if theorem == "5.1":
+        cert["fault_estimate_dc_gain"] = fault_estimate_dc_gain_51(
+            dm.A, dm.C, dm.E, d.gains["L"], d.gains["Gamma"], d.gains["theta"])
     return GainFile(
         theorem=theorem, form=form, T=d.T, plant_name=plant.name, continuous=cont,
         delta={"A": dm.A, "B": dm.B, "C": dm.C, "E": dm.E},
         gains={k: np.atleast_2d(d.gains[k]) for k in GAIN_NAMES[theorem]},
-        certificate=certificate_record(d),
+        certificate=cert,
         provenance={"options": opts.to_dict(),
                     "inputs_sha256": inputs_sha256(cont, d.T, opts.to_dict())},
     )
@@ -225,28 +260,37 @@ def sweep(plant: Any, theorem: str, form: str, Ts: Sequence[float],
           options: DesignOptions | None = None) -> list[dict[str, Any]]:
     """One design per T; rows {T, status, holds, spectral_radius, margins, gain norms, time}.
 
-    For the repaired forms the CVXPY problem is compiled once and re-solved with new Parameter
+    For the repaired forms the CVXPY problem is compiled once per decay rate (``decay=None``:
+    :func:`default_decay` of each T) and re-solved with new Parameter
     values (A_δ, B_δ, √T·A_δ, ... change with T); each re-solve is a cold Clarabel start
     (:func:`lmi.core.solve`), so a row equals the fresh :func:`synthesize` design at that T.
     Failures are rows, not exceptions.
     """
     opts = options or DesignOptions()
-    Ts = [_validate(theorem, form, T, opts) for T in Ts]
+    Ts = [_validate(theorem, form, T, resolved(opts, T)) for T in Ts]
     rows: list[dict[str, Any]] = []
     m = plant.B.shape[1]
     kw = {"solver": opts.solver.lower(), "margin": opts.margin}
-    compiled: Any = None
-    if form == "repaired":
-        if theorem == "5.1":
-            compiled = theorem51.Repaired51(plant.C, plant.E.shape[1], theta=opts.theta,
-                                            decay=opts.decay, operator=opts.operator, **kw)
-        elif theorem == "5.2":
-            compiled = theorem52.Repaired52(plant.C, m, decay=opts.decay,
-                                            operator=opts.operator, **kw)
-        else:
-            compiled = theorem53.Repaired53(plant.C, m, uncertainty=plant_uncertainty(plant),
-                                            decay=opts.decay, **kw)
+    cache: dict[float, Any] = {}  # one compiled problem per decay rate
+
+    def compiled_for(decay: float) -> Any:
+        if form != "repaired":
+            return None
+        if decay not in cache:
+            if theorem == "5.1":
+                cache[decay] = theorem51.Repaired51(plant.C, plant.E.shape[1], theta=opts.theta,
+                                                    decay=decay, operator=opts.operator, **kw)
+            elif theorem == "5.2":
+                cache[decay] = theorem52.Repaired52(plant.C, m, decay=decay,
+                                                    operator=opts.operator, **kw)
+            else:
+                cache[decay] = theorem53.Repaired53(plant.C, m,
+                                                    uncertainty=plant_uncertainty(plant),
+                                                    decay=decay, **kw)
+        return cache[decay]
+
     for T in Ts:
+        compiled = compiled_for(resolved(opts, T).decay)
         row: dict[str, Any] = {"T": T}
         try:
             if compiled is None:
@@ -265,6 +309,7 @@ def sweep(plant: Any, theorem: str, form: str, Ts: Sequence[float],
                 except LMIError as exc:
                     _raise_design_error(exc, theorem, form)
             row.update({
+                "decay": resolved(opts, T).decay,
                 "status": "certified" if d.certificate.holds else "not certified",
                 "holds": d.certificate.holds,
                 "spectral_radius": d.certificate.spectral_radius,

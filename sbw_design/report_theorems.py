@@ -72,8 +72,7 @@ def loop_gain_ss(model: Any, K: np.ndarray) -> Any:
 
 
 def _design(plant: Any, theorem: str, T: float) -> Any:
-    from sbw_design.design import DesignOptions, synthesize
-    from sbw_design.simulate import default_decay
+    from sbw_design.design import DesignOptions, default_decay, synthesize
 
     return synthesize(plant, theorem, "repaired", T, DesignOptions(decay=default_decay(T)))
 
@@ -87,9 +86,8 @@ def section_theorem(ctx: Any, theorem: str) -> Section:
     import matplotlib.pyplot as plt
 
     from sbw_design.delta import c2delta
-    from sbw_design.design import DesignInfeasible, synthesize
+    from sbw_design.design import DesignInfeasible, default_decay, synthesize
     from sbw_design.plant import builtin
-    from sbw_design.simulate import default_decay
     from sbw_design.thesis_data import REPORTED_GAINS
 
     sid = "thm" + theorem.replace(".", "")

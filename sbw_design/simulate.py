@@ -18,24 +18,13 @@ from sbw_design.controller import MPCSettings, ProgramController, build_program,
 from sbw_design.delta import c2delta
 
 
-def default_decay(T: float) -> float:
-    """Decay rate α [1/s] of the repaired LMIs used when no gain file is given.
-
-    The repaired forms certify |1 + Tλ|² ≤ 1 − αT; α = 1 (the LMI default) gives gains too slow
-    to track (the observer barely corrects), so the application asks for α = min(30, 0.5/T):
-    an error-decay time constant of ~33 ms, capped so that αT ≤ 0.5 at coarse sampling.
-    """
-    return float(min(30.0, 0.5 / T))
-
-
 def design_gains(theorem: str, plant: Any, T: float, *,
                  decay: float | None = None) -> dict[str, np.ndarray]:
     """Certified gains of a repaired theorem (:func:`sbw_design.design.synthesize`) with the
-    application decay rate :func:`default_decay` unless ``decay`` is given."""
+    default decay rate (:func:`sbw_design.design.default_decay`) unless ``decay`` is given."""
     from sbw_design.design import DesignOptions, synthesize
 
-    a = default_decay(T) if decay is None else decay
-    d = synthesize(plant, theorem, "repaired", T, DesignOptions(decay=a))
+    d = synthesize(plant, theorem, "repaired", T, DesignOptions(decay=decay))
     return {k: np.asarray(v, dtype=float) for k, v in d.gains.items()}
 
 

@@ -733,10 +733,9 @@ def prepare(cfg: StudyConfig, *, plant: Any = None,
     With ``gains`` (δ-domain, the scheme's theorem), ``lyapunov``/``decay`` are the Lyapunov
     matrices and decay rate [1/s] the fragility check re-evaluates (e.g. from a gain file's
     certificate); without them only the error dynamics' δ-stability is checked."""
-    from sbw_design.design import DesignOptions, plant_uncertainty, synthesize
+    from sbw_design.design import DesignOptions, default_decay, plant_uncertainty, synthesize
     from sbw_design.faults import scenario as make_scenario
     from sbw_design.plant import load_plant
-    from sbw_design.simulate import default_decay
 
     p = load_plant(cfg.plant) if plant is None else plant
     model = c2delta(p, cfg.T)

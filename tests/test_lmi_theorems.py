@@ -11,9 +11,8 @@ from lmi.exceptions import Infeasible, InfeasibleByConstruction, SolverFailed
 from lmi.thesis_gains import thesis_gains
 from lmi.uncertainty import Uncertainty
 from sbw_design.delta import c2delta
-from sbw_design.design import DesignOptions, sweep, synthesize
+from sbw_design.design import DesignOptions, default_decay, sweep, synthesize
 from sbw_design.plant import builtin
-from sbw_design.simulate import default_decay
 
 warnings.simplefilter("ignore")
 TS = (0.1, 0.01, 0.001, 1e-4)

@@ -14,7 +14,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from sbw_design.design import DesignOptions, design, sweep, verify_gainfile
+from sbw_design.design import BIAS_WARN, DesignOptions, design, sweep, verify_gainfile
 from sbw_design.errors import InputError, VerificationFailed
 from sbw_design.gainfile import jsonable, read_gainfile, write_gainfile
 from sbw_design.plant import load_plant
@@ -37,7 +37,8 @@ def synth(
     T: Annotated[float | None, typer.Option("--T", help="Sampling period [s].")] = None,
     sweep_T: Annotated[str | None, typer.Option("--sweep-T", help="T list, e.g. 0.1,0.01")] = None,
     solver: Annotated[str, typer.Option("--solver", help="clarabel or scs.")] = "clarabel",
-    decay: Annotated[float, typer.Option("--decay", help="Decay rate α [1/s].")] = 1.0,
+    decay: Annotated[float | None, typer.Option(
+        "--decay", help="Decay rate α [1/s] (default min(30, 0.5/T)).")] = None,
     theta: Annotated[float, typer.Option("--theta", help="θ of Theorem 5.1.")] = -1.1,
     operator: Annotated[str, typer.Option("--operator", help="delta or shift.")] = "delta",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the 5.3 F sampling.")] = 0,
@@ -79,6 +80,15 @@ def synth(
         typer.echo(f"  margin {k}: {v:.4e}")
     for k, v in gf.gains.items():
         typer.echo(f"  {k} = {np.array2string(np.asarray(v).ravel(), precision=6)}")
+    bias = cert.get("fault_estimate_dc_gain")
+    if bias is not None:
+        typer.echo(f"  fault estimate of a constant fault: f_hat/f = {bias:.4f}")
+        if bias < BIAS_WARN:
+            typer.echo(f"warning: the Theorem 5.1 estimate of a constant fault is biased "
+                       f"(f_hat/f = {bias:.3f} < {BIAS_WARN}): the leak theta = "
+                       f"{float(np.ravel(gf.gains['theta'])[0]):g} is not small against the "
+                       "estimator gain; a larger --decay or a theta closer to 0 reduces it",
+                       err=True)
     if not cert["holds"]:
         raise VerificationFailed("certificate does not hold: " + "; ".join(cert["reasons"])
                                  + " (no file written)")
