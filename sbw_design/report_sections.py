@@ -170,7 +170,7 @@ def section_closed_loop(ctx) -> Section:
                              "QP failures"), tuple(mrows),
                             caption="§5.5 faults, T = 0.01 s (ours; the thesis shows figures "
                                     "only)"))
-    for scen in ("f1", "f3"):
+    for scen in ("f1", "f3") if ctx.quick else ("f1", "f2", "f3", "f4", "f5"):
         run = run_controller(p, "delta-mpc", scen, T=0.01, duration=dur)
         name = f"run_{scen}.png"
         plot_run(run.result, ctx.out / name, title=f"FTC δ-MPC (scheme 5.4), {scen}, T = 0.01 s")
