@@ -35,12 +35,25 @@ Notation: a value with Q format (W, F) is the integer v meaning v · 2^−F.
 left shift v · 2^−k.  ``fit(v, W)`` brings v into [−2^(W−1), 2^(W−1)−1]: saturate (clip) or wrap
 (two's complement modulo 2^W), per ``overflow``; every out-of-range event is counted.
 
-Constants.  Every coefficient matrix, bias, schedule and Integrate T is quantised on its own with
-``QFormat.for_range(max|M|, W)`` (W = ``word``), rounding mode of the config, saturate.  Clamp
-bounds are quantised into the format of the Clamp's output (±inf → the format's extremes).
+Constants.  ``coef_scaling = "matrix"`` (default, the thesis protocol): every coefficient
+matrix, bias, schedule and Integrate T is quantised on its own with ``QFormat.for_range(max|M|,
+W)`` (W = ``word``), rounding mode of the config, saturate.  ``coef_scaling = "element"`` (block
+floating point, for the C targets): every non-zero coefficient m of a term *outside* a Loop gets
+the normalised total fraction F = W − (⌊log₂|m|⌋ + 2) (for_range's integer bits from |m| alone,
+no ``min_int_bits`` floor, so F may exceed W: small entries keep W significant bits); the
+entries of one term sharing one F form one block, and the term is planned as one sub-term per
+block (same input, the other entries 0: exact), in the order of increasing F; Integrate T is
+one such element; a term inside a Loop body and a schedule get one normalised F from their
+max |M|; biases stay per matrix.  A block is stored as raw W-bit integers in the valid format
+Q(W, min(F, W)) with a *block exponent* e = F − min(F, W) ≥ 0 (``TermPlan.coef_exp``,
+``IntegratePlan.T_exp``; 0 for "matrix"): value = raw · 2^−(frac + e), and every shift below
+uses the total frac + e.  Clamp bounds are quantised into the format of the Clamp's output
+(±inf → the format's extremes).
 
 Signals.  Every signal has a format Q(Ws, Fs) from its range m: ``for_range(m · 2^margin_bits,
-Ws)``, Ws = ``state_word`` for states, ``signal_word`` for inputs and temporaries.
+Ws)``, Ws = ``state_word`` for states, ``signal_word`` for inputs and temporaries, except that
+the program's inputs and outputs take ``io_word`` when it is given (e.g. 16-bit I/O words with
+32-bit internal signals).
 
 Affine ``out = Σ_i M_i x_i + b`` (accumulator Q(Wa, Fa), Wa = ``acc_word``):
   1. int64 budget: if max_row Σ_j |M_ij| · 2^(Wx−1) ≥ 2^62 (only when W + Wx ≳ 62), bits are
@@ -48,7 +61,8 @@ Affine ``out = Σ_i M_i x_i + b`` (accumulator Q(Wa, Fa), Wa = ``acc_word``):
      time (re-quantised, frac − 1, config rounding; the plan holds the reduced integers and
      format) or from the operand at run time, x'_i = floor_shift(x_i, d_i) (``pre_shift``);
      so 64-bit configurations multiply two ~31-bit factors, like a 32×32→64 MAC;
-  2. product p_i = M_i x'_i: exact integer matrix–vector product (frac Fm_i + Fx_i − d_i);
+  2. product p_i = M_i x'_i: exact integer matrix–vector product (frac Fm_i + Fx_i − d_i,
+     Fm_i the coefficients' total fraction bits frac + e, e the block exponent);
      a schedule term is β_k · x'_i elementwise;
   3. alignment a_i = floor_shift(p_i, Fm_i + Fx_i − d_i − Fa) (products enter the accumulator
      truncated to its LSB, like a DSP keeping the high part of a product);
@@ -63,8 +77,8 @@ Clamp ``out = min(max(inp, lo), hi)``: v = fit(round_shift(inp, Fin − Fout, mo
   (store_overflow), then min/max with the integer bounds (counted: clamp_active).
 Assign ``out ← inp``: v = fit(round_shift(inp, Fin − Fout, mode), Wout) (store_overflow).
 Integrate ``s ← s + T·r``: r' = floor_shift(r, d) (T_int and d as in step 1);
-  inc = round_shift(T_int · r', Ft + Fr − d − Fs, mode); counted ``underflow`` per element
-  where inc = 0 but r ≠ 0; s = fit(s + inc, Ws) (store_overflow).
+  inc = round_shift(T_int · r', Ft + Fr − d − Fs, mode) (Ft: T's total fraction bits);
+  counted ``underflow`` per element where inc = 0 but r ≠ 0; s = fit(s + inc, Ws) (store_overflow).
 Inputs and float→fixed boundaries: quantize into the signal's format (mode of the config,
   saturate/wrap; counted: input_overflow).  Fixed→float boundaries: v · 2^−F (exact below 2^53).
 
@@ -88,6 +102,7 @@ from .program import Affine, Assign, Clamp, Integrate, Loop, Program
 __all__ = [
     "ROUNDINGS",
     "OVERFLOWS",
+    "COEF_SCALINGS",
     "quantize",
     "quantize_int",
     "round_shift",
@@ -110,6 +125,7 @@ __all__ = [
 
 ROUNDINGS = ("trunc", "floor", "around", "ceil", "fix")
 OVERFLOWS = ("saturate", "wrap")
+COEF_SCALINGS = ("matrix", "element")
 COUNTERS = ("acc_overflow", "store_overflow", "input_overflow", "underflow", "clamp_active")
 _LIM = 1 << 62  # products and row sums stay below this
 _MAX = 1 << 63  # every intermediate magnitude stays below this (int64)
@@ -321,7 +337,10 @@ class FixedConfig:
     MAC accumulator); :meth:`all_at` puts everything at W.  ``quantize_groups``: op groups run in
     integers (None: all ops).  ``margin_bits``: headroom above the signal ranges.
     ``min_int_bits``: for_range policy of the constants (1 = the spec's sign bit; 0 allows
-    frac = word for constants below 0.5).
+    frac = word for constants below 0.5).  ``io_word``: word of the program's inputs and
+    outputs (None: ``signal_word``, ``state_word`` for an output that is a state).
+    ``coef_scaling``: "matrix" (one format per coefficient matrix, the thesis protocol) or
+    "element" (block floating point: every coefficient its own normalised exponent, module doc).
     """
 
     word: int
@@ -333,6 +352,8 @@ class FixedConfig:
     quantize_groups: frozenset[str] | None = None
     margin_bits: int = 1
     min_int_bits: int = 1
+    io_word: int | None = None
+    coef_scaling: str = "matrix"
 
     def __post_init__(self) -> None:
         w = _check_int(self.word, "word")
@@ -345,6 +366,14 @@ class FixedConfig:
             if not 2 <= v <= 62:
                 raise FixedPointError(f"{name} = {v} outside 2…62 bits (int64 evaluator)")
             object.__setattr__(self, name, v)
+        if self.io_word is not None:
+            v = _check_int(self.io_word, "io_word")
+            if not 2 <= v <= 62:
+                raise FixedPointError(f"io_word = {v} outside 2…62 bits (int64 evaluator)")
+            object.__setattr__(self, "io_word", v)
+        if self.coef_scaling not in COEF_SCALINGS:
+            raise FixedPointError(f"coef_scaling {self.coef_scaling!r}: choose one of "
+                                  f"{', '.join(COEF_SCALINGS)}")
         _check_modes(self.rounding, self.overflow)
         if self.quantize_groups is not None:
             object.__setattr__(self, "quantize_groups", frozenset(self.quantize_groups))
@@ -370,6 +399,7 @@ class TermPlan:
     pre_shift: int
     align_shift: int
     scheduled: bool
+    coef_exp: int = 0  # block exponent: value = raw · 2^−(coef_q.frac + coef_exp)
 
 
 @dataclass(frozen=True, eq=False)
@@ -418,6 +448,7 @@ class IntegratePlan:
     state_q: QFormat
     pre_shift: int
     shift: int  # Ft + Fr − d − Fs
+    T_exp: int = 0  # block exponent: T = T_int · 2^−(T_q.frac + T_exp)
 
 
 @dataclass(frozen=True, eq=False)
@@ -458,7 +489,8 @@ class FixedPlan:
                          terms=[{"input": t.input, "coef": t.coef.tolist(),
                                  "coef_q": q(t.coef_q), "in_q": q(t.in_q),
                                  "pre_shift": t.pre_shift, "align_shift": t.align_shift,
-                                 "scheduled": t.scheduled} for t in p.terms])
+                                 "scheduled": t.scheduled, "coef_exp": t.coef_exp}
+                                for t in p.terms])
             elif isinstance(p, ClampPlan):
                 d.update(out=p.out, inp=p.inp, in_q=q(p.in_q), out_q=q(p.out_q), shift=p.shift,
                          lo=p.lo.ravel().tolist(), hi=p.hi.ravel().tolist())
@@ -467,14 +499,16 @@ class FixedPlan:
             elif isinstance(p, IntegratePlan):
                 d.update(state=p.state, rate=p.rate, T_int=p.T_int, T_q=q(p.T_q),
                          rate_q=q(p.rate_q), state_q=q(p.state_q), pre_shift=p.pre_shift,
-                         shift=p.shift)
+                         shift=p.shift, T_exp=p.T_exp)
             else:
                 d.update(float_op=type(p.op).__name__)
             ops.append(d)
         c = self.config
         return {
             "config": {"word": c.word, "signal_word": c.signal_word, "state_word": c.state_word,
-                       "acc_word": c.acc_word, "rounding": c.rounding, "overflow": c.overflow,
+                       "acc_word": c.acc_word, "io_word": c.io_word,
+                       "coef_scaling": c.coef_scaling,
+                       "rounding": c.rounding, "overflow": c.overflow,
                        "quantize_groups": None if c.quantize_groups is None
                        else sorted(c.quantize_groups)},
             "signals": {n: {"q": q(f), "domain": self.domain[n]}
@@ -486,6 +520,47 @@ class FixedPlan:
 def _const_q(M: np.ndarray, cfg: FixedConfig) -> tuple[np.ndarray, QFormat]:
     qf = QFormat.for_range(float(np.max(np.abs(M))), cfg.word, min_int_bits=cfg.min_int_bits)
     return qf.to_int(M, cfg.rounding, "saturate"), qf
+
+
+def _norm_q(max_abs: float, word: int) -> tuple[QFormat, int]:
+    """Normalised (block floating point) format of constants with max |value| ``max_abs``:
+    integer bits from the value alone (no ``min_int_bits`` floor), returned as a valid QFormat
+    (frac ≤ word) and a block exponent e ≥ 0, total fraction bits frac + e (module doc)."""
+    if max_abs == 0.0:
+        return QFormat.for_range(0.0, word), 0
+    return _frac_q(word - (math.frexp(max_abs)[1] + 1), word)
+
+
+def _frac_q(F: int, word: int) -> tuple[QFormat, int]:
+    """Total fraction bits F as (QFormat(word, min(F, word)), block exponent F − frac)."""
+    base = min(F, word)
+    return QFormat(word, base), F - base
+
+
+def _const_blocks(M: np.ndarray, cfg: FixedConfig,
+                  in_loop: bool) -> list[tuple[np.ndarray, QFormat, int]]:
+    """Coefficient blocks of one term: [(raw ints, format, block exponent)].
+
+    "matrix" scaling: one block, :func:`_const_q`.  "element" scaling: outside Loops every
+    non-zero coefficient gets its normalised format (:func:`_norm_q` of its own magnitude) and
+    the coefficients sharing one format form one block (the other entries 0), so a term becomes
+    one sub-term per distinct format; inside a Loop body, and for schedules, one normalised
+    format per matrix.
+    """
+    if cfg.coef_scaling == "matrix":
+        Mi, q = _const_q(M, cfg)
+        return [(Mi, q, 0)]
+    a = np.abs(M)
+    if in_loop or M.ndim == 1 or not np.any(a):
+        q, e = _norm_q(float(np.max(a)) if a.size else 0.0, cfg.word)
+        return [(q.to_int(np.ldexp(M, e), cfg.rounding, "saturate"), q, e)]
+    F = np.where(a > 0, cfg.word - (np.frexp(a)[1] + 1), np.iinfo(np.int64).min)
+    out = []
+    for f in sorted({int(v) for v in F[a > 0]}):
+        q, e = _frac_q(f, cfg.word)
+        Mb = np.where(F == f, M, 0.0)
+        out.append((q.to_int(np.ldexp(Mb, e), cfg.rounding, "saturate"), q, e))
+    return out
 
 
 def _reduce(Mi: np.ndarray, cq: QFormat, in_q: QFormat, rounding: str,
@@ -542,8 +617,11 @@ def plan_fixed(program: Program, config: FixedConfig,
             raise FixedPointError(f"range of {n!r} must be finite ≥ 0, got {v}")
         rng[n] = v
     formats: dict[str, QFormat] = {}
+    io = set(program.input_names) | set(program.outputs)
     for n in program.signals:
         w = cfg.state_word if program.is_state(n) else cfg.signal_word
+        if cfg.io_word is not None and n in io:
+            w = cfg.io_word
         formats[n] = QFormat.for_range(rng[n] * 2.0**cfg.margin_bits, w)
 
     groups = cfg.quantize_groups
@@ -574,18 +652,18 @@ def plan_fixed(program: Program, config: FixedConfig,
             pre = []
             bound = np.zeros(n_out)
             for M, name in op.terms:
-                Mi, cq = _const_q(M, cfg)
                 in_q = formats[name]
-                Mi, cq, d = _reduce(Mi, cq, in_q, cfg.rounding, f"{where} term {name}")
-                Mr = cq.to_float(Mi)
-                xmax = math.ldexp(float(in_q.max_abs_int), -in_q.frac)
-                if M.ndim == 1:
-                    bound += float(np.max(np.abs(Mr))) * xmax
-                    row = int(np.max(np.abs(Mi)))
-                else:
-                    bound += np.abs(Mr).sum(axis=1) * xmax
-                    row = int(np.max(np.abs(Mi).sum(axis=1)))
-                pre.append((Mi, cq, in_q, name, row, M.ndim == 1, d))
+                for Mi, cq, ce in _const_blocks(M, cfg, f.loop is not None):
+                    Mi, cq, d = _reduce(Mi, cq, in_q, cfg.rounding, f"{where} term {name}")
+                    Mr = np.ldexp(Mi.astype(float), -(cq.frac + ce))
+                    xmax = math.ldexp(float(in_q.max_abs_int), -in_q.frac)
+                    if M.ndim == 1:
+                        bound += float(np.max(np.abs(Mr))) * xmax
+                        row = int(np.max(np.abs(Mi)))
+                    else:
+                        bound += np.abs(Mr).sum(axis=1) * xmax
+                        row = int(np.max(np.abs(Mi).sum(axis=1)))
+                    pre.append((Mi, cq, in_q, name, row, M.ndim == 1, d, ce))
             bias_raw = bias_q = None
             if op.bias is not None:
                 bias_raw, bias_q = _const_q(op.bias, cfg)
@@ -594,14 +672,14 @@ def plan_fixed(program: Program, config: FixedConfig,
             Fa = acc_q.frac
             terms = []
             total = 0
-            for Mi, cq, in_q, name, row, sch, d in pre:
-                s = cq.frac + in_q.frac - d - Fa
+            for Mi, cq, in_q, name, row, sch, d, ce in pre:
+                s = cq.frac + ce + in_q.frac - d - Fa
                 tb = row * (in_q.max_abs_int >> d)
                 tb = tb >> s if s >= 0 else tb << -s
                 if tb >= _LIM:
                     raise Int64OverflowRisk(f"{where} term {name}: aligned product ≥ 2^62")
                 total += tb
-                terms.append(TermPlan(name, Mi, cq, in_q, d, s, sch))
+                terms.append(TermPlan(name, Mi, cq, in_q, d, s, sch, ce))
             bias_acc = None
             if bias_raw is not None:
                 bias_acc = round_shift(bias_raw, bias_q.frac - Fa, cfg.rounding)
@@ -625,16 +703,16 @@ def plan_fixed(program: Program, config: FixedConfig,
             hi = out_q.to_int(np.broadcast_to(op.hi, (n, 1)), cfg.rounding, "saturate")
             return ClampPlan(uid, op.out, op.inp, in_q, out_q, sh, lo, hi)
         if isinstance(op, Integrate):
-            Ti, tq = _const_q(np.array([[op.T]]), cfg)
+            ((Ti, tq, te),) = _const_blocks(np.array([[op.T]]), cfg, f.loop is not None)
             rq, sq = formats[op.rate], formats[op.state]
             Ti, tq, d = _reduce(Ti, tq, rq, cfg.rounding, f"{where} T·rate")
             Tint = int(Ti[0, 0])
-            s = tq.frac + rq.frac - d - sq.frac
+            s = tq.frac + te + rq.frac - d - sq.frac
             ib = abs(Tint) * (rq.max_abs_int >> d)
             ib = ib >> s if s >= 0 else ib << -s
             if ib + sq.max_abs_int >= _MAX:
                 raise Int64OverflowRisk(f"{where}: state + increment bound ≥ 2^63")
-            return IntegratePlan(uid, op.state, op.rate, Tint, tq, rq, sq, d, s)
+            return IntegratePlan(uid, op.state, op.rate, Tint, tq, rq, sq, d, s, te)
         raise FixedPointError(f"{where}: unknown op")  # pragma: no cover
 
     flat_plans: list[Any] = []

@@ -13,27 +13,40 @@ on the host it also replays "y r …" rows from a file or stdin), ``startup_m4.c
 
 Targets and their configurations (:func:`target_config`)
 --------------------------------------------------------
-``c-fixed16``: ``FixedConfig(16, signal_word=16)`` -- 16-bit coefficients, inputs, outputs and
-temporaries (``sbw_real`` = ``int16_t``), states and accumulators at the config default
-min(2W, 62) = 32 bits (an int16 DSP datapath with a 32-bit MAC and double-width states).
+``c-fixed16``: ``FixedConfig(16, signal_word=32, state_word=32, acc_word=62, io_word=16,
+coef_scaling="element")`` -- what one would put on a Cortex-M4 (a 32-bit core with a
+32×32→64 MAC, SMLAL): 16-bit coefficients in flash (``int16_t`` tables, each coefficient with
+its own normalised block exponent outside the QP loop, :mod:`codegen.fixed`), 16-bit I/O words
+(``sbw_real`` = ``int16_t``), 32-bit internal signals and states, 62-bit accumulators (held in
+``int64_t``).  The earlier all-16-bit datapath (``FixedConfig(16, signal_word=16)``, one I/O
+format) was bit-exact but useless: max |u − u_float| = 1.45 V on a 300-step golden-input
+sequence of the δ-MPC FTC (sbw2, T = 0.01, 40 QP iterations, restart 10; |u| ≤ 2.5 V), of
+which ~0.35 V came from per-matrix 16-bit coefficients (the τ_a column of the QP's Gp, ~1e-3
+next to entries ~1, kept 7 significant bits) and the rest from 16-bit internal signals (the
+QP parameter vector p mixes angles with τ_a's 400 N·m) and the shared I/O format.  This
+configuration: 6.9e-3 V on the same sequence (floor rounding; "around" gives 2.3e-3 V).
 ``c-fixed32``: ``FixedConfig(32, signal_word=32)`` -- 32-bit coefficients and signals
-(``sbw_real`` = ``int32_t``), states and accumulators at 62 bits (held in ``int64_t``).
+(``sbw_real`` = ``int32_t``), states and accumulators at 62 bits (held in ``int64_t``);
+3.2e-5 V on that sequence (per-element scaling measured no better there).
 Any other :class:`~codegen.fixed.FixedConfig` is accepted (rounding, overflow, margin, …) as long
 as every input/output format fits ``sbw_real`` and every op runs in integers
 (``quantize_groups`` covers the whole program: no floating point in the step).
 
-I/O Q format
-------------
-The API converts every input and output with one format (``sbw_from_double(double)`` has no
-channel argument), so the plan gives every input and output signal the *same* range: the
-largest range among them (:func:`fixed_c_plan`).  All I/O signals then share one Q format
-``SBW_IO_FRAC`` at ``signal_word`` bits and the C step takes and returns raw integers of that
-format, exactly as the evaluator holds them.  Consequence: the angle channels get the
-resolution of the widest channel (the aligning torque τ_a, 400 N·m): at 16 bits that is 2^-5
-rad, at 32 bits 2^-21 rad.  ``sbw_from_double`` quantises like
-:func:`codegen.fixed.quantize_int` (config rounding and overflow; NaN → 0, ±inf saturate), so
-``sbw_to_double(step(sbw_from_double(y), …))`` equals ``FixedController.step`` on the same
-doubles.
+I/O Q formats (one per channel)
+-------------------------------
+Every input and output has its own Q format (from its own range: y, r 0.8 rad → s16.14, τ_a
+400 N·m → s16.5, u → s16.12 at c-fixed16), and the C step takes and returns raw integers of
+those formats, exactly as the evaluator holds them.  ``sbw_ctrl.h`` lists the channels
+(input channels: the y entries, then the r entries = the other inputs in program order, r and
+τ_a for the δ-MPC; output channels: the entries of u) with ``SBW_IN_WORD_k``/``SBW_IN_FRAC_k``,
+``SBW_OUT_WORD_k``/``SBW_OUT_FRAC_k``, and ``sbw_io.c`` converts per channel:
+``sbw_in_from_double(ch, v)`` quantises like :func:`codegen.fixed.quantize_int` (config
+rounding and overflow; NaN → 0, ±inf saturate), ``sbw_out_to_double(ch, v)`` is exact; the
+issue's one-argument ``sbw_from_double(v)`` / ``sbw_to_double(v)`` remain, as input channel 0
+(y) and output channel 0 (u).  So ``sbw_out_to_double(0, step(sbw_in_from_double(k, ·)…))``
+equals ``FixedController.step`` on the same doubles (what ``sbw-design step`` runs).  The
+harness replays rows "y r [tau]" (a row of two numbers has tau = 0).  (Before: all channels
+shared one format set by τ_a's range: angle LSB 2^-5 rad at 16 bits.)
 
 Arithmetic (the contract of :mod:`codegen.fixed`, written without undefined behaviour)
 --------------------------------------------------------------------------------------
@@ -89,11 +102,22 @@ __all__ = ["TARGETS", "UNROLL_NNZ", "RANGE_STEPS", "RANGE_SEED", "target_config"
 TARGETS = {"c-fixed16": 16, "c-fixed32": 32}
 #: term matrices with at most this many non-zeros are unrolled
 UNROLL_NNZ = 128
+#: unrolled coefficients are C literals (not a table): no load per product, and powers of two
+#: (the QP's identity terms) become shifts
+LITERAL_COEFS = True
+#: elementwise Affines (schedules, diagonal terms) are one fused loop (module doc)
+FUSE_ELEMENTWISE = True
 #: signals without a given or declared range get the max |value| of a float run over
 #: ``golden_inputs(program, RANGE_STEPS, RANGE_SEED)`` (deterministic, so the CLI's ``step``
 #: reproduces the plan)
 RANGE_STEPS = 500
 RANGE_SEED = 20260101
+#: keyword arguments of the targets' FixedConfig (module doc)
+_TARGET_CONFIGS: dict[str, dict[str, Any]] = {
+    "c-fixed16": {"word": 16, "signal_word": 32, "state_word": 32, "acc_word": 62,
+                  "io_word": 16, "coef_scaling": "element"},
+    "c-fixed32": {"word": 32, "signal_word": 32},
+}
 _TEMPLATES = {"test_main.c": "fixed_test_main.c", "startup_m4.c": "startup_m4.c",
               "mps2_an386.ld": "mps2_an386.ld"}
 
@@ -103,8 +127,7 @@ def target_config(target: str, **kw: Any) -> FixedConfig:
     if target not in TARGETS:
         raise ProgramError(f"fixed_c: target must be one of {', '.join(TARGETS)}, "
                            f"got {target!r}")
-    w = TARGETS[target]
-    return FixedConfig(w, **{"signal_word": w, **kw})
+    return FixedConfig(**{**_TARGET_CONFIGS[target], **kw})
 
 
 def fill_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict[str, float]:
@@ -140,7 +163,7 @@ def _io_names(program: Program) -> list[str]:
 def fixed_c_plan(program: Program, config: FixedConfig | None,
                  ranges: Mapping[str, float] | None, target: str = "c-fixed16",
                  qp_iters: int | None = None) -> FixedPlan:
-    """The plan :func:`emit_fixed_c` emits (QP expanded, ranges filled, one I/O range).
+    """The plan :func:`emit_fixed_c` emits (QP expanded, ranges filled, per-channel I/O).
 
     ``config`` None → :func:`target_config`. Raises FixedPointError when the I/O formats do not
     fit ``sbw_real`` or some op would run in float.
@@ -155,23 +178,14 @@ def fixed_c_plan(program: Program, config: FixedConfig | None,
         program = expand_qp(program, iters=qp_iters)
     if "y" not in program.input_names:
         raise ProgramError("fixed_c: the program needs an input named 'y'")
-    rng = fill_ranges(program, ranges)
-    io = _io_names(program)
-    r_io = max(rng[n] for n in io)
-    for n in io:
-        rng[n] = r_io
-    plan = plan_fixed(program, cfg, rng)
+    plan = plan_fixed(program, cfg, fill_ranges(program, ranges))
     width = TARGETS[target]
-    fmts = {plan.formats[n] for n in io}
-    if len(fmts) != 1:
+    wide = [f"{n}={plan.formats[n]}" for n in _io_names(program) if plan.formats[n].word > width]
+    if wide:
         raise FixedPointError(
-            "fixed_c: inputs and outputs must share one Q format (an output is a state with a "
-            f"different word?): {', '.join(f'{n}={plan.formats[n]}' for n in io)}")
-    q = fmts.pop()
-    if q.word > width:
-        raise FixedPointError(
-            f"fixed_c: {target}: the I/O format {q} is wider than the {width}-bit sbw_real; "
-            f"use signal_word ≤ {width} (e.g. codegen.fixed_c.target_config({target!r}))")
+            f"fixed_c: {target}: I/O format(s) {', '.join(wide)} wider than the {width}-bit "
+            f"sbw_real; use io_word (or signal_word) ≤ {width} "
+            f"(e.g. codegen.fixed_c.target_config({target!r}))")
     floats = [p.uid for p in plan.flat if isinstance(p, FloatOpPlan)]
     if floats:
         raise FixedPointError(f"fixed_c: ops {', '.join(floats)} would run in floating point; "
@@ -328,9 +342,66 @@ def _acc_bound(p: AffinePlan) -> int:
     return total
 
 
+def _coef(v: int) -> str:
+    """A coefficient as a C literal (int64_t): the compiler folds powers of two into shifts."""
+    return f"(int64_t){v}" if abs(v) < (1 << 31) else _lit(v, "int64_t")
+
+
+def _elementwise(p: AffinePlan, n: int, sizes: Mapping[str, int]) -> bool:
+    """Every term reads only entry i of its input for output entry i (schedules, diagonal
+    matrices): the op is one fused loop over i (it may then also write one of its inputs)."""
+    for t in p.terms:
+        if t.scheduled:
+            continue
+        M = np.asarray(t.coef)
+        if M.shape != (n, n) or sizes[t.input] != n or np.count_nonzero(M - np.diag(np.diag(M))):
+            return False
+    return True
+
+
+def _emit_fused(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
+    """An elementwise Affine as one loop: a = bias + Σ terms, fit, store (module doc)."""
+    prog, ovf = e.plan.program, e.plan.config.overflow
+    n = prog.sizes[p.out]
+    c = e.code
+    c.append(f"{ind}/* op {p.uid}: {p.out} = elementwise affine, acc {p.acc_q}, out {p.out_q} */\n"
+             f"{ind}for (i = 0; i < {n}; ++i) {{\n")
+    if p.bias_acc is not None:
+        b = p.bias_acc.reshape(-1)
+        bs = (_lit(b[0], "int64_t") if np.all(b == b[0]) else
+              e.const("int64_t", b, f"op {p.uid}: bias aligned to acc {p.acc_q}") + "[i]")
+        c.append(f"{ind}    int64_t a = {bs};\n")
+    else:
+        c.append(f"{ind}    int64_t a = 0;\n")
+    for ti, t in enumerate(p.terms):
+        x = _fshift(f"(int64_t){_sig(t.input)}[i]", t.pre_shift)
+        what = (f"op {p.uid} term {ti}: coefficients of {t.input} in {t.coef_q}"
+                f"{f' x 2^-{t.coef_exp}' if t.coef_exp else ''}, operand {t.in_q} >> "
+                f"{t.pre_shift}, align >> {t.align_shift}")
+        ct = _ctype(t.coef_q.word)
+        if t.scheduled:
+            k = e.const(ct, t.coef, what + " (schedule)") + f"[{kvar}]"
+            k = f"(int64_t){k}"
+        else:
+            d = np.diag(np.asarray(t.coef, dtype=np.int64))
+            if not np.any(d):
+                continue
+            k = (_coef(int(d[0])) if np.all(d == d[0]) else
+                 "(int64_t)" + e.const(ct, d, what + ", diagonal") + "[i]")
+        c.append(f"{ind}    a += {_fshift(f'{k} * {x}', t.align_shift)};\n")
+    ot = _ctype(p.out_q.word)
+    if _acc_bound(p) > p.acc_q.max_int:
+        c.append(f"{ind}    a = {_fit('a', p.acc_q, ovf)};\n")
+    c.append(f"{ind}    {_sig(p.out)}[i] = ({ot}){_store('a', p.store_shift, p.out_q, ovf)};\n"
+             f"{ind}}}\n")
+
+
 def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
     prog, ovf = e.plan.program, e.plan.config.overflow
     n = prog.sizes[p.out]
+    if FUSE_ELEMENTWISE and _elementwise(p, n, prog.sizes):
+        _emit_fused(e, p, ind, kvar)
+        return
     c = e.code
     c.append(f"{ind}{{ /* op {p.uid}: {p.out} = affine, acc {p.acc_q}, out {p.out_q} */\n")
     c.append(f"{ind}    int64_t acc[{n}];\n")
@@ -350,8 +421,9 @@ def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
                      f"{ind}    for (j = 0; j < {ni}; ++j) {xs}[j] = ({xt})"
                      f"sbw_fshr({src}[j], {t.pre_shift});\n")
         ct = _ctype(t.coef_q.word)
-        what = (f"op {p.uid} term {ti}: coefficients of {t.input} in {t.coef_q}, operand "
-                f"{t.in_q} >> {t.pre_shift}, align >> {t.align_shift}")
+        what = (f"op {p.uid} term {ti}: coefficients of {t.input} in {t.coef_q}"
+                f"{f' x 2^-{t.coef_exp}' if t.coef_exp else ''}, operand {t.in_q} >> "
+                f"{t.pre_shift}, align >> {t.align_shift}")
         if t.scheduled:
             k = e.const(ct, t.coef, what + " (schedule)")
             c.append(f"{ind}    for (i = 0; i < {n}; ++i) acc[i] += "
@@ -362,14 +434,18 @@ def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
             nnz = int(np.count_nonzero(M))
             if nnz <= UNROLL_NNZ:
                 rows, cols = np.nonzero(M)
-                k = e.const(ct, M[rows, cols], what + f", non-zeros of {M.shape[0]}x"
-                            f"{M.shape[1]}")
+                vals = M[rows, cols]
+                if LITERAL_COEFS:
+                    e.code.append(f"{ind}    /* {what}: literals */\n")
+                    kv = [_coef(int(v)) for v in vals]
+                else:
+                    k = e.const(ct, vals, what + f", non-zeros of {M.shape[0]}x{M.shape[1]}")
+                    kv = [f"(int64_t){k}[{m}]" for m in range(nnz)]
                 for i in range(n):
                     idx = [m for m in range(nnz) if rows[m] == i]
                     if not idx:
                         continue
-                    terms = " + ".join(f"(int64_t){k}[{m}] * (int64_t){xs}[{cols[m]}]"
-                                       for m in idx)
+                    terms = " + ".join(f"{kv[m]} * (int64_t){xs}[{cols[m]}]" for m in idx)
                     expr = terms if len(idx) == 1 else f"({terms})"
                     c.append(f"{ind}    acc[{i}] += {_fshift(expr, t.align_shift)};\n")
             else:
@@ -395,7 +471,13 @@ def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
     n = prog.sizes[p.out]
     ot = _ctype(p.out_q.word)
     v = f"(int64_t){_sig(p.inp)}[i]"
-    if not (p.shift == 0 and p.in_q.word <= p.out_q.word):  # else the store is the identity
+    # saturate + clamp onto [lo, hi] ⊆ the output format = the clamp of the exact shifted
+    # value alone (lo, hi are quantised into the format), when that value fits int64
+    direct = (isinstance(p, ClampPlan) and ovf == "saturate"
+              and p.in_q.word - 1 + max(-p.shift, 0) <= 62)
+    if direct:
+        v = _rshift(v, p.shift)
+    elif not (p.shift == 0 and p.in_q.word <= p.out_q.word):  # else the store is the identity
         v = _store(v, p.shift, p.out_q, ovf)
     c = e.code
     kind = "clamp" if isinstance(p, ClampPlan) else "assign"
@@ -404,12 +486,13 @@ def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
     if isinstance(p, ClampPlan):
         lo = np.broadcast_to(p.lo, (n, 1)).reshape(-1)
         hi = np.broadcast_to(p.hi, (n, 1)).reshape(-1)
+        bt = _ctype(p.out_q.word)
         for b, cmp, what, skip in ((lo, "<", "lower", p.out_q.min_int),
                                    (hi, ">", "upper", p.out_q.max_int)):
-            if np.all(b == skip):  # bound at the format's extreme: v is already inside
+            if not direct and np.all(b == skip):  # at the format's extreme: v is inside
                 continue
             bs = (_lit(b[0], "int64_t") if np.all(b == b[0]) else
-                  e.const("int64_t", b, f"op {p.uid}: {what} bounds in {p.out_q}") + "[i]")
+                  e.const(bt, b, f"op {p.uid}: {what} bounds in {p.out_q}") + "[i]")
             c.append(f"{ind}    if (v {cmp} {bs}) v = {bs};\n")
     c.append(f"{ind}    {_sig(p.out)}[i] = ({ot})v;\n{ind}}}\n")
 
@@ -462,12 +545,23 @@ def _io_split(program: Program) -> tuple[list[str], list[str]]:
             [n for n in program.input_names if n != "y"])
 
 
+def _channels(plan: FixedPlan) -> tuple[list[tuple[str, QFormat]], list[tuple[str, QFormat]]]:
+    """(label, Q format) of every input channel (y entries, then r entries in program order)
+    and every output channel (the entries of the outputs)."""
+    prog = plan.program
+    ys, rs = _io_split(prog)
+
+    def chans(names: list[str]) -> list[tuple[str, QFormat]]:
+        return [(f"{n}[{i}]", plan.formats[n]) for n in names for i in range(prog.sizes[n])]
+    return chans(ys + rs), chans(list(prog.outputs))
+
+
 def _sources(plan: FixedPlan, target: str) -> dict[str, str]:
     prog, cfg = plan.program, plan.config
     width = TARGETS[target]
     real = f"int{width}_t"
-    io_q = plan.formats[prog.input_names[0]]
     ys, rs = _io_split(prog)
+    in_ch, out_ch = _channels(plan)
     n_y = sum(prog.sizes[n] for n in ys)
     n_r = sum(prog.sizes[n] for n in rs)
     n_u = sum(prog.sizes[n] for n in prog.outputs)
@@ -492,8 +586,11 @@ def _sources(plan: FixedPlan, target: str) -> dict[str, str]:
  *     y : SBW_NY = {n_y} measured output(s): y [rad] (front-wheel angle)
  *     r : SBW_NR = {n_r} reference inputs, in this order: {r_doc}
  *     u : SBW_NU = {n_u} output(s): {", ".join(prog.outputs)} [V]
- *   every y, r, u value is a raw integer of the I/O Q format {io_q} (value = raw * 2^-SBW_IO_FRAC);
- *   sbw_from_double / sbw_to_double convert (rounding "{cfg.rounding}", overflow "{cfg.overflow}").
+ *   every y, r, u value is a raw integer of its channel's Q format (value = raw * 2^-frac):
+@CHANNELS@ *   sbw_in_from_double(ch, v) / sbw_out_to_double(ch, v) convert channel ch (input
+ *   channels: y then r entries, as in sbw_ctrl_step; rounding "{cfg.rounding}", overflow
+ *   "{cfg.overflow}"; NaN -> 0, +-inf saturate; a bad ch gives 0); the issue's one-argument
+ *   sbw_from_double(v) / sbw_to_double(v) are input channel 0 (y) and output channel 0 (u).
  * No heap, no recursion, no floating point in init/step, bounded loops.
  */
 #ifndef SBW_CTRL_H
@@ -510,16 +607,17 @@ typedef {real} sbw_real;
 #define SBW_NY {n_y}
 #define SBW_NR {n_r}
 #define SBW_NU {n_u}
-#define SBW_IO_WORD {io_q.word}
-#define SBW_IO_FRAC {io_q.frac}
-
+#define SBW_NIN (SBW_NY + SBW_NR)
+@CHMACROS@
 typedef struct {{
 {"".join(members)}}} sbw_ctrl_state;
 
 void     sbw_ctrl_init(sbw_ctrl_state *s);
 int      sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_real *u);
-sbw_real sbw_from_double(double v);
-double   sbw_to_double(sbw_real v);
+sbw_real sbw_from_double(double v);   /* input channel 0 (y) */
+double   sbw_to_double(sbw_real v);   /* output channel 0 (u) */
+sbw_real sbw_in_from_double(int ch, double v);
+double   sbw_out_to_double(int ch, sbw_real v);
 
 #ifdef __cplusplus
 }}
@@ -527,6 +625,12 @@ double   sbw_to_double(sbw_real v);
 
 #endif /* SBW_CTRL_H */
 """
+    h = h.replace("@CHANNELS@", "".join(
+        f" *     {kind} {i}: {lab} {q}\n" for kind, chans in (("in ", in_ch), ("out", out_ch))
+        for i, (lab, q) in enumerate(chans)))
+    h = h.replace("@CHMACROS@", "".join(
+        f"#define SBW_{kind}_WORD_{i} {q.word}\n#define SBW_{kind}_FRAC_{i} {q.frac}\n"
+        for kind, chans in (("IN", in_ch), ("OUT", out_ch)) for i, (_, q) in enumerate(chans)))
     init = []
     for st in prog.states:
         q = plan.formats[st.name]
@@ -574,41 +678,66 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
         + "    return 0;\n}\n")
     rnd = {"floor": "floor(x)", "ceil": "ceil(x)", "trunc": "trunc(x)", "fix": "trunc(x)",
            "around": "sbw_round_even(x)"}[cfg.rounding]
-    lo, hi = io_q.min_int, io_q.max_int
     if cfg.overflow == "saturate":
-        ovf = (f"    if (r >= {float(hi + 1)!r}) return (sbw_real){_lit(hi, real)};\n"
-               f"    if (r < {float(lo)!r}) return (sbw_real){_lit(lo, real)};\n"
+        ovf = ("    if (r >= hi + 1.0) return (sbw_real)hi;\n"
+               "    if (r < lo) return (sbw_real)lo;\n"
                "    return (sbw_real)r;\n")
     else:
-        m = float(1 << io_q.word)
-        ovf = ("    if (isinf(x)) return (sbw_real)(x > 0 ? " + _lit(hi, real) + " : "
-               + _lit(lo, real) + ");\n"
-               f"    r = fmod(r, {m!r});\n"
-               f"    if (r < 0.0) r += {m!r};\n"
-               f"    if (r >= {float(hi + 1)!r}) r -= {m!r};\n"
+        ovf = ("    if (isinf(x)) return (sbw_real)(x > 0 ? hi : lo);\n"
+               "    r = fmod(r, m);\n"
+               "    if (r < 0.0) r += m;\n"
+               "    if (r >= hi + 1.0) r -= m;\n"
                "    return (sbw_real)r;\n")
     round_even = ("" if cfg.rounding != "around" else
                   "static double sbw_round_even(double x)\n{\n    double f = floor(x), d = x - f;\n"
                   "    if (d > 0.5) return f + 1.0;\n    if (d < 0.5) return f;\n"
                   "    return fmod(f, 2.0) == 0.0 ? f : f + 1.0;\n}\n\n")
+
+    def tab(name: str, vals: list[int]) -> str:
+        return f"static const int {name}[{len(vals)}] = {{{', '.join(map(str, vals))}}};\n"
+    chans = "".join(f" *   {kind} {i}: {lab} {q}\n" for kind, cs in (("in ", in_ch),
+                                                                   ("out", out_ch))
+                    for i, (lab, q) in enumerate(cs))
     io = f"""/* sbw_io.c -- generated by codegen.fixed_c (target {target}): conversions
- * between double and the I/O Q format {io_q} (codegen.fixed.quantize_int:
- * rounding "{cfg.rounding}", overflow "{cfg.overflow}"; NaN -> 0, +-inf saturate).
- * Not used by sbw_ctrl_step. */
+ * between double and the Q format of each I/O channel (codegen.fixed.quantize_int:
+ * rounding "{cfg.rounding}", overflow "{cfg.overflow}"; NaN -> 0, +-inf saturate):
+{chans} * Not used by sbw_ctrl_step. */
 #include <math.h>
 #include "sbw_ctrl.h"
 
-{round_even}sbw_real sbw_from_double(double v)
+""" + tab("sbw_in_word", [q.word for _, q in in_ch]) \
+        + tab("sbw_in_frac", [q.frac for _, q in in_ch]) \
+        + tab("sbw_out_frac", [q.frac for _, q in out_ch]) + f"""
+{round_even}/* quantize_int(v, word, frac) into sbw_real (word <= its width) */
+static sbw_real sbw_quantize(double v, int word, int frac)
 {{
-    double x, r;
+    double x, r, m = ldexp(1.0, word), hi = ldexp(1.0, word - 1) - 1.0, lo = -ldexp(1.0, word - 1);
+    (void)m;
     if (isnan(v)) return 0;
-    x = ldexp(v, SBW_IO_FRAC);
+    x = ldexp(v, frac);
     r = {rnd};
 {ovf}}}
 
+sbw_real sbw_in_from_double(int ch, double v)
+{{
+    if (ch < 0 || ch >= SBW_NIN) return 0;
+    return sbw_quantize(v, sbw_in_word[ch], sbw_in_frac[ch]);
+}}
+
+double sbw_out_to_double(int ch, sbw_real v)
+{{
+    if (ch < 0 || ch >= SBW_NU) return 0.0;
+    return ldexp((double)v, -sbw_out_frac[ch]);
+}}
+
+sbw_real sbw_from_double(double v)
+{{
+    return sbw_in_from_double(0, v);
+}}
+
 double sbw_to_double(sbw_real v)
 {{
-    return ldexp((double)v, -SBW_IO_FRAC);
+    return sbw_out_to_double(0, v);
 }}
 """
     return {"sbw_ctrl.h": h, "sbw_ctrl.c": c, "sbw_io.c": io}
@@ -629,21 +758,21 @@ class FixedGolden:
 
 
 def golden_fixed(plan: FixedPlan, seq: Mapping[str, np.ndarray]) -> FixedGolden:
-    """Quantise ``seq`` (name -> (N, size) doubles) into the I/O format and run the evaluator.
+    """Quantise ``seq`` (name -> (N, size) doubles) into its channel format and run the evaluator.
 
     The evaluator is fed the represented values of the raw inputs, which it quantises back to
     the same integers (exact), so the C gets exactly the evaluator's inputs.
     """
     prog, cfg = plan.program, plan.config
     names = prog.input_names
-    q = plan.formats[names[0]]
-    raw = {n: q.to_int(np.asarray(seq[n], dtype=float), cfg.rounding, cfg.overflow)
+    fm = plan.formats
+    raw = {n: fm[n].to_int(np.asarray(seq[n], dtype=float), cfg.rounding, cfg.overflow)
            for n in names}
     N = next(iter(raw.values())).shape[0]
     fc = FixedController(plan)
     outs = []
     for k in range(N):
-        res = fc.step_raw(**{n: q.to_float(raw[n][k]) for n in names})
+        res = fc.step_raw(**{n: fm[n].to_float(raw[n][k]) for n in names})
         res = res if isinstance(res, tuple) else (res,)
         outs.append(np.concatenate([np.asarray(o, dtype=np.int64).reshape(-1) for o in res]))
     ys, rs = _io_split(prog)

@@ -639,21 +639,26 @@ def qp_ops(data: Any, p: str, out: str, *, prefix: str = "qp_", group: str = "mp
 
 
 def expand_qp(program: Program, iters: int | None = None,
-              restart: int | None = None) -> Program:
+              restart: int | None | str = "default") -> Program:
     """The same program with every :class:`QPSolve` replaced by the embedded method's ops.
 
-    ``iters``: iteration count of the dual fast gradient method (default: mpc_qp's
-    ``DEFAULT_ITERS``); ``restart``: momentum restart period (None: plain FISTA), see
-    :func:`mpc_qp.solvers.embedded_matrices`. Programs without a QPSolve are returned
-    unchanged.
+    ``iters``: iteration count of the dual fast gradient method (None: mpc_qp's
+    ``DEFAULT_ITERS``); ``restart``: momentum restart period ("default": mpc_qp's
+    ``DEFAULT_RESTART``; None: plain FISTA), see :func:`mpc_qp.solvers.embedded_matrices`.
+    Programs without a QPSolve are returned unchanged.
     """
     from dataclasses import replace as _replace
 
-    from mpc_qp.solvers import DEFAULT_ITERS, embedded_matrices
+    from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART, embedded_matrices
 
     if not any(isinstance(op, QPSolve) for op in program.ops):
         return program
     n_it = DEFAULT_ITERS if iters is None else iters
+    if isinstance(restart, str):
+        if restart != "default":
+            raise ProgramError(f"expand_qp: restart must be an integer, None or 'default', "
+                               f"got {restart!r}")
+        restart = DEFAULT_RESTART
     ops: list[Any] = []
     for k, op in enumerate(program.ops):
         if isinstance(op, QPSolve):

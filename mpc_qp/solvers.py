@@ -59,6 +59,8 @@ __all__ = [
     "embedded_matrices",
     "embedded_solve",
     "embedded_bound",
+    "DEFAULT_ITERS",
+    "DEFAULT_RESTART",
     "choose_iters",
     "SOLVERS",
 ]
@@ -242,7 +244,15 @@ class EmbeddedData:
     restart: int | None = None
 
 
-DEFAULT_ITERS = 300  # |u − u*| ≤ 1e-4 at T ≤ 0.01 on sbw2/sbw6 (docs/mpc.md)
+#: The embedded method's defaults, the one place they are set (codegen.program.expand_qp, the
+#: ``sbw-design codegen``/``step`` CLI, the word-length study's ``--law embedded`` and
+#: benchmarks/run.py use them): 40 iterations with a momentum restart every 10.  Measured on
+#: the δ-MPC FTC (sbw2, Ny = 20, Nu = 4; reports/codegen-figures.md): move within 2e-6 V of
+#: Clarabel at T = 0.01 and 3e-12 V at T = 0.001; at T = 0.1 up to 0.4 V when the Δu limits
+#: bind with large multipliers (give more iterations there).  Plain FISTA (restart None, for
+#: which :func:`embedded_bound` holds) needs ~300 iterations for |u − u*| ≤ 1e-4 at T ≤ 0.01.
+DEFAULT_ITERS = 40
+DEFAULT_RESTART = 10
 
 
 def _fista_betas(iters: int, restart: int | None = None) -> np.ndarray:
@@ -278,10 +288,11 @@ def _pair_rows(qp: CondensedQP) -> list[tuple[int, int]]:
 
 
 def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS,
-                      restart: int | None = None) -> EmbeddedData:
+                      restart: int | None = DEFAULT_RESTART) -> EmbeddedData:
     """Precompute the constants of the embedded dual FGM for ``qp`` (see module docstring).
 
-    ``restart``: reset the FISTA momentum every ``restart`` iterations (fixed-period restart:
+    ``restart``: reset the FISTA momentum every ``restart`` iterations (default
+    ``DEFAULT_RESTART``; None: plain FISTA, needed for :func:`embedded_bound`; fixed-period restart:
     linear convergence on the well-conditioned two-sided dual, far fewer iterations for a
     given accuracy; no a-priori bound, the accuracy is measured against Clarabel).
     """

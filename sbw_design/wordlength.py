@@ -63,6 +63,7 @@ from codegen.program import (
     QPSolve,
     expand_qp,
 )
+from mpc_qp.solvers import DEFAULT_ITERS
 from sbw_design.closedloop import RunResult, simulate_loop
 from sbw_design.controller import MPCSettings, build_program
 from sbw_design.delta import DeltaModel, c2delta, check_T
@@ -84,9 +85,11 @@ QUANTIZE = ("all", "observer", "mpc")
 LAWS = ("unconstrained", "prediction", "embedded")
 DEFAULT_BITS = (4, 8, 12, 16)
 SWEEP_BITS = tuple(range(4, 25))
-#: embedded dual-FGM iterations with ``law="embedded"`` (docs/wordlength.md §2): the float
-#: reference runs the same 30-iteration method, so rmse_vs_float isolates quantisation.
-DEFAULT_QP_ITERS = 30
+#: embedded dual-FGM iterations with ``law="embedded"`` (docs/wordlength.md §2): the method
+#: ``sbw-design codegen`` emits (mpc_qp.solvers.DEFAULT_ITERS, momentum restart every
+#: DEFAULT_RESTART); the float reference runs the same method, so rmse_vs_float isolates
+#: quantisation.
+DEFAULT_QP_ITERS = DEFAULT_ITERS
 THESIS_TABLE = {"5.3": "5-1", "5.4": "5-2", "5.5": "5-4"}
 #: δ-margin 1 − ρ below which a loop counts as not δ-stable (a mode on the unit circle to
 #: rounding, e.g. an observer frozen by T quantised to 0, is not asymptotically stable)

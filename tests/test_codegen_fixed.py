@@ -160,9 +160,12 @@ def _replay(d: Path, rows: np.ndarray, tmp: Path, binary: str = "host") -> np.nd
 
 
 def _check_inputs(plan, rows: np.ndarray, out: np.ndarray) -> None:
-    """The raw inputs the C step got (sbw_from_double) equal codegen.fixed.quantize_int's."""
-    q, cfg = plan.formats["y"], plan.config
-    want = q.to_int(rows, cfg.rounding, cfg.overflow)
+    """The raw inputs the C step got (sbw_in_from_double, one Q format per channel) equal
+    codegen.fixed.quantize_int's in each input's own format."""
+    cfg = plan.config
+    names = plan.program.input_names  # y, r, tau: the harness's channel order
+    want = np.column_stack([plan.formats[n].to_int(rows[:, j], cfg.rounding, cfg.overflow)
+                            for j, n in enumerate(names)])
     np.testing.assert_array_equal(out[:, 2:].astype(np.int64), want)
 
 
@@ -218,6 +221,26 @@ def test_random_sequences_fixed16(host16, plan16, tmp_path, data):
     _check_inputs(plan, rows, out)
 
 
+def test_two_column_rows_mean_tau_zero(host16, plan16, tmp_path):
+    """The fixed harness accepts "y r" rows (τ_a = 0), like the float one and `step`; comments,
+    blank lines and commas are skipped; a row of another length is refused (exit 2)."""
+    rng = np.random.default_rng(4)
+    rows = np.column_stack([rng.uniform(-0.9, 0.9, 30), rng.uniform(-0.9, 0.9, 30)])
+    f = tmp_path / "rows2.txt"
+    f.write_text("# y r\n\n" + "".join(f"{float(a)!r}, {float(b)!r}\n" for a, b in rows))
+    r = subprocess.run([str(host16 / "build" / "host" / "test_main"), str(f)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = np.array([[float(x) for x in ln.split()] for ln in r.stdout.splitlines()])
+    raw, _ = _reference(plan16, np.column_stack([rows, np.zeros(30)]))
+    np.testing.assert_array_equal(out[:, 0].astype(np.int64), raw)
+    assert np.all(out[:, 4] == 0)  # the raw τ_a the step got
+    f.write_text("0.1 0.2 3 4\n")
+    r = subprocess.run([str(host16 / "build" / "host" / "test_main"), str(f)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "expected 2 or 3 numbers" in r.stderr
+
+
 def test_random_sequence_fixed32_and_sanitizer_binary(built32, dmpc, tmp_path):
     d = built32[0]
     plan = fixed_c_plan(dmpc, None, None, "c-fixed32", ITERS)
@@ -263,11 +286,12 @@ def test_modes_bit_exact_with_overflow(model, gains, tmp_path, controller, targe
     d = emit_fixed_c(prog, cfg, ranges, tmp_path / "o", target, n_vectors=N_VEC, seed=5)
     # the evaluator on the same plan and golden inputs really overflows
     plan = fixed_c_plan(prog, cfg, ranges, target)
-    q = plan.formats["y"]
+    fm = plan.formats
+    q = fm["y"]
     fc = FixedController(plan)
     seq = golden_inputs(prog, N_VEC, 5)
     for k in range(N_VEC):
-        fc.step(**{n: q.to_float(q.to_int(seq[n][k], rounding, overflow))
+        fc.step(**{n: fm[n].to_float(fm[n].to_int(seq[n][k], rounding, overflow))
                    for n in prog.input_names})
     assert fc.counters["acc_overflow"] + fc.counters["store_overflow"] > 0
     assert f'rounding "{rounding}", overflow "{overflow}"' in (d / "sbw_ctrl.h").read_text()
@@ -350,10 +374,66 @@ def test_refuses_unfit_configs(dmpc, model, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_io_format_shared_and_documented(out16, plan16):
+def test_io_formats_per_channel_and_documented(out16, plan16):
+    """Each I/O channel has its own Q format (τ_a's 400 N·m no longer sets the angle LSB), at
+    16 bits for c-fixed16, documented in sbw_ctrl.h; the angle channels are finer than τ_a's."""
     plan = plan16
-    fmts = {plan.formats[n] for n in ("y", "r", "tau", "u")}
-    assert len(fmts) == 1
-    q = fmts.pop()
+    q = {n: plan.formats[n] for n in ("y", "r", "tau", "u")}
+    assert all(f.word == 16 for f in q.values())
+    assert q["y"].frac > q["tau"].frac and q["u"].frac > q["tau"].frac
     h = (out16 / "sbw_ctrl.h").read_text()
-    assert f"#define SBW_IO_FRAC {q.frac}" in h and f"#define SBW_IO_WORD {q.word}" in h
+    for kind, chans in (("IN", ("y", "r", "tau")), ("OUT", ("u",))):
+        for i, n in enumerate(chans):
+            assert f"#define SBW_{kind}_FRAC_{i} {q[n].frac}" in h
+            assert f"#define SBW_{kind}_WORD_{i} {q[n].word}" in h
+    assert "sbw_in_from_double(int ch, double v)" in h and "sbw_from_double(double v)" in h
+
+
+# --------------------------------------------------------------------------------------------
+# accuracy of the targets against the float64 program (the point of c-fixed16)
+# --------------------------------------------------------------------------------------------
+
+
+def test_element_scaling_keeps_small_coefficients(dmpc):
+    """c-fixed16's block scaling: the sub-terms of the QP's Gp (entries 1e-3 … 1.1) add up to
+    the float matrix within 2^-14 relative per entry (16-bit significands), where one per-matrix
+    16-bit format leaves the τ_a column ~1 % off."""
+    from codegen.program import Affine
+
+    prog = expand_qp(dmpc, iters=ITERS)
+    plan = fixed_c_plan(prog, None, None, "c-fixed16")
+    op = next(o for o in prog.ops if isinstance(o, Affine) and "Gp" in (o.label or ""))
+    Gp = op.terms[0][0]
+    p = next(q for q in plan.flat if getattr(q, "out", None) == op.out)
+    rep = sum(np.ldexp(t.coef.astype(float), -(t.coef_q.frac + t.coef_exp)) for t in p.terms)
+    assert len(p.terms) > 1 and all(t.coef_q.word == 16 for t in p.terms)
+    nz = Gp != 0
+    assert np.all(np.abs(rep - Gp)[nz] <= 2.0**-14 * np.abs(Gp)[nz])
+    one = FixedConfig(16, signal_word=32)  # per-matrix scaling
+    pm = plan_fixed_for(prog, one)
+    pp = next(q for q in pm.flat if getattr(q, "out", None) == op.out)
+    rep1 = np.ldexp(pp.terms[0].coef.astype(float), -pp.terms[0].coef_q.frac)
+    assert np.max(np.abs(rep1 - Gp)[nz] / np.abs(Gp)[nz]) > 1e-2
+
+
+def plan_fixed_for(prog, cfg):
+    from codegen.fixed import plan_fixed
+
+    return plan_fixed(prog, cfg, fill_ranges(prog, None))
+
+
+def test_fixed_targets_track_the_float_program(dmpc):
+    """Open loop over golden inputs (|u| reaches the 2.5 V limit): the c-fixed16 evaluator (==
+    the C, bit-exact) stays within 0.02 V of the float64 program, c-fixed32 within 1e-3 V."""
+    from codegen.floateval import FloatController
+
+    prog = expand_qp(dmpc, iters=ITERS)
+    seq = golden_inputs(prog, 200, 7)
+    fc = FloatController(prog)
+    steps = [{n: seq[n][k] for n in prog.input_names} for k in range(200)]
+    uf = np.array([float(np.ravel(fc.step(**kw))[0]) for kw in steps])
+    assert np.max(np.abs(uf)) > 2.0
+    for target, tol in (("c-fixed16", 0.02), ("c-fixed32", 1e-3)):
+        ctl = FixedController(fixed_c_plan(prog, None, None, target))
+        u = np.array([float(np.ravel(ctl.step(**kw))[0]) for kw in steps])
+        assert np.max(np.abs(u - uf)) < tol, target

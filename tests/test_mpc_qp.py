@@ -249,7 +249,9 @@ def _emb_setup(T):
     if T not in _EMB:
         dm = c2delta(builtin("sbw2"), T)
         qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU)
-        _EMB[T] = (qp, embedded_matrices(qp, 300), embedded_matrices(qp, 40))
+        # plain FISTA (restart=None): the a-priori bound embedded_bound holds only there
+        _EMB[T] = (qp, embedded_matrices(qp, 300, restart=None),
+                   embedded_matrices(qp, 40, restart=None))
     return _EMB[T]
 
 
@@ -284,7 +286,7 @@ def test_embedded_random_qp_bound():
         H = Mh @ Mh.T + 0.5 * np.eye(base.nz)
         F = rng.normal(size=base.F.shape)
         qp = replace(base, H=H, F=F)
-        emb = embedded_matrices(qp, 60)
+        emb = embedded_matrices(qp, 60, restart=None)  # plain FISTA: embedded_bound
         p = pack_p(qp, rng.normal(size=2), rng.uniform(-2, 2), rng.normal(), 0.0)
         try:
             ref = solve(qp, p, "clarabel", tol=1e-11)
@@ -300,7 +302,7 @@ def test_choose_iters_meets_bound():
     ps = [_random_p(qp, rng, np.array([2.0, 0.3]), active=True) for _ in range(6)]
     k, info = choose_iters(qp, ps, eps_u=1e-3)
     assert info["bound_at_k"] <= 1e-3 and info["n_samples"] >= 1
-    emb = embedded_matrices(qp, k)
+    emb = embedded_matrices(qp, k, restart=None)  # the bound choose_iters uses is plain FISTA's
     for p in ps:
         try:
             ref = solve(qp, p)

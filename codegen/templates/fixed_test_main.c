@@ -10,11 +10,14 @@
  * `qemu -icount shift=0` (one instruction per virtual ns, `make mcu-count`) that turns ticks
  * into executed instructions (codegen.measure.qemu_instructions).
  *
- * Host build only (SBW_HOST_IO): `test_main FILE` (or `-` for stdin) reads rows of
- * SBW_NY + SBW_NR doubles ("y r ..." in sbw_ctrl.h order), converts them with sbw_from_double,
- * steps from sbw_ctrl_init and prints, per row, the SBW_NU raw outputs, their
- * sbw_to_double values and the raw inputs the step received ("u_raw... u... y_raw... r_raw..."). */
+ * Host build only (SBW_HOST_IO): `test_main FILE` (or `-` for stdin) reads rows "y r [tau]"
+ * (SBW_NY + SBW_NR doubles in sbw_ctrl.h channel order, separated by whitespace or commas;
+ * blank lines and lines starting with '#' skipped; a row of two numbers has the remaining
+ * inputs, e.g. tau, = 0), converts each with sbw_in_from_double(channel, v), steps from
+ * sbw_ctrl_init and prints, per row, the SBW_NU raw outputs, their
+ * sbw_out_to_double values and the raw inputs the step received ("u_raw... u... y_raw... r_raw..."). */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include "sbw_ctrl.h"
 #include "sbw_golden.h"
@@ -98,29 +101,37 @@ static int sbw_golden_run(void)
 #ifdef SBW_HOST_IO
 static int sbw_rows(FILE *f)
 {
-    double v[SBW_NY + SBW_NR];
-    sbw_real y[SBW_NY], r[SBW_NR], u[SBW_NU];
-    int i, n = 0;
+    char line[1024];
+    double v[SBW_NY + SBW_NR + 2];
+    sbw_real y[SBW_NY], r[SBW_NR + 1], u[SBW_NU]; /* +1: no zero-size array when SBW_NR = 0 */
+    int i, n, row = 0;
 
     sbw_ctrl_init(&sbw_state);
-    for (;;) {
-        for (i = 0; i < SBW_NY + SBW_NR; ++i) {
-            if (fscanf(f, "%lf", &v[i]) != 1) break;
+    while (fgets(line, sizeof line, f) != NULL) {
+        char *p = line, *end;
+        ++row;
+        while (*p == ' ' || *p == '\t') ++p;
+        if (*p == '#' || *p == '\n' || *p == '\r' || *p == '\0') continue;
+        for (n = 0; n < SBW_NY + SBW_NR; ++n) {
+            while (*p == ' ' || *p == '\t' || *p == ',') ++p;
+            v[n] = strtod(p, &end);
+            if (end == p) break;
+            p = end;
         }
-        if (i == 0 && feof(f)) break;
-        if (i != SBW_NY + SBW_NR) {
-            fprintf(stderr, "row %d: expected %d numbers\n", n + 1, SBW_NY + SBW_NR);
+        while (*p == ' ' || *p == '\t' || *p == ',' || *p == '\n' || *p == '\r') ++p;
+        if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2)) {
+            fprintf(stderr, "row %d: expected 2 or %d numbers\n", row, SBW_NY + SBW_NR);
             return 2;
         }
-        for (i = 0; i < SBW_NY; ++i) y[i] = sbw_from_double(v[i]);
-        for (i = 0; i < SBW_NR; ++i) r[i] = sbw_from_double(v[SBW_NY + i]);
+        for (i = n; i < SBW_NY + SBW_NR; ++i) v[i] = 0.0;
+        for (i = 0; i < SBW_NY; ++i) y[i] = sbw_in_from_double(i, v[i]);
+        for (i = 0; i < SBW_NR; ++i) r[i] = sbw_in_from_double(SBW_NY + i, v[SBW_NY + i]);
         if (sbw_ctrl_step(&sbw_state, y, r, u) != 0) return 1;
         for (i = 0; i < SBW_NU; ++i) printf("%s%ld", i ? " " : "", (long)u[i]);
-        for (i = 0; i < SBW_NU; ++i) printf(" %.17g", sbw_to_double(u[i]));
+        for (i = 0; i < SBW_NU; ++i) printf(" %.17g", sbw_out_to_double(i, u[i]));
         for (i = 0; i < SBW_NY; ++i) printf(" %ld", (long)y[i]);
         for (i = 0; i < SBW_NR; ++i) printf(" %ld", (long)r[i]);
         printf("\n");
-        ++n;
     }
     return 0;
 }

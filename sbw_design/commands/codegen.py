@@ -19,12 +19,12 @@ u [V] per line (``%.17g``).  IN: one row per step, "y r" (rad; τ_a = 0) or "y r
 N·m), whitespace or comma separated, blank lines and ``#`` comments skipped.  The generated
 harness (``build/host/test_main IN``) prints the C outputs in the same format.
 
-Default QP settings (``DEFAULT_QP_ITERS`` = 40 iterations, momentum restart every
-``DEFAULT_QP_RESTART`` = 10), measured on the δ-MPC FTC (sbw2, Ny = 20, Nu = 4, repaired
-Theorem 5.2 gains; reports/codegen-figures.md, benchmarks/codegen_figures.py): c-float ≈ 18 300
-host instructions per step (callgrind -O2), ≈ 17 000 on the Cortex-M4 (qemu -icount), 4.6 kB
-flash, 0.8 kB RAM; QP move within 2e-6 V (T = 0.01) and 3e-12 V (T = 0.001) of Clarabel on the
-golden trajectory.  At T = 0.1 s the dual method is slow when the Δu limits bind with large
+Default QP settings (``mpc_qp.solvers.DEFAULT_ITERS`` = 40 iterations, momentum restart every
+``DEFAULT_RESTART`` = 10; set there once), measured on the δ-MPC FTC (sbw2, Ny = 20, Nu = 4,
+repaired Theorem 5.2 gains; reports/codegen-figures.md, benchmarks/codegen_figures.py): c-float
+≈ 18 300 host instructions per step (callgrind -O2), ≈ 17 000 on the Cortex-M4 (qemu -icount),
+4.6 kB flash, 0.8 kB RAM; QP move within 2e-6 V (T = 0.01) and 3e-12 V (T = 0.001) of Clarabel
+on the golden trajectory.  At T = 0.1 s the dual method is slow when the Δu limits bind with large
 multipliers: 40 iterations leave up to 0.4 V there (300 plain FISTA iterations: 1.7e-2 V) --
 give ``--qp-iters`` accordingly.
 
@@ -41,6 +41,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART
 from sbw_design.controller import (
     CONTROLLERS,
     MPCSettings,
@@ -57,8 +58,8 @@ from sbw_design.plant import builtin, load_plant
 
 C_TARGETS = ("c-double", "c-float", "c-fixed16", "c-fixed32")
 STEP_TARGETS = ("double", "float", "fixed16", "fixed32")
-DEFAULT_QP_ITERS = 40
-DEFAULT_QP_RESTART = 10
+DEFAULT_QP_ITERS = DEFAULT_ITERS  # the embedded method's defaults live in mpc_qp.solvers
+DEFAULT_QP_RESTART = DEFAULT_RESTART
 _BUILTINS = ("sbw2", "sbw6")
 
 
