@@ -69,7 +69,10 @@ Affine ``out = Σ_i M_i x_i + b`` (accumulator Q(Wa, Fa), Wa = ``acc_word``):
   4. acc = fit(Σ_i a_i + b_a, Wa), b_a = round_shift(b_int, Fb − Fa, mode) (counted: acc_overflow);
      Fa = Wa − I_a with I_a from the worst-case bound B = max_row Σ_i Σ_j |M_ij| X_j + |b|,
      X_j = 2^(Wx−1−Fx) the largest magnitude of x's format: the accumulator cannot overflow
-     while its operands are in range;
+     while its operands are in range; then, when Fa exceeds the finest operand fraction
+     F* = max(max_i(Fm_i + Fx_i − d_i), Fb), Fa and Wa are both lowered by
+     Fa − max(F*, min(Fa, Fout)) bits (the dropped bits would always be 0: same value range,
+     same results, smaller alignment shifts in C);
   5. store out = fit(round_shift(acc, Fa − Fout, mode), Wout) (counted: store_overflow); when
      Fa < Fout the left shift is done after saturating/wrapping acc to the Wout − (Fout − Fa)
      bit range, which equals fitting the exact shifted value (and cannot overflow int64).
@@ -669,6 +672,15 @@ def plan_fixed(program: Program, config: FixedConfig,
                 bias_raw, bias_q = _const_q(op.bias, cfg)
                 bound += np.abs(bias_q.to_float(bias_raw))[:, 0]
             acc_q = QFormat.for_range(float(np.max(bound)) if bound.size else 0.0, cfg.acc_word)
+            # bits of the accumulator below every operand's LSB are always 0: drop them (same
+            # value range, same results; smaller alignment shifts), not below the output's frac
+            fine = [cq.frac + ce + in_q.frac - d for _, cq, in_q, _, _, _, d, ce in pre]
+            if bias_q is not None:
+                fine.append(bias_q.frac)
+            drop = acc_q.frac - max(max(fine, default=acc_q.frac), min(acc_q.frac, out_q.frac))
+            drop = min(drop, acc_q.word - 2)
+            if drop > 0:
+                acc_q = QFormat(acc_q.word - drop, acc_q.frac - drop)
             Fa = acc_q.frac
             terms = []
             total = 0

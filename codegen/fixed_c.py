@@ -63,6 +63,21 @@ host instructions per step at 20 QP iterations, +1.3 KiB flash), denser ones are
 ``static const`` table;
 a pre-shifted operand (``pre_shift`` > 0) is shifted once into a local buffer of the narrowest
 type that holds it (int32 when it fits, so the Cortex-M4 multiplies with SMLAL).
+
+Cheap wins (same integers; δ-MPC FTC, 40 QP iterations, restart 10, per step, host callgrind
+-O2 / Cortex-M4 qemu -icount -Os / M4 flash of sbw_ctrl.o + sbw_io.o): unrolled coefficients are
+C literals (``LITERAL_COEFS``: no table load per product; the QP's ±identity terms fold into
+shifts); an Affine whose terms are all elementwise (schedules, diagonal matrices: the QP's
+w = (1+β)y − βy_old and y = t − s) is one fused loop (``FUSE_ELEMENTWISE``); a saturating
+Clamp clamps the exact shifted value directly (its bounds lie inside the output format, so the
+saturation is implied); the plan drops accumulator bits below every operand's LSB (smaller
+alignment shifts, :mod:`codegen.fixed`); saturation to int32 is one 64-bit add and compare
+(``sbw_sat32``).  c-fixed16 (new config): 43.5 k / 69.8 k → 35.0 k / 46.5 k instructions,
+5.96 → 5.19 kB flash; c-fixed32: 44.7 k / 76.3 k → 37.6 k / 52.2 k, 6.60 → 5.87 kB.  M4 -O2
+instead of -Os: 44.3 k, 5.8 kB (not taken).  Still above the issue's 20 000: 40 iterations of
+the 10-row dual (4 000 48-bit MACs, SMLAL) plus ~30 saturating 64-bit stores per iteration;
+``int32`` products are not possible with 32-bit signals and 16-bit coefficients (48-bit
+products), and 16-bit QP signals cost the accuracy (1.0 V, module doc above).
 """
 
 from __future__ import annotations
@@ -242,6 +257,8 @@ def _fshift(expr: str, k: int) -> str:
 
 
 def _fit(expr: str, q: QFormat, overflow: str) -> str:
+    if overflow == "saturate" and q.signed and q.word == 32:
+        return f"sbw_sat32({expr})"
     if overflow == "saturate":
         return f"sbw_sat({expr}, {_lit(q.min_int, 'int64_t')}, {_lit(q.max_int, 'int64_t')})"
     return f"sbw_wrap({expr}, {q.word})"
@@ -277,6 +294,14 @@ static inline int64_t sbw_rshr(int64_t v, int k)
 static inline int64_t sbw_sat(int64_t v, int64_t lo, int64_t hi)
 {
     return v > hi ? hi : (v < lo ? lo : v);
+}
+
+/* saturate v to the int32_t range (one 64-bit add and compare in the common case) */
+static inline int64_t sbw_sat32(int64_t v)
+{
+    if ((uint64_t)v + UINT64_C(0x80000000) > UINT64_C(0xFFFFFFFF))
+        return v < 0 ? -INT64_C(2147483648) : INT64_C(2147483647);
+    return v;
 }
 
 /* saturate the exact value v * p (p = 2^ls) into [mn, mx]: v is tested against [lo, hi] */
