@@ -24,10 +24,14 @@ sequence of the δ-MPC FTC (sbw2, T = 0.01, 40 QP iterations, restart 10; |u| �
 which ~0.35 V came from per-matrix 16-bit coefficients (the τ_a column of the QP's Gp, ~1e-3
 next to entries ~1, kept 7 significant bits) and the rest from 16-bit internal signals (the
 QP parameter vector p mixes angles with τ_a's 400 N·m) and the shared I/O format.  This
-configuration: 6.9e-3 V on the same sequence (floor rounding; "around" gives 2.3e-3 V).
+configuration: 6.9e-3 V on the same sequence, 5.7e-3 … 2.2e-2 V over five golden-input seeds
+(floor rounding: its bias accumulates in the states and the dual iteration);
+``target_config("c-fixed16", rounding="around")`` gives 2.3e-3 … 3.6e-3 V for ~33 % more
+Cortex-M4 instructions (61.7 k vs 46.5 k per step; coefficient rounding alone is not it).
 ``c-fixed32``: ``FixedConfig(32, signal_word=32)`` -- 32-bit coefficients and signals
 (``sbw_real`` = ``int32_t``), states and accumulators at 62 bits (held in ``int64_t``);
-3.2e-5 V on that sequence (per-element scaling measured no better there).
+3.2e-5 V on that sequence, ≤ 6.8e-5 V over the five seeds (per-element scaling measured no
+better there).
 Any other :class:`~codegen.fixed.FixedConfig` is accepted (rounding, overflow, margin, …) as long
 as every input/output format fits ``sbw_real`` and every op runs in integers
 (``quantize_groups`` covers the whole program: no floating point in the step).
@@ -323,13 +327,15 @@ _RSHR = {
     "ceil": "    return -sbw_fshr(-v, k);",
     "trunc": "    return v < 0 ? -sbw_fshr(-v, k) : sbw_fshr(v, k);",
     "fix": "    return v < 0 ? -sbw_fshr(-v, k) : sbw_fshr(v, k);",
-    "around": """    uint64_t rem, half;
+    "around": """    /* ties to even, no branches: rem + (q odd) > half  <=>  rem > half, or
+     * a tie (rem == half) with q odd */
+    uint64_t rem, half;
     int64_t q;
     if (k > 62) return 0;
     q = sbw_fshr(v, k);
     rem = (uint64_t)v & (((uint64_t)1 << k) - 1u);
     half = (uint64_t)1 << (k - 1);
-    return q + ((rem > half || (rem == half && ((uint64_t)q & 1u))) ? 1 : 0);""",
+    return q + (int64_t)(rem + ((uint64_t)q & 1u) > half);""",
 }
 
 
