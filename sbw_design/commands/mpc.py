@@ -20,7 +20,7 @@ import typer
 
 from mpc_qp.condensed import CondensedQP, delta_mpc, pack_p, q_mpc, raw_delta
 from mpc_qp.exceptions import QPInfeasible, QPParameterError, QPSolverFailed
-from mpc_qp.solvers import SOLVERS, embedded_matrices, solve
+from mpc_qp.solvers import DEFAULT_ITERS, SOLVERS, embedded_matrices, solve
 from sbw_design.delta import c2delta, check_T
 from sbw_design.errors import InputError, SbwError
 from sbw_design.gainfile import jsonable
@@ -115,7 +115,9 @@ def mpc_step(
     tau_a: Annotated[float | None, typer.Option("--tau-a", help="Measured τ_a [N·m].")] = None,
     solver: Annotated[str, typer.Option("--solver", help=f"One of {', '.join(SOLVERS)}.")]
     = "clarabel",
-    iters: Annotated[int, typer.Option("--iters", help="Embedded solver iterations.")] = 300,
+    iters: Annotated[int, typer.Option(
+        "--iters", help="Embedded solver iterations (momentum restart every 10).")
+    ] = DEFAULT_ITERS,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
     """Solve one condensed MPC step and print the first move (and the QP)."""
