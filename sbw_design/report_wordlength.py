@@ -145,5 +145,8 @@ def section_wordlength(ctx: Any) -> Section:
         "offline), so the δ advantage comes from the observer, whose q coefficients crowd near "
         "1, not from the optimisation. Evaluated the thesis's literal way (free response in "
         "δ-derivatives, `--law prediction`), the δ prediction matrices span 13 decades and δ "
-        "is not realisable below 32 bits."))
+        "is not realisable below 32 bits. At T = 0.001 the whole controller shows no δ "
+        "advantage at 16 bits: its error is then dominated by the MPC part (Ny = 200, the same "
+        "constants in δ and q), which hides the δ observer's advantage that the observer-only "
+        "table shows."))
     return sec
