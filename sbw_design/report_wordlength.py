@@ -107,20 +107,28 @@ def section_wordlength(ctx: Any) -> Section:
                     "thesis value / our rmse_vs_float for every realisable cell", within, where,
                     f"ratios {min(ratios):.2g} … {max(ratios):.2g}" if ratios else
                     "no realisable cell"))
-    # the δ advantage where the thesis locates it: the observer at fast sampling
-    cfg = StudyConfig(scheme="5.4", T=0.001, quantize="observer", fragility=False,
-                      bits=(10, 12, 16), duration=2.0 if ctx.quick else 10.0)
-    st = run_study(cfg)
-    sec.results["observer_only_T0.001"] = st.to_dict()
-    sec.blocks.append(Table(("operator", *(f"{b} bits" for b in cfg.bits)),
-                            tuple((op, *(_cell(st.row(op, b), "rmse_vs_float")
-                                         for b in cfg.bits)) for op in ("delta", "q")),
-                            caption="Observer only in fixed point (rest float64), scheme 5.4, "
-                                    "T = 0.001 s, rmse_vs_float [rad]"))
-    ok = all(st.row("delta", b)["rmse_vs_float"] < st.row("q", b)["rmse_vs_float"]
-             for b in cfg.bits if not st.row("delta", b).get("error"))
-    sec.checks.append(Check("with the observer in fixed point at T = 0.001, δ beats q at 10, 12 "
-                            "and 16 bits", "rmse_vs_float, observer quantised", ok, where))
+    # per part at fast sampling: which part carries the δ advantage
+    for part in ("observer", "mpc"):
+        cfg = StudyConfig(scheme="5.4", T=0.001, quantize=part, fragility=False,
+                          bits=(10, 12, 16), duration=2.0 if ctx.quick else 10.0)
+        st = run_study(cfg)
+        sec.results[f"{part}_only_T0.001"] = st.to_dict()
+        sec.blocks.append(Table(("operator", *(f"{b} bits" for b in cfg.bits)),
+                                tuple((op, *(_cell(st.row(op, b), "rmse_vs_float")
+                                             for b in cfg.bits)) for op in ("delta", "q")),
+                                caption=f"Only the {part} part in fixed point (rest float64), "
+                                        "scheme 5.4, T = 0.001 s, rmse_vs_float [rad]"))
+        ok = all(st.row("delta", b)["rmse_vs_float"] < st.row("q", b)["rmse_vs_float"]
+                 for b in cfg.bits if not st.row("delta", b).get("error"))
+        sec.checks.append(Check(f"with only the {part} in fixed point at T = 0.001, δ beats q at "
+                                "10, 12 and 16 bits", f"rmse_vs_float, {part} quantised", ok,
+                                where))
+    sec.blocks.append(Para(
+        "The 'mpc' part includes the nominal model (5-38) that the §5.4 scheme integrates "
+        "(δx = A x + B u in δ form, x⁺ = A_q x + B_q u in q form); the QP constants themselves "
+        "are the same in δ and q. Each part alone favours δ at T = 0.001; in the whole "
+        "controller the parts' errors do not simply add (the T = 0.001 tables above), so a "
+        "whole-controller cell can favour q."))
     # sweep and minimum word length
     cfg = StudyConfig(scheme="5.4", T=0.01, fragility=False)
     c = prepare(cfg)
@@ -145,8 +153,5 @@ def section_wordlength(ctx: Any) -> Section:
         "offline), so the δ advantage comes from the observer, whose q coefficients crowd near "
         "1, not from the optimisation. Evaluated the thesis's literal way (free response in "
         "δ-derivatives, `--law prediction`), the δ prediction matrices span 13 decades and δ "
-        "is not realisable below 32 bits. At T = 0.001 the whole controller shows no δ "
-        "advantage at 16 bits: its error is then dominated by the MPC part (Ny = 200, the same "
-        "constants in δ and q), which hides the δ observer's advantage that the observer-only "
-        "table shows."))
+        "is not realisable below 32 bits."))
     return sec
