@@ -28,6 +28,14 @@ def _cell(r: dict[str, Any], key: str) -> str:
     return v if r["stable"] else f"{v} (not stable)"
 
 
+def _delta_beats_q(d: dict[str, Any], q: dict[str, Any]) -> bool:
+    """δ realisable and (q not realisable or δ's rmse_vs_float smaller)."""
+    if d.get("error") or d["rmse_vs_float"] is None:
+        return False
+    return bool(q.get("error") or q["rmse_vs_float"] is None
+                or d["rmse_vs_float"] < q["rmse_vs_float"])
+
+
 def section_wordlength(ctx: Any) -> Section:
     """Word-length study: Tables 5-1, 5-2, 5-4 (δ vs q), sweeps, minimum bits, fragility."""
     from sbw_design.wordlength import (
@@ -88,9 +96,7 @@ def section_wordlength(ctx: Any) -> Section:
                         caption=f"Fragility, scheme {scheme}, T = {T:g} s: the LMI certificate "
                                 "re-run with the quantised gains"))
             ok = [b for b in bits if b >= 12]
-            better = all(not st.row("delta", b).get("error") and not st.row("q", b).get("error")
-                         and st.row("delta", b)["rmse_vs_float"] < st.row("q", b)["rmse_vs_float"]
-                         for b in ok)
+            better = all(_delta_beats_q(st.row("delta", b), st.row("q", b)) for b in ok)
             sec.checks.append(Check(
                 f"Table {tid}, T = {T:g}: δ beats q at 12 and 16 bits (the thesis's trend)",
                 "rmse_vs_float of the whole controller, δ vs q", better, where))
@@ -118,8 +124,7 @@ def section_wordlength(ctx: Any) -> Section:
                                              for b in cfg.bits)) for op in ("delta", "q")),
                                 caption=f"Only the {part} part in fixed point (rest float64), "
                                         "scheme 5.4, T = 0.001 s, rmse_vs_float [rad]"))
-        ok = all(st.row("delta", b)["rmse_vs_float"] < st.row("q", b)["rmse_vs_float"]
-                 for b in cfg.bits if not st.row("delta", b).get("error"))
+        ok = all(_delta_beats_q(st.row("delta", b), st.row("q", b)) for b in cfg.bits)
         sec.checks.append(Check(f"with only the {part} in fixed point at T = 0.001, δ beats q at "
                                 "10, 12 and 16 bits", f"rmse_vs_float, {part} quantised", ok,
                                 where))
