@@ -29,6 +29,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
@@ -39,7 +40,7 @@ from .exceptions import ProgramError
 from .floateval import FloatController
 from .program import Program, QPSolve, expand_qp
 
-__all__ = ["TOLERANCES", "emit_float_c", "golden_inputs"]
+__all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template", "write_directory"]
 
 #: target -> (atol, rtol) of the golden comparison (see the module docstring)
 TOLERANCES = {"c-double": (1e-9, 1e-9), "c-float": (2e-3, 1e-3)}
@@ -67,8 +68,35 @@ def golden_inputs(program: Program, n: int, seed: int) -> dict[str, np.ndarray]:
     return out
 
 
-def _template(name: str) -> str:
+def template(name: str) -> str:
+    """The text of ``codegen/templates/<name>``."""
     return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
+
+
+def write_directory(files: Mapping[str, str], out_dir: str | os.PathLike[str]) -> Path:
+    """Write ``files`` (name → text) as the directory ``out_dir``, atomically.
+
+    The files go to a temporary sibling directory that is renamed into place only when complete;
+    an existing ``out_dir`` is moved aside first and deleted after the swap, so a failure at any
+    point leaves either the old directory or the new one, never a half-written one.
+    """
+    out = Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        for name, text in files.items():
+            (tmp / name).write_text(text, encoding="utf-8")
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.rename(out, old / "d")
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
 
 
 def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str) -> tuple[str, str]:
@@ -128,25 +156,8 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     files["sbw_golden.h"] = gh
     files["sbw_golden.c"] = gc
     for name in _TEMPLATES:
-        files[name] = _template(name)
+        files[name] = template(name)
     tflags = "-fsingle-precision-constant" if target == "c-float" else ""
-    files["Makefile"] = _template("Makefile.in").replace("@TARGET@", target).replace(
+    files["Makefile"] = template("Makefile.in").replace("@TARGET@", target).replace(
         "@TFLAGS@", tflags)
-
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        for name, text in files.items():
-            (tmp / name).write_text(text, encoding="utf-8")
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.rename(out, old / "d")
-        os.rename(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    return write_directory(files, out_dir)

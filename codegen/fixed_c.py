@@ -87,17 +87,14 @@ products), and 16-bit QP signals cost the accuracy (1.0 V, module doc above).
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .build import golden_inputs
+from .build import golden_inputs, template, write_directory
 from .exceptions import FixedPointError, ProgramError
 from .fixed import (
     AffinePlan,
@@ -836,30 +833,6 @@ def _golden_files(g: FixedGolden, target: str, real: str) -> tuple[str, str]:
 # --------------------------------------------------------------------------------------------
 
 
-def _template(name: str) -> str:
-    return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
-
-
-def _write_atomic(files: Mapping[str, str], out_dir: str | os.PathLike[str]) -> Path:
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        for name, text in files.items():
-            (tmp / name).write_text(text, encoding="utf-8")
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.rename(out, old / "d")
-        os.rename(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
-
-
 def emit_fixed_c(program: Program, config: FixedConfig | None,
                  ranges: Mapping[str, float] | None, out_dir: str | os.PathLike[str],
                  target: str = "c-fixed16", n_vectors: int = 200, seed: int = 0,
@@ -880,6 +853,6 @@ def emit_fixed_c(program: Program, config: FixedConfig | None,
     real = f"int{TARGETS[target]}_t"
     files["sbw_golden.h"], files["sbw_golden.c"] = _golden_files(g, target, real)
     for dst, src in _TEMPLATES.items():
-        files[dst] = _template(src)
-    files["Makefile"] = _template("fixed_Makefile.in").replace("@TARGET@", target)
-    return _write_atomic(files, out_dir)
+        files[dst] = template(src)
+    files["Makefile"] = template("fixed_Makefile.in").replace("@TARGET@", target)
+    return write_directory(files, out_dir)

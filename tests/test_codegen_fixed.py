@@ -355,7 +355,7 @@ def test_output_dir_is_atomic(dmpc, tmp_path, monkeypatch):
     def boom(name: str) -> str:
         raise RuntimeError("template missing")
 
-    monkeypatch.setattr(fixed_c, "_template", boom)
+    monkeypatch.setattr(fixed_c, "template", boom)
     with pytest.raises(RuntimeError):
         emit_fixed_c(dmpc, None, None, out, "c-fixed16", n_vectors=9, seed=2, qp_iters=5)
     assert (out / "sbw_golden.c").read_text() == before

@@ -138,7 +138,7 @@ def test_output_dir_is_atomic(program, tmp_path, monkeypatch):
     def boom(name: str) -> str:
         raise RuntimeError("template missing")
 
-    monkeypatch.setattr(cbuild, "_template", boom)
+    monkeypatch.setattr(cbuild, "template", boom)
     with pytest.raises(RuntimeError):
         emit_float_c(program, out, "c-double", n_vectors=9, seed=2)
     assert (out / "sbw_golden.c").read_text() == before
