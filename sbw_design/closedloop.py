@@ -35,7 +35,7 @@ from sbw_design.driver import ConstantReference, Driver
 from sbw_design.errors import InputError
 from sbw_design.faults import Scenario, vary_A
 from sbw_design.faults import scenario as make_scenario
-from sbw_design.io import atomic_write_text
+from sbw_design.io import atomic_write_text, save_figure
 from sbw_design.metrics import (
     detection_time,
     fault_estimation_rmse,
@@ -293,10 +293,4 @@ def plot_run(res: RunResult, path: str | Path, title: str | None = None) -> Path
     fig.suptitle(title or f"{s.get('plant')} · {s.get('controller')} · scenario "
                           f"{s.get('scenario')} (§{s.get('section')}) · T = {s.get('T')} s")
     fig.tight_layout()
-    buf = io.BytesIO()
-    suffix = Path(path).suffix.lstrip(".").lower() or "png"
-    fig.savefig(buf, format=suffix, dpi=110)
-    plt.close(fig)
-    from sbw_design.io import atomic_write_bytes
-
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_figure(fig, path)

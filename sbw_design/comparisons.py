@@ -18,7 +18,6 @@ Protocol, measured numbers and differences from the thesis: docs/simulation.md ย
 
 from __future__ import annotations
 
-import io
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +28,7 @@ import numpy as np
 from sbw_design.controller import MPCSettings, required_theorem
 from sbw_design.errors import InputError
 from sbw_design.faults import scenario as make_scenario
-from sbw_design.io import atomic_write_bytes
+from sbw_design.io import save_figure
 from sbw_design.metrics import mae, sd, tracking_error
 from sbw_design.simulate import design_gains, run_controller
 
@@ -189,16 +188,6 @@ def fig5_12(plant: Any, *, T: float = 0.01, duration: float = 10.0,
     return rows
 
 
-def _save(fig: Any, path: str | Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    buf = io.BytesIO()
-    suffix = Path(path).suffix.lstrip(".").lower() or "png"
-    fig.savefig(buf, format=suffix, dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
-
-
 def plot_table5_3(rows: list[dict[str, Any]], path: str | Path,
                   title: str | None = None) -> Path:
     """Grouped bars (log scale): MAE and SD per method and variation, ours beside the thesis's."""
@@ -234,7 +223,7 @@ def plot_table5_3(rows: list[dict[str, Any]], path: str | Path,
     fig.suptitle(title or f"Table 5-3: ours vs thesis (Ny = {r0['Ny']}, Nu = {r0['Nu']}, "
                           f"T = {r0['T']:g} s, A variation mode '{r0['mode']}')")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_fig5_12(rows: list[dict[str, Any]], path: str | Path,
@@ -268,4 +257,4 @@ def plot_fig5_12(rows: list[dict[str, Any]], path: str | Path,
     fig.suptitle(title or f"Fig 5-12: {r0['controller']} (scheme {r0['scheme']}), scenario "
                           f"{r0['scenario']} (ยง{r0['section']}), T = {r0['T']:g} s")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -31,7 +31,6 @@ no global state.
 
 from __future__ import annotations
 
-import io
 import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -957,7 +956,7 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], path: str | Path, *,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sbw_design.io import atomic_write_bytes
+    from sbw_design.io import save_figure
 
     fig, ax = plt.subplots(figsize=(8, 5))
     style = {"delta": ("tab:blue", "δ"), "q": ("tab:red", "q")}
@@ -978,8 +977,4 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], path: str | Path, *,
     ax.legend(fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    buf = io.BytesIO()
-    suffix = Path(path).suffix.lstrip(".").lower() or "png"
-    fig.savefig(buf, format=suffix, dpi=110)
-    plt.close(fig)
-    return atomic_write_bytes(path, buf.getvalue())
+    return save_figure(fig, path)
