@@ -76,6 +76,10 @@ def to_markdown(title: str, intro: Sequence[str], checks_table: Table,
     """Render the whole report as GitHub-flavoured Markdown."""
     out = [f"# {title}", ""]
     out += [*intro, ""]
+    failed = _failed(checks_table)
+    if failed:
+        out += ["Failed checks (each explained in its section):", ""]
+        out += [f"- {claim} ({where})" for claim, where in failed] + [""]
     blocks: list[tuple[str, list]] = [("Requirements to evidence", [checks_table])]
     blocks += [(f"{s.title}", s.blocks) for s in sections]
     for heading, body in blocks:
@@ -112,13 +116,29 @@ h2{border-bottom:2px solid #333;margin-top:2em}
 """
 
 
+def _failed(checks_table: Table) -> list[tuple[str, str]]:
+    """(claim, where) of the failed rows of the requirements-to-evidence table."""
+    h = list(checks_table.headers)
+    if not {"claim", "result", "where"} <= set(h):
+        return []
+    i, j, k = h.index("claim"), h.index("result"), h.index("where")
+    return [(r[i], r[k]) for r in checks_table.rows if r[j] == "FAIL"]
+
+
+def _anchor(c: str) -> str:
+    """A cell that is an in-page anchor (#id) becomes a link."""
+    if c.startswith("#") and c[1:].replace("-", "").replace("_", "").isalnum():
+        return f'<a href="{html.escape(c)}">{html.escape(c)}</a>'
+    return html.escape(c)
+
+
 def _html_table(t: Table) -> str:
     rows = []
     for row in t.rows:
         cells = []
         for c in row:
             cls = ' class="pass"' if c == "PASS" else ' class="fail"' if c == "FAIL" else ""
-            cells.append(f"<td{cls}>{html.escape(c)}</td>")
+            cells.append(f"<td{cls}>{_anchor(c)}</td>")
         rows.append("<tr>" + "".join(cells) + "</tr>")
     cap = f"<caption>{html.escape(t.caption)}</caption>" if t.caption else ""
     head = "".join(f"<th>{html.escape(h)}</th>" for h in t.headers)
@@ -134,6 +154,10 @@ def to_html(title: str, intro: Sequence[str], checks_table: Table,
     parts += [f"<p>{html.escape(p)}</p>" for p in intro]
     toc = "".join(f'<li><a href="#{s.id}">{html.escape(s.title)}</a></li>' for s in sections)
     parts.append(f"<nav><ol>{toc}</ol></nav>")
+    failed = _failed(checks_table)
+    if failed:
+        parts.append("<p>Failed checks (each explained in its section):</p><ul>" + "".join(
+            f'<li>{html.escape(c)} ({_anchor(w)})</li>' for c, w in failed) + "</ul>")
     parts.append('<h2 id="evidence">Requirements to evidence</h2>' + _html_table(checks_table))
     for s in sections:
         parts.append(f'<h2 id="{s.id}">{html.escape(s.title)}</h2>')
