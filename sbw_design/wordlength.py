@@ -42,6 +42,7 @@ import numpy as np
 
 from codegen.exceptions import FixedPointError
 from codegen.fixed import (
+    COEF_SCALINGS,
     ROUNDINGS,
     AffinePlan,
     FixedConfig,
@@ -149,6 +150,7 @@ class StudyConfig:
     rounding: str = "around"
     overflow: str = "saturate"
     margin_bits: int = 1
+    coef_scaling: str = "matrix"
     fragility: bool = True
     seed: int = 0
 
@@ -159,7 +161,8 @@ class StudyConfig:
                                     ("quantize", QUANTIZE, "--quantize"),
                                     ("law", LAWS, "--law"),
                                     ("rounding", ROUNDINGS, "--rounding"),
-                                    ("overflow", ("saturate", "wrap"), "--overflow")):
+                                    ("overflow", ("saturate", "wrap"), "--overflow"),
+                                    ("coef_scaling", COEF_SCALINGS, "--coef-scaling")):
             if getattr(self, name) not in allowed:
                 raise InputError(flag, f"must be one of {', '.join(allowed)}, got "
                                        f"{getattr(self, name)!r}")
@@ -406,15 +409,18 @@ class LoopAdapter:
 
 def fixed_config(word: int, mode: str = "coefficients", quantize: str = "all", *,
                  rounding: str = "around", overflow: str = "saturate",
-                 margin_bits: int = 1) -> FixedConfig:
+                 margin_bits: int = 1, coef_scaling: str = "matrix") -> FixedConfig:
     """FixedConfig of the study: ``coefficients`` = W-bit coefficients, data path at
-    min(2W, 62) bits; ``all`` = everything at W; ``quantize`` = op groups in integers."""
+    min(2W, 62) bits; ``all`` = everything at W; ``quantize`` = op groups in integers;
+    ``coef_scaling``: "matrix" (one Q format per coefficient matrix, the thesis protocol) or
+    "element" (block floating point: every coefficient keeps W significant bits, as the C
+    targets store them; codegen.fixed)."""
     if mode not in MODES:
         raise InputError("--mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
     if quantize not in QUANTIZE:
         raise InputError("--quantize", f"must be one of {', '.join(QUANTIZE)}, got {quantize!r}")
     kw = dict(rounding=rounding, overflow=overflow, quantize_groups=_GROUPS[quantize],
-              margin_bits=margin_bits)
+              margin_bits=margin_bits, coef_scaling=coef_scaling)
     try:
         if mode == "all":
             if word > 62:
@@ -447,6 +453,30 @@ def fixed_adapter(program: Program, config: FixedConfig, ranges: Mapping[str, fl
 # --------------------------------------------------------------------------------------------
 
 
+def _term_value(t: Any) -> np.ndarray:
+    """Represented value of a plan term: raw · 2^−(frac + block exponent)."""
+    return np.ldexp(t.coef.astype(float), -(t.coef_q.frac + t.coef_exp))
+
+
+def _represented_terms(op: Affine, p: AffinePlan) -> list[np.ndarray]:
+    """The represented coefficient of each of ``op``'s terms, in ``op.terms`` order: with
+    per-matrix scaling one plan term per program term; with element scaling a term is split
+    into blocks (same input, disjoint entries), which sum back to the represented matrix."""
+    if len(p.terms) == len(op.terms):
+        return [_term_value(t) for t in p.terms]
+    names = [n for _, n in op.terms]
+    if len(set(names)) != len(names):  # pragma: no cover - the controllers never repeat one
+        raise ValueError(f"op {op.out!r}: repeated input with split coefficient blocks")
+    out = []
+    for M, n in op.terms:
+        acc = np.zeros(np.shape(M))
+        for t in p.terms:
+            if t.input == n:
+                acc = acc + _term_value(t)
+        out.append(acc)
+    return out
+
+
 def _lin_tree(program: Program, plan: FixedPlan | None) -> list[Any]:
     """Op tree for :func:`_controller_jacobian`: ("aff", out, [(Mj, Mv, inp, sched)], bias),
     ("int", state, rate, Tj, Tv), ("clamp", out, inp, lo, hi), ("copy", out, inp),
@@ -457,13 +487,13 @@ def _lin_tree(program: Program, plan: FixedPlan | None) -> list[Any]:
 
     def from_op(op: Any, p: Any = None) -> Any:
         if isinstance(op, Affine):
-            Mj = ([np.ldexp(t.coef.astype(float), -t.coef_q.frac) for t in p.terms]
-                  if isinstance(p, AffinePlan) else [M for M, _ in op.terms])
+            Mj = (_represented_terms(op, p) if isinstance(p, AffinePlan)
+                  else [M for M, _ in op.terms])
             return ("aff", op.out, [(mj, M, n, M.ndim == 1)
                                     for mj, (M, n) in zip(Mj, op.terms, strict=True)], op.bias)
         if isinstance(op, Integrate):
-            Tj = math.ldexp(float(p.T_int), -p.T_q.frac) if isinstance(p, IntegratePlan) \
-                else op.T
+            Tj = (math.ldexp(float(p.T_int), -(p.T_q.frac + p.T_exp))
+                  if isinstance(p, IntegratePlan) else op.T)
             return ("int", op.state, op.rate, Tj, op.T)
         if isinstance(op, Clamp):
             return ("clamp", op.out, op.inp, op.lo, op.hi)
@@ -591,9 +621,9 @@ def _term(program: Program, plan: FixedPlan | None, out: str, inp: str) -> np.nd
     if plan is not None:
         for p in plan.flat:
             if isinstance(p, AffinePlan) and p.out == out:
-                for t in p.terms:
-                    if t.input == inp:
-                        return np.ldexp(t.coef.astype(float), -t.coef_q.frac)
+                vals = [_term_value(t) for t in p.terms if t.input == inp]
+                if vals:
+                    return np.sum(vals, axis=0)
             if isinstance(p, FloatOpPlan) and isinstance(p.op, Affine) and p.op.out == out:
                 for M, n in p.op.terms:
                     if n == inp:
@@ -771,7 +801,8 @@ def evaluate(ctx: _Context, cfg: StudyConfig, operator: str, bits: int,
     ref = ctx.floats[operator]
     row: dict[str, Any] = {"operator": operator, "bits": int(bits)}
     conf = fixed_config(bits, cfg.mode, cfg.quantize, rounding=cfg.rounding,
-                        overflow=cfg.overflow, margin_bits=cfg.margin_bits)
+                        overflow=cfg.overflow, margin_bits=cfg.margin_bits,
+                        coef_scaling=cfg.coef_scaling)
     try:
         ctl, plan = fixed_adapter(prog, conf, ctx.ranges[operator])
     except FixedPointError as exc:

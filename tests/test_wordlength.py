@@ -214,6 +214,39 @@ def test_observer_in_fixed_point_delta_beats_q_at_fast_sampling():
     assert d8["counters"]["underflow"] > 0 and not d8["stable"]
 
 
+def test_element_scaling_delta_beats_q_at_8_and_12_bits_fast_sampling():
+    """The issue's claim under block-floating-point coefficients (--coef-scaling element, the
+    generated C's storage): T = 0.001 keeps 8 significant bits instead of quantising to 0, so
+    the δ observer runs at 8 bits and beats q (whose A_q = I + T·A_δ entries crowd near 1),
+    at 8 and at 12 bits, with both loops δ-stable."""
+    cfg = StudyConfig(T=0.001, duration=1.0, quantize="observer", fragility=False,
+                      coef_scaling="element")
+    c = prepare(cfg)
+    for W in (8, 12):
+        d = evaluate(c, cfg, "delta", W)
+        q = evaluate(c, cfg, "q", W)
+        assert d["stable"] and q["stable"], W
+        assert d["rmse_vs_float"] < q["rmse_vs_float"], W
+
+
+@pytest.mark.parametrize("W", [8, 16])
+def test_element_scaling_keeps_W_significant_bits_per_gain(ctx, W):
+    """Read-back gains under element scaling: every entry is the nearest W-bit block-float
+    value of the float gain (|ĝ − g| ≤ 2^−(W−1)·2^⌊log₂|g|⌋, computed here independently)."""
+    conf = fixed_config(W, quantize="all", coef_scaling="element")
+    _, plan = fixed_adapter(ctx.programs["delta"], conf, ctx.ranges["delta"])
+    q = quantised_gains(ctx.programs["delta"], plan)
+    f = quantised_gains(ctx.programs["delta"], None)
+    for name in ("L", "G", "K"):
+        g, gq = f[name].ravel(), q[name].ravel()
+        for a, b in zip(g, gq, strict=True):
+            if a == 0:
+                assert b == 0
+                continue
+            lsb = 2.0 ** (math.floor(math.log2(abs(a))) - (W - 2))
+            assert abs(b - a) <= lsb / 2 + 1e-300, (name, a, b)
+
+
 def test_fragility_holds_at_wide_words_and_margins_approach_float(ctx):
     d = ctx.design
     from sbw_design.wordlength import fragility

@@ -85,6 +85,10 @@ def wordlength(
     rounding: Annotated[str, typer.Option(
         "--rounding", help="trunc|floor|around|ceil|fix (fxpmath names).")] = "around",
     overflow: Annotated[str, typer.Option("--overflow", help="saturate|wrap.")] = "saturate",
+    coef_scaling: Annotated[str, typer.Option(
+        "--coef-scaling", help="matrix: one Q format per coefficient matrix (thesis protocol); "
+                               "element: every coefficient keeps W significant bits (block "
+                               "floating point, as the generated fixed-point C).")] = "matrix",
     no_fragility: Annotated[bool, typer.Option(
         "--no-fragility", help="Skip the LMI certificate re-run with quantised gains.")] = False,
     find_min: Annotated[bool, typer.Option(
@@ -102,7 +106,8 @@ def wordlength(
     cfg = StudyConfig(plant=plant, T=T, bits=_parse_bits(bits), scheme=scheme,
                       scenario=scenario, mode=mode, quantize=quantize, duration=duration,
                       law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
-                      overflow=overflow, fragility=not no_fragility)
+                      overflow=overflow, coef_scaling=coef_scaling,
+                      fragility=not no_fragility)
     if find_min and not (math.isfinite(tol) and tol > 0):
         raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
     if plot is not None and Path(plot).suffix.lower() not in (".png", ".pdf", ".svg"):
