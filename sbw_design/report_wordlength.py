@@ -128,6 +128,28 @@ def section_wordlength(ctx: Any) -> Section:
         sec.checks.append(Check(f"with only the {part} in fixed point at T = 0.001, δ beats q at "
                                 "10, 12 and 16 bits", f"rmse_vs_float, {part} quantised", ok,
                                 where))
+    cfg = StudyConfig(scheme="5.4", T=0.001, quantize="observer", fragility=False,
+                      bits=(8, 12, 16), coef_scaling="element",
+                      duration=2.0 if ctx.quick else 10.0)
+    st = run_study(cfg)
+    sec.results["observer_only_element_T0.001"] = st.to_dict()
+    sec.blocks.append(Table(("operator", *(f"{b} bits" for b in cfg.bits)),
+                            tuple((op, *(_cell(st.row(op, b), "rmse_vs_float")
+                                         for b in cfg.bits)) for op in ("delta", "q")),
+                            caption="Observer only, block-floating-point coefficients "
+                                    "(--coef-scaling element, as the generated fixed-point C "
+                                    "stores them), scheme 5.4, T = 0.001 s, rmse_vs_float [rad]"))
+    ok = all(_delta_beats_q(st.row("delta", b), st.row("q", b)) and st.row("delta", b)["stable"]
+             for b in cfg.bits)
+    sec.checks.append(Check("with block-floating-point coefficients and the observer in fixed "
+                            "point at T = 0.001, δ beats q at 8, 12 and 16 bits (δ-stable)",
+                            "rmse_vs_float, observer quantised, --coef-scaling element", ok,
+                            where))
+    sec.blocks.append(Para(
+        "Under the per-matrix protocol T = 0.001 cannot be stored in 8 bits (every Q format has "
+        "frac ≤ W, LSB 2^-8 > T), so T·δx̂ underflows and the 8-bit δ observer freezes; with "
+        "one exponent per coefficient (block floating point) T keeps 8 significant bits and "
+        "the δ observer beats q at 8 bits as well."))
     sec.blocks.append(Para(
         "The 'mpc' part includes the nominal model (5-38) that the §5.4 scheme integrates "
         "(δx = A x + B u in δ form, x⁺ = A_q x + B_q u in q form); the QP constants themselves "
