@@ -29,11 +29,16 @@ def _cell(r: dict[str, Any], key: str) -> str:
 
 
 def _delta_beats_q(d: dict[str, Any], q: dict[str, Any]) -> bool:
-    """δ realisable and (q not realisable or δ's rmse_vs_float smaller)."""
+    """δ ranks above q: realisable beats not realisable, a δ-stable quantised loop beats an
+    unstable one (a finite run's RMSE says little about a loop that is not δ-stable), and
+    between equals the smaller rmse_vs_float wins."""
     if d.get("error") or d["rmse_vs_float"] is None:
         return False
-    return bool(q.get("error") or q["rmse_vs_float"] is None
-                or d["rmse_vs_float"] < q["rmse_vs_float"])
+    if q.get("error") or q["rmse_vs_float"] is None:
+        return True
+    if bool(d["stable"]) != bool(q["stable"]):
+        return bool(d["stable"])
+    return bool(d["rmse_vs_float"] < q["rmse_vs_float"])
 
 
 def section_wordlength(ctx: Any) -> Section:
