@@ -147,9 +147,11 @@ def section_codegen(ctx: Any) -> Section:
         sec.blocks.append(Para(
             "What the word length costs on the same 300 rows, max |u_fixed − u_float|: "
             + ", ".join(f"{t}: {e:.3g} V" for t, e in fx)
-            + ". c-fixed16 stores every signal and coefficient in 16 bits with one Q format "
-              "shared by all inputs and outputs (the API's single sbw_from_double); see the "
-              "word-length section for which part of the controller needs the bits."))
+            + ". c-fixed16: 16-bit coefficients, each with its own exponent (block floating "
+              "point), 16-bit I/O words with one Q format per channel, 32-bit signals and "
+              "states, 64-bit accumulators; c-fixed32: 32-bit coefficients and signals "
+              "(codegen/fixed_c.py). See the word-length section for which part of the "
+              "controller needs the bits."))
     mcu_t = "c-float" if "c-float" in res else targets[0]
     v = res.get(mcu_t, {})
     if v.get("flash_bytes") is not None:
