@@ -409,45 +409,71 @@ def _qp_peers(qp: Any, ps: list[np.ndarray], repeats: int) -> dict[str, dict[str
     return out
 
 
-def case_qp_step(sz: Sizes, tmp: Path) -> list[Result]:
-    from mpc_qp.solvers import solve
+def _qp_only(ctrl: Ctrl, ps: list[np.ndarray]) -> Ctrl:
+    """The QP move alone as a program (input y := the parameter vector p, r unused), expanded
+    like the controller, with the controller's parameters as its inputs."""
+    from codegen.program import Input, Program, QPSolve, expand_qp
 
-    ctrl = controller(sz)
-    out = _emit(ctrl, tmp / "c_double")
+    n_p = ctrl.qp.np_
+    prog = Program((Input("y", n_p), Input("r", 1)), (), (QPSolve("u", "y", ctrl.qp),), ("u",),
+                   T_CTRL, "delta", name="qp-move")
+    ex = expand_qp(prog, iters=ctrl.expanded.meta.get("qp_iters"))
+    y = np.hstack([p.reshape(-1, 1) for p in ps]).T
+    return Ctrl(prog, ex, ctrl.qp, {"y": y, "r": np.zeros((len(ps), 1))}, len(ps))
+
+
+def _time_c(ctrl: Ctrl, out: Path, sz: Sizes) -> tuple[float, dict[str, Any]]:
+    _emit(ctrl, out)
     exe = _build_harness(ctrl, out)
     run = subprocess.run([str(exe), str(sz.c_steps), str(max(3, sz.repeats))],
                          capture_output=True, text=True, timeout=600)
     rec = json.loads(run.stdout)
-    ns = float(statistics.median(rec["ns_per_step"]))
-    ours_s = ns * 1e-9
+    return float(statistics.median(rec["ns_per_step"])) * 1e-9, rec
+
+
+def case_qp_step(sz: Sizes, tmp: Path) -> list[Result]:
+    from mpc_qp.solvers import solve
+
+    ctrl = controller(sz)
+    step_s, rec_step = _time_c(ctrl, tmp / "c_double", sz)
     ps, (un, us) = _float_run(ctrl)
-    c_u = np.array(rec["u"][: ctrl.n_in])
-    c_vs_ref = float(np.max(np.abs(c_u - us)))
+    qctrl = _qp_only(ctrl, ps)
+    ours_s, rec = _time_c(qctrl, tmp / "c_double_qp", sz)
+    c_u = np.array(rec["u"][: qctrl.n_in])
+    c_step_u = np.array(rec_step["u"][: ctrl.n_in])
+    c_vs_ref = float(np.max(np.abs(c_u - un)))
     peers = _qp_peers(ctrl.qp, ps, sz.repeats)
     u_ref = np.array([solve(ctrl.qp, p, "clarabel", tol=1e-10).u for p in ps])
     best = min(peers, key=lambda k: peers[k]["per_solve_s"])
     tb = peers[best]["per_solve_s"]
     details = {
-        "c_ns_per_step_repeats": rec["ns_per_step"], "c_steps_per_repeat": sz.c_steps,
-        "c_step_fails": rec["fails"],
+        "c_ns_per_move_repeats": rec["ns_per_step"], "c_steps_per_repeat": sz.c_steps,
+        "c_ns_per_whole_controller_step": step_s * 1e9,
+        "whole_step_speedup_vs_best_peer": _ratio(tb, step_s),
+        "c_step_fails": rec["fails"] + rec_step["fails"],
         "qp": {"nz": ctrl.qp.nz, "nc": ctrl.qp.nc, "np": ctrl.qp.np_,
                "embedded_iters": _iters(sz), "embedded_restart": _restart()},
         "distinct_parameters": len(ps),
-        "c_vs_python_reference_max_abs_u": c_vs_ref,
+        "c_move_vs_python_embedded_max_abs_u": c_vs_ref,
+        "c_whole_step_vs_python_reference_max_abs_u": float(np.max(np.abs(c_step_u - us))),
         "embedded_vs_exact_max_abs_u": float(np.max(np.abs(un - u_ref))),
         "peers": {k: {"per_solve_s": v["per_solve_s"],
                       "max_abs_u_vs_exact": float(np.max(np.abs(np.array(v["u"]) - u_ref)))}
                   for k, v in peers.items()},
     }
+    if c_vs_ref > 1e-9:
+        raise RuntimeError(f"qp_step: generated C move differs from the Python reference by "
+                           f"{c_vs_ref:.3g} V")
     sp_ = _ratio(tb, ours_s)
     return [Result(
         "qp_step", ours_s, best, tb, "s", sp_, "≥ 10× faster than the fastest Python-API peer",
         None if sp_ is None else bool(sp_ >= 10),
-        "ours: one whole sbw_ctrl_step of the generated CasADi c-double C (gcc -O2), i.e. the "
-        "fixed-iteration dual-FGM QP move plus observer, FTC law and nominal model (a superset "
-        "of the QP move), median over repeats of ns/step in C; peers: the identical condensed "
-        "QP at the same parameters p (from the same input sequence), per-solve Python wall "
-        "time including forming q = F p and b(p), the API calls and extracting u",
+        "ours: one QP move of the generated CasADi c-double C (gcc -O2): the fixed-iteration "
+        "dual-FGM on p, from p to the clamped first move (the QP alone, emitted from a program "
+        "holding only the controller's QPSolve; the whole controller step is in details), "
+        "median over repeats of ns/move in C; peers: the identical condensed QP at the same "
+        "parameters p (the controller's own, from the same input sequence), per-solve Python "
+        "wall time including forming q = F p and b(p), the API calls and extracting u",
         details)]
 
 
