@@ -47,8 +47,9 @@ one such element; a term inside a Loop body and a schedule get one normalised F 
 max |M|; biases stay per matrix.  A block is stored as raw W-bit integers in the valid format
 Q(W, min(F, W)) with a *block exponent* e = F − min(F, W) ≥ 0 (``TermPlan.coef_exp``,
 ``IntegratePlan.T_exp``; 0 for "matrix"): value = raw · 2^−(frac + e), and every shift below
-uses the total frac + e.  Clamp bounds are quantised into the format of the Clamp's output
-(±inf → the format's extremes).
+uses the total frac + e.  Clamp bounds are quantised into the format of the Clamp's output,
+rounded inward (lower bound ceil, upper bound floor, whatever the config's rounding) so a
+clamped value never exceeds the float limit (±inf → the format's extremes).
 
 Signals.  Every signal has a format Q(Ws, Fs) from its range m: ``for_range(m · 2^margin_bits,
 Ws)``, Ws = ``state_word`` for states, ``signal_word`` for inputs and temporaries, except that
@@ -711,8 +712,9 @@ def plan_fixed(program: Program, config: FixedConfig,
             if isinstance(op, Assign):
                 return AssignPlan(uid, op.out, op.inp, in_q, out_q, sh)
             n = program.sizes[op.out]
-            lo = out_q.to_int(np.broadcast_to(op.lo, (n, 1)), cfg.rounding, "saturate")
-            hi = out_q.to_int(np.broadcast_to(op.hi, (n, 1)), cfg.rounding, "saturate")
+            # bounds rounded inward: the represented limits never exceed the float limits
+            lo = out_q.to_int(np.broadcast_to(op.lo, (n, 1)), "ceil", "saturate")
+            hi = out_q.to_int(np.broadcast_to(op.hi, (n, 1)), "floor", "saturate")
             return ClampPlan(uid, op.out, op.inp, in_q, out_q, sh, lo, hi)
         if isinstance(op, Integrate):
             ((Ti, tq, te),) = _const_blocks(np.array([[op.T]]), cfg, f.loop is not None)

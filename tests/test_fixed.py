@@ -394,3 +394,17 @@ def test_float_run_ranges_feed_plan(oqp):
     d = plan.describe()
     assert set(d["signals"]) == set(prog.signals)
     assert all(o["kind"] != "FloatOpPlan" for o in d["ops"])
+
+
+@pytest.mark.parametrize("rounding", ROUNDINGS)
+def test_clamp_bounds_never_exceed_the_float_limits(rounding: str) -> None:
+    """Clamp limits ±0.2 are not representable in Q(8, 7): they are rounded inward in every
+    rounding mode, so a clamped fixed-point value never leaves [−0.2, 0.2] (|Δu| ≤ Δu_max)."""
+    prog = Program(inputs=(Input("y", 1, 0.9),), states=(),
+                   ops=(Clamp("o", "y", -0.2, 0.2),), outputs=("o",), T=1.0, operator="q",
+                   ranges={"o": 0.9})
+    plan = plan_fixed(prog, FixedConfig.all_at(8, margin_bits=0, rounding=rounding))
+    ys = np.linspace(-0.9, 0.9, 181)
+    out = run_fixed(plan, {"y": ys}).outputs["o"][:, 0]
+    lsb = plan.formats["o"].lsb
+    assert np.all(np.abs(out) <= 0.2) and np.max(out) > 0.2 - lsb and np.min(out) < -0.2 + lsb
