@@ -206,6 +206,23 @@ def design(plant: Any, theorem: str, form: str, T: float,
     )
 
 
+def printed_obstruction(theorem: str, T: float, settings: dict[str, Any]) -> str | None:
+    """Why the printed form of ``theorem`` is infeasible by construction at T (None if it is
+    not): the structural checks of lmi.theorem51/52/53 (5.1 with the file's ε₃, else the
+    thesis's)."""
+    try:
+        if theorem == "5.1":
+            eps = settings.get("eps") or theorem51.EPS_THESIS
+            theorem51.structural_check(T, float(eps[2]))
+        elif theorem == "5.2":
+            theorem52.structural_check(T)
+        else:
+            theorem53.structural_check(T)
+    except InfeasibleByConstruction as exc:
+        return str(exc)
+    return None
+
+
 def verify_gainfile(gf: GainFile, *, seed: int = 0, n_samples: int = 200) -> Certificate:
     """Re-derive the δ-model from ``gf.continuous`` at ``gf.T`` and re-run the certificate.
 
@@ -245,6 +262,11 @@ def verify_gainfile(gf: GainFile, *, seed: int = 0, n_samples: int = 200) -> Cer
     except ValueError as exc:
         raise InputError("gains", str(exc)) from exc
     reasons = list(cert.reasons)
+    if gf.form == "printed":
+        why = printed_obstruction(gf.theorem, gf.T, settings)
+        if why:
+            reasons.append(f"form 'printed' cannot hold a certified design: Theorem "
+                           f"{gf.theorem} as printed is {why}")
     for key in ("A", "B", "C"):
         stored = gf.delta.get(key) if gf.delta else None
         if stored is not None and (np.shape(stored) != np.shape(getattr(dm, key)) or not

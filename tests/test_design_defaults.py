@@ -67,3 +67,20 @@ def test_synth_warns_about_a_biased_estimator(tmp_path) -> None:
     assert "warning" in r.stderr and "biased" in r.stderr
     bias = json.loads(out.read_text())["certificate"]["fault_estimate_dc_gain"]
     assert bias < 0.9
+
+
+def test_verify_rejects_a_certificate_filed_under_the_printed_form(tmp_path) -> None:
+    """The printed 5.2 LMI is infeasible by construction, so a file claiming a certified
+    printed 5.2 design is inconsistent: verify fails (exit 4) and codegen refuses it."""
+    good = tmp_path / "k.json"
+    assert run_cli("synth", "--theorem", "5.2", "--T", "0.01", "-o", str(good)).returncode == 0
+    d = json.loads(good.read_text())
+    d["form"] = "printed"
+    bad = tmp_path / "kp.json"
+    bad.write_text(json.dumps(d))
+    r = run_cli("verify", str(bad))
+    assert r.returncode == 4 and "infeasible by construction" in r.stdout + r.stderr
+    assert run_cli("verify", str(good)).returncode == 0
+    r = run_cli("codegen", "--gains", str(bad), "--target", "c-float", "-o",
+                str(tmp_path / "c"))
+    assert r.returncode == 4 and not (tmp_path / "c").exists()
