@@ -7,6 +7,8 @@ claimed as reproduced unless the run shows it.
 
 from __future__ import annotations
 
+import numpy as np
+
 from sbw_design.reportdoc import Check, Figure, Para, Section, Table
 
 
@@ -115,11 +117,25 @@ def section_closed_loop(ctx) -> Section:
     sec.blocks.append(Para(
         "Scenario §5.4 f1 (thesis fault definitions, docs/simulation.md), 10 s, driver torque "
         "16 sin(t) N·m, V = 20 m/s, gains from the repaired Theorem 5.2 at each T. The thesis's "
-        "T = 1 s case is omitted: Ny·T = 20 s exceeds the run. At T = 0.1 s the sampling is "
-        "coarse for this plant (time constant J/b = 0.2 s): every controller tracks with an RMSE "
-        "of ~0.023 rad, and the fault estimate is no better than none (its RMSE ≈ 0.027 rad "
-        "for a 0.02 V fault, measured with `sbw-design simulate --T 0.1 --json`), so fault "
-        "information gains nothing there and the FTC check at T = 0.1 s fails."))
+        "T = 1 s case is omitted: Ny·T = 20 s exceeds the run."))
+    if 0.1 in Ts:  # what the T = 0.1 runs actually do (measured here, not assumed)
+        coarse = []
+        for ctrl in ("delta-mpc", "classic-mpc"):
+            rr = run_controller(p, ctrl, "f1", T=0.1, duration=dur).result
+            coarse.append((ctrl, float(np.max(np.abs(rr.delta_f))),
+                           float(np.sqrt(np.mean(np.asarray(rr.reference) ** 2))),
+                           float(np.max(np.abs(rr.u)))))
+        sec.results["T0.1_tracking"] = coarse
+        prm = {q.name: q.value for q in p.params}
+        fc, H = prm["F_c"], prm["H"]
+        sec.blocks.append(Para(
+            "At T = 0.1 s no controller tracks: "
+            + "; ".join(f"{c}: max |δ_f| = {d:.2g} rad, max |u| = {u:.2g} V (motor torque "
+                        f"H·u ≤ {H * u:.2g} N·m)" for c, d, _, u in coarse)
+            + f", against a reference of RMS {coarse[0][2]:.3g} rad and a Coulomb friction of "
+              f"{fc:g} N·m. Both RMSEs are therefore close to the reference's own RMS, and the "
+              "FTC-vs-classic check at T = 0.1 s compares two loops that do not follow the "
+              "driver; its failure says nothing about fault tolerance."))
     sec.blocks.append(Table(("T [s]", "controller", "RMSE [rad]", "MAE [rad]", "SD [rad]",
                              "max|u| [V]", "QP failures"),
                             tuple((f"{r['T']:g}", r["controller"], _g(r["rmse"]), _g(r["mae"]),
@@ -232,6 +248,11 @@ def section_table5_3(ctx) -> Section:
                                 "MAE and SD, δ-MPC (minimax) vs nominal MPC", d_mpc, where))
         sec.checks.append(Check(f"Table 5-3 ({label}): δ-MPC beats PD at every variation",
                                 "MAE and SD, δ-MPC (minimax) vs PD", d_pd, where))
+        q_orders = table5_3_ordering(rows, mpc="q-mpc")
+        sec.checks.append(Check(f"Table 5-3 ({label}): δ-MPC beats the shift-operator MPC "
+                                "reading at every variation", "MAE and SD, δ-MPC (minimax, "
+                                "Theorem 5.3 gains) vs q-mpc (Theorem 5.2 gains)",
+                                all(o["delta_lt_mpc"] for o in q_orders), where))
         sec.checks.append(Check(f"Table 5-3 ({label}): MPC beats PD at every variation "
                                 "(thesis ordering δ-MPC < MPC < PD)",
                                 "MAE and SD, nominal MPC vs PD", mpc_pd, where))
@@ -241,8 +262,11 @@ def section_table5_3(ctx) -> Section:
         "the output only and no terminal cost, a 60 ms horizon is shorter than the plant's "
         "0.2 s time constant and the unconstrained nominal MPC loop is unstable (spectral "
         "radius 1.017, computed independently of mpc_qp in tests/test_comparisons.py); PD is "
-        "then best. At Ny = 20, Nu = 4 δ-MPC beats both, but nominal MPC (no fault "
-        "information) loses to PD: it carries the fault as tracking error."))
+        "then best. At Ny = 20, Nu = 4 δ-MPC beats nominal MPC and PD, but nominal MPC (no "
+        "fault information) loses to PD (it carries the fault as tracking error), and the "
+        "shift-operator reading (q-mpc, the same FTC structure with Theorem 5.2 gains) is "
+        "about 1 % better than δ-MPC: in exact arithmetic δ and q are the same controller, so "
+        "that difference comes from the gains (Theorem 5.3 vs 5.2), not from the operator."))
     rows = fig5_12(p, Ny_values=(5, 10, 20) if ctx.quick else (5, 10, 20, 40),
                    Nu_values=(1, 2, 4))
     sec.results["fig5_12"] = rows
@@ -258,8 +282,11 @@ def section_table5_3(ctx) -> Section:
                     min(sd_at[(ny, nu)] for ny in (5, 10, 20)) for nu in (1, 2, 4))
     nu_spread = max(max(sd_at[(ny, nu)] for nu in (1, 2, 4)) -
                     min(sd_at[(ny, nu)] for nu in (1, 2, 4)) for ny in (5, 10, 20))
-    sec.checks.append(Check("Fig 5-12: a longer prediction horizon lowers SD (Ny 5 → 10 → 20)",
-                            "closed-loop SD over the grid", falls, "#table5-3"))
+    rises = ([r for r in rows if r["Ny"] == 40] and
+             all(sd_at[(40, nu)] > sd_at[(20, nu)] for nu in (1, 2, 4)))
+    sec.checks.append(Check("Fig 5-12: a longer prediction horizon lowers SD from Ny = 5 to 20",
+                            "closed-loop SD over the grid", falls, "#table5-3",
+                            "SD rises again at Ny = 40 (table)" if rises else ""))
     sec.checks.append(Check("Fig 5-12: Ny matters more than Nu", "SD spread over Ny vs over Nu",
                             ny_spread > nu_spread, "#table5-3",
                             f"{ny_spread:.3g} vs {nu_spread:.3g} rad"))

@@ -25,7 +25,10 @@ def _cell(r: dict[str, Any], key: str) -> str:
     if r.get("error"):
         return "not realisable"
     v = _g(r[key])
-    return v if r["stable"] else f"{v} (not stable)"
+    notes = [] if r["stable"] else ["not stable"]
+    if r.get("overflows"):
+        notes.append(f"{r['overflows']} overflows")
+    return f"{v} ({', '.join(notes)})" if notes else v
 
 
 def _delta_beats_q(d: dict[str, Any], q: dict[str, Any]) -> bool:
@@ -66,6 +69,7 @@ def section_wordlength(ctx: Any) -> Section:
         "angle of the quantised run vs the float run; rmse_tracking: tracking error of the "
         "quantised run. 'stable': spectral radius of the quantised linear loop < 1."))
     Ts = (0.01,) if ctx.quick else (0.01, 0.001)
+    all_ratios: list[float] = []
     for scheme, tid in SCHEMES:
         th = thesis_rows(scheme)
         for T in Ts:
@@ -112,12 +116,21 @@ def section_wordlength(ctx: Any) -> Section:
                         r = st.row(op, b)
                         if not r.get("error") and r["rmse_vs_float"]:
                             ratios.append(th[op][b] / r["rmse_vs_float"])
+                all_ratios += ratios
                 within = bool(ratios) and all(0.5 <= x <= 2 for x in ratios)
                 sec.checks.append(Check(
                     f"Table {tid}: the thesis's RMSE values are reproduced (within a factor 2)",
                     "thesis value / our rmse_vs_float for every realisable cell", within, where,
                     f"ratios {min(ratios):.2g} … {max(ratios):.2g}" if ratios else
                     "no realisable cell"))
+    sec.blocks.append(Para(
+        "Cells list overflow events (saturations counted by the evaluator over the run) and "
+        "loops that are not δ-stable: an 8-bit cell with hundreds of overflows is a saturated "
+        "controller, not a small quantisation error. Fragility: with α = 0 the certificate is "
+        "the δ-stability of the quantised error dynamics; at the design decay rate α it fails "
+        "at every word length because the repaired LMIs are solved to a tight optimum (relative "
+        "LMI margins 1e-4…1e-6 in float, Theorem sections), which any coefficient rounding "
+        "uses up."))
     # per part at fast sampling: which part carries the δ advantage
     for part in ("observer", "mpc"):
         cfg = StudyConfig(scheme="5.4", T=0.001, quantize=part, fragility=False,
@@ -158,9 +171,11 @@ def section_wordlength(ctx: Any) -> Section:
     sec.blocks.append(Para(
         "The 'mpc' part includes the nominal model (5-38) that the §5.4 scheme integrates "
         "(δx = A x + B u in δ form, x⁺ = A_q x + B_q u in q form); the QP constants themselves "
-        "are the same in δ and q. Each part alone favours δ at T = 0.001; in the whole "
-        "controller the parts' errors do not simply add (the T = 0.001 tables above), so a "
-        "whole-controller cell can favour q."))
+        "are the same in δ and q. Each part alone favours δ at T = 0.001 (tables above), yet "
+        "with the whole controller in fixed point q is ahead at 16 bits in all three schemes "
+        "(the failed T = 0.001 checks). We have not isolated why: the errors of the two parts "
+        "do not add (q's whole-controller error is smaller than its MPC-only error), and we "
+        "report the cells as measured."))
     # sweep and minimum word length
     cfg = StudyConfig(scheme="5.4", T=0.01, fragility=False)
     c = prepare(cfg)
@@ -179,7 +194,8 @@ def section_wordlength(ctx: Any) -> Section:
         f"{mb['q']['min_bits']} bits."))
     sec.blocks.append(Para(
         "Where our results contradict the thesis (measured, not tuned; docs/wordlength.md §5): "
-        "our RMSEs are 10–1000× smaller than the thesis's, 4 bits is never realisable for the "
+        f"our rmse_vs_float values at T = 0.01 s are {min(all_ratios):.2g}–"
+        f"{max(all_ratios):.2g}× smaller than the thesis's, 4 bits is never realisable for the "
         "whole controller (the MPC parameter vector holds τ_a next to angles of ~0.03 rad in "
         "one format), and the MPC constants are identical in δ and q (the QP is multiplied out "
         "offline), so the δ advantage comes from the observer, whose q coefficients crowd near "
