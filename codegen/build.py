@@ -73,9 +73,23 @@ def template(name: str) -> str:
     return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
 
 
+def _umask() -> int:
+    """The process umask (read from /proc where possible, so it is not changed even briefly)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_directory(files: Mapping[str, str], out_dir: str | os.PathLike[str]) -> Path:
     """Write ``files`` (name → text) as the directory ``out_dir``, atomically.
 
+    The directory gets mode 0o777 & ~umask and the files 0o666 & ~umask (as ``mkdir``/``open``).
     The files go to a temporary sibling directory that is renamed into place only when complete;
     an existing ``out_dir`` is moved aside first and deleted after the swap, so a failure at any
     point leaves either the old directory or the new one, never a half-written one.
@@ -84,6 +98,7 @@ def write_directory(files: Mapping[str, str], out_dir: str | os.PathLike[str]) -
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700; the files follow the umask
         for name, text in files.items():
             (tmp / name).write_text(text, encoding="utf-8")
         old = None

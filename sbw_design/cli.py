@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+import warnings
 
 import typer
 
@@ -13,6 +14,10 @@ from sbw_design.errors import SbwError
 
 COMMAND_MODULES: tuple[str, ...] = ("plant", "report", "mpc", "simulate", "design", "wordlength",
                                  "codegen")
+
+#: modules whose UserWarnings (attributed by warnings' stacklevel to the caller of the solver)
+#: the CLI silences
+SOLVER_WARNING_MODULES: tuple[str, ...] = (r"cvxpy(\.|$)", r"lmi(\.|$)", r"mpc_qp(\.|$)")
 
 app = typer.Typer(
     name="sbw-design",
@@ -32,7 +37,13 @@ for _name in COMMAND_MODULES:
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point: run the app, turn typed errors into one-line messages."""
     try:
-        app(args=argv, prog_name="sbw-design", standalone_mode=True)
+        with warnings.catch_warnings():
+            # solver warnings (cvxpy "Solution may be inaccurate", ...) are noise on the command
+            # line: the command reports the outcome (error line, exit 3/4) itself
+            for mod in SOLVER_WARNING_MODULES:
+                warnings.filterwarnings("ignore", category=UserWarning, module=mod)
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            app(args=argv, prog_name="sbw-design", standalone_mode=True)
     except SystemExit as exc:
         return int(exc.code or 0)
     except SbwError as exc:

@@ -79,7 +79,8 @@ class MPCSettings:
         for name in ("lam", "u_max", "du_max"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
-                raise InputError(f"--{name.replace('_', '')}", f"must be finite and > 0, got {v}")
+                flag = "--lambda" if name == "lam" else f"--{name.replace('_', '')}"
+                raise InputError(flag, f"must be finite and > 0, got {v}")
 
 
 def required_theorem(controller: str, scheme: str = "5.4") -> str | None:

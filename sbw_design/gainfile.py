@@ -133,6 +133,35 @@ def _model(block: Any, where: str) -> dict[str, np.ndarray]:
     return out
 
 
+def gain_shapes(theorem: str, n: int, m: int, p: int, q: int) -> dict[str, tuple[int, int]]:
+    """Required gains of ``theorem`` and their shapes for n states, m inputs, p outputs and q
+    faults (the LMI variables' sizes in lmi/theorem5x.py): 5.1 L (n, p), Γ (q, p), θ (1, 1);
+    5.2 K (m, n), L (n, p), G (m, p) (observer 5-40, FTC law 5-41); 5.3 K (m, n), L (n, p),
+    H (m, p)."""
+    return {"5.1": {"L": (n, p), "Gamma": (q, p), "theta": (1, 1)},
+            "5.2": {"K": (m, n), "L": (n, p), "G": (m, p)},
+            "5.3": {"K": (m, n), "L": (n, p), "H": (m, p)}}[theorem]
+
+
+def _check_gains(theorem: str, gains: Mapping[str, np.ndarray],
+                 cont: Mapping[str, np.ndarray]) -> None:
+    n, m = cont["B"].shape
+    p, q = cont["C"].shape[0], cont["E"].shape[1]
+    want = gain_shapes(theorem, n, m, p, q)
+    for key in gains:
+        if key not in want:
+            raise GainFileError(f"gains.{key}", f"unknown gain for Theorem {theorem} "
+                                f"(expected {', '.join(want)})")
+    for key, shape in want.items():
+        if key not in gains:
+            raise GainFileError(f"gains.{key}", f"missing (Theorem {theorem} needs "
+                                f"{', '.join(want)})")
+        if gains[key].shape != shape:
+            raise GainFileError(f"gains.{key}", f"must have shape {shape[0]}×{shape[1]} "
+                                f"(n = {n}, m = {m}, p = {p}, q = {q}), got "
+                                f"{gains[key].shape[0]}×{gains[key].shape[1]}")
+
+
 def gainfile_from_dict(data: Any) -> GainFile:
     """Validate a parsed gain-file object (schema, keys, shapes, finiteness)."""
     if not isinstance(data, Mapping):
@@ -143,9 +172,10 @@ def gainfile_from_dict(data: Any) -> GainFile:
         if key not in data:
             raise GainFileError(key, "missing")
     if data["theorem"] not in THEOREMS:
-        raise GainFileError("theorem", f"must be one of {THEOREMS}, got {data['theorem']!r}")
+        raise GainFileError("theorem", f"must be one of {', '.join(THEOREMS)}, "
+                                       f"got {data['theorem']!r}")
     if data["form"] not in FORMS:
-        raise GainFileError("form", f"must be one of {FORMS}, got {data['form']!r}")
+        raise GainFileError("form", f"must be one of {', '.join(FORMS)}, got {data['form']!r}")
     T = data["T"]
     if not isinstance(T, int | float) or not math.isfinite(T) or T <= 0:
         raise GainFileError("T", f"must be a finite number > 0, got {T!r}")
@@ -160,6 +190,7 @@ def gainfile_from_dict(data: Any) -> GainFile:
     if not isinstance(gains_raw, Mapping) or not gains_raw:
         raise GainFileError("gains", "must be a non-empty object of matrices")
     gains = {k: _mat(v, f"gains.{k}") for k, v in gains_raw.items()}
+    _check_gains(data["theorem"], gains, cont)
     if not isinstance(data["certificate"], Mapping):
         raise GainFileError("certificate", "must be an object")
     if not isinstance(data["provenance"], Mapping):
@@ -176,6 +207,10 @@ def read_gainfile(path: str | Path) -> GainFile:
         data = json.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise GainFileError("gains", f"file {str(p)!r} not found") from None
+    except IsADirectoryError:
+        raise GainFileError("gains", f"{str(p)!r} is a directory, not a gain file") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise GainFileError(str(p), f"not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise GainFileError(str(p), f"cannot be read ({exc.strerror or exc})") from None
     return gainfile_from_dict(data)

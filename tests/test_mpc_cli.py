@@ -55,8 +55,10 @@ def test_mpc_step_bad_input(capsys, args, field):
 
 
 def test_mpc_step_infeasible_exit3(capsys):
-    rc, _, err = _run(capsys, ["mpc-step", "--plant", "sbw2", "--T", "0.01", "--x", "0,0",
-                               "--u-prev", "9", "--r", "0"])
+    # |y| = 1 rad now, |y| <= 0.1 demanded from the next sample on, |Δu| <= 0.2 V: no feasible
+    # move (an out-of-range --u-prev is bad input, exit 2: tests/test_cli_badinput.py)
+    rc, _, err = _run(capsys, ["mpc-step", "--plant", "sbw2", "--T", "0.01", "--x", "0,1",
+                               "--u-prev", "0", "--r", "0", "--ymax", "0.1"])
     assert rc == 3 and "infeasible" in err
 
 

@@ -53,7 +53,7 @@ from sbw_design.delta import c2delta
 from sbw_design.design import verify_gainfile
 from sbw_design.errors import InputError, VerificationFailed
 from sbw_design.gainfile import GainFile, read_gainfile
-from sbw_design.io import atomic_write_text
+from sbw_design.io import atomic_write_text, check_output_file
 from sbw_design.plant import builtin, load_plant
 
 C_TARGETS = ("c-double", "c-float", "c-fixed16", "c-fixed32")
@@ -88,11 +88,12 @@ def _qp_options(iters: int, restart: int) -> tuple[int, int | None]:
 
 
 def expanded_program(gains: Path, controller: str, scheme: str, plant: str | None,
-                     settings: MPCSettings, qp_iters: int, qp_restart: int) -> Any:
+                     settings: MPCSettings, qp_iters: int, qp_restart: int, *,
+                     nothing: str = "no code emitted") -> Any:
     """Verified gain file → controller Program with the QP expanded (shared by both commands).
 
     Raises InputError (exit 2) for bad options and VerificationFailed (exit 4) when the
-    certificate of the gain file does not hold.
+    certificate of the gain file does not hold (the message ends with ``(nothing)``).
     """
     check_names(controller, scheme)
     iters, restart = _qp_options(qp_iters, qp_restart)
@@ -104,7 +105,7 @@ def expanded_program(gains: Path, controller: str, scheme: str, plant: str | Non
     cert = verify_gainfile(gf)
     if not cert.holds:
         raise VerificationFailed(f"{gains}: certificate of Theorem {gf.theorem} does not hold: "
-                                 + "; ".join(cert.reasons) + " (no code emitted)")
+                                 + "; ".join(cert.reasons) + f" ({nothing})")
     p = _plant_for(gf, plant)
     model = c2delta(p, gf.T)
     prog = build_program(controller, model, dict(gf.gains), scheme=scheme, settings=settings)
@@ -166,8 +167,10 @@ def codegen(
     else:
         d = fc.emit_fixed_c(prog, None, None, out, target=target, n_vectors=vectors, seed=seed,
                             qp_iters=qp_iters)
-    typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s, QP {qp_iters} iterations"
-               f"{f', restart {qp_restart}' if qp_restart else ''}); run `make -C {d} test`")
+    qp = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
+          if prog.meta.get("qp_expanded") else "")
+    typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s{qp}); "
+               f"run `make -C {d} test`")
 
 
 def _read_rows(path: Path) -> np.ndarray:
@@ -219,10 +222,11 @@ def step(
     if target not in STEP_TARGETS:
         raise InputError("--target", f"must be one of {', '.join(STEP_TARGETS)}, "
                          f"got {target!r}")
+    check_output_file(output, "--output")
     rows = _read_rows(inputs)
     fc = _fixed_c() if target.startswith("fixed") else None
     prog = expanded_program(gains, controller, scheme, plant, _settings(Ny, Nu, lam),
-                            qp_iters, qp_restart)
+                            qp_iters, qp_restart, nothing="no output written")
     names = prog.input_names
     if fc is None:
         from codegen.floateval import FloatController

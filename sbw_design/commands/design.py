@@ -17,6 +17,7 @@ import typer
 from sbw_design.design import BIAS_WARN, DesignOptions, design, sweep, verify_gainfile
 from sbw_design.errors import InputError, VerificationFailed
 from sbw_design.gainfile import jsonable, read_gainfile, write_gainfile
+from sbw_design.io import check_output_file
 from sbw_design.plant import load_plant
 
 
@@ -46,6 +47,7 @@ def synth(
     as_json: Annotated[bool, typer.Option("--json", help="Sweep table as JSON.")] = False,
 ) -> None:
     """Synthesise gains with an LMI and write a certified gain file (or sweep T)."""
+    check_output_file(output, "--output")
     opts = DesignOptions(solver=solver, decay=decay, theta=theta, operator=operator, seed=seed)
     p = load_plant(plant)
     if (T is None) == (sweep_T is None):

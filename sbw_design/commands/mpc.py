@@ -132,6 +132,9 @@ def mpc_step(
         tau_a = _finite(tau_a, "--tau-a")
     qp, pl = build_qp(plant, T, operator, Ny, Nu, lam, umax, dumax, tau_a is not None, ymax)
     xv = _parse_x(x, pl.n)
+    if abs(u_prev) > qp.u_max:
+        raise InputError("--u-prev", f"|u_prev| = {abs(u_prev):g} exceeds the input limit "
+                                     f"--umax = {qp.u_max:g}")
     p = pack_p(qp, xv, u_prev, r, f_hat, tau_a)
     try:
         emb = embedded_matrices(qp, iters) if solver == "embedded" else None
@@ -165,7 +168,8 @@ def mpc_step(
 def qp_export(
     plant: Annotated[str, typer.Option("--plant", help="Built-in name (sbw2, sbw6) or .toml.")],
     T: Annotated[float, typer.Option("--T", help="Sampling period [s].")],
-    out: Annotated[Path, typer.Option("--out", help="Output stem: writes STEM.npz, STEM.json.")],
+    out: Annotated[Path, typer.Option("-o", "--out",
+                                         help="Output stem: writes STEM.npz, STEM.json.")],
     operator: Annotated[Operator, typer.Option("--operator")] = Operator.delta,
     Ny: Annotated[int, typer.Option("--Ny")] = 20,
     Nu: Annotated[int, typer.Option("--Nu")] = 4,

@@ -15,7 +15,7 @@ from sbw_design.report import DEFAULT_DIR, build_report, section_builders
 
 def reproduce(
     out: Annotated[Path, typer.Option("-o", "--out", help="Output directory.")] = DEFAULT_DIR,
-    quick: Annotated[bool, typer.Option("--quick", help="Shorter runs (about 2 minutes).")] = False,
+    quick: Annotated[bool, typer.Option("--quick", help="Shorter runs (about 1 minute).")] = False,
     force: Annotated[bool, typer.Option("--force", help="Replace an existing directory.")] = False,
 ) -> None:
     """Run every design, simulation, word-length study and code-generation check on the
@@ -23,6 +23,8 @@ def reproduce(
     figures. The report is built in a temporary directory and swapped in when complete."""
     if out.exists() and not force:
         raise InputError("--out", f"{out} exists; pass --force to replace it")
+    if (out.exists() or out.is_symlink()) and not out.is_dir():
+        raise InputError("--out", f"{out} exists and is not a directory")
     con = Console(stderr=True)
     n = len(section_builders(quick))
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),

@@ -15,8 +15,11 @@ from sbw_design.controller import CONTROLLERS, MPCSettings, check_names, require
 from sbw_design.delta import check_T
 from sbw_design.errors import InputError
 from sbw_design.gainfile import jsonable, read_gainfile
+from sbw_design.io import check_output_file
 from sbw_design.plant import load_plant
 from sbw_design.simulate import run_controller
+
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def simulate(
@@ -38,11 +41,17 @@ def simulate(
     out_csv: Annotated[Path | None,
                        typer.Option("-o", "--out", help="Write the run as CSV.")] = None,
     plot: Annotated[Path | None,
-                    typer.Option("--plot", help="Write thesis-style panels (PNG).")] = None,
+                    typer.Option("--plot", help="Write thesis-style panels (.png, .pdf or "
+                                                ".svg).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run a controller on the SbW plant through a thesis fault scenario."""
     check_names(controller, scheme)
+    check_output_file(out_csv, "--out")
+    check_output_file(plot, "--plot")
+    if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
+        raise InputError("--plot", f"suffix must be one of {', '.join(PLOT_SUFFIXES)}, got "
+                         f"{str(plot)!r}")
     Tv = check_T(T, "--T")
     if not duration > 0 or duration != duration:
         raise InputError("--duration", f"must be > 0 s, got {duration}")

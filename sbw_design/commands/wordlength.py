@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Annotated, Any
@@ -14,7 +15,7 @@ from rich.table import Table
 
 from sbw_design.errors import InputError
 from sbw_design.gainfile import read_gainfile
-from sbw_design.io import atomic_write_text
+from sbw_design.io import atomic_write_text, check_output_file
 from sbw_design.wordlength import (
     DEFAULT_QP_ITERS,
     LAWS,
@@ -47,6 +48,16 @@ def _clean(v: Any) -> Any:
     return v
 
 
+def _elapsed(t_start: float) -> float:
+    """Seconds since this process started (Linux /proc), else since ``t_start``."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return time.perf_counter() - t_start
+
+
 def _parse_bits(text: str) -> tuple[int, ...]:
     parts = [p for p in text.replace(" ", "").split(",") if p]
     if not parts:
@@ -75,8 +86,9 @@ def wordlength(
         "--quantize", help="Part run in fixed point (rest float64): all|observer|mpc.")] = "all",
     duration: Annotated[float, typer.Option("--duration", help="Run length [s].")] = 10.0,
     law: Annotated[str, typer.Option(
-        "--law", help="MPC move: unconstrained (thesis closed form + saturation) or embedded "
-                      "(dual fast gradient, --qp-iters).")] = "unconstrained",
+        "--law", help="MPC move: unconstrained (thesis closed form + saturation), prediction "
+                      "(the same closed form evaluated the thesis's way, free response first) "
+                      "or embedded (dual fast gradient, --qp-iters).")] = "unconstrained",
     split_p: Annotated[bool, typer.Option(
         "--split-p", help="Unconstrained law on the sources of p (x, u_prev, r, τ_a), each with "
                           "its own Q format, instead of the packed p.")] = False,
@@ -103,6 +115,9 @@ def wordlength(
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
 ) -> None:
     """Run the same controller in δ and q form in float64 and at each word length."""
+    t_start = time.perf_counter()
+    check_output_file(out_md, "--out")
+    check_output_file(plot, "--plot")
     cfg = StudyConfig(plant=plant, T=T, bits=_parse_bits(bits), scheme=scheme,
                       scenario=scenario, mode=mode, quantize=quantize, duration=duration,
                       law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
@@ -183,7 +198,10 @@ def wordlength(
                   + ", ".join(f"{b} bits {v:g}" for b, v in th[op].items()))
     if find_min:
         con.print(", ".join(f"min bits {op}: {v['min_bits']}" for op, v in out["min_bits"].items()))
-    con.print(f"time {study.timings['total']:.2f} s")
+    extra = "".join(x for x, on in ((", --min-bits scan", find_min), (", --plot sweep", plot))
+                    if on)
+    con.print(f"study {study.timings['total']:.2f} s (design, float references, fixed runs); "
+              f"total {_elapsed(t_start):.2f} s (whole process: start-up{extra}, output)")
 
 
 def register(app: typer.Typer) -> None:
