@@ -56,7 +56,10 @@ _VAR_LABEL = {0.05: "5%", 0.15: "15%", 0.25: "25%"}
 
 def compare_operators(plant: Any, scenario: str, Ts: tuple[float, ...], *, duration: float,
                       section: str = "5.4", scheme: str = "5.4") -> list[dict[str, Any]]:
-    """Fig 5-5: δ-MPC vs q-MPC vs classic MPC at each T (same gains for δ and q)."""
+    """Fig 5-5: δ-MPC vs q-MPC vs classic MPC at each T (same gains for δ and q).
+
+    Rows: T, controller, the summary metrics, u_max_abs [V], qp_failures, delta_f_max_abs and
+    reference_rms [rad] (whether the loop follows the driver at all)."""
     rows = []
     for T in Ts:
         th = required_theorem("delta-mpc", scheme)
@@ -66,7 +69,10 @@ def compare_operators(plant: Any, scenario: str, Ts: tuple[float, ...], *, durat
                                scheme=scheme, gains=g)
             rows.append({"T": T, "controller": ctrl, **r.summary["metrics"],
                          "u_max_abs": r.summary["constraints"]["u_max_abs"],
-                         "qp_failures": r.summary["constraints"]["qp_failures"]})
+                         "qp_failures": r.summary["constraints"]["qp_failures"],
+                         "delta_f_max_abs": float(np.max(np.abs(r.result.delta_f))),
+                         "reference_rms": float(np.sqrt(np.mean(
+                             np.asarray(r.result.reference) ** 2)))})
     return rows
 
 

@@ -7,8 +7,6 @@ claimed as reproduced unless the run shows it.
 
 from __future__ import annotations
 
-import numpy as np
-
 from sbw_design.reportdoc import Check, Figure, Para, Section, Table
 
 
@@ -119,12 +117,8 @@ def section_closed_loop(ctx) -> Section:
         "16 sin(t) N·m, V = 20 m/s, gains from the repaired Theorem 5.2 at each T. The thesis's "
         "T = 1 s case is omitted: Ny·T = 20 s exceeds the run."))
     if 0.1 in Ts:  # what the T = 0.1 runs actually do (measured here, not assumed)
-        coarse = []
-        for ctrl in ("delta-mpc", "classic-mpc"):
-            rr = run_controller(p, ctrl, "f1", T=0.1, duration=dur).result
-            coarse.append((ctrl, float(np.max(np.abs(rr.delta_f))),
-                           float(np.sqrt(np.mean(np.asarray(rr.reference) ** 2))),
-                           float(np.max(np.abs(rr.u)))))
+        coarse = [(r["controller"], r["delta_f_max_abs"], r["reference_rms"], r["u_max_abs"])
+                  for r in rows if r["T"] == 0.1 and r["controller"] != "q-mpc"]
         sec.results["T0.1_tracking"] = coarse
         prm = {q.name: q.value for q in p.params}
         fc, H = prm["F_c"], prm["H"]
