@@ -70,13 +70,15 @@ def section_wordlength(ctx: Any) -> Section:
         "quantised run. 'stable': spectral radius of the quantised linear loop < 1."))
     Ts = (0.01,) if ctx.quick else (0.01, 0.001)
     all_ratios: list[float] = []
+    prepared: dict[tuple[str, float], Any] = {}  # design + float references, reused below
     for scheme, tid in SCHEMES:
         th = thesis_rows(scheme)
         for T in Ts:
             if ctx.quick and scheme != "5.4" and T != 0.01:
                 continue
             cfg = StudyConfig(scheme=scheme, T=T, fragility=not ctx.quick)
-            st = run_study(cfg)
+            prepared[(scheme, T)] = prepare(cfg)
+            st = run_study(cfg, ctx=prepared[(scheme, T)])
             key = f"table{tid}_T{T:g}"
             sec.results[key] = st.to_dict()
             bits = list(cfg.bits)
@@ -178,7 +180,7 @@ def section_wordlength(ctx: Any) -> Section:
         "report the cells as measured."))
     # sweep and minimum word length
     cfg = StudyConfig(scheme="5.4", T=0.01, fragility=False)
-    c = prepare(cfg)
+    c = prepared[("5.4", 0.01)]  # the Table 5-2 study's design and float runs (same settings)
     rows = sweep(cfg, ctx=c) if not ctx.quick else sweep(cfg, bits=(4, 8, 12, 16, 20, 24),
                                                          ctx=c)
     sec.results["sweep_5.4_T0.01"] = rows
