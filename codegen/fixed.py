@@ -100,7 +100,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import FixedPointError, InputsError, Int64OverflowRisk
-from .floateval import as_input_sequence
+from .floateval import as_input_sequence, loop_closure
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program
 
 __all__ = [
@@ -862,17 +862,7 @@ class FixedController:
         for p in ops:
             if isinstance(p, tuple):  # loop
                 _, uid, iters, body_plans = p
-                body = self._compile(body_plans)
-                it = self._it
-
-                def f(body=body, iters=iters, it=it) -> None:
-                    it.append(0)
-                    for k in range(iters):
-                        it[-1] = k
-                        for g in body:
-                            g()
-                    it.pop()
-                out.append(f)
+                out.append(loop_closure(self._compile(body_plans), iters, self._it))
             elif isinstance(p, FloatOpPlan):
                 out.append(self._compile_float(p))
             else:

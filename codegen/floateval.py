@@ -68,6 +68,20 @@ def _affine_closure(vals: list, o: int, terms: list[tuple[Any, int]], bias: Any,
     return fn
 
 
+def loop_closure(body: Sequence[Callable[[], None]], iters: int,
+                 it: list[int]) -> Callable[[], None]:
+    """Run the compiled ``body`` ``iters`` times, exposing the iteration index as ``it[-1]``
+    (nested loops push their own entry); shared by the float and fixed-point evaluators."""
+    def f() -> None:
+        it.append(0)
+        for k in range(iters):
+            it[-1] = k
+            for g in body:
+                g()
+        it.pop()
+    return f
+
+
 @dataclass(frozen=True)
 class FloatRun:
     """Result of :func:`run_float`.
@@ -132,17 +146,7 @@ class FloatController:
                 def f(i=i, w=w) -> None:
                     vals[w] = vals[i]
             elif isinstance(op, Loop):
-                body = self._compile(op.body)
-                iters = op.iters
-
-                def f(body=body, iters=iters) -> None:
-                    it.append(0)
-                    for k in range(iters):
-                        it[-1] = k
-                        for g in body:
-                            g()
-                    it.pop()
-                out.append(f)
+                out.append(loop_closure(self._compile(op.body), op.iters, it))
                 continue
             elif isinstance(op, QPSolve):
                 f = self._qp_closure(op)
