@@ -7,7 +7,7 @@ Usage::
 
 For every T: a repaired Theorem 5.2 gain file (sbw2) is designed and written, and the δ-MPC FTC
 (scheme 5.4, Ny = 20, Nu = 4) is built exactly as ``sbw-design codegen`` builds it
-(:func:`sbw_design.commands.codegen.expanded_program`) for each QP setting (iterations,
+(:func:`sbw_design.cli._codegen.expanded_program`) for each QP setting (iterations,
 momentum restart; ``--settings ITERS/RESTART,...``, restart 0 = plain FISTA): by default the
 CLI default and the previous default (300 plain FISTA iterations).
 Measured with :mod:`codegen.measure`: callgrind instructions inside ``sbw_ctrl_step`` (host,
@@ -39,17 +39,17 @@ from codegen.program import QPSolve  # noqa: E402
 from mpc_qp.condensed import pack_p  # noqa: E402
 from mpc_qp.exceptions import QPError  # noqa: E402
 from mpc_qp.solvers import embedded_matrices, embedded_solve, solve  # noqa: E402
-from sbw_design.commands.codegen import (  # noqa: E402
+from sbw_design.cli._codegen import (  # noqa: E402
     DEFAULT_QP_ITERS,
     DEFAULT_QP_RESTART,
     expanded_program,
 )
-from sbw_design.controller import MPCSettings, build_program  # noqa: E402
-from sbw_design.delta import c2delta  # noqa: E402
-from sbw_design.design import DesignOptions, design  # noqa: E402
-from sbw_design.gainfile import write_gainfile  # noqa: E402
+from sbw_design.control.controllers import MPCSettings, build_program  # noqa: E402
+from sbw_design.design.gainfile import write_gainfile  # noqa: E402
+from sbw_design.design.synth import DesignOptions, design  # noqa: E402
 from sbw_design.io import atomic_write_text  # noqa: E402
-from sbw_design.plant import builtin  # noqa: E402
+from sbw_design.model.delta import c2delta  # noqa: E402
+from sbw_design.model.plant import builtin  # noqa: E402
 
 SETTINGS = ((DEFAULT_QP_ITERS, DEFAULT_QP_RESTART), (300, 0))
 N_VECTORS = 200

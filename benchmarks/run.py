@@ -7,10 +7,10 @@ Usage::
 Every case runs ours and the peer on identical inputs in this one process run, several repeats,
 and reports the median; ``speedup`` = peer / ours for times (> 1: ours is faster). Cases:
 
-* ``lmi_theorem52``: repaired Theorem 5.2 on sbw2 (``sbw_design.design.synthesize``: CVXPY
+* ``lmi_theorem52``: repaired Theorem 5.2 on sbw2 (``sbw_design.design.synth.synthesize``: CVXPY
   problem construction + compilation + Clarabel + the numpy certificate) vs the same call with
   SCS; both certificates' margins are reported. ``lmi_theorem52_sweep``: 20-point T sweep with
-  parameter reuse (``sbw_design.design.sweep``) vs rebuilding the problem at every T.
+  parameter reuse (``sbw_design.design.synth.sweep``) vs rebuilding the problem at every T.
 * ``qp_step``: one δ-MPC move (Ny = 20, Nu = 4) by our generated C (CasADi c-double, timed in C
   with clock_gettime over many steps; benchmarks/c/time_step.c) vs OSQP, DAQP and Clarabel through
   their Python APIs on the identical QPs (the parameters p of the same run); peer = the fastest.
@@ -18,7 +18,7 @@ and reports the median; ``speedup`` = peer / ours for times (> 1: ours is faster
   ``valgrind --tool=callgrind`` (host build), c-double and c-fixed16.
 * ``fixed_point_eval``: :class:`codegen.fixed.FixedController` vs the same plan evaluated with
   fxpmath (benchmarks/fxpmath_peer.py); raw integers checked equal before the ratio is reported.
-* ``simulate_10s_T0.001``: ``sbw_design.simulate.run_controller`` (delta-mpc, DAQP per step) vs
+* ``simulate_10s_T0.001``: ``sbw_design.sim.run.run_controller`` (delta-mpc, DAQP per step) vs
   the same closed loop with the QP through a compiled, parametrised CVXPY problem + Clarabel.
 
 ``--json`` prints ``{"machine": {...}, "results": [{"case", "ours", "peer", "peer_value",
@@ -160,7 +160,7 @@ def machine() -> dict[str, Any]:
 
 
 def _plant() -> Any:
-    from sbw_design.plant import builtin
+    from sbw_design.model.plant import builtin
 
     return builtin(PLANT)
 
@@ -169,7 +169,7 @@ def _plant() -> Any:
 
 
 def case_lmi(sz: Sizes) -> list[Result]:
-    from sbw_design.design import DesignOptions, sweep, synthesize
+    from sbw_design.design.synth import DesignOptions, sweep, synthesize
 
     plant = _plant()
     designs: dict[str, Any] = {}
@@ -196,7 +196,8 @@ def case_lmi(sz: Sizes) -> list[Result]:
         "lmi_theorem52", t_cl, "SCS (same CVXPY problem)", t_scs, "s", _ratio(t_scs, t_cl),
         "faster than SCS with a tighter certificate (issue #9); < 0.2 s (issue #3)",
         bool(faster and tighter and t_cl < 0.2),
-        "sbw_design.design.synthesize(sbw2, '5.2', 'repaired', T=0.01): both LMIs built in CVXPY, "
+        "sbw_design.design.synth.synthesize(sbw2, '5.2', 'repaired', T=0.01): "
+        "both LMIs built in CVXPY, "
         "compiled, solved (Clarabel vs SCS, project tolerances) + numpy certificate",
         {"times_clarabel_s": ts_cl, "times_scs_s": ts_scs,
          "certificate_clarabel": {"holds": cc.holds, "spectral_radius": cc.spectral_radius,
@@ -231,7 +232,7 @@ def case_lmi(sz: Sizes) -> list[Result]:
         f"{sz.sweep_points}-point sweep < 3 s (issue #3, stated for 20 points) and faster "
         "than rebuilding",
         bool(t_re < 3.0 and t_re < t_rb and n_ok == len(Ts)),
-        f"sbw_design.design.sweep over {len(Ts)} log-spaced T in [1e-4, 0.1] s (Parameters "
+        f"sbw_design.design.synth.sweep over {len(Ts)} log-spaced T in [1e-4, 0.1] s (Parameters "
         "updated, problems compiled once) vs synthesize() per T (Clarabel both)",
         {"T": Ts, "certified_reuse": n_ok, "certified_rebuild": n_ok_rb,
          "times_reuse_s": ts_re, "times_rebuild_s": ts_rb}))
@@ -261,9 +262,9 @@ def controller(sz: Sizes) -> Ctrl:
         return _CTRL[key]
     from codegen.build import golden_inputs
     from codegen.program import QPSolve, expand_qp
-    from sbw_design.controller import MPCSettings, build_program
-    from sbw_design.delta import c2delta
-    from sbw_design.simulate import design_gains
+    from sbw_design.control.controllers import MPCSettings, build_program
+    from sbw_design.model.delta import c2delta
+    from sbw_design.sim.run import design_gains
 
     plant = _plant()
     gains = design_gains("5.2", plant, T_CTRL)
@@ -708,10 +709,10 @@ class _CvxpyQPController:
 
 
 def case_simulate(sz: Sizes) -> list[Result]:
-    from sbw_design.closedloop import simulate_loop
-    from sbw_design.controller import build_program
-    from sbw_design.delta import c2delta
-    from sbw_design.simulate import design_gains, run_controller
+    from sbw_design.control.controllers import build_program
+    from sbw_design.model.delta import c2delta
+    from sbw_design.sim.closedloop import simulate_loop
+    from sbw_design.sim.run import design_gains, run_controller
 
     T, dur, scen = 0.001, sz.sim_duration, "f1"
     plant = _plant()

@@ -2,6 +2,6 @@
 
 import sys
 
-from sbw_design.cli import main
+from sbw_design.cli.app import main
 
 sys.exit(main())

@@ -1,0 +1,212 @@
+"""``sbw-design wordlength``: δ vs q controller at finite word lengths (Tables 5-1, 5-2, 5-4)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from sbw_design.design.gainfile import read_gainfile
+from sbw_design.errors import InputError
+from sbw_design.io import atomic_write_text, check_output_file
+from sbw_design.studies.wordlength import (
+    DEFAULT_QP_ITERS,
+    LAWS,
+    MODES,
+    QUANTIZE,
+    SCHEMES,
+    SWEEP_BITS,
+    StudyConfig,
+    check_bits,
+    markdown_table,
+    min_bits,
+    plot_sweep,
+    prepare,
+    run_study,
+    sweep,
+    thesis_rows,
+)
+
+
+def _clean(v: Any) -> Any:
+    """JSON-safe: numpy → Python, non-finite floats → null."""
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if hasattr(v, "tolist"):
+        return _clean(v.tolist())
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _elapsed(t_start: float) -> float:
+    """Seconds since this process started (Linux /proc), else since ``t_start``."""
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return time.perf_counter() - t_start
+
+
+def _parse_bits(text: str) -> tuple[int, ...]:
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    if not parts:
+        raise InputError("--bits", f"no word lengths in {text!r}")
+    return check_bits(parts, "--bits")
+
+
+def wordlength(
+    plant: Annotated[str, typer.Option("--plant", help="Built-in name or plant .toml.")] = "sbw2",
+    T: Annotated[float, typer.Option("--T", help="Sampling period [s].")] = 0.01,
+    bits: Annotated[str, typer.Option(
+        "--bits", help="Comma-separated coefficient word lengths W (2…64).")] = "4,8,12,16",
+    scheme: Annotated[str, typer.Option(
+        "--scheme", help="5.3 (Thm 5.1, Table 5-1), 5.4 (Thm 5.2 + FTC, Table 5-2) or 5.5 "
+                         "(Thm 5.3, Table 5-4).")] = "5.4",
+    gains: Annotated[Path | None, typer.Option(
+        "--gains", help="Gain file of the scheme's theorem at --T (default: design with the "
+                        "repaired LMIs).")] = None,
+    scenario: Annotated[str, typer.Option(
+        "--scenario", help="Fault name of the scheme's section (default f3, gradual loss of "
+                           "effectiveness; the thesis does not say).")] = "f3",
+    mode: Annotated[str, typer.Option(
+        "--mode", help="coefficients: W-bit constants, signals/states/accumulators at "
+                       "min(2W, 62) bits; all: everything at W bits.")] = "coefficients",
+    quantize: Annotated[str, typer.Option(
+        "--quantize", help="Part run in fixed point (rest float64): all|observer|mpc.")] = "all",
+    duration: Annotated[float, typer.Option("--duration", help="Run length [s].")] = 10.0,
+    law: Annotated[str, typer.Option(
+        "--law", help="MPC move: unconstrained (thesis closed form + saturation), prediction "
+                      "(the same closed form evaluated the thesis's way, free response first) "
+                      "or embedded (dual fast gradient, --qp-iters).")] = "unconstrained",
+    split_p: Annotated[bool, typer.Option(
+        "--split-p", help="Unconstrained law on the sources of p (x, u_prev, r, τ_a), each with "
+                          "its own Q format, instead of the packed p.")] = False,
+    qp_iters: Annotated[int, typer.Option(
+        "--qp-iters", help="Embedded QP iterations (with --law embedded).")] = DEFAULT_QP_ITERS,
+    rounding: Annotated[str, typer.Option(
+        "--rounding", help="trunc|floor|around|ceil|fix (fxpmath names).")] = "around",
+    overflow: Annotated[str, typer.Option("--overflow", help="saturate|wrap.")] = "saturate",
+    coef_scaling: Annotated[str, typer.Option(
+        "--coef-scaling", help="matrix: one Q format per coefficient matrix (thesis protocol); "
+                               "element: every coefficient keeps W significant bits (block "
+                               "floating point, as the generated fixed-point C).")] = "matrix",
+    no_fragility: Annotated[bool, typer.Option(
+        "--no-fragility", help="Skip the LMI certificate re-run with quantised gains.")] = False,
+    find_min: Annotated[bool, typer.Option(
+        "--min-bits", help="Also find the smallest W per operator with rmse_vs_float ≤ --tol "
+                           "and a δ-stable loop (scan 2…32).")] = False,
+    tol: Annotated[float, typer.Option("--tol", help="RMSE tolerance [rad] of --min-bits.")
+                   ] = 0.01,
+    out_md: Annotated[Path | None, typer.Option(
+        "-o", "--out", help="Write the tables (ours beside the thesis's) as Markdown.")] = None,
+    plot: Annotated[Path | None, typer.Option(
+        "--plot", help="Write the RMSE-vs-bits sweep (4…24, δ and q) as PNG/PDF/SVG.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
+) -> None:
+    """Run the same controller in δ and q form in float64 and at each word length."""
+    t_start = time.perf_counter()
+    check_output_file(out_md, "--out")
+    check_output_file(plot, "--plot")
+    cfg = StudyConfig(plant=plant, T=T, bits=_parse_bits(bits), scheme=scheme,
+                      scenario=scenario, mode=mode, quantize=quantize, duration=duration,
+                      law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
+                      overflow=overflow, coef_scaling=coef_scaling,
+                      fragility=not no_fragility)
+    if find_min and not (math.isfinite(tol) and tol > 0):
+        raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
+    if plot is not None and Path(plot).suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise InputError("--plot", f"suffix must be .png, .pdf or .svg, got {plot}")
+    t0 = time.perf_counter()
+    kw: dict[str, Any] = {}
+    if gains is not None:
+        gf = read_gainfile(gains)
+        if gf.theorem != cfg.theorem:
+            raise InputError("--gains", f"scheme {cfg.scheme} needs Theorem {cfg.theorem} gains, "
+                                        f"the file has Theorem {gf.theorem}")
+        if abs(gf.T - cfg.T) > 1e-12 * cfg.T:
+            raise InputError("--gains", f"designed for T = {gf.T}, but --T is {cfg.T}")
+        rec = dict(gf.certificate or {})
+        lyap = rec.get("lyapunov") or None
+        kw = {"gains": dict(gf.gains), "lyapunov": lyap,
+              "decay": float((rec.get("settings") or {}).get("decay", 0.0)),
+              "source": f"gain file {gains}"}
+    ctx = prepare(cfg, **kw)
+    t_prep = time.perf_counter() - t0
+    study = run_study(cfg, ctx=ctx)
+    study.timings.update(prepare=t_prep, total=time.perf_counter() - t0)
+    out: dict[str, Any] = study.to_dict()
+    out["thesis"] = {"table": f"Table {study.settings['thesis_table']}", "T": 0.01,
+                     "rows": {op: {str(b): v for b, v in r.items()}
+                              for op, r in thesis_rows(cfg.scheme).items()}}
+    md = markdown_table(study)
+    if find_min:
+        mb = min_bits(cfg, tol, ctx=ctx)
+        out["min_bits"] = mb
+        md += "\n" + "\n".join(
+            [f"Minimum word length (rmse_vs_float ≤ {tol:g} rad and δ-stable, scan 2…32): "
+             + ", ".join(f"{op}: {mb[op]['min_bits'] if mb[op]['min_bits'] else 'none'}"
+                         for op in mb), ""])
+    if plot is not None:
+        rows = sweep(cfg, SWEEP_BITS, ctx=ctx)
+        out["sweep"] = [{k: r[k] for k in ("operator", "bits", "rmse_vs_float", "rmse_tracking",
+                                            "overflows", "stable")} for r in rows]
+        plot_sweep(rows, plot, thesis=thesis_rows(cfg.scheme) if abs(cfg.T - 0.01) < 1e-12
+                   else None,
+                   title=f"{study.settings['plant_name']}, scheme {cfg.scheme}, T = {cfg.T:g} s, "
+                         f"mode {cfg.mode}, quantize {cfg.quantize}")
+    if out_md is not None:
+        atomic_write_text(out_md, md)
+    if as_json:
+        typer.echo(json.dumps(_clean(out)))
+        return
+    con = Console()
+    tab = Table(title=f"word length: {study.settings['plant_name']}, scheme {cfg.scheme}, "
+                      f"T = {cfg.T:g} s, scenario {cfg.scenario}, mode {cfg.mode}, quantize "
+                      f"{cfg.quantize}")
+    for c in ("operator", "bits", "rmse_vs_float", "rmse_tracking", "overflows", "stable (ρ)",
+              "certificate"):
+        tab.add_column(c, justify="right")
+    th = thesis_rows(cfg.scheme)
+    errors: list[str] = []
+    for r in study.rows:
+        if r.get("error"):
+            tab.add_row(r["operator"], str(r["bits"]), "—", "—", "—", "—", "not realisable")
+            errors.append(f"{r['operator']} {r['bits']} bits: {r['error']}")
+            continue
+        f = r.get("fragility")
+        tab.add_row(r["operator"], str(r["bits"]), f"{r['rmse_vs_float']:.4g}",
+                    f"{r['rmse_tracking']:.4g}", str(r["overflows"]),
+                    f"{'yes' if r['stable'] else 'NO'} ({r['rho']:.5f})",
+                    "—" if not f else ("holds" if f["holds"] else "fails"))
+    con.print(tab)
+    for e in errors:
+        con.print(e)
+    for op in ("delta", "q"):
+        con.print(f"{op}: float64 tracking RMSE {study.float_runs[op]['rmse_tracking']:.4g} rad; "
+                  f"thesis Table {study.settings['thesis_table']} (T = 0.01): "
+                  + ", ".join(f"{b} bits {v:g}" for b, v in th[op].items()))
+    if find_min:
+        con.print(", ".join(f"min bits {op}: {v['min_bits']}" for op, v in out["min_bits"].items()))
+    extra = "".join(x for x, on in ((", --min-bits scan", find_min), (", --plot sweep", plot))
+                    if on)
+    con.print(f"study {study.timings['total']:.2f} s (design, float references, fixed runs); "
+              f"total {_elapsed(t_start):.2f} s (whole process: start-up{extra}, output)")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``wordlength``."""
+    app.command("wordlength")(wordlength)
+
+
+__all__ = ["register", "wordlength", "SCHEMES", "MODES", "QUANTIZE", "LAWS"]

@@ -1,0 +1,296 @@
+"""Generic sampled-data closed loop: plant + vehicle + driver + fault scenario + any controller.
+
+Controller protocol (duck-typed; built elsewhere, e.g. from a gain file)::
+
+    controller.reset() -> None                      called once before the run
+    controller.step(y, r, tau_a_meas) -> u          every sample t_k = k T
+        y           measured front-wheel angle δ_f(t_k) [rad] (float; + output noise if any)
+        r           reference front-wheel angle r(t_k) [rad] (float)
+        tau_a_meas  self-aligning torque τ_a(t_k) [N·m] (float; the thesis measures it)
+        u           motor command [V] (float or size-1 array), held over [t_k, t_k + T)
+    optional attributes read after every step / at the end:
+        controller.fault_estimate   f̂(t_k) [V] (float or None)
+        controller.qp_failures      int counter (QP failures the controller survived)
+
+Sampling: y_k is taken at t_k, u_k is applied (ZOH) on [t_k, t_{k+1}). The fault acts as
+u_applied = ρ(t_k)·u_k + f_add(t_k) (sbw_design.sim.faults); the disturbance w(t_k)·ones(n, 1) is
+added to ẋ; A may be varied by the scenario (§5.5). A non-finite u is replaced by the last
+finite one and counted (``nonfinite_u``), so a run never crashes on it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sbw_design.errors import InputError
+from sbw_design.io import atomic_write_text, save_figure
+from sbw_design.model.delta import check_T
+from sbw_design.model.driver import ConstantReference, Driver
+from sbw_design.model.plantsim import build_plantsim
+from sbw_design.model.vehicle import Vehicle, passenger_car
+from sbw_design.sim.faults import Scenario, vary_A
+from sbw_design.sim.faults import scenario as make_scenario
+from sbw_design.sim.metrics import (
+    detection_time,
+    fault_estimation_rmse,
+    mae,
+    rmse,
+    sd,
+    steering_performance,
+    tracking_error,
+)
+
+__all__ = ["RunResult", "simulate_loop", "summarize", "write_csv", "plot_run", "CSV_COLUMNS"]
+
+CSV_COLUMNS = ("t", "reference", "delta_f", "u", "du", "fault", "fault_estimate", "tau_a",
+               "effectiveness", "additive_fault", "disturbance", "beta", "yaw_rate", "tau_f")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One closed-loop run; every array has one entry per sample t_k = k T (k = 0 … N−1).
+
+    fault = (ρ − 1)·u + f_add [V] is the additive-equivalent fault (what an E = B estimator
+    should estimate); fault_estimate is NaN when the controller exposes none.
+    """
+
+    t: np.ndarray
+    reference: np.ndarray
+    delta_f: np.ndarray
+    u: np.ndarray
+    du: np.ndarray
+    fault: np.ndarray
+    fault_estimate: np.ndarray
+    tau_a: np.ndarray
+    effectiveness: np.ndarray
+    additive_fault: np.ndarray
+    disturbance: np.ndarray
+    beta: np.ndarray
+    yaw_rate: np.ndarray
+    tau_f: np.ndarray
+    qp_failures: int = 0
+    nonfinite_u: int = 0
+    fault_onset: float = math.inf
+    u_limit: float = 2.5
+    du_limit: float = 0.2
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error r − δ_f [rad]."""
+        return self.reference - self.delta_f
+
+    @property
+    def has_estimate(self) -> bool:
+        """True when the controller exposed a fault estimate."""
+        return bool(np.isfinite(self.fault_estimate).any())
+
+
+def _positive(value: Any, field_name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(field_name, f"must be a number of seconds, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise InputError(field_name, f"must be a finite number > 0 s, got {value!r}")
+    return v
+
+
+def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: float | None = None,
+                  duration: float | None = None, *, section: str = "5.4",
+                  vehicle: Vehicle | None | str = "default",
+                  driver: Driver | ConstantReference | None = None, seed: int | None = None,
+                  x0: Any = None, friction: bool = True, aligning: bool = True,
+                  saturate: bool = False, h_max: float = 1e-3) -> RunResult:
+    """Run ``controller`` on ``plant`` (sbw_design.model.plant.Plant) through ``scenario``.
+
+    ``scenario``: a :class:`~sbw_design.sim.faults.Scenario` or a fault name of ``section``
+    (default 5.4) or a .toml fault file. ``T``, ``duration`` [s]: default the scenario's
+    (0.01 s, 10 s); duration must be a whole number of samples. ``vehicle``: "default" = the
+    documented passenger car at the scenario speed (none if the scenario says so, e.g.
+    table5-3), None = no vehicle (no τ_a). ``driver``:
+    overrides the scenario's reference. ``seed``: output-noise generator (if the scenario has
+    noise). ``saturate``: clip the applied voltage to ±u_limit (off: u is applied as commanded,
+    so constraint violations show in the result).
+    """
+    if not (hasattr(controller, "step") and hasattr(controller, "reset")):
+        raise InputError("controller", "must provide step(y, r, tau_a_meas) -> u and reset()")
+    sc = make_scenario(scenario, section) if isinstance(scenario, str) else scenario
+    if not isinstance(sc, Scenario):
+        raise InputError("scenario", f"must be a Scenario or a scenario name, got {scenario!r}")
+    Ts = check_T(sc.T if T is None else T)
+    dur = _positive(sc.duration if duration is None else duration, "duration")
+    N = int(round(dur / Ts))
+    if N < 1 or abs(N * Ts - dur) > 1e-9 * max(1.0, dur):
+        raise InputError("T", f"{Ts} s does not divide the duration {dur} s into whole samples")
+    if seed is not None and not isinstance(seed, int | np.integer):
+        raise InputError("seed", f"must be an integer, got {seed!r}")
+    veh: Vehicle | None
+    if isinstance(vehicle, str):
+        if vehicle != "default":
+            raise InputError("vehicle", f"must be a Vehicle, None or 'default', got {vehicle!r}")
+        veh = passenger_car(sc.V) if sc.use_vehicle else None
+    else:
+        veh = vehicle
+    ref_src = sc.reference if driver is None else driver
+    true_plant = vary_A(plant, sc.a_variation, sc.a_variation_mode) if sc.a_variation else plant
+    sim = build_plantsim(true_plant, Ts, veh, friction=friction, aligning=aligning, h_max=h_max)
+
+    t = np.arange(N) * Ts
+    ref = np.asarray(ref_src.reference(t), dtype=float)
+    rho = sc.fault.effectiveness_factor(t, Ts)
+    fadd = sc.fault.additive_fault(t, Ts)
+    wprof = sc.disturbance(t, Ts) if sc.disturbance is not None else np.zeros(N)
+    rng = np.random.default_rng(seed)
+    noise = (rng.normal(sc.output_noise_mean, sc.output_noise_sd, N)
+             if (sc.output_noise_sd > 0 or sc.output_noise_mean != 0) else np.zeros(N))
+
+    y_log, u_log, fhat, tau_a, beta, yaw, tauf = (np.empty(N) for _ in range(7))
+    controller.reset()
+    s = sim.initial(x0)
+    u_last = 0.0
+    bad = 0
+    ulim = sc.u_limit
+    ref_l, noise_l, rho_l, fadd_l, w_l = (a.tolist() for a in (ref, noise, rho, fadd, wprof))
+    for k in range(N):
+        y = sim.output(s)
+        ta = sim.aligning_torque(s)
+        y_log[k], tau_a[k] = y, ta
+        beta[k], yaw[k] = sim.vehicle_state(s)
+        u_raw = controller.step(y + noise_l[k], ref_l[k], ta)
+        try:
+            u = float(np.asarray(u_raw, dtype=float).reshape(-1)[0])
+        except (TypeError, ValueError, IndexError):
+            u = math.nan
+        if not math.isfinite(u):
+            bad += 1
+            u = u_last
+        u_last = u
+        u_log[k] = u
+        fe = getattr(controller, "fault_estimate", None)
+        fhat[k] = math.nan if fe is None else float(np.asarray(fe, float).reshape(-1)[0])
+        ua = rho_l[k] * u
+        if saturate:
+            ua = min(max(ua, -ulim), ulim)
+        s, tauf[k] = sim.step(s, ua, fadd_l[k], w_l[k])
+    du = np.diff(u_log, prepend=0.0)
+    fault = (rho - 1.0) * u_log + fadd
+    qpf = int(getattr(controller, "qp_failures", 0) or 0)
+    settings = {"plant": plant.name, "T": Ts, "duration": dur, "samples": N,
+                "substeps": sim.substeps, "vehicle": veh.to_dict() if veh else None,
+                "friction": sim.friction, "aligning": aligning and veh is not None,
+                "saturate": saturate, "seed": seed, "controller": type(controller).__name__,
+                **sc.describe()}
+    if driver is not None:
+        settings["reference"] = driver.describe()
+    return RunResult(t=t, reference=ref, delta_f=y_log, u=u_log, du=du, fault=fault,
+                     fault_estimate=fhat, tau_a=tau_a, effectiveness=rho, additive_fault=fadd,
+                     disturbance=wprof, beta=beta, yaw_rate=yaw, tau_f=tauf, qp_failures=qpf,
+                     nonfinite_u=bad, fault_onset=sc.fault.onset, u_limit=sc.u_limit,
+                     du_limit=sc.du_limit, settings=settings)
+
+
+def _clean(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def summarize(res: RunResult, *, sd_ddof: int = 1, performance: str = "rms",
+              threshold: float | None = None, rel_threshold: float = 0.5,
+              hold: int = 1) -> dict[str, Any]:
+    """The ``--json`` summary: metrics, fault_estimation, constraints, settings.
+
+    steering_performance is over [fault onset, end] (whole run when fault-free); NaN → null.
+    """
+    e = tracking_error(res.delta_f, res.reference)
+    window = None
+    if math.isfinite(res.fault_onset) and res.fault_onset <= res.t[-1]:
+        window = (res.fault_onset, float(res.t[-1]))
+    perf = steering_performance(res.delta_f, res.reference, kind=performance, t=res.t,
+                                window=window)
+    if res.has_estimate:
+        det = detection_time(res.t, res.fault, res.fault_estimate, threshold=threshold,
+                             rel=rel_threshold, hold=hold)
+        fe = {"rmse": _clean(fault_estimation_rmse(res.fault, res.fault_estimate)),
+              "detection_time": _clean(det.time), "detection_delay": _clean(det.delay),
+              "threshold": det.threshold, "false_alarm": det.false_alarm}
+    else:
+        fe = {"rmse": None, "detection_time": None}
+    return {
+        "metrics": {"mae": mae(e), "sd": sd(e, ddof=sd_ddof), "rmse": rmse(e),
+                    "steering_performance": _clean(perf), "performance_kind": performance,
+                    "sd_ddof": sd_ddof},
+        "fault_estimation": fe,
+        "constraints": {"u_max_abs": float(np.max(np.abs(res.u))),
+                        "du_max_abs": float(np.max(np.abs(res.du))),
+                        "u_limit": res.u_limit, "du_limit": res.du_limit,
+                        "qp_failures": res.qp_failures, "nonfinite_u": res.nonfinite_u},
+        "settings": json.loads(json.dumps(res.settings, default=str)),
+    }
+
+
+def write_csv(path: str | Path, res: RunResult) -> Path:
+    """Write the run as CSV (columns :data:`CSV_COLUMNS`, SI units, atomic)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    cols = [getattr(res, c) for c in CSV_COLUMNS]
+    for row in zip(*cols, strict=True):
+        w.writerow(["" if not math.isfinite(v) else repr(float(v)) for v in row])
+    return atomic_write_text(path, buf.getvalue())
+
+
+def plot_run(res: RunResult, path: str | Path, title: str | None = None) -> Path:
+    """Thesis-style panels (Figs 5-2…5-11): fault vs estimate, reference vs δ_f, u and Δu with
+    their limits, self-aligning torque. PNG/PDF/SVG by suffix (matplotlib Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    t = res.t
+    a = ax[0, 0]
+    a.plot(t, res.fault, label="fault f")
+    if res.has_estimate:
+        a.plot(t, res.fault_estimate, "--", label="estimate f̂")
+    a.set_ylabel("fault [V]")
+    a.set_title("(a) fault estimation")
+    a.legend(loc="best")
+    a = ax[0, 1]
+    a.plot(t, res.reference, label="reference")
+    a.plot(t, res.delta_f, "--", label="front-wheel angle δ_f")
+    a.set_ylabel("angle [rad]")
+    a.set_title("(b) tracking")
+    a.legend(loc="best")
+    a = ax[1, 0]
+    a.plot(t, res.u, label="u")
+    for s in (1, -1):
+        a.axhline(s * res.u_limit, color="k", lw=0.8, ls=":")
+    a.set_ylabel("u [V]")
+    a.set_xlabel("t [s]")
+    a.set_title("(c) control effort u and Δu (dotted: limits)")
+    a2 = a.twinx()
+    a2.plot(t, res.du, color="tab:orange", lw=0.8, label="Δu")
+    for s in (1, -1):
+        a2.axhline(s * res.du_limit, color="tab:orange", lw=0.8, ls=":")
+    a2.set_ylabel("Δu [V/sample]")
+    a = ax[1, 1]
+    a.plot(t, res.tau_a)
+    a.set_ylabel("τ_a [N·m]")
+    a.set_xlabel("t [s]")
+    a.set_title("(d) self-aligning torque")
+    for a in ax.flat:
+        a.grid(True, alpha=0.3)
+    s = res.settings
+    fig.suptitle(title or f"{s.get('plant')} · {s.get('controller')} · scenario "
+                          f"{s.get('scenario')} (§{s.get('section')}) · T = {s.get('T')} s")
+    fig.tight_layout()
+    return save_figure(fig, path)

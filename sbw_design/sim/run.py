@@ -1,0 +1,66 @@
+"""Closed-loop runs of the thesis controllers: design on demand, run, compare (Ch. 5).
+
+``run_controller`` assembles a controller (sbw_design.control.controllers) from a gain file
+or from gains
+designed on the spot with the repaired LMIs, and runs it through a thesis scenario with
+:func:`sbw_design.sim.closedloop.simulate_loop`. The thesis's comparisons (Fig 5-5, Table 5-3,
+Fig 5-12) built on it are in :mod:`sbw_design.studies.comparisons`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sbw_design.control.controllers import (
+    MPCSettings,
+    ProgramController,
+    build_program,
+    required_theorem,
+)
+from sbw_design.model.delta import c2delta
+from sbw_design.sim.closedloop import RunResult, simulate_loop, summarize
+
+
+def design_gains(theorem: str, plant: Any, T: float, *,
+                 decay: float | None = None) -> dict[str, np.ndarray]:
+    """Certified gains of a repaired theorem (:func:`sbw_design.design.synth.synthesize`) with the
+    default decay rate (:func:`sbw_design.design.synth.default_decay`) unless ``decay`` is given."""
+    from sbw_design.design.synth import DesignOptions, synthesize
+
+    d = synthesize(plant, theorem, "repaired", T, DesignOptions(decay=decay))
+    return {k: np.asarray(v, dtype=float) for k, v in d.gains.items()}
+
+
+@dataclass(frozen=True)
+class Run:
+    """A controller run: the result, its summary, and what was run."""
+
+    result: RunResult
+    summary: dict[str, Any]
+    controller: str
+    scheme: str
+    T: float
+
+
+def run_controller(plant: Any, controller: str, scenario: str, *, T: float, duration: float,
+                   section: str = "5.4", scheme: str = "5.4",
+                   gains: dict[str, np.ndarray] | None = None,
+                   settings: MPCSettings | None = None, qp_solver: str = "daqp",
+                   **loop_kw: Any) -> Run:
+    """Build ``controller`` (gains designed if not given) and run ``scenario`` of ``section``."""
+    model = c2delta(plant, T)
+    th = required_theorem(controller, scheme)
+    if gains is None and th is not None:
+        gains = design_gains(th, plant, T)
+    prog = build_program(controller, model, gains, scheme=scheme, settings=settings)
+    ctrl = ProgramController(prog, qp_solver=qp_solver)
+    res = simulate_loop(plant, ctrl, scenario, T=T, duration=duration, section=section,
+                        **loop_kw)
+    summ = summarize(res)
+    summ["settings"].update({"controller": controller, "scheme": scheme, "T": T,
+                             "section": section, "qp_solver": qp_solver})
+    return Run(res, summ, controller, scheme, T)
+
