@@ -7,7 +7,7 @@ Usage::
 
 For every T: a repaired Theorem 5.2 gain file (sbw2) is designed and written, and the δ-MPC FTC
 (scheme 5.4, Ny = 20, Nu = 4) is built exactly as ``sbw-design codegen`` builds it
-(:func:`sbw_design.cli._codegen.expanded_program`) for each QP setting (iterations,
+(:func:`sbw_design.control.assemble.controller_program`) for each QP setting (iterations,
 momentum restart; ``--settings ITERS/RESTART,...``, restart 0 = plain FISTA): by default the
 CLI default and the previous default (300 plain FISTA iterations).
 Measured with :mod:`codegen.measure`: callgrind instructions inside ``sbw_ctrl_step`` (host,
@@ -32,22 +32,21 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from codegen.atomic import write_text as atomic_write_text  # noqa: E402
 from codegen.build import emit_float_c, golden_inputs  # noqa: E402
 from codegen.floateval import FloatController  # noqa: E402
 from codegen.measure import callgrind_instructions, have_tools, mcu_size, qemu_instructions  # noqa: E402
 from codegen.program import QPSolve  # noqa: E402
 from mpc_qp.condensed import pack_p  # noqa: E402
 from mpc_qp.exceptions import QPError  # noqa: E402
+from mpc_qp.settings import MPCSettings  # noqa: E402
+from mpc_qp.solvers import DEFAULT_ITERS as DEFAULT_QP_ITERS  # noqa: E402
+from mpc_qp.solvers import DEFAULT_RESTART as DEFAULT_QP_RESTART  # noqa: E402
 from mpc_qp.solvers import embedded_matrices, embedded_solve, solve  # noqa: E402
-from sbw_design.cli._codegen import (  # noqa: E402
-    DEFAULT_QP_ITERS,
-    DEFAULT_QP_RESTART,
-    expanded_program,
-)
-from sbw_design.control.controllers import MPCSettings, build_program  # noqa: E402
+from sbw_design.control.assemble import controller_program as expanded_program  # noqa: E402
+from sbw_design.control.controllers import build_program
 from sbw_design.design.gainfile import write_gainfile  # noqa: E402
 from sbw_design.design.synth import DesignOptions, design  # noqa: E402
-from sbw_design.io import atomic_write_text  # noqa: E402
 from sbw_design.model.delta import c2delta  # noqa: E402
 from sbw_design.model.plant import builtin  # noqa: E402
 

@@ -262,7 +262,8 @@ def controller(sz: Sizes) -> Ctrl:
         return _CTRL[key]
     from codegen.build import golden_inputs
     from codegen.program import QPSolve, expand_qp
-    from sbw_design.control.controllers import MPCSettings, build_program
+    from mpc_qp.settings import MPCSettings
+    from sbw_design.control.controllers import build_program
     from sbw_design.model.delta import c2delta
     from sbw_design.sim.run import design_gains
 
@@ -850,7 +851,7 @@ def main(argv: list[str] | None = None) -> int:
     out = a.output if a.output is not None else (
         None if sz.mode != "full" else str(ROOT / "reports" / "benchmarks.md"))
     if out:
-        from sbw_design.io import atomic_write_text
+        from codegen.atomic import write_text as atomic_write_text
 
         atomic_write_text(out, markdown(results, mach, sz, a.provisional))
     if a.json:

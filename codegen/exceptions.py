@@ -6,7 +6,8 @@ Hierarchy::
     ├── ProgramError          a controller program is malformed (names, shapes, order of ops)
     ├── FixedPointError       a bad fixed-point parameter (word outside 2…64, frac > word, mode)
     │   └── Int64OverflowRisk a fixed-point configuration could overflow the int64 evaluator
-    └── InputsError           inputs handed to an evaluator have the wrong names/shapes/values
+    ├── InputsError           inputs handed to an evaluator have the wrong names/shapes/values
+    └── OutputError           an output path cannot be written (names the path)
 
 The ``*Error`` classes that describe bad user input also derive from :class:`ValueError` so
 that the CLI can map them to exit code 2.
@@ -37,3 +38,12 @@ class Int64OverflowRisk(FixedPointError):
 
 class InputsError(CodegenError, ValueError):
     """Inputs given to an evaluator do not match the program's declared inputs."""
+
+
+class OutputError(CodegenError, ValueError):
+    """An output file or directory cannot be written where it was asked for (names the path)."""
+
+    def __init__(self, path: str, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"{path}: {problem}")

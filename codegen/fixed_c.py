@@ -94,7 +94,8 @@ from typing import Any
 
 import numpy as np
 
-from .build import golden_inputs, template, write_directory
+from .atomic import write_directory
+from .build import golden_inputs, template
 from .exceptions import FixedPointError, ProgramError
 from .fixed import (
     AffinePlan,

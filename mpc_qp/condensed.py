@@ -44,6 +44,7 @@ from math import comb
 import numpy as np
 
 from .exceptions import QPParameterError
+from .settings import MPCSettings
 
 __all__ = [
     "CondensedQP",
@@ -112,17 +113,20 @@ class CondensedQP:
     operator: str
     basis: str
     T: float
-    Ny: int
-    Nu: int
-    lam: float
-    u_min: float
-    u_max: float
-    du_min: float
-    du_max: float
-    y_max: float | None = None
+    settings: MPCSettings
     output_weight: str = "samples"
     uses_fault: bool = True
     pred: SamplePrediction | None = field(default=None, repr=False, compare=False)
+
+    # ---- settings ---------------------------------------------------------------------
+    Ny = property(lambda self: self.settings.Ny, doc="prediction horizon")
+    Nu = property(lambda self: self.settings.Nu, doc="control horizon (Nu+1 free samples)")
+    lam = property(lambda self: self.settings.lam, doc="weight λ on Δu²")
+    u_min = property(lambda self: self.settings.u_min, doc="lower input limit")
+    u_max = property(lambda self: self.settings.u_max, doc="upper input limit")
+    du_min = property(lambda self: self.settings.du_min, doc="lower increment limit")
+    du_max = property(lambda self: self.settings.du_max, doc="upper increment limit")
+    y_max = property(lambda self: self.settings.y_max, doc="|y| limit (None: none)")
 
     # ---- sizes ------------------------------------------------------------------------
     @property
@@ -277,8 +281,6 @@ def _sample_prediction(step, B1: np.ndarray, E1: np.ndarray | None, Bt1: np.ndar
     n = C.shape[1]
     if C.shape[0] != 1 or B1.shape[1] != 1:
         raise QPParameterError("the condensed builders are SISO (m = p = 1)")
-    if not 1 <= Nu <= Ny - 1:
-        raise QPParameterError(f"need 1 <= Nu <= Ny-1, got Ny={Ny}, Nu={Nu}")
     npar = n + 3 + (1 if has_tau else 0)
     # free response Φ_j = C A_q^j
     Phi = np.zeros((Ny + 1, n))
@@ -310,10 +312,12 @@ def _sample_prediction(step, B1: np.ndarray, E1: np.ndarray | None, Bt1: np.ndar
     return SamplePrediction(Gu=Gu, Cy=Cy, Cc=Cc, Ee=Ee, D=_diff_matrix(Nu + 1))
 
 
-def _qp_from_prediction(pr: SamplePrediction, *, operator: str, basis: str, T: float, Ny: int,
-                        Nu: int, lam: float, u_min: float, u_max: float, du_min: float,
-                        du_max: float, y_max: float | None, output_weight: str,
-                        layout, uses_fault: bool) -> CondensedQP:
+def _qp_from_prediction(pr: SamplePrediction, settings: MPCSettings, *, operator: str,
+                        basis: str, T: float, output_weight: str, layout,
+                        uses_fault: bool) -> CondensedQP:
+    s = settings
+    Ny, Nu, lam, y_max = s.Ny, s.Nu, s.lam, s.y_max
+    u_min, u_max, du_min, du_max = s.u_min, s.u_max, s.du_min, s.du_max
     N1 = Nu + 1
     npar = pr.Cc.shape[1]
     n = layout[0][2]
@@ -380,18 +384,10 @@ def _qp_from_prediction(pr: SamplePrediction, *, operator: str, basis: str, T: f
         u_z=Mz[:1].copy(), u_p=Mp[:1].copy(), U_z=Mz, U_p=Mp,
         dU_z=D @ Mz, dU_p=D @ Mp + Ee,
         p_layout=tuple(layout), row_labels=tuple(labels), operator=operator, basis=basis,
-        T=float(T), Ny=Ny, Nu=Nu, lam=float(lam), u_min=float(u_min), u_max=float(u_max),
-        du_min=float(du_min), du_max=float(du_max), y_max=y_max, output_weight=output_weight,
-        uses_fault=uses_fault, pred=pr,
+        T=float(T), settings=s, output_weight=output_weight, uses_fault=uses_fault, pred=pr,
     )
 
 
-def _bounds(u_max, du_max, u_min, du_min):
-    u_min = -u_max if u_min is None else u_min
-    du_min = -du_max if du_min is None else du_min
-    if not (u_min < u_max and du_min < du_max):
-        raise QPParameterError("need u_min < u_max and du_min < du_max")
-    return u_min, du_min
 
 
 # --------------------------------------------------------------------------------------------
@@ -399,17 +395,15 @@ def _bounds(u_max, du_max, u_min, du_min):
 # --------------------------------------------------------------------------------------------
 
 
-def delta_mpc(Ad, Bd, Cd, Ed, T: float, Ny: int = 20, Nu: int = 4, *, lam: float = 1.0,
-              u_max: float = 2.5, du_max: float = 0.2, u_min: float | None = None,
-              du_min: float | None = None, Bt=None, y_max: float | None = None,
+def delta_mpc(Ad, Bd, Cd, Ed, T: float, settings: MPCSettings | None = None, *, Bt=None,
               basis: str = "scaled", output_weight: str = "samples",
               use_fault: bool = True) -> CondensedQP:
     """Thesis δ-MPC (5-19…5-36; with aligning torque 5-42…5-69) as a CondensedQP.
 
     Ad (n,n), Bd (n,1), Cd (1,n), Ed (n,1) or None: δ-model (5-2) at sample time T [s];
-    Bt (n,1): optional measured-torque input (τ_a, N·m), adds "tau_a" to p.  Bounds in the
-    input's units (thesis: 2.5 V, 0.2 V per sample); ``y_max`` optional |y| bound on
-    y(t_{k+1..k+Ny}) (not in the thesis QP; Ch. 4 lists |δ_f| ≤ 45°).
+    Bt (n,1): optional measured-torque input (τ_a, N·m), adds "tau_a" to p.  ``settings``:
+    horizons, λ and limits (:class:`~mpc_qp.settings.MPCSettings`, thesis values by default;
+    its ``y_max`` bounds y(t_{k+1..k+Ny}), not in the thesis QP).
     The prediction uses the δ-form one-sample update x ↦ x + T(A_δ x) (no A_q = I + TA_δ
     rounding), see the module docstring for ``basis`` and ``output_weight``.
     """
@@ -424,23 +418,20 @@ def delta_mpc(Ad, Bd, Cd, Ed, T: float, Ny: int = 20, Nu: int = 4, *, lam: float
     T = float(T)
     if not T > 0:
         raise QPParameterError("T must be > 0")
-    u_min, du_min = _bounds(u_max, du_max, u_min, du_min)
+    s = settings or MPCSettings()
 
     def step(V: np.ndarray) -> np.ndarray:
         return V + T * (Ad @ V)
 
     pr = _sample_prediction(step, T * Bd, None if Ed is None else T * Ed,
-                            None if Bt is None else T * Bt, Cd, Ny, Nu, Bt is not None)
-    return _qp_from_prediction(pr, operator="delta", basis=basis, T=T, Ny=Ny, Nu=Nu, lam=lam,
-                               u_min=u_min, u_max=u_max, du_min=du_min, du_max=du_max,
-                               y_max=y_max, output_weight=output_weight,
-                               layout=_layout(n, Bt is not None), uses_fault=use_fault)
+                            None if Bt is None else T * Bt, Cd, s.Ny, s.Nu, Bt is not None)
+    return _qp_from_prediction(pr, s, operator="delta", basis=basis, T=T,
+                               output_weight=output_weight, layout=_layout(n, Bt is not None),
+                               uses_fault=use_fault)
 
 
-def q_mpc(Aq, Bq, Cq, Eq, Ny: int = 20, Nu: int = 4, *, T: float = float("nan"),
-          lam: float = 1.0, u_max: float = 2.5, du_max: float = 0.2, u_min: float | None = None,
-          du_min: float | None = None, Bt=None, y_max: float | None = None,
-          basis: str = "increments", use_fault: bool = True) -> CondensedQP:
+def q_mpc(Aq, Bq, Cq, Eq, settings: MPCSettings | None = None, *, T: float = float("nan"),
+          Bt=None, basis: str = "increments", use_fault: bool = True) -> CondensedQP:
     """The same problem posed with the shift model x⁺ = A_q x + B_q u + E_q f̂ + B_t,q τ_a.
 
     Aq = I + T A_δ, Bq = T B_δ, Eq = T E_δ (Bt likewise, one-sample matrices); T is only
@@ -454,19 +445,17 @@ def q_mpc(Aq, Bq, Cq, Eq, Ny: int = 20, Nu: int = 4, *, T: float = float("nan"),
     Bt = _as2d(Bt, n)
     if basis not in ("increments", "samples"):
         raise QPParameterError(f"q_mpc basis must be increments|samples, got {basis!r}")
-    u_min, du_min = _bounds(u_max, du_max, u_min, du_min)
+    s = settings or MPCSettings()
 
     def step(V: np.ndarray) -> np.ndarray:
         return Aq @ V
 
-    pr = _sample_prediction(step, Bq, Eq, Bt, Cq, Ny, Nu, Bt is not None)
-    return _qp_from_prediction(pr, operator="q", basis=basis, T=T, Ny=Ny, Nu=Nu, lam=lam,
-                               u_min=u_min, u_max=u_max, du_min=du_min, du_max=du_max,
-                               y_max=y_max, output_weight="samples",
+    pr = _sample_prediction(step, Bq, Eq, Bt, Cq, s.Ny, s.Nu, Bt is not None)
+    return _qp_from_prediction(pr, s, operator="q", basis=basis, T=T, output_weight="samples",
                                layout=_layout(n, Bt is not None), uses_fault=use_fault)
 
 
-def classic_mpc(Ad, Bd, Cd, T: float, Ny: int = 20, Nu: int = 4, **kw) -> CondensedQP:
+def classic_mpc(Ad, Bd, Cd, T: float, settings: MPCSettings | None = None, **kw) -> CondensedQP:
     """The thesis's "classic MPC" comparator: δ-MPC without fault information.
 
     Same p layout as ``delta_mpc`` (so controllers can swap them); the f̂ entry has zero
@@ -474,7 +463,7 @@ def classic_mpc(Ad, Bd, Cd, T: float, Ny: int = 20, Nu: int = 4, **kw) -> Conden
     """
     kw.pop("use_fault", None)
     Ed = kw.pop("Ed", None)
-    return delta_mpc(Ad, Bd, Cd, Ed, T, Ny, Nu, use_fault=False, **kw)
+    return delta_mpc(Ad, Bd, Cd, Ed, T, settings, use_fault=False, **kw)
 
 
 # --------------------------------------------------------------------------------------------

@@ -21,3 +21,12 @@ class QPInfeasible(QPError):
 
 class QPSolverFailed(QPError):
     """The solver stopped without a solution it vouches for (max iterations, numerics...)."""
+
+
+class SettingsError(QPParameterError):
+    """An MPC setting is out of range (names the field, e.g. ``Nu``)."""
+
+    def __init__(self, field: str, problem: str) -> None:
+        self.field = field
+        self.problem = problem
+        super().__init__(f"{field}: {problem}")

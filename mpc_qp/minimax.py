@@ -37,6 +37,7 @@ import numpy as np
 
 from .condensed import CondensedQP, delta_mpc
 from .exceptions import QPInfeasible, QPParameterError, QPSolverFailed
+from .settings import MPCSettings
 
 __all__ = [
     "MinimaxProblem",
@@ -74,14 +75,15 @@ class MinimaxSolution:
     n_vertices: int
 
 
-def minimax_problem(Ad, Bd, Cd, Gd, T: float, Ny: int = 6, Nu: int = 2, *, w_max: float,
-                    Ed=None, lam: float = 1.0, u_max: float = 2.5, du_max: float = 0.2,
-                    y_max: float | None = None, Bt=None) -> MinimaxProblem:
-    """Build the §5.5 problem: δ-model (Ad, Bd, Cd, Ed), disturbance input Gd (n,1), T [s]."""
+def minimax_problem(Ad, Bd, Cd, Gd, T: float, settings: MPCSettings | None = None, *,
+                    w_max: float, Ed=None, Bt=None) -> MinimaxProblem:
+    """Build the §5.5 problem: δ-model (Ad, Bd, Cd, Ed), disturbance input Gd (n,1), T [s];
+    ``settings`` default: the thesis's §5.5 horizons Ny = 6, Nu = 2 with the §5.3 limits."""
     if not w_max >= 0:
         raise QPParameterError("w_max must be >= 0")
-    qp = delta_mpc(Ad, Bd, Cd, Ed, T, Ny, Nu, lam=lam, u_max=u_max, du_max=du_max,
-                   y_max=y_max, Bt=Bt, basis="samples")
+    settings = settings or MPCSettings(Ny=6, Nu=2)
+    Ny = settings.Ny
+    qp = delta_mpc(Ad, Bd, Cd, Ed, T, settings, Bt=Bt, basis="samples")
     Ad = np.atleast_2d(np.asarray(Ad, float))
     Gd = np.asarray(Gd, float).reshape(-1, 1)
     Cd = np.atleast_2d(np.asarray(Cd, float))

@@ -35,3 +35,11 @@ class VerificationFailed(SbwError):
     """A certificate does not hold (exit 4)."""
 
     exit_code = 4
+
+
+class QPFailed(SbwError):
+    """An MPC QP could not be solved: exit 3 when infeasible, 4 on a solver failure."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code

@@ -1,22 +1,31 @@
-"""The ``sbw-design`` command line (typer). Each feature registers its commands from
-``sbw_design/commands/<feature>.py``; this module only wires them and maps errors to exit codes:
-2 bad input, 3 infeasible design, 4 verification failed (ARCHITECTURE.md)."""
+"""The ``sbw-design`` command line (typer): wires one module per command and maps every error
+to a one-line message and an exit code.
+
+Exit codes: 0 ok; 1 unexpected internal error (one line; ``--debug`` shows the traceback);
+2 bad input (the message names the field or flag); 3 design proven infeasible, or an MPC QP
+infeasible; 4 verification failed (or a QP solver failure); 130 interrupted.
+"""
 
 from __future__ import annotations
 
 import importlib
 import sys
+import traceback
 import warnings
+from typing import Annotated
 
 import typer
 
+from codegen.exceptions import CodegenError
+from mpc_qp.exceptions import QPError
 from sbw_design.errors import SbwError
 
-COMMAND_MODULES: tuple[str, ...] = ("plant", "report", "mpc", "simulate", "design", "wordlength",
-                                 "codegen")
+#: one module per command (or command group), named after it
+COMMAND_MODULES: tuple[str, ...] = ("plant", "synth", "verify", "mpc_step", "qp", "simulate",
+                                    "wordlength", "codegen", "step", "reproduce")
 
 #: modules whose UserWarnings (attributed by warnings' stacklevel to the caller of the solver)
-#: the CLI silences
+#: the CLI silences: the command reports the outcome itself
 SOLVER_WARNING_MODULES: tuple[str, ...] = (r"cvxpy(\.|$)", r"lmi(\.|$)", r"mpc_qp(\.|$)")
 
 app = typer.Typer(
@@ -30,28 +39,53 @@ app = typer.Typer(
     add_completion=False,
 )
 
+
+@app.callback()
+def _root(debug: Annotated[bool, typer.Option(
+        "--debug", help="Show the Python traceback of an error.")] = False) -> None:
+    """Options common to every command (read by :func:`main` before the command runs)."""
+
+
 for _name in COMMAND_MODULES:
-    importlib.import_module(f"sbw_design.cli._{_name}").register(app)
+    importlib.import_module(f"sbw_design.cli.{_name}").register(app)
+
+
+def _exit_code(exc: BaseException) -> int | None:
+    """The exit code of a typed library error (None: not one of ours)."""
+    if isinstance(exc, SbwError):
+        return exc.exit_code
+    if isinstance(exc, CodegenError | QPError) and isinstance(exc, ValueError):
+        return 2
+    if isinstance(exc, QPError):
+        return 4
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console-script entry point: run the app, turn typed errors into one-line messages."""
+    """Console-script entry point: run the app, turn every error into one line and a code."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = args[:1] == ["--debug"]  # a root option: before the command
     try:
         with warnings.catch_warnings():
-            # solver warnings (cvxpy "Solution may be inaccurate", ...) are noise on the command
-            # line: the command reports the outcome (error line, exit 3/4) itself
             for mod in SOLVER_WARNING_MODULES:
                 warnings.filterwarnings("ignore", category=UserWarning, module=mod)
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            app(args=argv, prog_name="sbw-design", standalone_mode=True)
+            app(args=args, prog_name="sbw-design", standalone_mode=True)
     except SystemExit as exc:
-        return int(exc.code or 0)
-    except SbwError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        return exc.exit_code
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 1
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         return 130
+    except Exception as exc:  # noqa: BLE001 - the one place every error becomes a line
+        if debug:
+            traceback.print_exc()
+        code = _exit_code(exc)
+        if code is None:
+            typer.echo(f"error: unexpected {type(exc).__name__}: {exc} (this is a bug; rerun "
+                       "with --debug before the command for the traceback)", err=True)
+            return 1
+        typer.echo(f"error: {exc}", err=True)
+        return code
     return 0
 
 

@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from codegen.floateval import FloatController
 from codegen.program import Affine, Assign, Clamp, Input, Integrate, Program, QPSolve, State
-from mpc_qp.condensed import classic_mpc, delta_mpc, q_mpc
+from mpc_qp.condensed import CondensedQP, classic_mpc, delta_mpc, q_mpc
+from mpc_qp.settings import MPCSettings
 from sbw_design.errors import InputError
 from sbw_design.model.delta import DeltaModel
 
@@ -58,29 +58,37 @@ TAU_MAX = 400.0  # N·m, aligning-torque input range assumed for fixed point
 
 
 @dataclass(frozen=True)
-class MPCSettings:
-    """Thesis δ-MPC settings (§5.3/§5.4): horizons, weight λ, limits |u| ≤ 2.5 V, |Δu| ≤ 0.2 V."""
+class PDGains:
+    """Gains of the PD comparator u = k_p e + k_d δe (Table 5-3; the thesis prints none we
+    could use, so these are ours: k_p in V/rad, k_d in V·s/rad)."""
 
-    Ny: int = 20
-    Nu: int = 4
-    lam: float = 1.0
-    u_max: float = 2.5
-    du_max: float = 0.2
     kp: float = 5.0
     kd: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("Ny", "Nu"):
+        for name in ("kp", "kd"):
             v = getattr(self, name)
-            if isinstance(v, bool) or int(v) != v or v < 1:
-                raise InputError(f"--{name}", f"must be an integer ≥ 1, got {v!r}")
-        if self.Nu > self.Ny:
-            raise InputError("--Nu", f"must not exceed Ny = {self.Ny}, got {self.Nu}")
-        for name in ("lam", "u_max", "du_max"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or v <= 0:
-                flag = "--lambda" if name == "lam" else f"--{name.replace('_', '')}"
-                raise InputError(flag, f"must be finite and > 0, got {v}")
+            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v):
+                raise InputError(name, f"must be a finite number, got {v!r}")
+
+
+def condensed_qp(model: DeltaModel, operator: str, settings: MPCSettings, *,
+                 with_tau: bool = False, fault_info: bool = True) -> CondensedQP:
+    """The controller's condensed QP (thesis (5-19)…(5-36), (5-42)…(5-69)) on ``model``:
+    ``operator`` "delta" (δ-MPC in the T-scaled basis) or "q" (increment-form shift twin);
+    ``with_tau`` adds the measured aligning torque τ_a to p through B_t; ``fault_info=False``
+    is the classic MPC (the f̂ entry of p ignored)."""
+    if operator not in ("delta", "q"):
+        raise InputError("operator", f"must be delta or q, got {operator!r}")
+    if operator == "delta":
+        if not fault_info:
+            return classic_mpc(model.A, model.B, model.C, model.T, settings, Ed=model.E,
+                               Bt=model.Bt if with_tau else None)
+        return delta_mpc(model.A, model.B, model.C, model.E, model.T, settings,
+                         Bt=model.Bt if with_tau else None)
+    q = model.shift()
+    return q_mpc(q.A, q.B, q.C, q.E, settings, T=model.T, Bt=q.Bt if with_tau else None,
+                 use_fault=fault_info)
 
 
 def required_theorem(controller: str, scheme: str = "5.4") -> str | None:
@@ -117,7 +125,7 @@ def _gain(gains: dict[str, np.ndarray], name: str, shape: tuple[int, int]) -> np
 
 def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarray] | None,
                   *, scheme: str = "5.4", settings: MPCSettings | None = None,
-                  name: str | None = None) -> Program:
+                  pd: PDGains | None = None, name: str | None = None) -> Program:
     """The controller step as a Program (QP left declarative as a QPSolve op).
 
     ``model``: the δ model at the controller's T; ``gains``: named gain matrices as in gain
@@ -125,38 +133,36 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
     """
     check_names(controller, scheme)
     s = settings or MPCSettings()
+    pdg = pd or PDGains()
     T, n = model.T, model.A.shape[0]
     Ad, Bd, Cd, Ed = model.A, model.B, model.C, model.E
     q = model.shift()
     operator = "q" if controller == "q-mpc" else "delta"
     inputs = (Input("y", 1, ANGLE_MAX), Input("r", 1, ANGLE_MAX), Input("tau", 1, TAU_MAX))
     Bt = model.Bt
-    qp_kw = dict(lam=s.lam, u_max=s.u_max, du_max=s.du_max, Bt=Bt)
-    meta = {"controller": controller, "scheme": scheme, "settings": s.__dict__}
+    meta = {"controller": controller, "scheme": scheme, "settings": s.to_dict()}
     title = name or f"{controller}-{scheme}" if controller != "pd" else "pd"
     eye1 = np.eye(1)
 
     if controller == "pd":
         ops = [
             Affine("e", ((eye1, "r"), (-eye1, "y")), group="ftc", label="e = r − y"),
-            Affine("u_raw", ((np.array([[s.kp + s.kd / T]]), "e"),
-                             (np.array([[-s.kd / T]]), "e_prev")), group="ftc",
+            Affine("u_raw", ((np.array([[pdg.kp + pdg.kd / T]]), "e"),
+                             (np.array([[-pdg.kd / T]]), "e_prev")), group="ftc",
                    label="u = kp e + kd (e − e_prev)/T"),
             Clamp("u", "u_raw", -s.u_max, s.u_max, group="ftc", label="|u| ≤ u_max"),
             Assign("e_prev", "e", group="ftc"),
         ]
         states = (State("e_prev", np.zeros((1, 1)), 2 * ANGLE_MAX),)
+        meta["pd"] = {"kp": pdg.kp, "kd": pdg.kd}
         return Program(inputs[:2], states, tuple(ops), ("u",), T, "delta", name="pd", meta=meta)
 
     gains = dict(gains or {})
     L = _gain(gains, "L", (n, 1))
     e_op = Affine("e", ((eye1, "y"), (-Cd, "xh")), group="observer", label="e = y − C x̂")
     fault_info = controller != "classic-mpc"
-    if controller in ("delta-mpc", "classic-mpc", "minimax"):
-        qp = (delta_mpc(Ad, Bd, Cd, Ed, T, s.Ny, s.Nu, **qp_kw) if fault_info
-              else classic_mpc(Ad, Bd, Cd, T, s.Ny, s.Nu, Ed=Ed, **qp_kw))
-    else:
-        qp = q_mpc(q.A, q.B, q.C, q.E, s.Ny, s.Nu, T=T, **{**qp_kw, "Bt": q.Bt})
+    qp = condensed_qp(model, "q" if operator == "q" else "delta", s, with_tau=True,
+                      fault_info=fault_info)
     n_p = qp.np_
     ix, iu, ir, iff, it = (qp.slice_of(k).start for k in ("x", "u_prev", "r", "f_hat", "tau_a"))
     tau_p = (_place(n_p, it, 1), "tau")
@@ -236,32 +242,3 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
     ops += observer_ops("u", fterm, frate)
     ops += [Assign("un_prev", "un", group="mpc"), Assign("u_prev", "u", group="ftc")]
     return Program(inputs, tuple(states), tuple(ops), ("u",), T, operator, name=title, meta=meta)
-
-
-class ProgramController:
-    """Adapter from a Program to the closed-loop protocol ``step(y, r, tau_a) -> u``."""
-
-    def __init__(self, program: Program, qp_solver: str = "daqp") -> None:
-        self.program = program
-        self._fc = FloatController(program, qp_solver=qp_solver)
-        self._has_f = "fh" in program.state_names
-        self._tau = "tau" in program.input_names
-        self.fault_estimate: float | None = 0.0 if self._has_f else None
-
-    @property
-    def qp_failures(self) -> int:
-        return self._fc.qp_failures
-
-    def reset(self) -> None:
-        self._fc.reset()
-        self.fault_estimate = 0.0 if self._has_f else None
-
-    def _args(self, y: float, r: float, tau: float) -> tuple[float, ...]:
-        return (y, r, tau) if self._tau else (y, r)
-
-    def step(self, y: float, r: float, tau_a_meas: float = 0.0) -> float:
-        u = float(self._fc.step(*self._args(y, r, tau_a_meas))[0, 0])
-        if self._has_f:
-            self.fault_estimate = float(self._fc.value("fh")[0, 0])
-        return u
-

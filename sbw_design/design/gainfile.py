@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from codegen.atomic import write_text
 from sbw_design.errors import GainFileError
-from sbw_design.io import atomic_write_text
+from sbw_design.io import jsonable
 
 SCHEMA = "sbw-design/gains/v1"
 THEOREMS = ("5.1", "5.2", "5.3")
@@ -44,22 +45,6 @@ def tool_version() -> str:
         return "0+unknown"
 
 
-def jsonable(obj: Any) -> Any:
-    """Convert numpy arrays/scalars (and non-finite floats, as null) into JSON-able values."""
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.bool_ | bool):
-        return bool(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    return obj
 
 
 @dataclass(frozen=True)
@@ -101,7 +86,7 @@ def write_gainfile(path: str | Path, gf: GainFile) -> Path:
     """Validate and write atomically (temp file + rename)."""
     data = gainfile_to_dict(gf)
     gainfile_from_dict(data)  # never write what we could not read back
-    return atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+    return write_text(path, json.dumps(data, indent=2) + "\n")
 
 
 def _mat(value: Any, where: str) -> np.ndarray:

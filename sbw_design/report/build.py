@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from codegen.atomic import staged_directory
 from sbw_design.design.gainfile import jsonable, tool_version
-from sbw_design.io import atomic_directory
 from sbw_design.report.doc import Check, Code, Figure, Para, Section, Table, to_html, to_markdown
 
 DEFAULT_DIR = Path("reports/thesis-reproduction")
@@ -158,7 +158,7 @@ def build_report(out_dir: Path, *, quick: bool = False, force: bool = False,
     t0 = time.perf_counter()
     builders = section_builders(quick)
     sections: list[Section] = []
-    with atomic_directory(out_dir, force=force) as tmp:
+    with staged_directory(out_dir, replace=force) as tmp:
         ctx = Context(out=tmp, quick=quick)
         for b in builders:
             title = (b.__doc__ or b.__name__).strip().splitlines()[0]

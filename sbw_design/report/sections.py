@@ -17,6 +17,7 @@ def _g(x: float) -> str:
 def section_mpc(ctx) -> Section:
     """Condensed QPs: δ-MPC vs q-MPC equality and Hessian conditioning as T shrinks."""
     from mpc_qp.condensed import conditioning, delta_mpc, pack_p, q_mpc
+    from mpc_qp.settings import MPCSettings
     from mpc_qp.solvers import solve
     from sbw_design.model.delta import c2delta
     from sbw_design.model.plant import builtin
@@ -28,8 +29,8 @@ def section_mpc(ctx) -> Section:
     for T in (0.1, 0.01, 0.001):
         m = c2delta(p, T)
         q = m.shift()
-        qd = delta_mpc(m.A, m.B, m.C, m.E, T, 20, 4, lam=1.0, u_max=2.5, du_max=0.2)
-        qq = q_mpc(q.A, q.B, q.C, q.E, 20, 4, T=T, lam=1.0, u_max=2.5, du_max=0.2)
+        qd = delta_mpc(m.A, m.B, m.C, m.E, T, MPCSettings())
+        qq = q_mpc(q.A, q.B, q.C, q.E, MPCSettings(), T=T)
         diffs = []
         for _ in range(20):
             x = rng.normal(0, [1.0, 0.1]).reshape(-1, 1)
@@ -53,10 +54,12 @@ def section_mpc(ctx) -> Section:
                             caption="Move agreement and cond(H) per decision basis (sbw2)"))
     # §5.5 minimax: printed (best case) vs exact min-max vs the code-generatable tightened QP
     from mpc_qp import minimax as mm
+    from mpc_qp.settings import MPCSettings
 
     m = c2delta(p, 0.01)
     w_max = 0.05
-    mp = mm.minimax_problem(m.A, m.B, m.C, m.B, 0.01, 6, 2, w_max=w_max, Ed=m.E)
+    mp = mm.minimax_problem(m.A, m.B, m.C, m.B, 0.01, MPCSettings(Ny=6, Nu=2), w_max=w_max,
+                             Ed=m.E)
     mrows, excess, exact_gap, order_ok = [], [], [], True
     for _ in range(5 if ctx.quick else 20):
         x = rng.normal(0, [1.0, 0.1]).reshape(-1, 1)
@@ -101,8 +104,9 @@ def section_closed_loop(ctx) -> Section:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from sbw_design.io import save_figure
     from sbw_design.model.plant import builtin
-    from sbw_design.sim.closedloop import plot_run
+    from sbw_design.sim.closedloop import run_figure
     from sbw_design.sim.run import run_controller
     from sbw_design.studies.comparisons import compare_operators
 
@@ -183,7 +187,8 @@ def section_closed_loop(ctx) -> Section:
     for scen in ("f1", "f3") if ctx.quick else ("f1", "f2", "f3", "f4", "f5"):
         run = run_controller(p, "delta-mpc", scen, T=0.01, duration=dur)
         name = f"run_{scen}.png"
-        plot_run(run.result, ctx.out / name, title=f"FTC δ-MPC (scheme 5.4), {scen}, T = 0.01 s")
+        save_figure(run_figure(run.result, f"FTC δ-MPC (scheme 5.4), {scen}, T = 0.01 s"),
+                    ctx.out / name)
         sec.blocks.append(Figure(name, f"Scenario {scen}: fault vs estimate, reference vs "
                                        "front-wheel angle, u and Δu with limits, aligning torque"))
         c = run.summary["constraints"]
@@ -196,7 +201,7 @@ def section_closed_loop(ctx) -> Section:
 
 def section_table5_3(ctx) -> Section:
     """Table 5-3 (robustness to A variation) and Fig 5-12 (SD vs horizons), ours vs thesis."""
-    from sbw_design.control.controllers import MPCSettings
+    from mpc_qp.settings import MPCSettings
     from sbw_design.model.plant import builtin
     from sbw_design.studies.comparisons import (
         fig5_12,

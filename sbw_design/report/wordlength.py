@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from sbw_design.io import save_figure
 from sbw_design.report.doc import Check, Figure, Para, Section, Table
 
 SCHEMES = (("5.3", "5-1"), ("5.4", "5-2"), ("5.5", "5-4"))
@@ -50,10 +51,10 @@ def section_wordlength(ctx: Any) -> Section:
     from sbw_design.studies.wordlength import (
         StudyConfig,
         min_bits,
-        plot_sweep,
         prepare,
         run_study,
         sweep,
+        sweep_figure,
         thesis_rows,
     )
 
@@ -185,8 +186,9 @@ def section_wordlength(ctx: Any) -> Section:
     rows = sweep(cfg, ctx=c) if not ctx.quick else sweep(cfg, bits=(4, 8, 12, 16, 20, 24),
                                                          ctx=c)
     sec.results["sweep_5.4_T0.01"] = rows
-    plot_sweep(rows, ctx.out / "wordlength_sweep.png", thesis=thesis_rows("5.4"),
-               title="Scheme 5.4, T = 0.01 s: RMSE vs word length")
+    save_figure(sweep_figure(rows, thesis=thesis_rows("5.4"),
+                             title="Scheme 5.4, T = 0.01 s: RMSE vs word length"),
+                ctx.out / "wordlength_sweep.png")
     sec.blocks.append(Figure("wordlength_sweep.png", "RMSE vs word length (4 … 24 bits), δ and "
                                                       "q, both readings, thesis Table 5-2 marked"))
     mb = min_bits(cfg, 0.01, ctx=c, hi=24)

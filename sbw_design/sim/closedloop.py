@@ -25,13 +25,11 @@ import io
 import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from sbw_design.errors import InputError
-from sbw_design.io import atomic_write_text, save_figure
 from sbw_design.model.delta import check_T
 from sbw_design.model.driver import ConstantReference, Driver
 from sbw_design.model.plantsim import build_plantsim
@@ -48,7 +46,7 @@ from sbw_design.sim.metrics import (
     tracking_error,
 )
 
-__all__ = ["RunResult", "simulate_loop", "summarize", "write_csv", "plot_run", "CSV_COLUMNS"]
+__all__ = ["RunResult", "simulate_loop", "summarize", "csv_text", "run_figure", "CSV_COLUMNS"]
 
 CSV_COLUMNS = ("t", "reference", "delta_f", "u", "du", "fault", "fault_estimate", "tau_a",
                "effectiveness", "additive_fault", "disturbance", "beta", "yaw_rate", "tau_f")
@@ -236,20 +234,20 @@ def summarize(res: RunResult, *, sd_ddof: int = 1, performance: str = "rms",
     }
 
 
-def write_csv(path: str | Path, res: RunResult) -> Path:
-    """Write the run as CSV (columns :data:`CSV_COLUMNS`, SI units, atomic)."""
+def csv_text(res: RunResult) -> str:
+    """The run as CSV text (columns :data:`CSV_COLUMNS`, SI units; empty cell = NaN)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
     cols = [getattr(res, c) for c in CSV_COLUMNS]
     for row in zip(*cols, strict=True):
         w.writerow(["" if not math.isfinite(v) else repr(float(v)) for v in row])
-    return atomic_write_text(path, buf.getvalue())
+    return buf.getvalue()
 
 
-def plot_run(res: RunResult, path: str | Path, title: str | None = None) -> Path:
-    """Thesis-style panels (Figs 5-2…5-11): fault vs estimate, reference vs δ_f, u and Δu with
-    their limits, self-aligning torque. PNG/PDF/SVG by suffix (matplotlib Agg)."""
+def run_figure(res: RunResult, title: str | None = None) -> Any:
+    """Thesis-style panels (Figs 5-2…5-11) as a matplotlib Figure: fault vs estimate, reference
+    vs δ_f, u and Δu with their limits, self-aligning torque."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -293,4 +291,4 @@ def plot_run(res: RunResult, path: str | Path, title: str | None = None) -> Path
     fig.suptitle(title or f"{s.get('plant')} · {s.get('controller')} · scenario "
                           f"{s.get('scenario')} (§{s.get('section')}) · T = {s.get('T')} s")
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig

@@ -14,12 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from sbw_design.control.controllers import (
-    MPCSettings,
-    ProgramController,
-    build_program,
-    required_theorem,
-)
+from mpc_qp.settings import MPCSettings
+from sbw_design.control.adapter import ProgramController
+from sbw_design.control.controllers import build_program, required_theorem
 from sbw_design.model.delta import c2delta
 from sbw_design.sim.closedloop import RunResult, simulate_loop, summarize
 

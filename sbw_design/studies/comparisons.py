@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from sbw_design.control.controllers import MPCSettings, required_theorem
+from mpc_qp.settings import MPCSettings
+from sbw_design.control.controllers import required_theorem
 from sbw_design.errors import InputError
 from sbw_design.io import save_figure
 from sbw_design.sim.faults import scenario as make_scenario

@@ -35,7 +35,6 @@ import math
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -63,8 +62,9 @@ from codegen.program import (
     QPSolve,
     expand_qp,
 )
+from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import DEFAULT_ITERS
-from sbw_design.control.controllers import MPCSettings, build_program
+from sbw_design.control.controllers import build_program
 from sbw_design.errors import InputError
 from sbw_design.model.delta import DeltaModel, c2delta, check_T
 from sbw_design.sim.closedloop import RunResult, simulate_loop
@@ -75,7 +75,7 @@ __all__ = [
     "fixed_config", "float_reference", "fixed_adapter", "closed_loop_matrix", "LAWS",
     "unconstrained_law", "prediction_law", "prediction_matrices", "STABLE_MARGIN",
     "closed_loop_radius", "quantised_gains", "fragility", "run_study", "min_bits", "sweep",
-    "thesis_rows", "markdown_table", "plot_sweep", "check_bits", "prepare", "evaluate",
+    "thesis_rows", "markdown_table", "sweep_figure", "check_bits", "prepare", "evaluate",
 ]
 
 OPERATORS = ("delta", "q")
@@ -978,16 +978,14 @@ def markdown_table(study: Study) -> str:
     return "\n".join(lines)
 
 
-def plot_sweep(rows: Sequence[Mapping[str, Any]], path: str | Path, *,
-               thesis: Mapping[str, Mapping[int, float]] | None = None,
-               title: str = "") -> Path:
-    """RMSE vs word length for δ and q (both readings), PNG/PDF/SVG by suffix, atomic write."""
+def sweep_figure(rows: Sequence[Mapping[str, Any]], *,
+                 thesis: Mapping[str, Mapping[int, float]] | None = None,
+                 title: str = "") -> Any:
+    """RMSE vs word length for δ and q (both readings) as a matplotlib Figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from sbw_design.io import save_figure
 
     fig, ax = plt.subplots(figsize=(8, 5))
     style = {"delta": ("tab:blue", "δ"), "q": ("tab:red", "q")}
@@ -1008,4 +1006,4 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], path: str | Path, *,
     ax.legend(fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig

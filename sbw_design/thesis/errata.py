@@ -638,7 +638,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     text = errata_markdown()
     if args:
-        from sbw_design.io import atomic_write_text
+        from codegen.atomic import write_text as atomic_write_text
 
         atomic_write_text(args[0], text)
     else:

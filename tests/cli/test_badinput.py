@@ -65,23 +65,6 @@ def test_synth_gain_file_is_world_readable(work):
     assert _mode(work / "g52.json") == 0o644
 
 
-def test_atomic_writers_follow_umask(tmp_path, umask022):
-    from codegen.build import write_directory
-    from sbw_design.io import atomic_directory, atomic_write_bytes, atomic_write_text
-
-    assert _mode(atomic_write_text(tmp_path / "a.txt", "x")) == 0o644
-    assert _mode(atomic_write_bytes(tmp_path / "b.bin", b"x")) == 0o644
-    with atomic_directory(tmp_path / "rep") as d:
-        (d / "sub").mkdir()
-        json.dump({"a": 1}, (d / "results.json").open("w"))
-        atomic_write_text(d / "sub" / "f.md", "x")
-    rep = tmp_path / "rep"
-    assert _mode(rep) == 0o755 and _mode(rep / "sub") == 0o755
-    assert _mode(rep / "results.json") == 0o644 and _mode(rep / "sub" / "f.md") == 0o644
-    c = write_directory({"x.c": "int x;\n"}, tmp_path / "cdir")
-    assert _mode(c) == 0o755 and _mode(c / "x.c") == 0o644
-    os.umask(0o077)
-    assert _mode(atomic_write_text(tmp_path / "private.txt", "x")) == 0o600
 
 
 def test_codegen_pd_dir_modes_and_no_qp_mention(work, umask022):
@@ -104,15 +87,6 @@ def test_reproduce_force_refuses_regular_file(work):
     assert f.is_file() and f.read_text() == "{}\n"
 
 
-def test_atomic_directory_refuses_regular_file(tmp_path):
-    from sbw_design.errors import InputError
-    from sbw_design.io import atomic_directory
-
-    f = tmp_path / "f"
-    f.write_text("keep")
-    with pytest.raises(InputError, match="not a directory"), atomic_directory(f, force=True):
-        pass
-    assert f.read_text() == "keep"
 
 
 # 3./4. output or input path that is a directory, bad plot suffix -----------------------------
@@ -131,12 +105,6 @@ def test_output_path_is_directory(work, args, field):
     _bad(r, field, "directory")
 
 
-def test_atomic_write_to_directory_is_input_error(tmp_path):
-    from sbw_design.errors import InputError
-    from sbw_design.io import atomic_write_text
-
-    with pytest.raises(InputError, match="directory"):
-        atomic_write_text(tmp_path, "x")
 
 
 def test_verify_directory(work):

@@ -270,13 +270,14 @@ def test_missing_range_and_mixed_writers_raise():
 def _observer_qp_program():
     """δ observer (group observer) + embedded QP (group mpc), a realistic mixed program."""
     from mpc_qp.condensed import delta_mpc
+    from mpc_qp.settings import MPCSettings
     from mpc_qp.solvers import embedded_matrices
 
     Ad = np.array([[-12.8 / 2.55, 0.0], [1.0, 0.0]])
     Bd = np.array([[86 / 2.55], [0.0]])
     Cd = np.array([[0.0, 1.0]])
     T = 0.01
-    qp = delta_mpc(Ad, Bd, Cd, None, T, Ny=10, Nu=3, use_fault=False)
+    qp = delta_mpc(Ad, Bd, Cd, None, T, MPCSettings(Ny=10, Nu=3), use_fault=False)
     data = embedded_matrices(qp, iters=30)
     names = [n for n, _, _ in qp.p_layout]
     blocks = {"x": "xh", "u_prev": "up", "r": "r"}

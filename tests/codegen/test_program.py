@@ -152,10 +152,11 @@ def test_sub_helper():
 
 def _qp():
     from mpc_qp.condensed import delta_mpc
+    from mpc_qp.settings import MPCSettings
 
     Ad = np.array([[-12.8 / 2.55, 0.0], [1.0, 0.0]])
     Bd = np.array([[86 / 2.55], [0.0]])
-    return delta_mpc(Ad, Bd, np.array([[0.0, 1.0]]), Bd, 0.01, Ny=10, Nu=3)
+    return delta_mpc(Ad, Bd, np.array([[0.0, 1.0]]), Bd, 0.01, MPCSettings(Ny=10, Nu=3))
 
 
 def test_qp_macro_equals_embedded_solve():

@@ -6,6 +6,8 @@ and the MPC is re-posed in CVXPY over output samples by simulating the model for
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -23,6 +25,7 @@ from mpc_qp.condensed import (
     thesis_delta_prediction,
 )
 from mpc_qp.exceptions import QPError, QPInfeasible, QPParameterError
+from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import (
     choose_iters,
     embedded_bound,
@@ -35,6 +38,7 @@ from sbw_design.model.plant import builtin
 
 TS = (0.1, 0.01, 0.001)
 NY, NU, LAM, UMAX, DUMAX = 20, 4, 1.0, 2.5, 0.2
+SET = MPCSettings(Ny=NY, Nu=NU, lam=LAM, u_max=UMAX, du_max=DUMAX)
 
 
 def _zoh(plant, T):
@@ -81,8 +85,8 @@ def test_delta_and_q_moves_equal(plants, name, T):
     plant = plants[name]
     dm = c2delta(plant, T)
     sm = dm.shift()
-    qd = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU, lam=LAM, u_max=UMAX, du_max=DUMAX)
-    qq = q_mpc(sm.A, sm.B, sm.C, sm.E, NY, NU, T=T, lam=LAM, u_max=UMAX, du_max=DUMAX)
+    qd = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET)
+    qq = q_mpc(sm.A, sm.B, sm.C, sm.E, SET, T=T)
     rng = np.random.default_rng(4)
     n_active = n_free = 0
     for k in range(16):
@@ -137,21 +141,20 @@ def test_builders_match_independent_cvxpy(plants, T, builder):
     plant = plants["sbw2"]
     dm = c2delta(plant, T)
     sm = dm.shift()
-    kw = dict(lam=LAM, u_max=UMAX, du_max=DUMAX)
     y_max = 0.5 if builder == "delta_ymax" else None
     with_tau = builder == "delta_tau"
     if builder in ("delta", "delta_ymax", "delta_tau"):
-        qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU, y_max=y_max,
-                       Bt=dm.Bt if with_tau else None, **kw)
+        qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, replace(SET, y_max=y_max),
+                       Bt=dm.Bt if with_tau else None)
     elif builder == "delta_raw":
         if T < 0.1:
             pytest.skip("raw δ coordinates are only solvable at T = 0.1 (cond 2e12); "
                         "raw_delta is for the word-length study")
-        qp, _ = raw_delta(delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU, **kw))
+        qp, _ = raw_delta(delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET))
     elif builder == "q":
-        qp = q_mpc(sm.A, sm.B, sm.C, sm.E, NY, NU, T=T, **kw)
+        qp = q_mpc(sm.A, sm.B, sm.C, sm.E, SET, T=T)
     else:
-        qp = classic_mpc(dm.A, dm.B, dm.C, T, NY, NU, Ed=dm.E, **kw)
+        qp = classic_mpc(dm.A, dm.B, dm.C, T, SET, Ed=dm.E)
     rng = np.random.default_rng(11)
     n_ok = 0
     for k in range(3):
@@ -176,7 +179,7 @@ def test_thesis_scenarios_known_move():
     """Scenario A at T = 0.01 (ch5-thm51.md §5.1: correct unconstrained move 0.165229)."""
     plant = builtin("sbw2")
     dm = c2delta(plant, 0.01)
-    qp = delta_mpc(dm.A, dm.B, dm.C, dm.B, 0.01, NY, NU)
+    qp = delta_mpc(dm.A, dm.B, dm.C, dm.B, 0.01, SET)
     sol = solve(qp, pack_p(qp, [0, 0], 0.0, 0.2, 0.05), "clarabel")
     assert abs(sol.u - 0.165229) < 1e-6
 
@@ -187,7 +190,7 @@ def test_constraints_never_violated(plants, T, solver):
     plant = plants["sbw2"]
     Aq, Bq, Eq, _ = _zoh(plant, T)
     dm = c2delta(plant, T)
-    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU)
+    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET)
     emb = embedded_matrices(qp, 300)
     rng = np.random.default_rng(7)
     for _ in range(12):
@@ -211,7 +214,7 @@ def test_constraints_never_violated(plants, T, solver):
 def test_reference_solvers_agree(plants):
     for T in TS:
         dm = c2delta(plants["sbw6"], T)
-        qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU)
+        qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET)
         rng = np.random.default_rng(3)
         for _ in range(4):
             p = _random_p(qp, rng, np.full(6, 0.3), active=True)
@@ -225,7 +228,7 @@ def test_reference_solvers_agree(plants):
 def test_typed_errors():
     plant = builtin("sbw2")
     dm = c2delta(plant, 0.01)
-    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, 0.01, NY, NU)
+    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, 0.01, SET)
     p = pack_p(qp, [0, 0], 0.0, 0.2, 0.0)
     bad = p.copy()
     bad[1, 0] = np.nan
@@ -248,7 +251,7 @@ _EMB = {}
 def _emb_setup(T):
     if T not in _EMB:
         dm = c2delta(builtin("sbw2"), T)
-        qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU)
+        qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET)
         # plain FISTA (restart=None): the a-priori bound embedded_bound holds only there
         _EMB[T] = (qp, embedded_matrices(qp, 300, restart=None),
                    embedded_matrices(qp, 40, restart=None))
@@ -279,7 +282,7 @@ def test_embedded_random_qp_bound():
     """Random (non-MPC) strictly convex QPs in the same CondensedQP form: bound holds."""
     rng = np.random.default_rng(5)
     dm = c2delta(builtin("sbw2"), 0.01)
-    base = delta_mpc(dm.A, dm.B, dm.C, dm.E, 0.01, 6, 2)
+    base = delta_mpc(dm.A, dm.B, dm.C, dm.E, 0.01, MPCSettings(Ny=6, Nu=2))
     from dataclasses import replace
     for _ in range(5):
         Mh = rng.normal(size=(base.nz, base.nz))
@@ -319,7 +322,7 @@ def test_identities_against_literal_thesis_matrices():
     T = 0.1
     dm = c2delta(builtin("sbw2"), T)
     th = thesis_delta_prediction(dm.A, dm.B, dm.C, dm.E, T, NY, NU)
-    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU, basis="samples")
+    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET, basis="samples")
     Phi = qp.pred.Cy[:, :2]
     lhs = th["Gamma_Ny"] @ th["W"]
     assert np.max(np.abs(lhs - Phi)) <= 1e-6 * np.max(np.abs(Phi))
@@ -331,7 +334,7 @@ def test_conditioning_delta_vs_q_report(capsys):
     rows = []
     for T in TS:
         dm = c2delta(builtin("sbw2"), T)
-        c = conditioning(delta_mpc(dm.A, dm.B, dm.C, dm.E, T, NY, NU))
+        c = conditioning(delta_mpc(dm.A, dm.B, dm.C, dm.E, T, SET))
         rows.append(c)
         print(f"T={T}: " + ", ".join(f"{k}={v:.3g}" for k, v in c.items()))
     # raw δ coordinates blow up like T^-2Nu (saturating in float64); samples stay small

@@ -17,6 +17,7 @@ from mpc_qp.minimax import (
     worst_case,
     worst_cost,
 )
+from mpc_qp.settings import MPCSettings
 from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
 
@@ -24,8 +25,8 @@ from sbw_design.model.plant import builtin
 def _mp(Ny, Nu, T=0.01, y_max=None, w_max=0.5):
     dm = c2delta(builtin("sbw2"), T)
     # disturbance: the load torque channel Bt (N·m), box ±w_max
-    return minimax_problem(dm.A, dm.B, dm.C, dm.Bt, T, Ny, Nu, w_max=w_max, Ed=dm.E,
-                           y_max=y_max)
+    return minimax_problem(dm.A, dm.B, dm.C, dm.Bt, T,
+                           MPCSettings(Ny=Ny, Nu=Nu, y_max=y_max), w_max=w_max, Ed=dm.E)
 
 
 def _brute_J(mp, U, p):

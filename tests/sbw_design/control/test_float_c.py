@@ -196,10 +196,11 @@ def test_default_qp_setting_accuracy_vs_clarabel():
     parameter box of the mpc_qp hypothesis test: |u − u*| ≤ 1e-4 V."""
     from mpc_qp.condensed import delta_mpc, pack_p
     from mpc_qp.exceptions import QPInfeasible
+    from mpc_qp.settings import MPCSettings
     from mpc_qp.solvers import embedded_matrices, embedded_solve, solve
 
     m = c2delta(builtin("sbw2"), T)
-    qp = delta_mpc(m.A, m.B, m.C, m.E, T, 20, 4, Bt=m.Bt)
+    qp = delta_mpc(m.A, m.B, m.C, m.E, T, MPCSettings(Ny=20, Nu=4), Bt=m.Bt)
     emb = embedded_matrices(qp, ITERS, RESTART)
     rng = np.random.default_rng(11)
     n_active = 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import math
 from pathlib import Path
 
@@ -11,8 +12,9 @@ import numpy as np
 import pytest
 
 from sbw_design.errors import InputError
+from sbw_design.io import save_figure
 from sbw_design.model.plant import builtin
-from sbw_design.sim.closedloop import CSV_COLUMNS, plot_run, simulate_loop, summarize, write_csv
+from sbw_design.sim.closedloop import CSV_COLUMNS, csv_text, run_figure, simulate_loop, summarize
 from sbw_design.sim.faults import scenario
 
 
@@ -177,9 +179,8 @@ def test_controller_protocol_is_checked() -> None:
 
 def test_csv_and_plot(tmp_path: Path) -> None:
     res = simulate_loop(builtin("sbw2"), EstimatingController(0.01), "f1", 0.01, 2.0)
-    p = write_csv(tmp_path / "run.csv", res)
-    rows = list(csv.reader(p.open()))
+    rows = list(csv.reader(io.StringIO(csv_text(res))))
     assert tuple(rows[0]) == CSV_COLUMNS and len(rows) == 1 + 200
     assert float(rows[51][CSV_COLUMNS.index("delta_f")]) == res.delta_f[50]
-    png = plot_run(res, tmp_path / "run.png")
+    png = save_figure(run_figure(res), tmp_path / "run.png")
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"

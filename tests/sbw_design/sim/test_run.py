@@ -7,7 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from sbw_design.control.controllers import MPCSettings, ProgramController, build_program
+from mpc_qp.settings import MPCSettings
+from sbw_design.control.adapter import ProgramController
+from sbw_design.control.controllers import build_program
 from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
 from sbw_design.sim.run import design_gains, run_controller

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from sbw_design.control.controllers import MPCSettings
+from mpc_qp.settings import MPCSettings
 from sbw_design.model.plant import builtin
 from sbw_design.sim.run import design_gains
 from sbw_design.studies.comparisons import (

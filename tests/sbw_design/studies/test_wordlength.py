@@ -23,8 +23,10 @@ from codegen.fixed import FixedConfig, QFormat
 from codegen.floateval import FloatController
 from codegen.program import Affine, Clamp, Input, Integrate, Program, State
 from lmi.certificate import error_matrix_52
-from sbw_design.control.controllers import ProgramController, build_program
+from sbw_design.control.adapter import ProgramController
+from sbw_design.control.controllers import build_program
 from sbw_design.errors import InputError
+from sbw_design.io import save_figure
 from sbw_design.sim.closedloop import simulate_loop
 from sbw_design.studies.wordlength import (
     LoopAdapter,
@@ -36,9 +38,9 @@ from sbw_design.studies.wordlength import (
     fixed_adapter,
     fixed_config,
     min_bits,
-    plot_sweep,
     prepare,
     quantised_gains,
+    sweep_figure,
     thesis_rows,
 )
 
@@ -281,7 +283,7 @@ def test_thesis_rows_are_the_printed_tables():
 def test_plot_sweep_writes_png(tmp_path, ctx):
     rows = [evaluate(ctx, CFG, op, b, with_fragility=False) for op in ("delta", "q")
             for b in (8, 12)]
-    p = plot_sweep(rows, tmp_path / "wl.png", thesis=thesis_rows("5.4"))
+    p = save_figure(sweep_figure(rows, thesis=thesis_rows("5.4")), tmp_path / "wl.png")
     assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [f.name for f in tmp_path.iterdir()] == ["wl.png"]
 

@@ -13,9 +13,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from codegen.atomic import Outputs
+from sbw_design.cli import options as opt
+from sbw_design.control.assemble import check_fits
 from sbw_design.design.gainfile import read_gainfile
 from sbw_design.errors import InputError
-from sbw_design.io import atomic_write_text, check_output_file
+from sbw_design.io import figure_bytes, jsonable
 from sbw_design.studies.wordlength import (
     DEFAULT_QP_ITERS,
     LAWS,
@@ -27,25 +30,12 @@ from sbw_design.studies.wordlength import (
     check_bits,
     markdown_table,
     min_bits,
-    plot_sweep,
     prepare,
     run_study,
     sweep,
+    sweep_figure,
     thesis_rows,
 )
-
-
-def _clean(v: Any) -> Any:
-    """JSON-safe: numpy → Python, non-finite floats → null."""
-    if isinstance(v, dict):
-        return {str(k): _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if hasattr(v, "tolist"):
-        return _clean(v.tolist())
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def _elapsed(t_start: float) -> float:
@@ -116,8 +106,8 @@ def wordlength(
 ) -> None:
     """Run the same controller in δ and q form in float64 and at each word length."""
     t_start = time.perf_counter()
-    check_output_file(out_md, "--out")
-    check_output_file(plot, "--plot")
+    opt.output_file(out_md, "--out")
+    opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
     cfg = StudyConfig(plant=plant, T=T, bits=_parse_bits(bits), scheme=scheme,
                       scenario=scenario, mode=mode, quantize=quantize, duration=duration,
                       law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
@@ -125,17 +115,11 @@ def wordlength(
                       fragility=not no_fragility)
     if find_min and not (math.isfinite(tol) and tol > 0):
         raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
-    if plot is not None and Path(plot).suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise InputError("--plot", f"suffix must be .png, .pdf or .svg, got {plot}")
     t0 = time.perf_counter()
     kw: dict[str, Any] = {}
     if gains is not None:
         gf = read_gainfile(gains)
-        if gf.theorem != cfg.theorem:
-            raise InputError("--gains", f"scheme {cfg.scheme} needs Theorem {cfg.theorem} gains, "
-                                        f"the file has Theorem {gf.theorem}")
-        if abs(gf.T - cfg.T) > 1e-12 * cfg.T:
-            raise InputError("--gains", f"designed for T = {gf.T}, but --T is {cfg.T}")
+        check_fits(gf, cfg.theorem, f"scheme {cfg.scheme}", cfg.T)
         rec = dict(gf.certificate or {})
         lyap = rec.get("lyapunov") or None
         kw = {"gains": dict(gf.gains), "lyapunov": lyap,
@@ -157,18 +141,22 @@ def wordlength(
             [f"Minimum word length (rmse_vs_float ≤ {tol:g} rad and δ-stable, scan 2…32): "
              + ", ".join(f"{op}: {mb[op]['min_bits'] if mb[op]['min_bits'] else 'none'}"
                          for op in mb), ""])
+    figure = None
     if plot is not None:
         rows = sweep(cfg, SWEEP_BITS, ctx=ctx)
         out["sweep"] = [{k: r[k] for k in ("operator", "bits", "rmse_vs_float", "rmse_tracking",
                                             "overflows", "stable")} for r in rows]
-        plot_sweep(rows, plot, thesis=thesis_rows(cfg.scheme) if abs(cfg.T - 0.01) < 1e-12
-                   else None,
-                   title=f"{study.settings['plant_name']}, scheme {cfg.scheme}, T = {cfg.T:g} s, "
-                         f"mode {cfg.mode}, quantize {cfg.quantize}")
-    if out_md is not None:
-        atomic_write_text(out_md, md)
+        figure = figure_bytes(sweep_figure(
+            rows, thesis=thesis_rows(cfg.scheme) if abs(cfg.T - 0.01) < 1e-12 else None,
+            title=f"{study.settings['plant_name']}, scheme {cfg.scheme}, T = {cfg.T:g} s, "
+                  f"mode {cfg.mode}, quantize {cfg.quantize}"), plot.suffix)
+    with Outputs() as o:
+        if out_md is not None:
+            o.text(out_md, md)
+        if plot is not None and figure is not None:
+            o.data(plot, figure)
     if as_json:
-        typer.echo(json.dumps(_clean(out)))
+        typer.echo(json.dumps(jsonable(out)))
         return
     con = Console()
     tab = Table(title=f"word length: {study.settings['plant_name']}, scheme {cfg.scheme}, "

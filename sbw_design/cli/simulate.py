@@ -10,34 +10,32 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from sbw_design.control.controllers import CONTROLLERS, MPCSettings, check_names, required_theorem
-from sbw_design.design.gainfile import jsonable, read_gainfile
-from sbw_design.errors import InputError
-from sbw_design.io import check_output_file
+from codegen.atomic import Outputs
+from sbw_design.cli import options as opt
+from sbw_design.control.assemble import check_fits, plant_of
+from sbw_design.control.controllers import check_names, required_theorem
+from sbw_design.design.gainfile import read_gainfile
+from sbw_design.io import figure_bytes, jsonable
 from sbw_design.model.delta import check_T
 from sbw_design.model.plant import load_plant
-from sbw_design.sim.closedloop import plot_run, write_csv
+from sbw_design.sim.closedloop import csv_text, run_figure
 from sbw_design.sim.run import run_controller
-
-PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def simulate(
-    plant: Annotated[str, typer.Option("--plant", help="Built-in name or plant .toml.")] = "sbw2",
-    controller: Annotated[str, typer.Option(
-        "--controller", help=f"One of: {', '.join(CONTROLLERS)}.")] = "delta-mpc",
+    plant: opt.Plant = "sbw2",
+    controller: opt.Controller = "delta-mpc",
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the section (none, f1, …) or a fault .toml.")] = "f1",
     section: Annotated[str, typer.Option("--section", help="Thesis section: 5.3|5.4|5.5.")] = "5.4",
-    scheme: Annotated[str, typer.Option(
-        "--scheme", help="5.3 (Thm 5.1 observer) or 5.4 (Thm 5.2 + FTC law).")] = "5.4",
-    T: Annotated[float, typer.Option("--T", help="Sampling period [s].")] = 0.01,
+    scheme: opt.Scheme = "5.4",
+    T: opt.SamplingT = 0.01,
     duration: Annotated[float, typer.Option("--duration", help="Run length [s].")] = 10.0,
     gains: Annotated[Path | None, typer.Option(
         "--gains", help="Gain file; default: design with the repaired LMIs.")] = None,
-    Ny: Annotated[int, typer.Option("--Ny")] = 20,
-    Nu: Annotated[int, typer.Option("--Nu")] = 4,
-    lam: Annotated[float, typer.Option("--lambda")] = 1.0,
+    Ny: opt.Ny = 20,
+    Nu: opt.Nu = 4,
+    lam: opt.Lam = 1.0,
     out_csv: Annotated[Path | None,
                        typer.Option("-o", "--out", help="Write the run as CSV.")] = None,
     plot: Annotated[Path | None,
@@ -47,33 +45,26 @@ def simulate(
 ) -> None:
     """Run a controller on the SbW plant through a thesis fault scenario."""
     check_names(controller, scheme)
-    check_output_file(out_csv, "--out")
-    check_output_file(plot, "--plot")
-    if plot is not None and plot.suffix.lower() not in PLOT_SUFFIXES:
-        raise InputError("--plot", f"suffix must be one of {', '.join(PLOT_SUFFIXES)}, got "
-                         f"{str(plot)!r}")
+    opt.output_file(out_csv, "--out")
+    opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
     Tv = check_T(T, "--T")
-    if not duration > 0 or duration != duration:
-        raise InputError("--duration", f"must be > 0 s, got {duration}")
-    settings = MPCSettings(Ny=Ny, Nu=Nu, lam=lam)
-    p = load_plant(plant)
-    g = None
+    opt.finite(duration, "--duration", positive=True)
+    settings = opt.mpc_settings(Ny, Nu, lam)
+    p, g = load_plant(plant), None
     if gains is not None:
         gf = read_gainfile(gains)
-        need = required_theorem(controller, scheme)
-        if need is not None and gf.theorem != need:
-            raise InputError("--gains", f"{controller} (scheme {scheme}) needs Theorem {need} "
-                             f"gains, the file has Theorem {gf.theorem}")
-        if abs(gf.T - Tv) > 1e-12 * Tv:
-            raise InputError("--gains", f"designed for T = {gf.T}, but --T is {Tv}")
-        g = dict(gf.gains)
+        check_fits(gf, required_theorem(controller, scheme), f"{controller} (scheme {scheme})",
+                   Tv)
+        p, g = plant_of(gf, plant), dict(gf.gains)
     run = run_controller(p, controller, scenario, T=Tv, duration=duration, section=section,
                          scheme=scheme, gains=g, settings=settings)
-    if out_csv is not None:
-        write_csv(out_csv, run.result)
-    if plot is not None:
-        plot_run(run.result, plot, title=f"{controller} ({scheme}) on {p.name}, {scenario}, "
+    with Outputs() as out:
+        if out_csv is not None:
+            out.text(out_csv, csv_text(run.result))
+        if plot is not None:
+            fig = run_figure(run.result, f"{controller} ({scheme}) on {p.name}, {scenario}, "
                                          f"T = {Tv:g} s")
+            out.data(plot, figure_bytes(fig, plot.suffix))
     s = run.summary
     if as_json:
         typer.echo(json.dumps(jsonable(s)))

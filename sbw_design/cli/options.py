@@ -1,0 +1,118 @@
+"""Options shared by several commands (one declaration each) and the parsers behind them.
+
+Every option that more than one command takes is declared here once as an ``Annotated`` type,
+so its flag, help text and unit read the same everywhere. The parsers turn option values into
+the library's types and raise :class:`~sbw_design.errors.InputError` naming the flag.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from codegen.atomic import check_target
+from codegen.exceptions import OutputError
+from mpc_qp.exceptions import SettingsError
+from mpc_qp.settings import MPCSettings
+from sbw_design.control.controllers import CONTROLLERS
+from sbw_design.errors import InputError
+
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+#: MPCSettings field -> the flag that sets it (error messages name the flag)
+MPC_FLAGS = {"Ny": "--Ny", "Nu": "--Nu", "lam": "--lambda", "u_max": "--umax",
+             "du_max": "--dumax", "u_min": "--umin", "du_min": "--dumin", "y_max": "--ymax"}
+
+Plant = Annotated[str, typer.Option(
+    "--plant", help="Built-in plant (sbw2, sbw6) or a plant .toml file.")]
+SamplingT = Annotated[float, typer.Option("--T", help="Sampling period [s].")]
+Controller = Annotated[str, typer.Option(
+    "--controller", help=f"One of: {', '.join(CONTROLLERS)}.")]
+Scheme = Annotated[str, typer.Option(
+    "--scheme", help="5.3 (Theorem 5.1 observer + δ-MPC) or 5.4 (Theorem 5.2 + FTC law).")]
+Ny = Annotated[int, typer.Option("--Ny", help="Prediction horizon [samples].")]
+Nu = Annotated[int, typer.Option("--Nu", help="Control horizon (Nu+1 free input samples).")]
+Lam = Annotated[float, typer.Option("--lambda", help="Weight λ on Δu² (≥ 0).")]
+Umax = Annotated[float, typer.Option("--umax", help="Input limit |u| ≤ umax [V].")]
+DUmax = Annotated[float, typer.Option("--dumax", help="Increment limit |Δu| ≤ dumax [V].")]
+Ymax = Annotated[float | None, typer.Option(
+    "--ymax", help="Optional output limit |y| ≤ ymax [rad] on the prediction.")]
+GainsIn = Annotated[Path, typer.Option("--gains", help="Gain file (must verify).")]
+Force = Annotated[bool, typer.Option("--force", help="Replace an existing output directory.")]
+AsJson = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
+Seed = Annotated[int, typer.Option("--seed", help="Seed of the random draws (≥ 0).")]
+
+
+def mpc_settings(Ny: int = 20, Nu: int = 4, lam: float = 1.0, u_max: float = 2.5,
+                 du_max: float = 0.2, y_max: float | None = None) -> MPCSettings:
+    """:class:`MPCSettings` from option values; a bad value names its flag (exit 2)."""
+    try:
+        return MPCSettings(Ny=Ny, Nu=Nu, lam=lam, u_max=u_max, du_max=du_max, y_max=y_max)
+    except SettingsError as exc:
+        raise InputError(MPC_FLAGS.get(exc.field, exc.field), exc.problem) from None
+
+
+def output_file(path: Path | None, flag: str, suffixes: tuple[str, ...] | None = None
+                ) -> Path | None:
+    """Check an output file option before any work: not a directory, known suffix."""
+    if path is None:
+        return None
+    try:
+        check_target(path)
+    except OutputError as exc:
+        raise InputError(flag, str(exc)) from None
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise InputError(flag, f"suffix must be one of {', '.join(suffixes)}, got {str(path)!r}")
+    return path
+
+
+def output_dir(path: Path, flag: str, force: bool) -> Path:
+    """Check an output directory option before any work (exists without --force, not a dir)."""
+    try:
+        check_target(path, directory=True, replace=force)
+    except OutputError as exc:
+        raise InputError(flag, str(exc)) from None
+    return path
+
+
+def finite(value: float, flag: str, *, positive: bool = False) -> float:
+    """A finite number (and > 0 with ``positive``), else InputError naming ``flag``."""
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise InputError(flag, f"must be a finite number{' > 0' if positive else ''}, "
+                               f"got {value!r}")
+    return float(value)
+
+
+def seed(value: int, flag: str = "--seed") -> int:
+    """A seed for numpy's Generator: an integer ≥ 0."""
+    if value < 0:
+        raise InputError(flag, f"must be an integer >= 0, got {value}")
+    return int(value)
+
+
+def vector(text: str, n: int, flag: str) -> np.ndarray:
+    """``n`` comma-separated finite numbers."""
+    try:
+        vals = [float(s) for s in text.split(",") if s.strip() != ""]
+    except ValueError:
+        raise InputError(flag, f"expected {n} comma-separated numbers, got {text!r}") from None
+    if len(vals) != n:
+        raise InputError(flag, f"expected {n} comma-separated numbers, got {len(vals)}")
+    if not all(math.isfinite(v) for v in vals):
+        raise InputError(flag, "entries must be finite")
+    return np.array(vals)
+
+
+def number_list(text: str, flag: str) -> list[float]:
+    """A non-empty comma-separated list of numbers."""
+    try:
+        vals = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise InputError(flag, f"comma-separated numbers expected, got {text!r}") from None
+    if not vals:
+        raise InputError(flag, "empty list")
+    return vals

@@ -1,0 +1,56 @@
+"""``sbw-design step``: the Python reference of exactly the controller ``codegen`` emits.
+
+Runs the same program with the same expanded QP (float targets: the float64 evaluator; fixed
+targets: the bit-true integer evaluator on the C back end's plan) from the initial state over
+the rows of IN ("y r" or "y r tau", rad and N·m) and writes one u [V] per line (``%.17g``), the
+format the generated harness prints.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from codegen.atomic import write_text
+from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART
+from sbw_design.cli import options as opt
+from sbw_design.cli.codegen import PlantCheck, QPIters, QPRestart
+from sbw_design.control.assemble import controller_program
+from sbw_design.control.twin import STEP_TARGETS, read_rows, reference, run_rows
+from sbw_design.errors import InputError
+
+
+def step(
+    gains: opt.GainsIn,
+    target: Annotated[str, typer.Option("--target", help=", ".join(STEP_TARGETS))],
+    inputs: Annotated[Path, typer.Option("--inputs", help="Rows 'y r [tau]'.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="One u [V] per line.")],
+    controller: opt.Controller = "delta-mpc",
+    scheme: opt.Scheme = "5.4",
+    plant: PlantCheck = None,
+    Ny: opt.Ny = 20,
+    Nu: opt.Nu = 4,
+    lam: opt.Lam = 1.0,
+    qp_iters: QPIters = DEFAULT_ITERS,
+    qp_restart: QPRestart = DEFAULT_RESTART,
+) -> None:
+    """Run the Python reference of the controller ``codegen`` emits over rows of IN."""
+    if target not in STEP_TARGETS:
+        raise InputError("--target", f"must be one of {', '.join(STEP_TARGETS)}, "
+                         f"got {target!r}")
+    opt.output_file(output, "--output")
+    if output.resolve() == inputs.resolve():
+        raise InputError("--output", "is the --inputs file; write the outputs elsewhere")
+    rows = read_rows(inputs)
+    prog = controller_program(gains, controller, scheme, plant, opt.mpc_settings(Ny, Nu, lam),
+                              qp_iters, qp_restart, nothing="no output written")
+    lines = run_rows(reference(prog, target, qp_iters), prog, rows)
+    write_text(output, "\n".join(lines) + "\n")
+    typer.echo(f"wrote {output} ({len(lines)} steps, {target} reference of {prog.name})")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``step``."""
+    app.command("step")(step)

@@ -1,0 +1,72 @@
+"""The Python twin of generated C: the same program run by the float or fixed evaluator over
+rows of inputs (what ``sbw-design step`` does, and what the C harness prints)."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from codegen.program import Program
+from sbw_design.errors import InputError
+from sbw_design.io import read_input_bytes
+
+__all__ = ["STEP_TARGETS", "read_rows", "reference", "run_rows"]
+
+STEP_TARGETS = ("double", "float", "fixed16", "fixed32")
+
+
+def read_rows(path: Path, flag: str = "--inputs") -> np.ndarray:
+    """Rows "y r [tau]" (rad, rad, N·m; whitespace or comma separated, ``#`` comments) → (N, 3)
+    array with τ = 0 where absent; InputError names the line."""
+    text = read_input_bytes(path, flag, "input file").decode("utf-8", errors="replace")
+    rows = []
+    for i, line in enumerate(text.splitlines(), 1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        parts = [t for t in re.split(r"[\s,]+", s) if t]
+        try:
+            vals = [float(t) for t in parts]
+        except ValueError:
+            raise InputError(flag, f"line {i}: numbers expected, got {s!r}") from None
+        if len(vals) not in (2, 3):
+            raise InputError(flag, f"line {i}: expected 'y r' or 'y r tau', "
+                             f"got {len(vals)} numbers")
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(flag, f"line {i}: non-finite number")
+        rows.append(vals + [0.0] * (3 - len(vals)))
+    if not rows:
+        raise InputError(flag, "no rows")
+    return np.array(rows)
+
+
+def reference(program: Program, target: str, qp_iters: int) -> Any:
+    """The evaluator ``codegen`` targets are checked against: float64 for double/float, the
+    bit-true integer evaluator on the C back end's plan for fixed16/fixed32."""
+    if target not in STEP_TARGETS:
+        raise InputError("--target", f"must be one of {', '.join(STEP_TARGETS)}, "
+                         f"got {target!r}")
+    if target.startswith("fixed"):
+        from codegen.fixed import FixedController
+        from codegen.fixed_c import fixed_c_plan
+
+        return FixedController(fixed_c_plan(program, None, None, f"c-{target}", qp_iters))
+    from codegen.floateval import FloatController
+
+    return FloatController(program)
+
+
+def run_rows(controller: Any, program: Program, rows: np.ndarray) -> list[str]:
+    """One output line (every output entry, ``%.17g``) per input row, from the initial state."""
+    names = program.input_names
+    lines = []
+    for row in rows:
+        vals = dict(zip(("y", "r", "tau"), row, strict=True))
+        u = controller.step(**{n: vals.get(n, 0.0) for n in names})
+        u = u if isinstance(u, tuple) else (u,)
+        lines.append(" ".join(f"{float(v):.17g}" for o in u for v in np.ravel(o)))
+    return lines
