@@ -11,8 +11,9 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from lmi.certificate import delta_radius
 from sbw_design.io import jsonable
-from sbw_design.model.delta import c2delta, check_T, conditioning_report, delta_radius
+from sbw_design.model.delta import c2delta, check_T, conditioning_report
 from sbw_design.model.plant import Plant, load_plant
 
 

@@ -30,7 +30,7 @@ from lmi.exceptions import InfeasibleByConstruction, LMIError
 from lmi.uncertainty import Uncertainty
 from sbw_design.design.gainfile import GainFile, inputs_sha256
 from sbw_design.errors import InputError, SbwError
-from sbw_design.model.delta import c2delta
+from sbw_design.model.delta import c2delta, check_T
 
 THEOREMS = ("5.1", "5.2", "5.3")
 FORMS = ("repaired", "printed")
@@ -83,12 +83,7 @@ def _validate(theorem: str, form: str, T: float, opts: DesignOptions) -> float:
         raise InputError("theorem", f"must be one of {', '.join(THEOREMS)}, got {theorem!r}")
     if form not in FORMS:
         raise InputError("form", f"must be one of {', '.join(FORMS)}, got {form!r}")
-    try:
-        T = float(T)
-    except (TypeError, ValueError) as exc:
-        raise InputError("T", f"not a number: {T!r}") from exc
-    if not (np.isfinite(T) and T > 0):
-        raise InputError("T", f"must be a finite sampling period > 0 s, got {T}")
+    T = check_T(T)
     if opts.solver.lower() not in ("clarabel", "scs"):
         raise InputError("solver", f"must be clarabel or scs, got {opts.solver!r}")
     if opts.decay is not None and not (np.isfinite(opts.decay) and opts.decay >= 0

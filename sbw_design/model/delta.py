@@ -9,6 +9,9 @@ and A_q = I + T A_δ, B_q = T B_δ. Ψ is taken from one block matrix exponentia
 expm([[A, I], [0, 0]]·T) = [[e^{AT}, T Ψ], [0, I]], so A_δ never suffers the (e^{AT} − I)/T
 cancellation as T → 0 (A_δ → A).
 
+δ-stability (every eigenvalue γ of A_δ inside |1 + Tγ| < 1) and its margin have one home,
+:func:`lmi.certificate.delta_radius` / :func:`lmi.certificate.delta_margin`.
+
 Units: T in s; A_δ in 1/s; B_δ, E_δ, Bt_δ in (state unit)/(input unit)/s; C unchanged.
 """
 
@@ -33,21 +36,23 @@ __all__ = [
     "c2delta",
     "delta_to_q",
     "q_to_delta",
-    "delta_radius",
-    "delta_stable",
-    "delta_margin",
     "conditioning_report",
 ]
 
 
-def check_T(T: Any, field: str = "T") -> float:
-    """Validate a sampling period: a finite number > 0 [s]."""
+def check_T(T: Any, field: str = "T", what: str = "sampling period") -> float:
+    """Validate a time in seconds (a sampling period by default): a finite number > 0.
+
+    The one validator of sampling periods and durations; the libraries below take T as given.
+    """
+    if isinstance(T, bool):
+        raise InputError(field, f"must be a number of seconds, got {T!r}")
     try:
         t = float(T)
     except (TypeError, ValueError):
         raise InputError(field, f"must be a number of seconds, got {T!r}") from None
     if not math.isfinite(t) or t <= 0:
-        raise InputError(field, f"must be a finite sampling period > 0 s, got {T!r}")
+        raise InputError(field, f"must be a finite {what} > 0 s, got {T!r}")
     return t
 
 
@@ -134,20 +139,6 @@ def q_to_delta(A_q: np.ndarray, B_q: np.ndarray, T: float) -> tuple[np.ndarray, 
     return (A_q - np.eye(n)) / T, B_q / T
 
 
-def delta_radius(A_delta: np.ndarray, T: float) -> float:
-    """max |1 + T γ| over the eigenvalues γ of A_δ (= spectral radius of I + T A_δ)."""
-    gam = np.linalg.eigvals(np.asarray(A_delta, dtype=float))
-    return float(np.max(np.abs(1.0 + T * gam)))
-
-
-def delta_stable(A_delta: np.ndarray, T: float) -> bool:
-    """δ-stability: every eigenvalue γ of A_δ lies inside the circle |1 + Tγ| < 1."""
-    return delta_radius(A_delta, T) < 1.0
-
-
-def delta_margin(A_delta: np.ndarray, T: float) -> float:
-    """Stability margin 1 − max|1 + Tγ| (> 0 iff δ-stable; dimensionless)."""
-    return 1.0 - delta_radius(A_delta, T)
 
 
 @dataclass(frozen=True)

@@ -92,14 +92,6 @@ class RunResult:
         return bool(np.isfinite(self.fault_estimate).any())
 
 
-def _positive(value: Any, field_name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(field_name, f"must be a number of seconds, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise InputError(field_name, f"must be a finite number > 0 s, got {value!r}")
-    return v
 
 
 def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: float | None = None,
@@ -125,7 +117,7 @@ def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: floa
     if not isinstance(sc, Scenario):
         raise InputError("scenario", f"must be a Scenario or a scenario name, got {scenario!r}")
     Ts = check_T(sc.T if T is None else T)
-    dur = _positive(sc.duration if duration is None else duration, "duration")
+    dur = check_T(sc.duration if duration is None else duration, "duration", "duration")
     N = int(round(dur / Ts))
     if N < 1 or abs(N * Ts - dur) > 1e-9 * max(1.0, dur):
         raise InputError("T", f"{Ts} s does not divide the duration {dur} s into whole samples")

@@ -12,9 +12,6 @@ from sbw_design.errors import InputError
 from sbw_design.model.delta import (
     c2delta,
     conditioning_report,
-    delta_margin,
-    delta_radius,
-    delta_stable,
     delta_to_q,
     q_to_delta,
 )
@@ -94,18 +91,6 @@ def test_conditioning_delta_O1_q_crowds_at_one() -> None:
     assert rows[-1].q_bits > 15 > rows[-1].delta_bits + 10
 
 
-def test_delta_stability_definition() -> None:
-    T = 0.01
-    # eigenvalues γ of A_δ: δ-stable iff |1 + Tγ| < 1, checked against the shift spectral radius
-    for gam, stable in ((-1.0, True), (-199.0, True), (-201.0, False), (0.0, False), (0.5, False)):
-        A = np.array([[gam]])
-        assert delta_stable(A, T) is stable
-        assert math.isclose(delta_radius(A, T), abs(1 + T * gam))
-        assert (delta_margin(A, T) > 0) is stable
-    p = builtin("sbw6")
-    d = c2delta(p, 1e-3)
-    rho_q = np.max(np.abs(np.linalg.eigvals(d.shift().A)))
-    assert math.isclose(delta_radius(d.A, 1e-3), rho_q, rel_tol=1e-9)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.01, math.nan, math.inf, "abc"])
