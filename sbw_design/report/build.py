@@ -24,7 +24,7 @@ from codegen.atomic import staged_directory
 from sbw_design.design.gainfile import jsonable, tool_version
 from sbw_design.report.doc import Check, Code, Figure, Para, Section, Table, to_html, to_markdown
 
-DEFAULT_DIR = Path("reports/thesis-reproduction")
+DEFAULT_DIR = Path("sbw-report")
 SCHEMA = "sbw-design/report/v1"
 
 
@@ -47,6 +47,15 @@ class Context:
         fig.savefig(self.out / name, dpi=110, bbox_inches="tight")
         plt.close(fig)
         return name
+
+
+def is_report(path: Path) -> bool:
+    """True when ``path`` is a directory holding a report this tool wrote (its results.json)."""
+    try:
+        data = json.loads((path / "results.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and str(data.get("schema", "")).startswith("sbw-design/report/")
 
 
 def _fmt(x: float, digits: int = 4) -> str:

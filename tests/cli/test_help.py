@@ -6,8 +6,17 @@ import pytest
 
 from tests.conftest import run_cli
 
+pytestmark = pytest.mark.smoke
+
 COMMANDS = ("reproduce", "mpc-step", "simulate", "synth", "verify", "wordlength", "codegen",
             "step", "plant show", "qp export")
+
+
+def test_every_command_module_is_listed() -> None:
+    from sbw_design.cli.app import app
+
+    names = {c.name for c in app.registered_commands} | {g.name for g in app.registered_groups}
+    assert {c.split()[0] for c in COMMANDS} <= names
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)

@@ -10,6 +10,8 @@ from scipy.linalg import matrix_balance
 from sbw_design.errors import PlantError
 from sbw_design.model.plant import BUILTIN_NAMES, Plant, builtin, load_plant, plant_from_toml
 
+pytestmark = pytest.mark.smoke
+
 
 def test_sbw2_is_thesis_3_10() -> None:
     p = builtin("sbw2")

@@ -18,8 +18,9 @@ import pytest
 
 COMMITTED = Path(__file__).resolve().parents[3] / "reports" / "thesis-reproduction"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None,
-                                reason="chromium not installed (scripts/test installs it)")
+pytestmark = [pytest.mark.smoke,
+              pytest.mark.skipif(CHROMIUM is None,
+                                 reason="chromium not installed (scripts/test installs it)")]
 
 PROBE = """<!doctype html><html><body><pre id="out">pending</pre>
 <iframe id="f" src="index.html" style="width:1200px;height:800px"></iframe>

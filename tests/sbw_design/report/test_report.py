@@ -47,10 +47,19 @@ def test_committed_report_is_current(quick_report) -> None:
         assert c["claim"] in claims, c["claim"]
 
 
-def test_existing_dir_needs_force(tmp_path) -> None:
+def test_existing_dir_that_is_not_a_report_needs_force(tmp_path) -> None:
     out = tmp_path / "r"
     out.mkdir()
-    (out / "keep.txt").write_text("previous report")
+    (out / "keep.txt").write_text("not a report")
     r = run_cli("reproduce", "--quick", "-o", str(out))
     assert r.returncode == 2 and "--force" in r.stderr
-    assert (out / "keep.txt").read_text() == "previous report"
+    assert (out / "keep.txt").read_text() == "not a report"
+
+
+def test_previous_report_is_recognised(tmp_path) -> None:
+    from sbw_design.report.build import is_report
+
+    assert is_report(COMMITTED)
+    assert not is_report(tmp_path)
+    (tmp_path / "results.json").write_text('{"schema": "something else"}')
+    assert not is_report(tmp_path)
