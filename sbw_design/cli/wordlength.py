@@ -19,6 +19,7 @@ from sbw_design.control.assemble import check_fits
 from sbw_design.design.gainfile import read_gainfile
 from sbw_design.errors import InputError
 from sbw_design.io import figure_bytes, jsonable
+from sbw_design.report.render_wordlength import markdown_table, sweep_figure
 from sbw_design.studies.wordlength import (
     DEFAULT_QP_ITERS,
     LAWS,
@@ -28,12 +29,10 @@ from sbw_design.studies.wordlength import (
     SWEEP_BITS,
     StudyConfig,
     check_bits,
-    markdown_table,
     min_bits,
     prepare,
     run_study,
     sweep,
-    sweep_figure,
     thesis_rows,
 )
 

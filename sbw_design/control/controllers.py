@@ -192,6 +192,11 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
             ops.append(Assign("fh", "fh_next", group="observer"))
         return ops
 
+    # where each gain sits in the program (codegen.linearize.read_gains reads them back):
+    # gain = (coefficient of input ``inp`` in the op writing ``out`` − offset) · scale
+    xo, fo, sc = ("xh", "fh_next", 1.0 / T) if operator == "q" else ("dxh", "dfh", 1.0)
+    meta["gain_terms"] = {"L": (xo, "e", sc, 0.0)}
+
     if scheme == "5.3" and controller != "minimax" or controller == "classic-mpc":
         # Theorem 5.1 observer + MPC with fault estimate (§5.3); classic MPC: same without f̂
         p_terms = [(_place(n_p, ix, n), "xh"), (_place(n_p, iu, 1), "u_prev"),
@@ -206,6 +211,8 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
             states.append(State("fh", np.zeros((1, 1))))
             fterm = [(Ed, "fh")]
             frate = [(th, "fh"), (-Gam, "e")]
+            meta["gain_terms"].update(Gamma=(fo, "e", -sc, 0.0),
+                                      theta=(fo, "fh", sc, 1.0 if operator == "q" else 0.0))
         ops = [e_op, Affine("p", tuple(p_terms), group="mpc", label="p = [x̂; u_prev; r; f̂]"),
                QPSolve("u", "p", qp, hold="u_prev"), *observer_ops("u", fterm, frate),
                Assign("u_prev", "u", group="mpc")]
@@ -227,6 +234,7 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
     ops += [Affine("u_raw", ((K, "xn"), (-K, "xh"), (eye1, "un"), (-eye1, "fh")),
                    group="ftc", label="u_f = K(x − x̂_f) + u − f̂ (5-41)")]
     fterm, frate = [(Ed, "fh")], [(Gf, "e")]
+    meta["gain_terms"].update({"K": ("u_raw", "xh", -1.0, 0.0), fgain_name: (fo, "e", sc, 0.0)})
     ops += [Affine("du", ((eye1, "u_raw"), (-eye1, "u_prev")), group="ftc"),
             Clamp("du", "du", -s.du_max, s.du_max, group="ftc", label="|Δu| ≤ Δu_max"),
             Affine("u", ((eye1, "u_prev"), (eye1, "du")), group="ftc"),

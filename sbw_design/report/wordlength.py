@@ -48,13 +48,13 @@ def _delta_beats_q(d: dict[str, Any], q: dict[str, Any]) -> bool:
 
 def section_wordlength(ctx: Any) -> Section:
     """Word-length study: Tables 5-1, 5-2, 5-4 (δ vs q), sweeps, minimum bits, fragility."""
+    from sbw_design.report.render_wordlength import sweep_figure
     from sbw_design.studies.wordlength import (
         StudyConfig,
         min_bits,
         prepare,
         run_study,
         sweep,
-        sweep_figure,
         thesis_rows,
     )
 

@@ -21,30 +21,32 @@ from fxpmath import Fxp
 from codegen.exceptions import FixedPointError
 from codegen.fixed import FixedConfig, QFormat
 from codegen.floateval import FloatController
+from codegen.laws import prediction_matrices
+from codegen.linearize import closed_loop_matrix, controller_jacobian, read_gains
 from codegen.program import Affine, Clamp, Input, Integrate, Program, State
 from lmi.certificate import error_matrix_52
-from sbw_design.control.adapter import ProgramController
+from sbw_design.control.adapter import LoopController, ProgramController
 from sbw_design.control.controllers import build_program
 from sbw_design.errors import InputError
 from sbw_design.io import save_figure
+from sbw_design.report.render_wordlength import sweep_figure
 from sbw_design.sim.closedloop import simulate_loop
 from sbw_design.studies.wordlength import (
-    LoopAdapter,
     StudyConfig,
-    _controller_jacobian,
-    closed_loop_matrix,
-    closed_loop_radius,
+    _radius,
     evaluate,
     fixed_adapter,
     fixed_config,
     min_bits,
     prepare,
-    quantised_gains,
-    sweep_figure,
     thesis_rows,
 )
 
 CFG = StudyConfig(T=0.01, duration=3.0, bits=(8, 12, 16))
+
+
+def _COLS(ctx):  # noqa: N802 - the p entries after x, u_prev, r and their input matrices
+    return {"f_hat": ctx.model.E, "tau_a": ctx.model.Bt}
 
 
 @pytest.fixture(scope="module")
@@ -57,8 +59,8 @@ def test_float_delta_equals_q_and_loop_radius_equal(ctx):
     a, b = ctx.floats["delta"], ctx.floats["q"]
     assert np.max(np.abs(a.delta_f - b.delta_f)) < 1e-9
     assert np.max(np.abs(a.u - b.u)) < 1e-7
-    rd, _ = closed_loop_radius(ctx.programs["delta"], ctx.model)
-    rq, _ = closed_loop_radius(ctx.programs["q"], ctx.model)
+    rd, _ = _radius(ctx.programs["delta"], ctx.model, None)
+    rq, _ = _radius(ctx.programs["q"], ctx.model, None)
     assert rd < 1 and abs(rd - rq) < 1e-9
 
 
@@ -85,7 +87,7 @@ def test_wide_words_equal_float_to_rounding(ctx, W, mode):
         assert r["u_rmse_vs_float"] < 100 * tol
         ref = float(np.sqrt(np.mean(ctx.floats[op].error ** 2)))
         assert abs(r["rmse_tracking"] - ref) < tol
-        rf, _ = closed_loop_radius(ctx.programs[op], ctx.model)
+        rf, _ = _radius(ctx.programs[op], ctx.model, None)
         assert r["stable"] and abs(r["rho"] - rf) < 1e-6
 
 
@@ -104,7 +106,8 @@ def _q15_program() -> Program:
                         Integrate("xh", "dxh", 0.25),
                         Clamp("u", "xh", -0.1, 0.25)),
                    outputs=("u",), T=0.25, operator="delta",
-                   ranges={"e": 0.9, "dxh": 0.9, "u": 0.9})
+                   ranges={"e": 0.9, "dxh": 0.9, "u": 0.9},
+                   meta={"gain_terms": {"L": ("dxh", "e", 1.0, 0.0)}})
 
 
 def test_hand_computed_two_steps_q15_through_the_loop_adapter():
@@ -113,7 +116,7 @@ def test_hand_computed_two_steps_q15_through_the_loop_adapter():
     δx̂: 0.5 in Q(16,15), Fa = 15, product >> 15; T = 0.25 → 8192 in Q(16,15), inc >> 15."""
     ctl, plan = fixed_adapter(_q15_program(), FixedConfig.all_at(16, margin_bits=0,
                                                                   rounding="floor"), {})
-    assert isinstance(ctl, LoopAdapter) and ctl.fault_estimate is None
+    assert isinstance(ctl, LoopController) and ctl.fault_estimate is None
     assert all(plan.formats[s] == QFormat(16, 15) for s in ("y", "xh", "e", "dxh", "u"))
     xh, us = 0, []
     for yv in (0.6, -0.45):
@@ -127,7 +130,7 @@ def test_hand_computed_two_steps_q15_through_the_loop_adapter():
     got = [ctl.step(0.6, 0.0), ctl.step(-0.45, 0.0)]
     assert got == [u / 2**15 for u in us]
     assert ctl.counters["overflows"] == 0
-    assert quantised_gains(_q15_program(), plan)["L"][0, 0] == 0.5  # "e" term of δx̂
+    assert read_gains(_q15_program(), plan)["L"][0, 0] == 0.5  # "e" term of δx̂
 
 
 def test_represented_gains_equal_fxpmath(ctx):
@@ -136,7 +139,7 @@ def test_represented_gains_equal_fxpmath(ctx):
     W = 12
     for op in ("delta", "q"):
         _, plan = fixed_adapter(ctx.programs[op], fixed_config(W), ctx.ranges[op])
-        g = quantised_gains(ctx.programs[op], plan)
+        g = read_gains(ctx.programs[op], plan)
         T = CFG.T
         for name, M, scale in (("L", ctx.design["gains"]["L"], 1.0 if op == "delta" else T),
                                ("G", ctx.design["gains"]["G"], 1.0 if op == "delta" else T),
@@ -150,7 +153,7 @@ def test_represented_gains_equal_fxpmath(ctx):
 
 def test_float_gains_read_back_equal_design(ctx):
     for op in ("delta", "q"):
-        g = quantised_gains(ctx.programs[op], None)
+        g = read_gains(ctx.programs[op], None)
         for k in ("K", "L", "G"):
             d = np.asarray(ctx.design["gains"][k], dtype=float)
             assert np.allclose(g[k].reshape(d.shape), d, rtol=1e-12, atol=0), (op, k)
@@ -162,7 +165,7 @@ def test_linearised_step_equals_float_evaluator_finite_differences(ctx):
     eps = 1e-7
     for op in ("delta", "q"):
         prog = ctx.programs[op]
-        S, U, names = _controller_jacobian(prog, None)
+        S, U, names = controller_jacobian(prog, None)
         ns = sum(s.size for s in prog.states)
         cols = []
         for j in range(S.shape[1]):
@@ -192,7 +195,7 @@ def test_loop_spectrum_is_nominal_mpc_plus_theorem52_error_dynamics(ctx):
     Aerr = error_matrix_52(m.A, m.B, m.C, g["K"], g["L"], g["G"])
     want = np.concatenate([np.linalg.eigvals(nominal),
                            np.linalg.eigvals(np.eye(Aerr.shape[0]) + T * Aerr), [0.0]])
-    got = np.linalg.eigvals(closed_loop_matrix(prog, m))
+    got = np.linalg.eigvals(closed_loop_matrix(prog, q.A, q.B, q.C))
     assert np.allclose(np.sort(np.abs(got)), np.sort(np.abs(want)), atol=1e-7)
 
 
@@ -237,8 +240,8 @@ def test_element_scaling_keeps_W_significant_bits_per_gain(ctx, W):
     value of the float gain (|ĝ − g| ≤ 2^−(W−1)·2^⌊log₂|g|⌋, computed here independently)."""
     conf = fixed_config(W, quantize="all", coef_scaling="element")
     _, plan = fixed_adapter(ctx.programs["delta"], conf, ctx.ranges["delta"])
-    q = quantised_gains(ctx.programs["delta"], plan)
-    f = quantised_gains(ctx.programs["delta"], None)
+    q = read_gains(ctx.programs["delta"], plan)
+    f = read_gains(ctx.programs["delta"], None)
     for name in ("L", "G", "K"):
         g, gq = f[name].ravel(), q[name].ravel()
         for a, b in zip(g, gq, strict=True):
@@ -312,14 +315,13 @@ def test_prediction_law_matrices_and_delta_dynamic_range(ctx):
     so at 16 bits the δ form is not realisable while q is."""
     from mpc_qp.condensed import binomial_matrix
     from mpc_qp.solvers import embedded_matrices
-    from sbw_design.studies.wordlength import prediction_matrices
 
     prog = build_program("delta-mpc", ctx.model, ctx.design["gains"], scheme="5.4",
                          settings=CFG.mpc_settings)
     qp = next(op for op in prog.ops if type(op).__name__ == "QPSolve").qp
     Ku = embedded_matrices(qp, 1).Ku_p
-    Wd, Kd, Ked = prediction_matrices(qp, ctx.model, "delta")
-    Wq, Kq, Keq = prediction_matrices(qp, ctx.model, "q")
+    Wd, Kd, Ked = prediction_matrices(qp, ctx.model.A, ctx.model.C, _COLS(ctx), "delta")
+    Wq, Kq, Keq = prediction_matrices(qp, ctx.model.A, ctx.model.C, _COLS(ctx), "q")
     assert np.allclose(binomial_matrix(qp.Ny, CFG.T) @ Wd, qp.pred.Cc, atol=1e-12)
     for K, W, Ke in ((Kd, Wd, Ked), (Kq, Wq, Keq)):
         assert np.allclose(K @ W + Ke, Ku, rtol=0, atol=1e-12 * np.abs(Ku).max())
