@@ -64,6 +64,8 @@ __all__ = [
     "atskf_step",
     "one_step_disturbance",
     "coulomb_friction_estimate",
+    "KnownTorque",
+    "EffectivenessObserver",
 ]
 
 
@@ -395,3 +397,82 @@ class ATSKF:
     def with_settings(self, **changes: Any) -> ATSKF:
         """A fresh filter with some settings replaced."""
         return ATSKF(self.model, replace(self.settings, **changes), self._x0)
+
+
+@dataclass(frozen=True)
+class KnownTorque:
+    """The filter's known input w = τ_a + τ̂_f [N·m] (our addition; the thesis filter has none).
+
+    ``rate_row`` (1,n) maps x to δ̇_f (C A_c for sbw2, since C B_c = 0); ``torque_gain`` H
+    [N·m/V] turns the effective input F̂u into a torque; ``F_c`` [N·m] (0: no friction term).
+    """
+
+    rate_row: np.ndarray
+    torque_gain: float
+    F_c: float
+    v_stick: float = 1e-3
+
+    @classmethod
+    def from_plant(cls, plant: Any, friction: bool = True, v_stick: float = 1e-3) -> KnownTorque:
+        """From a Plant: rate = C A x, H = −B_t⁺ B, F_c = plant.friction (if ``friction``)."""
+        rate = np.asarray(plant.C, float) @ np.asarray(plant.A, float)
+        H = float(-(np.linalg.pinv(np.asarray(plant.Bt, float)) @ np.asarray(plant.B, float))
+                  [0, 0])
+        Fc = float(getattr(plant, "friction", 0.0)) if friction else 0.0
+        return cls(rate, H, Fc, v_stick)
+
+    def __call__(self, x_hat: np.ndarray, u_eff: float, tau_a: float) -> float:
+        if self.F_c == 0.0:
+            return float(tau_a)
+        rate = float((self.rate_row @ x_hat).item())
+        drive = self.torque_gain * float(u_eff) - float(tau_a)
+        return float(tau_a) + coulomb_friction_estimate(rate, drive, self.F_c, self.v_stick)
+
+
+class EffectivenessObserver:
+    """The estimation front end shared by the Chapter 4 controllers (SISO plant).
+
+    Per sample: :meth:`update` (ATSKF with y(k) and the committed u(k−1), w(k−1)) →
+    :meth:`disturbance` (d̂(k) of (4-8)/(4-62)) → the controller computes u(k) →
+    :meth:`commit` (u(k) and w(k) = τ_a(k) + τ̂_f(k) for the next update).
+    ``known_torque=False`` gives the thesis filter exactly (no τ_a, no friction input).
+    """
+
+    def __init__(self, plant: Any, T: float, settings: ATSKFSettings | None = None, *,
+                 known_torque: bool = True, friction: bool = True, v_stick: float = 1e-3
+                 ) -> None:
+        q = c2delta(plant, T).shift()
+        self.A, self.B, self.C, self.T = q.A, q.B, q.C, q.T
+        self.model = ATSKFModel.create(q.A, q.B, q.C, q.Bt if known_torque else None, q.T)
+        self.filter = ATSKF(self.model, settings)
+        self.torque = KnownTorque.from_plant(plant, friction, v_stick) if known_torque else None
+        self.reset()
+
+    def reset(self) -> None:
+        """Filter prior; no committed input."""
+        self.filter.reset()
+        self.u_prev: float | None = None
+        self.w_prev: float = 0.0
+        self.x_prev: np.ndarray | None = None
+        self.state = self.filter.state
+
+    def update(self, y: float) -> ATSKFState:
+        """ATSKF step with y(k) [rad]; keeps x̂(k−1) for :meth:`disturbance`."""
+        self.x_prev = None if self.u_prev is None else self.state.x_hat.copy()
+        u = None if self.u_prev is None else [self.u_prev]
+        w = [self.w_prev] if (self.torque is not None and u is not None) else None
+        self.state = self.filter.step([y], u, w)
+        return self.state
+
+    def disturbance(self, F_model: float = 1.0) -> np.ndarray:
+        """d̂(k) = x̂(k) − A x̂(k−1) − B F̂ u(k−1) (zero at the first sample)."""
+        if self.x_prev is None or self.u_prev is None:
+            return np.zeros(self.A.shape[0])
+        return one_step_disturbance(self.A, self.B, self.state.x_hat, self.x_prev, self.u_prev,
+                                    F_model)
+
+    def commit(self, u: float, tau_a: float = 0.0) -> None:
+        """Record the applied u(k) [V] and the measured τ_a(k) [N·m]."""
+        self.u_prev = float(u)
+        if self.torque is not None:
+            self.w_prev = self.torque(self.state.x_hat, float(self.state.F_hat[0]) * u, tau_a)
