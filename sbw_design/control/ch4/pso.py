@@ -71,9 +71,8 @@ class SwarmSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
                 raise InputError(name, f"must be an integer >= 1, got {v!r}")
-        if self.particles < 4:
-            raise InputError("particles", f"need at least 4 (DE needs 3 others), got "
-                                          f"{self.particles}")
+        if self.particles < 2:
+            raise InputError("particles", f"need at least 2, got {self.particles}")
         if self.chaos not in ("scalar", "coordinate"):
             raise InputError("chaos", f"must be 'scalar' or 'coordinate', got {self.chaos!r}")
         if not 0 <= self.w_min <= self.w_max:
@@ -281,6 +280,9 @@ def differential_evolution(f: Objective, lo: Any, hi: Any, rng: np.random.Genera
                            s: SwarmSettings | None = None, x0: Any = None) -> SwarmResult:
     """DE/rand/1/bin: trial = x_r1 + F (x_r2 − x_r3), binomial crossover CR, greedy selection."""
     s = s or SwarmSettings()
+    if s.particles < 4:
+        raise InputError("particles", f"DE/rand/1 needs at least 4 individuals, got "
+                                      f"{s.particles}")
     lo_, hi_ = _box(lo, hi)
     sw = _init(f, lo_, hi_, rng, s, x0)
     P, D = sw.x.shape

@@ -87,7 +87,7 @@ def test_chaos_per_coordinate_option():
     assert res.f - quad(OPT)[0] < 1e-4
 
 
-@pytest.mark.parametrize("kw", [dict(particles=3), dict(iterations=0), dict(chaos="x"),
+@pytest.mark.parametrize("kw", [dict(particles=1), dict(iterations=0), dict(chaos="x"),
                                 dict(w_min=0.9, w_max=0.5)])
 def test_bad_settings(kw):
     with pytest.raises(InputError):
@@ -95,6 +95,10 @@ def test_bad_settings(kw):
 
 
 def test_bad_calls():
+    with pytest.raises(InputError):
+        minimize("de", quad, LO, HI, np.random.default_rng(0), SwarmSettings(particles=3))
+    res = minimize("cpso", quad, LO, HI, np.random.default_rng(0), SwarmSettings(particles=2))
+    assert res.evaluations == 2 * 41  # Table 4-6 runs 2 particles
     with pytest.raises(InputError):
         minimize("epso", quad, LO, HI, np.random.default_rng(0))
     with pytest.raises(InputError):
