@@ -31,9 +31,10 @@ covariance only (never of y), so the filter is exactly the augmented Kalman filt
 noise Q_γ,f(k) + Q_γ (the σ and P̄ terms above are what makes it exact: Hsieh & Chen's optimal
 two-stage form; Friedland's filter without them is exact only for Q_γ ≡ 0).
 
-Hypothesis test (4-43)…(4-45), with the numerator index read as j (erratum E4-09) and the
-weighting generalised to vectors: h(k) = (1/L) Σ_{j=k−L+1..k} γ̂(j|j)ᵀ P_γ(j|j)⁻¹ γ̂(j|j);
-alarm when h ≥ ε, latched once raised (``latch``).
+Hypothesis test (4-43)…(4-45), one statistic per input ("if the ith control input has a
+significant reduction"), the numerator index read as j (erratum E4-09):
+h_i(k) = (1/L) Σ_{j=k−L+1..k} γ̂_i(j|j)² / P_γ,ii(j|j); input i alarms when h_i ≥ ε, and the
+alarm is latched once raised (``latch``).
 
 Units: as the model (sbw2: x = [δ̇_f rad/s, δ_f rad], u in V, y in rad); γ dimensionless.
 """
@@ -185,7 +186,8 @@ class ATSKFState:
     x_bar (n,), P_bar (n,n): bias-free estimate; sigma (n,m): coupling σ(k|k); gamma (m,),
     P_gamma (m,m): effectiveness bias γ̂(k|k) and its covariance; x_hat (n,), P_x (n,n): the
     compensated estimate (4-27); residual r̃ (p,); forgetting ς (m,) of the last prediction;
-    stats: the last ≤ L values γ̂ᵀP_γ⁻¹γ̂; h: the windowed statistic; alarm, alarm_k.
+    stats: the last ≤ L vectors γ̂_i²/P_γ,ii; h (m,): the windowed statistics (4-43);
+    alarms (m,): per-input decisions (4-45); alarm: any input; alarm_k: its first sample.
     """
 
     k: int
@@ -198,8 +200,9 @@ class ATSKFState:
     P_x: np.ndarray
     residual: np.ndarray
     forgetting: np.ndarray
-    stats: tuple[float, ...] = ()
-    h: float = 0.0
+    stats: tuple[np.ndarray, ...] = ()
+    h: np.ndarray = field(default_factory=lambda: np.zeros(1))
+    alarms: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=bool))
     alarm: bool = False
     alarm_k: int | None = None
 
@@ -259,7 +262,8 @@ def initial_state(model: ATSKFModel, s: ATSKFSettings, x0: Any = None) -> ATSKFS
     g = mats["gamma0"]
     return ATSKFState(k=-1, x_bar=x, P_bar=mats["P_x0"], sigma=np.zeros((n, m)), gamma=g,
                       P_gamma=mats["P_gamma0"], x_hat=x.copy(), P_x=mats["P_x0"].copy(),
-                      residual=np.zeros(p), forgetting=np.ones(m))
+                      residual=np.zeros(p), forgetting=np.ones(m), h=np.zeros(m),
+                      alarms=np.zeros(m, dtype=bool))
 
 
 def atskf_predict(model: ATSKFModel, s: ATSKFSettings, st: ATSKFState, u: Any,
@@ -292,18 +296,15 @@ def _prior_of(st: ATSKFState) -> ATSKFPrior:
 
 def _hypothesis(s: ATSKFSettings, st: ATSKFState, gamma: np.ndarray, P_gamma: np.ndarray,
                 k: int) -> dict[str, Any]:
-    """Windowed weighted sum-squared bias (4-43)…(4-45) and the latched alarm."""
-    stat = float(gamma @ np.linalg.solve(P_gamma, gamma)) if s.estimate_bias else 0.0
+    """Windowed weighted sum-squared bias per input (4-43)…(4-45) and the latched alarms."""
+    m = gamma.shape[0]
+    stat = gamma**2 / np.diag(P_gamma) if s.estimate_bias else np.zeros(m)
     stats = (*st.stats, stat)[-s.window:]
-    h = sum(stats) / s.window
-    latched = st.alarm and s.latch
-    raised = h >= s.threshold
-    if latched or (raised and st.alarm):
-        alarm_k = st.alarm_k
-    else:
-        alarm_k = k if raised else None
-    alarm = latched or raised
-    return {"stats": stats, "h": h, "alarm": alarm, "alarm_k": alarm_k}
+    h = np.sum(stats, axis=0) / s.window
+    alarms = (h >= s.threshold) | (st.alarms & s.latch)
+    alarm = bool(alarms.any())
+    alarm_k = (st.alarm_k if st.alarm else k) if alarm else None
+    return {"stats": stats, "h": h, "alarms": alarms, "alarm": alarm, "alarm_k": alarm_k}
 
 
 def atskf_update(model: ATSKFModel, s: ATSKFSettings, pr: ATSKFPrior, y: Any) -> ATSKFState:

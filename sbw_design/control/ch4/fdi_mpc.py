@@ -161,7 +161,7 @@ class FDIMPC:
             self.fault_estimate = float(st.gamma[0]) * self.u_prev
         self.log.gamma.append(float(st.gamma[0]))
         self.log.F_model.append(F_model)
-        self.log.h.append(st.h)
+        self.log.h.append(float(st.h[0]))
         self.log.alarm.append(st.alarm)
         return self.u_prev
 

@@ -119,6 +119,8 @@ def test_equals_augmented_filter_vector_gamma():
     aug = _augmented_kf(model, s, us, ws, ys, lambda Pg: bias_prediction(Pg, s, Qc)[2])
     assert _max_rel_gap(two, aug, 3) < 1e-8
     assert abs(two[-1].gamma[0] + 0.3) < 0.05 and abs(two[-1].gamma[1]) < 0.05
+    assert list(two[-1].alarms) == [True, False]  # (4-45): the ith input is isolated
+    assert not two[149].alarm
 
 
 def test_equals_augmented_filter_random_walk_bias_without_forgetting():
@@ -228,7 +230,7 @@ def test_bias_stage_off_is_the_plain_kalman_filter():
     for st_, (z, P) in zip(two, aug, strict=True):
         np.testing.assert_allclose(st_.x_hat, z[:2], rtol=1e-9, atol=1e-14)
         np.testing.assert_allclose(st_.P_x, P[:2, :2], rtol=1e-9, atol=1e-20)
-        assert st_.gamma[0] == 0.0 and st_.h == 0.0
+        assert st_.gamma[0] == 0.0 and st_.h[0] == 0.0
 
 
 def test_one_step_disturbance_is_exact_for_a_constant_disturbance():
