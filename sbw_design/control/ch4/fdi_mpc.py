@@ -36,7 +36,7 @@ _TH = thesis_settings("4.3")  # printed limits of §4.3.4.1 (u, Δu, δ_f)
 
 #: The ATSKF tuning used by the Chapter 4 controllers (our assumption; the thesis gives none):
 #: noise levels for the noise-free sbw2 simulation at T = 0.01 s, window L = 20 samples
-#: (0.2 s) and threshold ε = 5 (see docs/chapter4.md §ATSKF tuning).
+#: (0.2 s) and threshold ε = 5 (docs/chapter4.md §6).
 DEFAULT_FILTER = ATSKFSettings(Q_x=(1e-6, 1e-9), R=1e-8, P_x0=1e-6, P_gamma0=0.01,
                                alpha_min=1e-3, alpha_max=0.05, window=20, threshold=5.0)
 
