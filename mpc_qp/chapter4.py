@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,8 @@ def _horizons(Np: int, Nc: int) -> tuple[int, int]:
     return int(Np), int(Nc)
 
 
-def prediction_matrices(A, B, C, Np: int = 20, Nc: int = 4) -> Chapter4Prediction:
+def prediction_matrices(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4
+                        ) -> Chapter4Prediction:
     """W, G, G̃, Γ, Q, Q_hold and D of (4-28)…(4-41) for x⁺ = A x + B u + d, y = C x."""
     A, B, C = _siso(A, B, C)
     Np, Nc = _horizons(Np, Nc)
@@ -132,7 +134,7 @@ def prediction_matrices(A, B, C, Np: int = 20, Nc: int = 4) -> Chapter4Predictio
                               Np=Np, Nc=Nc)
 
 
-def predict_outputs(pred: Chapter4Prediction, x, u_u, d_hat) -> np.ndarray:
+def predict_outputs(pred: Chapter4Prediction, x: Any, u_u: Any, d_hat: Any) -> np.ndarray:
     """y(k+1 … k+Np) = W x + G̃ u_u + Q d̂ (4-28); ``d_hat`` (n,) held, or (Np, n) per step."""
     x = np.asarray(x, dtype=float).reshape(-1)
     u = np.asarray(u_u, dtype=float).reshape(-1)
@@ -148,8 +150,9 @@ def _layout(n: int, nr: int) -> tuple[tuple[str, int, int], ...]:
             ("r", 2 * n + 1, 2 * n + 1 + nr))
 
 
-def _constraint_rows(pred: Chapter4Prediction, Cy: np.ndarray, Ee: np.ndarray, bounds,
-                     y_max: float | None):
+def _constraint_rows(pred: Chapter4Prediction, Cy: np.ndarray, Ee: np.ndarray,
+                     bounds: tuple[float, float, float, float], y_max: float | None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[str, ...]]:
     """Rows of A_U U ≤ b0 + S_U p in the sample basis U = u_u, with their labels."""
     u_min, u_max, du_min, du_max = bounds
     Nc, Np, D = pred.Nc, pred.Np, pred.D
@@ -172,16 +175,17 @@ def _constraint_rows(pred: Chapter4Prediction, Cy: np.ndarray, Ee: np.ndarray, b
     return np.vstack(A_rows), np.vstack(b_rows), np.vstack(S_rows), tuple(labels)
 
 
-def _limits(u_max: float, du_max: float, u_min: float | None, du_min: float | None):
+def _limits(u_max: float, du_max: float, u_min: float | None, du_min: float | None
+            ) -> tuple[float, float, float, float]:
     u_min = -u_max if u_min is None else u_min
     du_min = -du_max if du_min is None else du_min
     vals = (u_min, u_max, du_min, du_max)
     if not all(np.isfinite(v) for v in vals) or not (u_min < u_max and du_min < du_max):
         raise QPParameterError(f"need finite u_min < u_max and du_min < du_max, got {vals}")
-    return tuple(float(v) for v in vals)
+    return float(u_min), float(u_max), float(du_min), float(du_max)
 
 
-def chapter4_mpc(A, B, C, Np: int = 20, Nc: int = 4, *, lam: float = 1.0,
+def chapter4_mpc(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4, *, lam: float = 1.0,
                  u_max: float = 5.0, du_max: float = 0.2, u_min: float | None = None,
                  du_min: float | None = None, y_max: float | None = None,
                  basis: str = "samples", reference: str = "constant",
@@ -236,7 +240,7 @@ def chapter4_mpc(A, B, C, Np: int = 20, Nc: int = 4, *, lam: float = 1.0,
         output_weight="samples", uses_fault=False, pred=None)
 
 
-def pack_p4(qp: CondensedQP, x, u_prev: float, d_hat, r) -> np.ndarray:
+def pack_p4(qp: CondensedQP, x: Any, u_prev: float, d_hat: Any, r: Any) -> np.ndarray:
     """p = [x̂; u_prev; d̂; r] for a :func:`chapter4_mpc` QP; ``r`` scalar or (Np,) preview."""
     n = qp.slice_of("x").stop
     nr = qp.slice_of("r").stop - qp.slice_of("r").start
@@ -282,12 +286,12 @@ def thesis_all_active_matrix(qp: CondensedQP) -> np.ndarray:
     return MD @ np.linalg.solve(qp.H, MD.T)
 
 
-def unconstrained_solution(qp: CondensedQP, p) -> np.ndarray:
+def unconstrained_solution(qp: CondensedQP, p: Any) -> np.ndarray:
     """z* = −𝓗⁻¹ g(p), g = F p: the minimiser without constraints, (nz, 1)."""
     return -np.linalg.solve(qp.H, qp.q(p))
 
 
-def active_set_solution(qp: CondensedQP, p, active: Sequence[int]
+def active_set_solution(qp: CondensedQP, p: Any, active: Sequence[int]
                         ) -> tuple[np.ndarray, np.ndarray]:
     """The corrected Lagrange closed form (4-42) on the rows ``active`` of A_in z ≤ b(p).
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -187,7 +188,8 @@ def smpc_qp(pred: SMPCPrediction, lam: float = 1.0, up_max: float = 2.5,
         u_min=-up_max, u_max=up_max, du_min=-dup_max, du_max=dup_max, uses_fault=False)
 
 
-def penalty_objective(qp: CondensedQP, p: np.ndarray, delta: float = 1e6):
+def penalty_objective(qp: CondensedQP, p: np.ndarray, delta: float = 1e6
+                      ) -> Callable[[np.ndarray], np.ndarray]:
     """Vectorised J̃(Z) of (4-93), sign fixed: J(z) + δ Σ max(0, A_in z − b(p)), Z (P, nz).
 
     The Δu_p rows are inside the search box, so only the u_p rows can be violated.
