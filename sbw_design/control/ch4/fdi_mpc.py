@@ -87,7 +87,7 @@ def conventional_settings(s: FDIMPCSettings | None = None) -> FDIMPCSettings:
 
 @dataclass
 class _Log:
-    """Per-sample records of one run (lists of floats; alarm_k the sample of the alarm)."""
+    """Per-sample records of one run: γ̂, the F̂ used by the model, h(k) of input 0, alarm."""
 
     gamma: list[float] = field(default_factory=list)
     F_model: list[float] = field(default_factory=list)
