@@ -46,12 +46,14 @@ import numpy as np
 
 from .condensed import CondensedQP
 from .exceptions import QPParameterError
+from .settings import MPCSettings
 
 __all__ = [
     "Chapter4Prediction",
     "prediction_matrices",
     "predict_outputs",
     "chapter4_mpc",
+    "THESIS_SETTINGS",
     "pack_p4",
     "thesis_constraints",
     "thesis_all_active_matrix",
@@ -100,12 +102,9 @@ def _siso(A: np.ndarray, B: np.ndarray, C: np.ndarray
 
 
 def _horizons(Np: int, Nc: int) -> tuple[int, int]:
-    for name, v in (("Np", Np), ("Nc", Nc)):
-        if isinstance(v, bool) or int(v) != v or v < 1:
-            raise QPParameterError(f"{name} must be an integer >= 1, got {v!r}")
-    if Nc > Np:
-        raise QPParameterError(f"need Nc <= Np, got Np={Np}, Nc={Nc}")
-    return int(Np), int(Nc)
+    """(Np, Nc) validated as the settings they are: Ny = Np, Nu + 1 = Nc free moves."""
+    s = MPCSettings(Ny=Np, Nu=Nc - 1)
+    return s.Ny, s.Nu + 1
 
 
 def prediction_matrices(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4
@@ -175,26 +174,20 @@ def _constraint_rows(pred: Chapter4Prediction, Cy: np.ndarray, Ee: np.ndarray,
     return np.vstack(A_rows), np.vstack(b_rows), np.vstack(S_rows), tuple(labels)
 
 
-def _limits(u_max: float, du_max: float, u_min: float | None, du_min: float | None
-            ) -> tuple[float, float, float, float]:
-    u_min = -u_max if u_min is None else u_min
-    du_min = -du_max if du_min is None else du_min
-    vals = (u_min, u_max, du_min, du_max)
-    if not all(np.isfinite(v) for v in vals) or not (u_min < u_max and du_min < du_max):
-        raise QPParameterError(f"need finite u_min < u_max and du_min < du_max, got {vals}")
-    return float(u_min), float(u_max), float(du_min), float(du_max)
 
 
-def chapter4_mpc(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4, *, lam: float = 1.0,
-                 u_max: float = 5.0, du_max: float = 0.2, u_min: float | None = None,
-                 du_min: float | None = None, y_max: float | None = None,
+#: §4.3.4.1: Np = 20, Nc = 4 (Nu = 3), λ = 1, |u| ≤ 5 V, |Δu| ≤ 0.2 V per sample
+THESIS_SETTINGS = MPCSettings(Ny=20, Nu=3, lam=1.0, u_max=5.0, du_max=0.2)
+
+
+def chapter4_mpc(A: Any, B: Any, C: Any, settings: MPCSettings = THESIS_SETTINGS, *,
                  basis: str = "samples", reference: str = "constant",
                  T: float = float("nan")) -> CondensedQP:
     """The Chapter 4 MPC (4-28)…(4-41) as a CondensedQP (objective value = J of (4-34)).
 
     ``A`` (n,n), ``B`` (n,1), ``C`` (1,n): the ZOH shift model at period T [s] (T only recorded);
-    pass B·(1 + γ̂) for the reconfigured model (4-46)/(4-48).  Limits in the input's units
-    (§4.3.4.1: |u| ≤ 5 V, |Δu| ≤ 0.2 V per sample); ``y_max`` [output units] optional.
+    pass B·(1 + γ̂) for the reconfigured model (4-46)/(4-48).  ``settings``: Ny = Np, Nu + 1 =
+    Nc free moves, λ, limits in the input's units, optional ``y_max`` [output units].
     ``reference``: "constant" (r held over the horizon, one p entry) or "preview"
     (r(k+1…k+Np), Np entries).  ``basis``: "samples" (z = u_u) or "increments" (z = Δu).
     """
@@ -202,9 +195,8 @@ def chapter4_mpc(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4, *, lam: floa
         raise QPParameterError(f"basis must be one of {BASES}, got {basis!r}")
     if reference not in REFERENCES:
         raise QPParameterError(f"reference must be one of {REFERENCES}, got {reference!r}")
-    if not (np.isfinite(lam) and lam >= 0):
-        raise QPParameterError(f"lam must be finite and >= 0, got {lam}")
-    pred = prediction_matrices(A, B, C, Np, Nc)
+    lam = settings.lam
+    pred = prediction_matrices(A, B, C, settings.Ny, settings.Nu + 1)
     n = pred.W.shape[1]
     Np, Nc = pred.Np, pred.Nc
     nr = 1 if reference == "constant" else Np
@@ -221,8 +213,8 @@ def chapter4_mpc(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4, *, lam: floa
     HU = 2.0 * (Gt.T @ Gt + lam * D.T @ D)
     FU = 2.0 * (Gt.T @ Cc + lam * D.T @ Ee)
     Y0 = 2.0 * (Cc.T @ Cc + lam * Ee.T @ Ee)
-    bounds = _limits(u_max, du_max, u_min, du_min)
-    AU, b0, SU, labels = _constraint_rows(pred, Cy, Ee, bounds, y_max)
+    bounds = (settings.u_min, settings.u_max, settings.du_min, settings.du_max)
+    AU, b0, SU, labels = _constraint_rows(pred, Cy, Ee, bounds, settings.y_max)
     Mp = np.zeros((Nc, npar))
     if basis == "samples":
         Mz = np.eye(Nc)
@@ -235,9 +227,8 @@ def chapter4_mpc(A: Any, B: Any, C: Any, Np: int = 20, Nc: int = 4, *, lam: floa
         H=0.5 * (H + H.T), F=Mz.T @ (FU + HU @ Mp), Y=0.5 * (Y + Y.T), A_in=AU @ Mz, b0=b0,
         S=SU - AU @ Mp, u_z=Mz[:1].copy(), u_p=Mp[:1].copy(), U_z=Mz, U_p=Mp,
         dU_z=D @ Mz, dU_p=D @ Mp + Ee, p_layout=lay, row_labels=labels, operator="q-ch4",
-        basis=basis, T=float(T), Ny=Np, Nu=Nc - 1, lam=float(lam), u_min=bounds[0],
-        u_max=bounds[1], du_min=bounds[2], du_max=bounds[3], y_max=y_max,
-        output_weight="samples", uses_fault=False, pred=None)
+        basis=basis, T=float(T), settings=settings, output_weight="samples", uses_fault=False,
+        pred=None)
 
 
 def pack_p4(qp: CondensedQP, x: Any, u_prev: float, d_hat: Any, r: Any) -> np.ndarray:

@@ -46,7 +46,7 @@ class MPCSettings:
     """Horizons, weight and limits of the condensed MPC.
 
     Ny: prediction horizon (samples, 2 … :data:`MAX_HORIZON`); Nu: control horizon, Nu + 1 free
-    input samples, held after t_{k+Nu} (1 ≤ Nu ≤ Ny − 1); lam: weight λ ≥ 0 on Δu² (5-26);
+    input samples, held after t_{k+Nu} (0 ≤ Nu ≤ Ny − 1); lam: weight λ ≥ 0 on Δu² (5-26);
     u_max, du_max > 0: limits on |u| and |Δu| per sample (input units); u_min, du_min: lower
     limits (None: the negatives); y_max: optional |y| limit on the predicted outputs (None: no
     output constraint; the thesis QP has none).
@@ -64,7 +64,7 @@ class MPCSettings:
     def __post_init__(self) -> None:
         ny = _integer(self.Ny, "Ny", 2, MAX_HORIZON)
         object.__setattr__(self, "Ny", ny)
-        object.__setattr__(self, "Nu", _integer(self.Nu, "Nu", 1, ny - 1))
+        object.__setattr__(self, "Nu", _integer(self.Nu, "Nu", 0, ny - 1))
         object.__setattr__(self, "lam", _real(self.lam, "lam", positive=False))
         for name in ("u_max", "du_max"):
             object.__setattr__(self, name, _real(getattr(self, name), name, positive=True))

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 from mpc_qp.chapter4 import (
+    THESIS_SETTINGS,
     active_set_solution,
     chapter4_mpc,
     pack_p4,
@@ -18,6 +21,7 @@ from mpc_qp.chapter4 import (
 )
 from mpc_qp.condensed import q_mpc
 from mpc_qp.exceptions import QPParameterError
+from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import embedded_matrices, solve
 
 
@@ -77,7 +81,8 @@ def test_cost_equals_simulated_objective(basis, reference):
     rng = np.random.default_rng(7)
     A, B, C = _random_model(rng)
     Np, Nc, lam = 15, 4, 0.7
-    qp = chapter4_mpc(A, B, C, Np, Nc, lam=lam, basis=basis, reference=reference)
+    qp = chapter4_mpc(A, B, C, MPCSettings(Ny=Np, Nu=Nc - 1, lam=lam), basis=basis,
+                      reference=reference)
     x0, d, u_prev = rng.normal(size=3), rng.normal(size=3), 0.3
     r = rng.normal() if reference == "constant" else rng.normal(size=Np)
     p = pack_p4(qp, x0, u_prev, d, r)
@@ -95,7 +100,7 @@ def test_cost_equals_simulated_objective(basis, reference):
 def test_constraint_rows_match_thesis_form_and_box_limits():
     rng = np.random.default_rng(3)
     A, B, C = _sbw2()
-    qp = chapter4_mpc(A, B, C, 20, 4, u_max=5.0, du_max=0.2)
+    qp = chapter4_mpc(A, B, C, THESIS_SETTINGS)
     p = pack_p4(qp, [0.1, 0.02], 4.9, [0.0, 0.0], 0.05)
     M, gam = thesis_constraints(4, 4.9, -5.0, 5.0, -0.2, 0.2)
     for _ in range(200):
@@ -110,8 +115,8 @@ def test_constraint_rows_match_thesis_form_and_box_limits():
 def test_same_problem_as_q_mpc_without_disturbance():
     """With d̂ = 0 and r constant the Chapter 4 QP is the project's q-MPC (Ny = Np, Nu = Nc−1)."""
     A, B, C = _sbw2()
-    ours = chapter4_mpc(A, B, C, 20, 4, basis="increments", u_max=2.5)
-    ref = q_mpc(A, B, C, B, 20, 3, basis="increments", u_max=2.5)
+    ours = chapter4_mpc(A, B, C, MPCSettings(Ny=20, Nu=3), basis="increments")
+    ref = q_mpc(A, B, C, B, MPCSettings(Ny=20, Nu=3), basis="increments")
     np.testing.assert_allclose(ours.H, ref.H, rtol=1e-12)
     np.testing.assert_allclose(ours.F[:, :3], ref.F[:, :3], rtol=1e-12, atol=1e-12)  # x, u_prev
     np.testing.assert_allclose(ours.F[:, 5], ref.F[:, 3], rtol=1e-12)  # r
@@ -121,7 +126,7 @@ def test_same_problem_as_q_mpc_without_disturbance():
 @pytest.mark.parametrize("solver", ["clarabel", "daqp", "osqp"])
 def test_unconstrained_solution_when_no_constraint_binds(solver):
     A, B, C = _sbw2()
-    qp = chapter4_mpc(A, B, C, 20, 4)
+    qp = chapter4_mpc(A, B, C, THESIS_SETTINGS)
     p = pack_p4(qp, [0.0, 0.0], 0.0, [0.0, 0.0], 0.002)
     z0 = unconstrained_solution(qp, p)
     assert qp.violation(z0, p) < 0
@@ -131,7 +136,7 @@ def test_unconstrained_solution_when_no_constraint_binds(solver):
 
 def test_constrained_solution_respects_limits_and_active_set_closed_form():
     A, B, C = _sbw2()
-    qp = chapter4_mpc(A, B, C, 20, 4, u_max=5.0, du_max=0.2)
+    qp = chapter4_mpc(A, B, C, THESIS_SETTINGS)
     p = pack_p4(qp, [0.0, 0.0], 4.9, [0.0, 0.0], 0.5)  # large step: Δu and u limits bind
     sol = solve(qp, p, "clarabel", tol=1e-11)
     assert np.all(np.abs(sol.u_sequence) <= 5.0 + 1e-7)
@@ -148,7 +153,7 @@ def test_constrained_solution_respects_limits_and_active_set_closed_form():
 def test_thesis_closed_form_matrix_is_singular():
     """(4-42) inverts M D 𝓗⁻¹ (MD)ᵀ with all 4Nc rows: its rank is Nc (erratum E4-04)."""
     A, B, C = _sbw2()
-    qp = chapter4_mpc(A, B, C, 20, 4)
+    qp = chapter4_mpc(A, B, C, THESIS_SETTINGS)
     K = thesis_all_active_matrix(qp)
     assert K.shape == (16, 16)
     assert np.linalg.matrix_rank(K) == 4
@@ -165,7 +170,7 @@ def test_reconfigured_model_scales_the_input_columns():
 
 def test_output_rows_bound_the_prediction():
     A, B, C = _sbw2()
-    qp = chapter4_mpc(A, B, C, 20, 4, u_max=5.0, du_max=0.2, y_max=0.05)
+    qp = chapter4_mpc(A, B, C, replace(THESIS_SETTINGS, y_max=0.05))
     assert len(qp.row_labels) == 16 + 40 and qp.row_labels[-1] == "y_min[20]"
     p = pack_p4(qp, [0.0, 0.04], 0.0, [0.0, 0.0], 0.3)
     sol = solve(qp, p, "clarabel")
@@ -176,7 +181,7 @@ def test_output_rows_bound_the_prediction():
 
 def test_embedded_method_runs_on_the_chapter4_qp():
     A, B, C = _sbw2()
-    qp = chapter4_mpc(A, B, C, 20, 4, basis="increments")
+    qp = chapter4_mpc(A, B, C, THESIS_SETTINGS, basis="increments")
     data = embedded_matrices(qp, iters=200)
     p = pack_p4(qp, [0.0, 0.0], 0.0, [0.0, 0.0], 0.2)
     ref = solve(qp, p, "clarabel")
@@ -184,12 +189,18 @@ def test_embedded_method_runs_on_the_chapter4_qp():
     assert emb.u == pytest.approx(ref.u, abs=1e-4)
 
 
-@pytest.mark.parametrize("kw", [dict(Np=3, Nc=4), dict(Np=0), dict(basis="raw"),
-                                dict(reference="ramp"), dict(u_max=-1.0), dict(lam=-1.0)])
-def test_bad_arguments_raise(kw):
+@pytest.mark.parametrize("make", [
+    lambda A, B, C: chapter4_mpc(A, B, C, MPCSettings(Ny=3, Nu=3)),
+    lambda A, B, C: chapter4_mpc(A, B, C, MPCSettings(Ny=0)),
+    lambda A, B, C: chapter4_mpc(A, B, C, basis="raw"),
+    lambda A, B, C: chapter4_mpc(A, B, C, reference="ramp"),
+    lambda A, B, C: chapter4_mpc(A, B, C, MPCSettings(u_max=-1.0)),
+    lambda A, B, C: chapter4_mpc(A, B, C, MPCSettings(lam=-1.0)),
+    lambda A, B, C: prediction_matrices(A, B, C, 3, 4)])
+def test_bad_arguments_raise(make):
     A, B, C = _sbw2()
     with pytest.raises(QPParameterError):
-        chapter4_mpc(A, B, C, **kw)
+        make(A, B, C)
 
 
 def test_mimo_and_bad_p_rejected():

@@ -48,8 +48,8 @@ from typing import Any
 
 import numpy as np
 
-from sbw_design.delta import c2delta
 from sbw_design.errors import InputError
+from sbw_design.model.delta import c2delta
 
 __all__ = [
     "ATSKFModel",

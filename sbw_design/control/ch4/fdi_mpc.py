@@ -1,6 +1,6 @@
 """FDI-based reconfigurable constrained MPC (thesis §4.3.2…§4.3.4, (4-28)…(4-50)).
 
-Per sample t_k (closed-loop protocol of :mod:`sbw_design.closedloop`)::
+Per sample t_k (closed-loop protocol of :mod:`sbw_design.sim.closedloop`)::
 
     ATSKF update with y(k), u(k−1), τ_a(k−1)           → x̂(k|k), γ̂(k|k), h(k), alarm
     F̂ = clip(1 + γ̂, F_min, 1) once the alarm is raised, else 1        (§4.3.3, (4-46)/(4-47))
@@ -25,10 +25,11 @@ import numpy as np
 from mpc_qp.chapter4 import chapter4_mpc, pack_p4
 from mpc_qp.condensed import CondensedQP
 from mpc_qp.exceptions import QPError
+from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import solve
 from sbw_design.control.ch4.atskf import ATSKFSettings, EffectivenessObserver
 from sbw_design.errors import InputError
-from sbw_design.thesis_data import settings as thesis_settings
+from sbw_design.thesis.tables import settings as thesis_settings
 
 __all__ = ["FDIMPCSettings", "FDIMPC", "conventional_settings", "DEFAULT_FILTER"]
 
@@ -45,8 +46,9 @@ DEFAULT_FILTER = ATSKFSettings(Q_x=(1e-6, 1e-9), R=1e-8, P_x0=1e-6, P_gamma0=0.0
 class FDIMPCSettings:
     """Settings of the §4.3 controller (T, Np, Nc, λ are not printed: Chapter 5's values).
 
-    ``u_max``/``du_max`` [V] from §4.3.4.1; ``y_max`` [rad] optional output rows (the printed
-    |δ_f| ≤ 45° limit is in the thesis text, not in its M); ``reconfigure`` switches the FDI
+    ``mpc``: Np = Ny = 20, Nc = Nu + 1 = 4, λ = 1, ``u_max``/``du_max`` [V] from §4.3.4.1
+    (``y_max`` [rad] optional output rows: the printed |δ_f| ≤ 45° limit is in the thesis
+    text, not in its M); ``reconfigure`` switches the FDI
     on; ``gate_on_alarm`` reconfigures only after the hypothesis test alarms (§4.3.3; False:
     from the first sample); ``F_min`` lower clip of F̂ in the model (γ ∈ [−1, 0]);
     ``known_torque`` feeds the measured τ_a to the filter and, with ``friction_model``, the
@@ -54,12 +56,8 @@ class FDIMPCSettings:
     ``v_stick`` [rad/s]); ``solver`` a mpc_qp solver name.
     """
 
-    Np: int = 20
-    Nc: int = 4
-    lam: float = 1.0
-    u_max: float = float(_TH.u_max or 5.0)
-    du_max: float = float(_TH.du_max or 0.2)
-    y_max: float | None = None
+    mpc: MPCSettings = MPCSettings(Ny=20, Nu=3, lam=1.0, u_max=float(_TH.u_max or 5.0),
+                                   du_max=float(_TH.du_max or 0.2))
     reconfigure: bool = True
     gate_on_alarm: bool = True
     F_min: float = 0.05
@@ -73,10 +71,6 @@ class FDIMPCSettings:
     def __post_init__(self) -> None:
         if not 0.0 < self.F_min <= 1.0:
             raise InputError("F_min", f"must be in (0, 1], got {self.F_min}")
-        for name in ("u_max", "du_max", "lam"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise InputError(name, f"must be finite and > 0, got {v}")
 
 
 def conventional_settings(s: FDIMPCSettings | None = None) -> FDIMPCSettings:
@@ -118,8 +112,7 @@ class FDIMPC:
         qp = self._qp_cache.get(key)
         if qp is None:
             s = self.settings
-            qp = chapter4_mpc(self.A, self.B * key, self.C, s.Np, s.Nc, lam=s.lam,
-                              u_max=s.u_max, du_max=s.du_max, y_max=s.y_max, T=self.T)
+            qp = chapter4_mpc(self.A, self.B * key, self.C, s.mpc, T=self.T)
             if len(self._qp_cache) > 64:
                 self._qp_cache.clear()
             self._qp_cache[key] = qp

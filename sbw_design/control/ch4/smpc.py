@@ -41,12 +41,13 @@ import numpy as np
 
 from mpc_qp.condensed import CondensedQP
 from mpc_qp.exceptions import QPError
+from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import solve
 from sbw_design.control.ch4.atskf import ATSKFSettings, EffectivenessObserver
 from sbw_design.control.ch4.fdi_mpc import DEFAULT_FILTER
 from sbw_design.control.ch4.pso import OPTIMIZERS, SwarmSettings, minimize
 from sbw_design.errors import InputError
-from sbw_design.thesis_data import settings as thesis_settings
+from sbw_design.thesis.tables import settings as thesis_settings
 
 __all__ = [
     "smc_matrices",
@@ -180,12 +181,12 @@ def smpc_qp(pred: SMPCPrediction, lam: float = 1.0, up_max: float = 2.5,
                     np.full((Nc, 1), dup_max), np.full((Nc, 1), dup_max)])
     S = np.vstack([-up, up, z3, z3])
     labels = tuple(f"{k}[{i}]" for k in ("u_max", "u_min", "du_max", "du_min") for i in range(Nc))
+    settings = MPCSettings(Ny=Np, Nu=Nc - 1, lam=lam, u_max=up_max, du_max=dup_max)
     return CondensedQP(
         H=0.5 * (H + H.T), F=F, Y=0.5 * (Y + Y.T), A_in=A_in, b0=b0, S=S, u_z=L[:1].copy(),
         u_p=up[:1].copy(), U_z=L, U_p=up, dU_z=eye, dU_p=z3.copy(),
         p_layout=(("s", 0, 1), ("u_prev", 1, 2), ("eps", 2, 3)), row_labels=labels,
-        operator="smpc", basis="increments", T=math.nan, Ny=Np, Nu=Nc - 1, lam=float(lam),
-        u_min=-up_max, u_max=up_max, du_min=-dup_max, du_max=dup_max, uses_fault=False)
+        operator="smpc", basis="increments", T=math.nan, settings=settings, uses_fault=False)
 
 
 def penalty_objective(qp: CondensedQP, p: np.ndarray, delta: float = 1e6

@@ -23,7 +23,7 @@ from sbw_design.control.ch4.atskf import (
     one_step_disturbance,
 )
 from sbw_design.errors import InputError
-from sbw_design.plant import sbw2
+from sbw_design.model.plant import sbw2
 
 SBW2 = ATSKFModel.from_plant(sbw2(), 0.01, known_torque=True)
 

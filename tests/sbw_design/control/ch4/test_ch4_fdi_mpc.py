@@ -6,13 +6,15 @@ import numpy as np
 import pytest
 
 from mpc_qp.chapter4 import chapter4_mpc
-from sbw_design.closedloop import simulate_loop
+from mpc_qp.exceptions import SettingsError
+from mpc_qp.settings import MPCSettings
 from sbw_design.control.ch4.fdi_mpc import FDIMPC, FDIMPCSettings, conventional_settings
 from sbw_design.errors import InputError
-from sbw_design.faults import scenario
-from sbw_design.metrics import mae
-from sbw_design.plant import sbw2
-from sbw_design.thesis_data import settings as thesis_settings
+from sbw_design.model.plant import sbw2
+from sbw_design.sim.closedloop import simulate_loop
+from sbw_design.sim.faults import scenario
+from sbw_design.sim.metrics import mae
+from sbw_design.thesis.tables import settings as thesis_settings
 
 PLANT = sbw2()
 
@@ -28,7 +30,7 @@ def runs_f2():
 def test_limits_come_from_the_thesis_settings():
     th = thesis_settings("4.3")
     s = FDIMPCSettings()
-    assert (s.u_max, s.du_max) == (th.u_max, th.du_max) == (5.0, 0.2)
+    assert (s.mpc.u_max, s.mpc.du_max) == (th.u_max, th.du_max) == (5.0, 0.2)
 
 
 def test_scenario2_detects_reconfigures_and_beats_conventional_mpc(runs_f2):
@@ -58,7 +60,7 @@ def test_no_false_alarm_without_fault():
 def test_reconfigured_qp_is_the_chapter4_qp_with_scaled_input(runs_f2):
     fdi = runs_f2[0]
     qp = fdi.qp_for(0.5)
-    ref = chapter4_mpc(fdi.A, 0.5 * fdi.B, fdi.C, 20, 4, u_max=5.0, du_max=0.2)
+    ref = chapter4_mpc(fdi.A, 0.5 * fdi.B, fdi.C, MPCSettings(Ny=20, Nu=3, u_max=5.0, du_max=0.2))
     np.testing.assert_allclose(qp.H, ref.H)
     np.testing.assert_allclose(qp.F, ref.F)
 
@@ -83,5 +85,5 @@ def test_ungated_reconfiguration_follows_the_estimate():
 def test_bad_settings():
     with pytest.raises(InputError):
         FDIMPCSettings(F_min=0.0)
-    with pytest.raises(InputError):
-        FDIMPCSettings(du_max=-0.2)
+    with pytest.raises(SettingsError):
+        FDIMPCSettings(mpc=MPCSettings(du_max=-0.2))

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from mpc_qp.solvers import solve
-from sbw_design.closedloop import simulate_loop
 from sbw_design.control.ch4.atskf import one_step_disturbance
 from sbw_design.control.ch4.pso import SwarmSettings, minimize
 from sbw_design.control.ch4.smpc import (
@@ -20,12 +19,13 @@ from sbw_design.control.ch4.smpc import (
     smpc_prediction,
     smpc_qp,
 )
-from sbw_design.delta import c2delta
 from sbw_design.errors import InputError
-from sbw_design.faults import scenario
-from sbw_design.metrics import mae
-from sbw_design.plant import sbw2
-from sbw_design.thesis_data import settings as thesis_settings
+from sbw_design.model.delta import c2delta
+from sbw_design.model.plant import sbw2
+from sbw_design.sim.closedloop import simulate_loop
+from sbw_design.sim.faults import scenario
+from sbw_design.sim.metrics import mae
+from sbw_design.thesis.tables import settings as thesis_settings
 
 PLANT = sbw2()
 
