@@ -509,7 +509,7 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
 """)
     if any(seg.iters is not None for seg in segs):
         parts.append("    int k;\n")
-    parts.append("    (void)i;\n    (void)r;\n    memset((void *)arg, 0, sizeof arg);\n"
+    parts.append("    (void)r;\n    memset((void *)arg, 0, sizeof arg);\n"
                  "    memset((void *)res, 0, sizeof res);\n")
     pos = 0
     for n in ys:

@@ -297,12 +297,15 @@ static inline int64_t sbw_sat(int64_t v, int64_t lo, int64_t hi)
     return v > hi ? hi : (v < lo ? lo : v);
 }
 
-/* saturate v to the int32_t range (one 64-bit add and compare in the common case) */
+/* saturate v to the int32_t range (one 64-bit add and compare in the common case).  The
+ * in-range result is rebuilt from t (the compiler folds it back to v) so that an interval
+ * analysis sees it inside the int32_t range, and the caller's (int32_t) cast is exact. */
 static inline int64_t sbw_sat32(int64_t v)
 {
-    if ((uint64_t)v + UINT64_C(0x80000000) > UINT64_C(0xFFFFFFFF))
+    uint64_t t = (uint64_t)v + UINT64_C(0x80000000);
+    if (t > UINT64_C(0xFFFFFFFF))
         return v < 0 ? -INT64_C(2147483648) : INT64_C(2147483647);
-    return v;
+    return (int64_t)t - INT64_C(0x80000000);
 }
 
 /* saturate the exact value v * p (p = 2^ls) into [mn, mx]: v is tested against [lo, hi] */
@@ -342,6 +345,8 @@ class _Emit:
     consts: list[str]
     code: list[str]
     n_const: int = 0
+    #: some emitted loop uses the inner index j (it is declared only then: no unused variable)
+    uses_j: bool = False
 
     def const(self, ctype: str, vals: Any, what: str) -> str:
         name = f"sbw_k{self.n_const}"
@@ -445,6 +450,7 @@ def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
         if t.pre_shift:
             xt = _ctype(t.in_q.word - t.pre_shift)
             xs = f"xs{ti}"
+            e.uses_j = True
             c.append(f"{ind}    {{\n{ind}    {xt} {xs}[{ni}];\n"
                      f"{ind}    for (j = 0; j < {ni}; ++j) {xs}[j] = ({xt})"
                      f"sbw_fshr({src}[j], {t.pre_shift});\n")
@@ -478,6 +484,7 @@ def _emit_affine(e: _Emit, p: AffinePlan, ind: str, kvar: str | None) -> None:
                     c.append(f"{ind}    acc[{i}] += {_fshift(expr, t.align_shift)};\n")
             else:
                 k = e.const(ct, M, what + f", dense {M.shape[0]}x{M.shape[1]}")
+                e.uses_j = True
                 c.append(f"{ind}    for (i = 0; i < {n}; ++i) {{\n"
                          f"{ind}        int64_t pr = 0;\n"
                          f"{ind}        for (j = 0; j < {ni}; ++j) pr += (int64_t){k}"
@@ -701,8 +708,8 @@ void sbw_ctrl_init(sbw_ctrl_state *s)
 
 int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_real *u)
 {
-    int i, j;
-""" + kdecl + "    (void)j;\n" + "".join(io_in) + "".join(e.code) + "".join(io_out)
+    int i""" + (", j" if e.uses_j else "") + """;
+""" + kdecl + "".join(io_in) + "".join(e.code) + "".join(io_out)
         + "    return 0;\n}\n")
     rnd = {"floor": "floor(x)", "ceil": "ceil(x)", "trunc": "trunc(x)", "fix": "trunc(x)",
            "around": "sbw_round_even(x)"}[cfg.rounding]
