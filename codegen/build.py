@@ -4,7 +4,8 @@
 generated), ``sbw_golden.c/.h`` (golden vectors from the Python float64 reference
 :class:`codegen.floateval.FloatController` run on the *same* expanded program, over seeded random
 input sequences), ``test_main.c`` (harness), ``startup_m4.c`` + ``mps2_an386.ld`` (Cortex-M4F
-on qemu ``-M mps2-an386``) and a ``Makefile`` (``make test``, ``make mcu-test``, ``make size``).
+on qemu ``-M mps2-an386``), ``sbw_meta.json`` (input ranges, state layout and state box,
+:mod:`codegen.meta`) and a ``Makefile`` (``make test``, ``make mcu-test``, ``make size``).
 Everything is built in a temporary sibling directory and renamed into place, so ``out_dir``
 is never left half-written (an existing ``out_dir`` is replaced only once the new one is
 complete).
@@ -38,6 +39,7 @@ import numpy as np
 from .casadi_c import TARGETS, emit_c
 from .exceptions import ProgramError
 from .floateval import FloatController
+from .meta import META_FILE, dump, float_meta
 from .program import Program, QPSolve, expand_qp
 
 __all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template", "write_directory"]
@@ -168,6 +170,7 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     seq = golden_inputs(program, int(n_vectors), seed)
     gh, gc = _golden(program, seq, int(n_vectors), target)
     files = dict(em.files)
+    files[META_FILE] = dump(float_meta(program, target, em.real, em.layout.offsets, em.n_env))
     files["sbw_golden.h"] = gh
     files["sbw_golden.c"] = gc
     for name in _TEMPLATES:

@@ -39,7 +39,9 @@ C API (``sbw_ctrl.h``; issue 7)::
 ``y`` points to the measured outputs (the program input named ``y``), ``r`` to the *other*
 inputs in program order — for the thesis controllers ``r = {r [rad], tau_a [N·m]}`` — and ``u``
 receives the program outputs (u [V]).  ``sbw_ctrl_step`` returns 0, 1 if a CasADi segment
-reported an error, 2 if an output is not finite (the state is then left as computed).
+reported an error, 2 if an output is not finite (the state is then left as computed).  The
+status is accumulated without branches (every segment runs; the generated SX segments always
+return 0), so the step has no dead error exits and a static analysis can reach every statement.
 """
 
 from __future__ import annotations
@@ -432,7 +434,7 @@ typedef {real} sbw_real;
 #define SBW_SZ_W {sz_w}
 #define SBW_SZ_IW {sz_iw}
 #define SBW_N_TMP {n_tmp}
-
+{_range_macros(program)}
 typedef struct {{
     sbw_real env[SBW_N_ENV]; /* every program signal: inputs, states, temporaries */
     sbw_real tmp[SBW_N_TMP]; /* packed results of one segment call */
@@ -451,6 +453,17 @@ double   sbw_to_double(sbw_real v);
 
 #endif /* SBW_CTRL_H */
 """
+
+
+def _range_macros(program: Program) -> str:
+    """``SBW_IN_MAX_ABS_k``: declared |value| bound of input channel k (y, then r entries)."""
+    from .meta import io_channels
+
+    ins, _ = io_channels(program)
+    out = [f"#define SBW_IN_MAX_ABS_{k} {ch['max_abs']!r} /* {ch['signal']}[{ch['index']}] */\n"
+           for k, ch in enumerate(ins) if ch["max_abs"] is not None]
+    return ("/* declared input ranges (Input.max_abs): |channel k| <= SBW_IN_MAX_ABS_k */\n"
+            + "".join(out)) if out else ""
 
 
 def _runs(seg: Segment, lay: Layout) -> list[tuple[int, int, int]]:
@@ -505,7 +518,7 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
 {
     const sbw_real *arg[SBW_SZ_ARG];
     sbw_real *res[SBW_SZ_RES];
-    int i;
+    int i, rc = 0, nonfinite = 0;
 """)
     if any(seg.iters is not None for seg in segs):
         parts.append("    int k;\n")
@@ -526,7 +539,7 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
         copies = "".join(
             f"{{ind}}memcpy(&s->env[{d}], &s->tmp[{src}], {n} * sizeof(sbw_real));\n"
             for src, d, n in _runs(seg, lay))
-        call = f"if ({f.name()}(arg, res, s->iw, s->w, 0) != 0) return 1;\n" + copies
+        call = f"rc |= {f.name()}(arg, res, s->iw, s->w, 0);\n" + copies
         if seg.iters is None:
             parts.append(f"    /* segment {k}: {len(seg.ops)} straight-line ops */\n    "
                          + call.format(ind="    "))
@@ -542,10 +555,10 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
         parts.append(f"    for (i = 0; i < {program.sizes[o]}; ++i) "
                      f"u[{pos} + i] = s->env[{lay.offsets[o]} + i];\n")
         pos += program.sizes[o]
-    parts.append(f"""    for (i = 0; i < {pos}; ++i) {{
-        if (!isfinite(u[i])) return 2;
-    }}
-    return 0;
+    parts.append(f"""    /* u - u is +0 for a finite u, NaN for an infinite or NaN u (IEEE 754) */
+    for (i = 0; i < {pos}; ++i) nonfinite |= (u[i] - u[i]) != (sbw_real)0;
+    /* branch-free status (no dead error exits): 1 CasADi error, else 2 non-finite u, else 0 */
+    return (rc != 0) + 2 * (nonfinite & (rc == 0));
 }}
 """)
     return "".join(parts)

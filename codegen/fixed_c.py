@@ -7,7 +7,8 @@
 ``sbw_golden.c/.h`` (integer inputs and the integer outputs of the Python evaluator on the
 *same* :class:`~codegen.fixed.FixedPlan`), ``test_main.c`` (golden harness, exact comparison;
 on the host it also replays "y r …" rows from a file or stdin), ``startup_m4.c`` +
-``mps2_an386.ld`` and a ``Makefile`` (``make test`` = host + address/undefined sanitizer build,
+``mps2_an386.ld``, ``sbw_meta.json`` (channels and their Q formats, :mod:`codegen.meta`) and a
+``Makefile`` (``make test`` = host + address/undefined sanitizer build,
 ``make mcu-test`` = Cortex-M4 (no FPU, ``-mfloat-abi=soft``) under qemu ``-M mps2-an386``,
 ``make size``).
 
@@ -109,6 +110,7 @@ from .fixed import (
     plan_fixed,
 )
 from .floateval import FloatController
+from .meta import META_FILE, dump, fixed_meta
 from .program import Program, QPSolve, expand_qp
 
 __all__ = ["TARGETS", "UNROLL_NNZ", "RANGE_STEPS", "RANGE_SEED", "target_config",
@@ -862,4 +864,5 @@ def emit_fixed_c(program: Program, config: FixedConfig | None,
     for dst, src in _TEMPLATES.items():
         files[dst] = template(src)
     files["Makefile"] = template("fixed_Makefile.in").replace("@TARGET@", target)
+    files[META_FILE] = dump(fixed_meta(plan.program, target, real, dict(plan.formats)))
     return write_directory(files, out_dir)

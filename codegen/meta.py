@@ -1,0 +1,98 @@
+"""``sbw_meta.json``: what a generated C directory computes, for tools that analyse it.
+
+Both back ends write it beside ``sbw_ctrl.c`` (:func:`float_meta`, :func:`fixed_meta`);
+:mod:`codegen.prove` reads it to build its analysis driver.  Contents:
+
+- ``target``, ``controller``, ``T``, ``operator``, ``real`` (C type of ``sbw_real``);
+- ``inputs``: one entry per input *channel* in ``sbw_ctrl_step`` order (the y entries, then the
+  r entries = the other inputs in program order): ``signal``, ``index``, ``arg`` ("y" | "r"),
+  ``arg_index``, ``max_abs`` (the physical range the program declares, or null), and for the
+  fixed-point targets ``word``/``frac`` of the channel's Q format;
+- ``outputs``: the channels of ``u`` (``signal``, ``index``);
+- float targets: ``n_env`` and ``states`` (``name``, ``size``, ``env_offset``, ``init``) and
+  ``state_box`` (:meth:`codegen.ranges.StateBox.to_json`, plus ``fallback`` for entries it
+  cannot bound: ±2 × the largest |value| of a float run over the golden inputs, labelled as
+  such: a simulation range, not a bound);
+- ``max_loop_iters``: the largest Loop iteration count of the step.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from .program import Loop, Program
+from .ranges import state_box
+
+__all__ = ["META_FILE", "io_channels", "float_meta", "fixed_meta", "dump"]
+
+META_FILE = "sbw_meta.json"
+#: fallback half-width of an unbounded state entry, as a multiple of its simulated range
+FALLBACK_FACTOR = 2.0
+
+
+def io_channels(program: Program) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Input channels (y entries, then r entries) and output channels of ``sbw_ctrl_step``."""
+    ins: list[dict[str, Any]] = []
+    pos = {"y": 0, "r": 0}
+    names = [n for n in program.input_names if n == "y"] + [
+        n for n in program.input_names if n != "y"]
+    for n in names:
+        arg = "y" if n == "y" else "r"
+        for i in range(program.sizes[n]):
+            ins.append({"signal": n, "index": i, "arg": arg, "arg_index": pos[arg],
+                        "max_abs": program.input_max_abs(n)})
+            pos[arg] += 1
+    outs = [{"signal": o, "index": i} for o in program.outputs for i in range(program.sizes[o])]
+    return ins, outs
+
+
+def _max_iters(program: Program) -> int:
+    return max([op.iters for op in program.ops if isinstance(op, Loop)] + [0])
+
+
+def _base(program: Program, target: str, real: str) -> dict[str, Any]:
+    ins, outs = io_channels(program)
+    return {"format": "sbw-meta 1", "target": target, "controller": program.name,
+            "T": program.T, "operator": program.operator, "real": real, "inputs": ins,
+            "outputs": outs, "max_loop_iters": _max_iters(program)}
+
+
+def float_meta(program: Program, target: str, real: str, offsets: dict[str, int],
+               n_env: int) -> dict[str, Any]:
+    """Metadata of a CasADi (float) directory; ``program`` is the expanded program."""
+    meta = _base(program, target, real)
+    meta["n_env"] = n_env
+    meta["states"] = [{"name": s.name, "size": s.size, "env_offset": offsets[s.name],
+                       "init": [float(v) for v in s.init[:, 0]]} for s in program.states]
+    box = state_box(program, real)
+    bj = box.to_json()
+    if not all(box.bounded.values()):
+        from .fixed_c import fill_ranges  # a float run over the golden inputs
+
+        sim = fill_ranges(program, None)
+        bj["fallback"] = {
+            "method": f"±{FALLBACK_FACTOR:g} × max |value| of a float run over the golden "
+                      "inputs (a simulation range, not a bound)",
+            "states": {s.name: FALLBACK_FACTOR * max(float(sim[s.name]), 1e-3)
+                       for s in program.states if not box.bounded[s.name]}}
+    meta["state_box"] = bj
+    return meta
+
+
+def fixed_meta(program: Program, target: str, real: str,
+               formats: dict[str, Any]) -> dict[str, Any]:
+    """Metadata of a fixed-point directory (``formats``: signal name → QFormat)."""
+    meta = _base(program, target, real)
+    for ch in meta["inputs"]:
+        q = formats[ch["signal"]]
+        ch["word"], ch["frac"] = int(q.word), int(q.frac)
+    for ch in meta["outputs"]:
+        q = formats[ch["signal"]]
+        ch["word"], ch["frac"] = int(q.word), int(q.frac)
+    return meta
+
+
+def dump(meta: dict[str, Any]) -> str:
+    """The JSON text (stable key order, one trailing newline)."""
+    return json.dumps(meta, indent=1, ensure_ascii=False) + "\n"
