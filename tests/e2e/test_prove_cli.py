@@ -1,0 +1,38 @@
+"""codegen.prove on directories written by the real ``sbw-design codegen`` (thesis sizes:
+Ny = 20, Nu = 4, 40 QP iterations)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from codegen.prove import prove
+from tests.conftest import run_cli
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(shutil.which("frama-c") is None,
+                                 reason="frama-c not installed (Debian package frama-c-base)")]
+
+
+@pytest.fixture(scope="module")
+def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("gains") / "k52.json"
+    r = run_cli("synth", "--theorem", "5.2", "--plant", "sbw2", "--T", "0.01", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.mark.parametrize("target", ["c-fixed16", "c-float"])
+def test_cli_delta_mpc(tmp_path: Path, gains: Path, target: str) -> None:
+    d = tmp_path / target
+    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d))
+    assert r.returncode == 0, r.stderr
+    res = prove(d)
+    assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
+    if target == "c-fixed16":
+        assert res.verdict == "proven", res.reasons
+    else:  # the nominal model's angle has no bound under the declared τ_a range
+        assert res.verdict.startswith("not proven")
+        assert any("no bound for xn[1]" in x for x in res.reasons), res.reasons
