@@ -8,6 +8,9 @@ Both back ends write it beside ``sbw_ctrl.c`` (:func:`float_meta`, :func:`fixed_
   r entries = the other inputs in program order): ``signal``, ``index``, ``arg`` ("y" | "r"),
   ``arg_index``, ``max_abs`` (the physical range the program declares, or null), and for the
   fixed-point targets ``word``/``frac`` of the channel's Q format;
+- fixed-point targets: ``states`` (``name``, ``size``, ``member`` of ``sbw_ctrl_state``, Q format
+  ``word``/``frac`` and its raw range ``min_int``/``max_int``, where every store saturates or
+  wraps);
 - ``outputs``: the channels of ``u`` (``signal``, ``index``);
 - float targets: ``n_env`` and ``states`` (``name``, ``size``, ``env_offset``, ``init``) and
   ``state_box`` (:meth:`codegen.ranges.StateBox.to_json`, plus ``fallback`` for entries it
@@ -90,6 +93,10 @@ def fixed_meta(program: Program, target: str, real: str,
     for ch in meta["outputs"]:
         q = formats[ch["signal"]]
         ch["word"], ch["frac"] = int(q.word), int(q.frac)
+    meta["states"] = [{"name": s.name, "size": s.size, "member": f"v_{s.name}",
+                       "word": int(formats[s.name].word), "frac": int(formats[s.name].frac),
+                       "min_int": int(formats[s.name].min_int),
+                       "max_int": int(formats[s.name].max_int)} for s in program.states]
     return meta
 
 
