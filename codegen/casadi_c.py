@@ -556,11 +556,16 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
         parts.append(f"    for (i = 0; i < {program.sizes[o]}; ++i) "
                      f"u[{pos} + i] = s->env[{lay.offsets[o]} + i];\n")
         pos += program.sizes[o]
-    parts.append(f"""    /* both comparisons are false for NaN, one is false for an infinity */
-    for (i = 0; i < {pos}; ++i)
+    parts.append(_status_tail(pos))
+    return "".join(parts)
+
+
+def _status_tail(n_u: int) -> str:
+    """End of ``sbw_ctrl_step``: the finite test of the outputs and the branch-free status."""
+    return f"""    /* both comparisons are false for NaN, one is false for an infinity */
+    for (i = 0; i < {n_u}; ++i)
         nonfinite |= 1 - ((u[i] >= -SBW_REAL_MAX) & (u[i] <= SBW_REAL_MAX));
     /* branch-free status (no dead error exits): 1 CasADi error, else 2 non-finite u, else 0 */
     return (rc != 0) + 2 * (nonfinite & (rc == 0));
 }}
-""")
-    return "".join(parts)
+"""

@@ -108,9 +108,11 @@ class ProofResult:
 
     @property
     def proven(self) -> bool:
+        """True iff the verdict is \"proven\"."""
         return self.verdict == "proven"
 
     def to_json(self) -> dict[str, Any]:
+        """The JSON form written as ``proof.json``."""
         d = asdict(self)
         d["alarms"] = [asdict(a) for a in self.alarms]
         return d
@@ -138,6 +140,7 @@ def _outward(lo: float, hi: float, real: str) -> tuple[float, float]:
 
 
 def _int_range(real: str) -> tuple[int, int]:
+    """Raw range of an ``intN_t`` sbw_real."""
     bits = int(real.removeprefix("int").removesuffix("_t"))
     return -(1 << (bits - 1)), (1 << (bits - 1)) - 1
 
@@ -148,6 +151,7 @@ def _c_int(v: int) -> str:
 
 
 def _fixed_driver(meta: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """Driver of a fixed-point directory: every raw input, unbounded run (module doc)."""
     real = meta["real"]
     lo, hi = _int_range(real)
     clo = f"({lo + 1} - 1)"  # INT_MIN as a C constant expression
@@ -202,6 +206,7 @@ def _state_boxes(meta: dict[str, Any], real: str) -> list[dict[str, Any]]:
 
 
 def _float_driver(meta: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """Driver of a float directory: one step from the state box (module doc)."""
     real, interval, big = _FLOAT[meta["target"]]
     boxes = _state_boxes(meta, real)
     ins = []
@@ -269,6 +274,7 @@ def driver_source(meta: dict[str, Any]) -> tuple[str, dict[str, Any]]:
 
 
 def _sources(directory: Path, target: str) -> list[str]:
+    """The controller's C files to analyse (checked to exist with header and metadata)."""
     names = ["sbw_ctrl.c"] + (["sbw_casadi.c"] if target in _FLOAT else [])
     missing = [n for n in names + ["sbw_ctrl.h", META_FILE] if not (directory / n).exists()]
     if missing:
@@ -307,6 +313,7 @@ _COVER = re.compile(r"^\s*([A-Za-z_]\w*): (\d+) stmts out of (\d+)")
 
 
 def _coverage(log: str) -> dict[str, list[int]]:
+    """function → [statements reached, statements] from ``-metrics-eva-cover``."""
     out: dict[str, list[int]] = {}
     on = False
     for line in log.splitlines():
@@ -318,11 +325,13 @@ def _coverage(log: str) -> dict[str, list[int]]:
 
 
 def _version(frama_c: str) -> str:
+    """``frama-c -version``."""
     r = subprocess.run([frama_c, "-version"], capture_output=True, text=True, timeout=60)
     return r.stdout.strip() or r.stderr.strip()
 
 
 def _command(frama_c: str, files: list[str], options: list[str]) -> list[str]:
+    """The analysis command, run in the directory (file names relative to it)."""
     return [frama_c, "-eva", *options, "-main", "main", DRIVER_FILE, *files,
             "-report-csv", REPORT_FILE, "-then", "-metrics", "-metrics-eva-cover"]
 
@@ -365,6 +374,7 @@ def prove(directory: str | Path, *, options: list[str] | None = None, timeout: f
 
 def _result(d: Path, meta: dict[str, Any], assumptions: dict[str, Any], opts: list[str],
             cmd: list[str], log: str, rc: int, seconds: float, version: str) -> ProofResult:
+    """Collect the report, coverage and verdict of a finished run."""
     target = meta["target"]
     alarms: list[Alarm] = []
     checks: list[dict[str, Any]] = []
@@ -412,6 +422,7 @@ def _float_claims(checks: list[dict[str, Any]], assumptions: dict[str, Any],
                   reasons: list[str], claims: list[str]) -> None:
     """Status of the driver's assertions: return code, finite outputs, box invariance."""
     def shown(name: str) -> list[bool]:
+        """Shown/not shown of every driver assertion named ``name``."""
         return [c["shown"] for c in checks if c.get("name") == name]
     rc_ok, fin_ok = shown("sbw_rc"), shown("sbw_u_finite")
     box = {b["env"]: b for b in assumptions["state_box"]}

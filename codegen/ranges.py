@@ -70,6 +70,7 @@ class StateBox:
     unit_roundoff: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
+        """The JSON form stored in ``sbw_meta.json``."""
         return {"method": self.method, "unit_roundoff": self.unit_roundoff,
                 "reasons": list(self.reasons),
                 "states": {n: {"bounded": self.bounded[n], "lo": self.lo[n], "hi": self.hi[n]}
