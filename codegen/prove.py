@@ -256,6 +256,7 @@ int main(void)
     return src, {"inputs": inputs, "steps": "one step from the state box (induction)",
                  "state_box": boxes, "box_method": meta["state_box"]["method"],
                  "box_reasons": meta["state_box"]["reasons"],
+                 "rho_abs": meta["state_box"].get("rho_abs", 0.0),
                  "fallback": meta["state_box"].get("fallback", {}).get("method")}
 
 
@@ -442,7 +443,13 @@ def _float_claims(checks: list[dict[str, Any]], assumptions: dict[str, Any],
     out = [box[e]["state"] for e, ok in sorted(box_ok.items()) if not ok]
     missing = [b["state"] for e, b in box.items() if e not in box_ok]
     if out or missing:
-        reasons.append(f"box invariance not shown for {', '.join(out + missing)}")
+        why = ""
+        if assumptions.get("rho_abs", 0.0) >= 1.0:
+            why = (f" (no axis-aligned box is mapped into itself by one step of this update: "
+                   f"ρ(|M|) = {assumptions['rho_abs']:.3g} ≥ 1, so a per-entry check cannot "
+                   "succeed; the box bounds the reachable states by codegen.ranges' analysis, "
+                   "which EVA does not check)")
+        reasons.append(f"box invariance not shown for {', '.join(out + missing)}{why}")
     elif not fall:
         claims.append("the state box is invariant (EVA): by induction every step of every run "
                       "from sbw_ctrl_init is free of runtime errors")

@@ -68,10 +68,14 @@ class StateBox:
     reasons: list[str] = field(default_factory=list)
     method: str = "linear reachability (codegen.ranges)"
     unit_roundoff: float = 0.0
+    #: spectral radius of |M| on the bounded entries (x⁺ = M x + N w): ≥ 1 means that no
+    #: axis-aligned box is mapped into itself by one step (|M| B + r ≤ B has no solution B > 0)
+    rho_abs: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         """The JSON form stored in ``sbw_meta.json``."""
         return {"method": self.method, "unit_roundoff": self.unit_roundoff,
+                "rho_abs": self.rho_abs,
                 "reasons": list(self.reasons),
                 "states": {n: {"bounded": self.bounded[n], "lo": self.lo[n], "hi": self.hi[n]}
                            for n in self.bounded}}
@@ -359,7 +363,10 @@ def state_box(program: Program, real: str = "double") -> StateBox:
     else:
         bad = np.ones(lo.shape, dtype=bool)
         reasons["fix"] = "the state box did not converge (hull/clamp intervals keep growing)"
-    return _result(prog, walk.offs, lo, hi, bad, list(reasons.values()), u)
+    good = np.flatnonzero(~bad)
+    sub = np.abs(M[np.ix_(good, good)])
+    rho = float(np.max(np.abs(np.linalg.eigvals(sub)), initial=0.0)) if good.size else 0.0
+    return _result(prog, walk.offs, lo, hi, bad, list(reasons.values()), u, rho)
 
 
 def _bounded_rows(prog: Program, offs: dict[str, int], M: np.ndarray, N: np.ndarray,
@@ -410,7 +417,7 @@ def _names(prog: Program, offs: dict[str, int], mask: np.ndarray) -> str:
 
 
 def _result(prog: Program, offs: dict[str, int], lo: np.ndarray, hi: np.ndarray,
-            bad: np.ndarray, reasons: list[str], u: float) -> StateBox:
+            bad: np.ndarray, reasons: list[str], u: float, rho: float) -> StateBox:
     los: dict[str, list[float | None]] = {}
     his: dict[str, list[float | None]] = {}
     bounded: dict[str, bool] = {}
@@ -420,4 +427,4 @@ def _result(prog: Program, offs: dict[str, int], lo: np.ndarray, hi: np.ndarray,
         bounded[s.name] = not bad[list(idx)].any()
         los[s.name] = [None if bad[i] else float(lo[i] - pad[i]) for i in idx]
         his[s.name] = [None if bad[i] else float(hi[i] + pad[i]) for i in idx]
-    return StateBox(los, his, bounded, reasons, unit_roundoff=u)
+    return StateBox(los, his, bounded, reasons, unit_roundoff=u, rho_abs=rho)
