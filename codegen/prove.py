@@ -3,9 +3,10 @@
 ``prove(directory)`` reads the directory's ``sbw_meta.json`` (:mod:`codegen.meta`), writes a
 generated analysis driver ``sbw_prove_driver.c`` beside the code, runs ``frama-c -eva`` on the
 driver and the controller sources, and writes ``proof.json`` (and EVA's property report
-``proof_report.csv``) into the directory.  The verdict is ``"proven"`` only with 0 alarms, every
-statement of ``sbw_ctrl_step`` reached, and (float targets) the state box shown invariant;
-otherwise ``"not proven: …"`` with what *was* shown (``claims``), or ``"error: …"``.
+``proof_report.csv``) into the directory. From a shell: ``python -m codegen.prove DIR…``. The
+verdict is ``"proven"`` only with 0 alarms, every statement of ``sbw_ctrl_step`` reached, and
+(float targets) the state box shown invariant; otherwise ``"not proven: …"`` with what *was*
+shown (``claims``), or ``"error: …"``.
 
 What the drivers assume
 -----------------------
@@ -52,8 +53,8 @@ import numpy as np
 from .exceptions import ProgramError
 from .meta import META_FILE
 
-__all__ = ["Alarm", "ProofResult", "prove", "driver_source", "FIXED_OPTIONS", "FLOAT_OPTIONS",
-           "PROOF_FILE", "DRIVER_FILE", "REPORT_FILE"]
+__all__ = ["Alarm", "ProofResult", "prove", "main", "driver_source", "FIXED_OPTIONS",
+           "FLOAT_OPTIONS", "PROOF_FILE", "DRIVER_FILE", "REPORT_FILE"]
 
 PROOF_FILE = "proof.json"
 DRIVER_FILE = "sbw_prove_driver.c"
@@ -450,3 +451,37 @@ def _float_claims(checks: list[dict[str, Any]], assumptions: dict[str, Any],
     elif not fall:
         claims.append("the state box is invariant (EVA): by induction every step of every run "
                       "from sbw_ctrl_init is free of runtime errors")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m codegen.prove DIR…``: prove each directory, print its verdict.
+
+    Exit status 0 when every directory is proven, 1 when some is not, 2 on an error.
+    """
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m codegen.prove", description=main.__doc__)
+    ap.add_argument("directories", nargs="+", type=Path)
+    ap.add_argument("--timeout", type=float, default=900.0)
+    args = ap.parse_args(argv)
+    status = 0
+    for d in args.directories:
+        try:
+            r = prove(d, timeout=args.timeout)
+        except (ProgramError, OSError, ValueError) as exc:
+            print(f"{d}: error: {exc}")
+            status = 2
+            continue
+        print(f"{d}: {r.verdict} ({len(r.alarms)} alarms, sbw_ctrl_step coverage "
+              f"{100 * r.step_coverage:.1f}%, {r.seconds:.1f} s)")
+        for a in r.alarms:
+            print(f"  {a.file}:{a.line}: {a.kind}: {a.property} ({a.status})")
+        if r.verdict.startswith("error"):
+            status = 2
+        elif not r.proven:
+            status = max(status, 1)
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
