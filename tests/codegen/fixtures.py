@@ -25,6 +25,7 @@ from codegen.program import (
     expand_qp,
 )
 from mpc_qp.condensed import delta_mpc
+from mpc_qp.settings import MPCSettings
 
 T = 0.01
 A = np.array([[-4.895707278807207, 0.0], [0.9753166844498732, 0.0]])
@@ -58,7 +59,7 @@ def _place(n_p: int, start: int, size: int) -> np.ndarray:
 
 
 def _qp():  # noqa: ANN202 - a CondensedQP
-    return delta_mpc(A, B, C, E, T, NY, NU, lam=1.0, u_max=U_MAX, du_max=DU_MAX, Bt=BT)
+    return delta_mpc(A, B, C, E, T, MPCSettings(Ny=NY, Nu=NU, u_max=U_MAX, du_max=DU_MAX), Bt=BT)
 
 
 def scheme54(name: str = "delta-mpc-5.4", gains: dict | None = None,
