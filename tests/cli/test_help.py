@@ -9,7 +9,7 @@ from tests.conftest import run_cli
 pytestmark = pytest.mark.smoke
 
 COMMANDS = ("reproduce", "mpc-step", "simulate", "synth", "verify", "wordlength", "codegen",
-            "step", "plant show", "qp export")
+            "step", "prove", "plant show", "qp export")
 
 
 def test_every_command_module_is_listed() -> None:

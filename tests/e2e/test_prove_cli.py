@@ -36,3 +36,22 @@ def test_cli_delta_mpc(tmp_path: Path, gains: Path, target: str) -> None:
     else:  # the nominal model's angle has no bound under the declared τ_a range
         assert res.verdict.startswith("not proven")
         assert any("no bound for xn[1]" in x for x in res.reasons), res.reasons
+
+
+def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
+    """``sbw-design prove``: 0 when proven (pd, c-fixed32), 4 when not (δ-MPC c-float: the
+    nominal model's angle), 2 for a directory codegen did not write."""
+    d = tmp_path / "pd"
+    assert run_cli("codegen", "--gains", str(gains), "--target", "c-fixed32", "--controller",
+                   "pd", "-o", str(d)).returncode == 0
+    r = run_cli("prove", str(d))
+    assert r.returncode == 0 and "proven" in r.stdout and "rerun: cd " in r.stdout, r.stderr
+    assert (d / "proof.json").is_file()
+    f = tmp_path / "float"
+    assert run_cli("codegen", "--gains", str(gains), "--target", "c-float", "-o",
+                   str(f)).returncode == 0
+    r = run_cli("prove", str(f))
+    assert r.returncode == 4 and "not proven" in r.stdout + r.stderr
+    r = run_cli("prove", str(tmp_path))
+    assert r.returncode == 2 and "not a directory written by sbw-design codegen" in r.stderr
+    assert "Traceback" not in r.stderr
