@@ -28,21 +28,19 @@ Tolerances of the golden comparison (|u_C − u_ref| ≤ atol + rtol·|u_ref|, u
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
-from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import write_directory
 from .casadi_c import TARGETS, emit_c
 from .exceptions import ProgramError
 from .floateval import FloatController
 from .meta import META_FILE, dump, float_meta
 from .program import Program, QPSolve, expand_qp
 
-__all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template", "write_directory"]
+__all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template"]
 
 #: target -> (atol, rtol) of the golden comparison (see the module docstring)
 TOLERANCES = {"c-double": (1e-9, 1e-9), "c-float": (2e-3, 1e-3)}
@@ -75,45 +73,8 @@ def template(name: str) -> str:
     return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
 
 
-def _umask() -> int:
-    """The process umask (read from /proc where possible, so it is not changed even briefly)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
-def write_directory(files: Mapping[str, str], out_dir: str | os.PathLike[str]) -> Path:
-    """Write ``files`` (name → text) as the directory ``out_dir``, atomically.
-
-    The directory gets mode 0o777 & ~umask and the files 0o666 & ~umask (as ``mkdir``/``open``).
-    The files go to a temporary sibling directory that is renamed into place only when complete;
-    an existing ``out_dir`` is moved aside first and deleted after the swap, so a failure at any
-    point leaves either the old directory or the new one, never a half-written one.
-    """
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes it 0700; the files follow the umask
-        for name, text in files.items():
-            (tmp / name).write_text(text, encoding="utf-8")
-        old = None
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
-            os.rename(out, old / "d")
-        os.rename(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
 
 
 def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str) -> tuple[str, str]:
@@ -178,4 +139,4 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     tflags = "-fsingle-precision-constant" if target == "c-float" else ""
     files["Makefile"] = template("Makefile.in").replace("@TARGET@", target).replace(
         "@TFLAGS@", tflags)
-    return write_directory(files, out_dir)
+    return write_directory(files, out_dir, replace=True)
