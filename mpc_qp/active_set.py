@@ -1,0 +1,572 @@
+"""Exact dual active-set solver for a CondensedQP (dual active set with recursive LDLᵀ).
+
+Method (written for this package; the ideas are those of Goldfarb & Idnani 1983 and of the
+DAQP solver of Arnström, Bemporad & Axehill 2022): with z = Z0 p + w, Z0 = −H⁻¹F (the
+unconstrained optimum), the QP becomes the least-distance problem in the H-metric
+
+    min_w ½ wᵀHw   s.t.  dlo_j(p) ≤ â_j w ≤ dhi_j(p),   j = 0 … nr−1,
+
+on the nr two-sided rows (a one-sided row and its negation with opposite p-shift are one row,
+see ``solvers._pair_rows``), each scaled so that â_j H⁻¹ â_jᵀ = 1.  Its dual is
+
+    min_{μ ≥ 0}  ½ μᵀ Ĝ_W μ + d̂_Wᵀ μ,     Ĝ = Â H⁻¹ Âᵀ  (unit diagonal),  d(p) = d0 + E p,
+
+on a working set W of (row, side) pairs; side +1 is â_j w ≤ dhi_j, side −1 is −â_j w ≤ −dlo_j
+(signed rows s·â_j, signed right-hand sides d̂ = dhi or −dlo).  The solver keeps Ĝ_W = L D Lᵀ
+(unit lower L, D > 0) and changes it by one row at a time:
+
+* add (row, side): one forward substitution (O(|W|²)), the new pivot D_new is the squared
+  H⁻¹-distance of the row from the span of W; D_new ≤ ``eps_dep`` means linearly dependent;
+* remove entry k: the trailing block is updated by the rank-one update of Gill, Golub, Murray
+  & Saunders (1974, method C1), O(|W|²), every pivot stays ≥ its old value > 0.
+
+One *iteration* is one pass of the loop (one add, one remove, one dependent-row dual step, or
+the final optimality check):
+
+1. if a violated row j is pending (it was dependent on W), take the dual step along the null
+   direction (−c, 1), Ĝ_W c = ĝ_j, to the first blocking entry (c_i > 0), remove that entry
+   and try to add j again (with its multiplier t); nothing blocking means the dual is
+   unbounded, i.e. the QP is infeasible;
+2. else solve Ĝ_W μ* = −d̂_W; if some μ*_i < 0 step μ ← μ + α(μ* − μ) to the first blocking
+   entry and remove it; else μ = μ*, find the most violated row (primal residual on the
+   scaled rows > ``tol_primal``; none: optimal) and add it (μ_j = 0), or mark it pending if
+   it is dependent on W.
+
+The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  The move is
+u = ku_p·p − Σ_i s_i μ_i ku[r_i], clamped to the first-move box
+[lo1, hi1] = [max(u_min, u_prev + du_min), min(u_max, u_prev + du_max)] (u in the units of the
+input, e.g. V; the clamp only removes rounding at an optimum).
+
+Guarantees of the returned move (``ActiveSetResult.status``):
+
+* ``"optimal"``: the exact QP optimum (up to rounding and ``tol_primal`` on the scaled rows);
+* ``"cap"``: the iteration cap was hit (or a numerical guard fired): u = clamp(ku_p·p, lo1, hi1),
+  the unconstrained optimum's first move clamped to the first-move box.  lo1 ≤ hi1 is checked
+  before, so this u satisfies u_min ≤ u ≤ u_max and du_min ≤ u − u_prev ≤ du_max; holding it
+  over the horizon (z returned) satisfies every u/Δu row of the QP as well (Δu = 0 after the
+  first move, which needs du_min ≤ 0 ≤ du_max);
+* ``"infeasible"``: lo1 > hi1 (u_prev outside [u_min − du_max, u_max − du_min]: no u/Δu-feasible
+  move exists, an exact certificate for the u/Δu QP) or the dual was found unbounded:
+  u = clamp(clamp(ku_p·p, u_prev + du_min, u_prev + du_max), u_min, u_max) — the amplitude
+  limits win over the rate limits.
+
+Faithful twin.  :func:`active_set_solve` runs on Python floats with the loop structure, the
+operation order and the guards of the C emitted by ``codegen.qp_c``, so the C double build
+reproduces it to the last bits (the C test checks 1e-12).  Nothing in the hot path uses numpy.
+Warm start: the previous working set is re-factored row by row (dependent rows skipped) with
+μ = 0, which is dual feasible; entries whose μ* < 0 are then dropped one per iteration.
+
+Iteration cap: :func:`calibrate_cap` measures the worst iteration count over parameter samples
+(cold and warm) and returns ``2 × worst`` (at least nz + 1); ``active_set_matrices`` uses
+``2·nc`` until calibrated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg as sl
+
+from .condensed import CondensedQP
+from .exceptions import QPParameterError
+from .solvers import _pair_rows
+
+__all__ = [
+    "ActiveSetData",
+    "ActiveSetResult",
+    "active_set_matrices",
+    "active_set_solve",
+    "calibrate_cap",
+    "with_cap",
+    "NO_BOUND",
+    "STATUS_CODES",
+]
+
+#: stands for ±∞ on an unpaired row (finite so that float32 C tables can hold it)
+NO_BOUND = 1e30
+#: status string -> integer code returned by the emitted C
+STATUS_CODES = {"optimal": 0, "cap": 1, "infeasible": 2, "bad_input": 3}
+
+
+@dataclass(frozen=True)
+class ActiveSetData:
+    """Offline constants of the dual active-set solver (float64; emitted verbatim into C).
+
+    Two-sided rows j = 0 … nr−1 (scaled, see module docstring):
+    ``G`` (nr, nr) Gram matrix Ĝ = Â H⁻¹ Âᵀ, unit diagonal; ``E`` (nr, np) parameter map;
+    ``dhi0``, ``dlo0`` (nr,) constant bounds (dhi = dhi0 + E p, dlo = dlo0 + E p, dlo0 =
+    −NO_BOUND on an unpaired row); ``ku_p`` (np,), ``ku`` (nr,): u = ku_p·p − Σ s μ ku[r];
+    ``Zp`` (nz, np), ``Zr`` (nz, nr): z = Zp p − Σ s μ Zr[:, r] (Python only, not emitted);
+    ``Zhold`` (nz,), ``Zhold_p`` (nz, np): z of the held move u·1 (cap/infeasible result);
+    ``rows`` (nr, 2) one-sided indices (upper, lower; −1 none); ``row_scale`` (nr,) scale of
+    each two-sided row; ``i_uprev`` index of u_prev in p; input bounds in input units;
+    ``tol_primal`` violation tolerance on the scaled rows (units √(cost)); ``eps_dep``
+    dependency threshold on a new pivot D (dimensionless, Ĝ has unit diagonal);
+    ``tol_ratio`` smallest null-direction entry c_i taken as blocking; ``max_iter`` cap;
+    ``nc`` number of one-sided rows of the QP.
+    """
+
+    G: np.ndarray
+    E: np.ndarray
+    dhi0: np.ndarray
+    dlo0: np.ndarray
+    ku_p: np.ndarray
+    ku: np.ndarray
+    Zp: np.ndarray
+    Zr: np.ndarray
+    Zhold: np.ndarray
+    Zhold_p: np.ndarray
+    rows: np.ndarray
+    row_scale: np.ndarray
+    i_uprev: int
+    u_min: float
+    u_max: float
+    du_min: float
+    du_max: float
+    tol_primal: float
+    eps_dep: float
+    tol_ratio: float
+    max_iter: int
+    nc: int
+
+    @property
+    def nz(self) -> int:
+        return int(self.Zp.shape[0])
+
+    @property
+    def nr(self) -> int:
+        return int(self.G.shape[0])
+
+    @property
+    def np_(self) -> int:
+        return int(self.E.shape[1])
+
+
+@dataclass(frozen=True)
+class ActiveSetResult:
+    """One solve: z (nz,) in the qp's basis, u = u(t_k) (input units), the working set as
+    ((two-sided row, side ±1), …) — the warm start for the next call (empty after "cap" /
+    "infeasible") —, its multipliers ``mu`` (≥ 0, scaled rows), ``dual`` (nc,) multipliers of
+    the one-sided unscaled rows A_in z ≤ b, iteration count and status (see module docstring).
+    """
+
+    z: np.ndarray
+    u: float
+    active: tuple[tuple[int, int], ...]
+    mu: tuple[float, ...]
+    dual: np.ndarray
+    iterations: int
+    status: str
+
+
+def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: float = 1e-10,
+                        tol_ratio: float = 1e-12, max_iter: int | None = None
+                        ) -> ActiveSetData:
+    """Precompute the solver constants for ``qp`` (Cholesky of H; see module docstring).
+
+    Needs positive definite H, rows paired as in ``solvers._pair_rows`` (unpaired rows get
+    dlo0 = −NO_BOUND), and u_min < u_max, du_min ≤ 0 ≤ du_max for the cap guarantee.
+    """
+    if not (qp.du_min <= 0.0 <= qp.du_max):
+        raise QPParameterError("active set: need du_min <= 0 <= du_max (held move feasible)")
+    try:
+        cf = sl.cho_factor(qp.H, lower=True)
+    except np.linalg.LinAlgError as exc:
+        raise QPParameterError("active set: H is not positive definite") from exc
+    Z0 = -sl.cho_solve(cf, qp.F)
+    pairs = _pair_rows(qp)
+    iu = np.array([i for i, _ in pairs], dtype=int)
+    A = qp.A_in[iu]
+    HiA = sl.cho_solve(cf, A.T)  # H⁻¹ Aᵀ (nz, nr)
+    g = np.einsum("ij,ji->i", A, HiA)
+    if np.any(g <= 0):
+        raise QPParameterError("active set: a constraint row is zero")
+    rs = 1.0 / np.sqrt(g)
+    Zr = HiA * rs[None, :]
+    G = (A * rs[:, None]) @ Zr
+    G = 0.5 * (G + G.T)
+    np.fill_diagonal(G, 1.0)
+    E = rs[:, None] * (qp.S[iu] - A @ Z0)
+    dhi0 = rs * qp.b0[iu, 0]
+    dlo0 = np.array([-rs[k] * qp.b0[j, 0] if j >= 0 else -NO_BOUND
+                     for k, (_, j) in enumerate(pairs)])
+    Uzi = np.linalg.inv(qp.U_z)
+    nc = qp.nc
+    return ActiveSetData(
+        G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=(qp.u_z @ Z0 + qp.u_p)[0],
+        ku=(qp.u_z @ Zr)[0], Zp=Z0, Zr=Zr, Zhold=Uzi @ np.ones(qp.Nu + 1),
+        Zhold_p=-Uzi @ qp.U_p, rows=np.array(pairs, dtype=int).reshape(-1, 2), row_scale=rs,
+        i_uprev=qp.slice_of("u_prev").start, u_min=qp.u_min, u_max=qp.u_max,
+        du_min=qp.du_min, du_max=qp.du_max, tol_primal=float(tol_primal),
+        eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
+        max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc)
+
+
+def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
+    """A copy of ``data`` with another iteration cap (≥ 1)."""
+    if max_iter < 1:
+        raise QPParameterError("max_iter must be >= 1")
+    return replace(data, max_iter=int(max_iter))
+
+
+# --------------------------------------------------------------------------------------------
+# the twin of the C code: plain Python floats, fixed loops, same operation order
+# --------------------------------------------------------------------------------------------
+
+
+class _Work:
+    """Working-set factorisation Ĝ_W = L D Lᵀ and multipliers (C: static arrays of size NZ)."""
+
+    def __init__(self, nz: int, nr: int) -> None:
+        self.nw = 0
+        self.wr = [0] * nz
+        self.ws = [1] * nz
+        self.mu = [0.0] * nz
+        self.L = [[0.0] * nz for _ in range(nz)]
+        self.D = [1.0] * nz
+        self.y = [0.0] * nz   # scratch of the last add: L y = ĝ
+        self.l = [0.0] * nz   # scratch of the last add: l = D⁻¹ y
+        self.inw = [0] * nr
+
+
+def _gram(G: list[list[float]], r1: int, s1: int, r2: int, s2: int) -> float:
+    return G[r1][r2] if s1 == s2 else -G[r1][r2]
+
+
+def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, nz: int,
+             eps_dep: float) -> int:
+    """Append (row, side) to the factor if independent of W; returns 1 if appended, else 0."""
+    n = wk.nw
+    for i in range(n):
+        acc = _gram(G, wk.wr[i], wk.ws[i], row, side)
+        for k in range(i):
+            acc = acc - wk.L[i][k] * wk.y[k]
+        wk.y[i] = acc
+        wk.l[i] = acc / wk.D[i] if wk.D[i] > 0.0 else 0.0
+    dn = G[row][row]
+    for i in range(n):
+        dn = dn - wk.l[i] * wk.y[i]
+    if n >= nz or not dn > eps_dep:
+        return 0
+    for i in range(n):
+        wk.L[n][i] = wk.l[i]
+    wk.D[n] = dn
+    wk.wr[n] = row
+    wk.ws[n] = side
+    wk.mu[n] = mu0
+    wk.inw[row] = 1
+    wk.nw = n + 1
+    return 1
+
+
+def _remove_row(wk: _Work, k: int, nz: int) -> None:
+    """Delete entry k of W; rank-one update (Gill et al. 1974, C1) of the trailing block."""
+    n = wk.nw
+    w = [0.0] * nz
+    for i in range(k + 1, n):
+        w[i - 1] = wk.L[i][k]
+    alpha = wk.D[k]
+    wk.inw[wk.wr[k]] = 0
+    for i in range(k, n - 1):  # shift rows/columns > k up/left by one
+        wk.wr[i] = wk.wr[i + 1]
+        wk.ws[i] = wk.ws[i + 1]
+        wk.mu[i] = wk.mu[i + 1]
+        wk.D[i] = wk.D[i + 1]
+        for c in range(k):
+            wk.L[i][c] = wk.L[i + 1][c]
+        for c in range(k, i):
+            wk.L[i][c] = wk.L[i + 1][c + 1]
+    n = n - 1
+    for j in range(k, n):
+        pj = w[j]
+        dn = wk.D[j] + alpha * pj * pj
+        if dn > 0.0:
+            beta = pj * alpha / dn
+            alpha = wk.D[j] * alpha / dn
+        else:
+            beta = 0.0
+        wk.D[j] = dn
+        for r in range(j + 1, n):
+            w[r] = w[r] - pj * wk.L[r][j]
+            wk.L[r][j] = wk.L[r][j] + beta * w[r]
+    wk.nw = n
+
+
+def _rhs(dhi: list[float], dlo: list[float], row: int, side: int) -> float:
+    return dhi[row] if side > 0 else -dlo[row]
+
+
+def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int) -> list[float]:
+    """μ* = −Ĝ_W⁻¹ d̂_W by L y = −d̂, y ← D⁻¹y, Lᵀ μ* = y."""
+    n = wk.nw
+    x = [0.0] * nz
+    for i in range(n):
+        acc = -_rhs(dhi, dlo, wk.wr[i], wk.ws[i])
+        for k in range(i):
+            acc = acc - wk.L[i][k] * x[k]
+        x[i] = acc
+    for i in range(n):
+        x[i] = x[i] / wk.D[i] if wk.D[i] > 0.0 else 0.0
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, n):
+            acc = acc - wk.L[k][i] * x[k]
+        x[i] = acc
+    return x
+
+
+def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
+                   nr: int, tol: float) -> tuple[int, int]:
+    """(row, side) of the largest scaled violation above ``tol``; (−1, 0) if none."""
+    best = tol
+    brow = -1
+    bside = 0
+    for j in range(nr):
+        if wk.inw[j]:
+            continue
+        acc = 0.0
+        for i in range(wk.nw):
+            t = wk.mu[i] * G[j][wk.wr[i]]
+            acc = acc + t if wk.ws[i] > 0 else acc - t
+        vhi = -acc - dhi[j]
+        vlo = dlo[j] + acc
+        if vhi > best:
+            best = vhi
+            brow = j
+            bside = 1
+        if vlo > best:
+            best = vlo
+            brow = j
+            bside = -1
+    return brow, bside
+
+
+def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
+    """Dependent pending row: c = L⁻ᵀ l (Ĝ_W c = ĝ); first blocking entry of μ − t c.
+
+    Returns (k, t) with t = min_{c_i > tol_ratio} μ_i / c_i, or (−1, 0) if nothing blocks.
+    μ_W ← max(μ_W − t c, 0) is applied here; the caller adds t to the pending multiplier.
+    """
+    n = wk.nw
+    c = [0.0] * nz
+    for i in range(n - 1, -1, -1):
+        acc = wk.l[i]
+        for k in range(i + 1, n):
+            acc = acc - wk.L[k][i] * c[k]
+        c[i] = acc
+    blk = -1
+    t = 0.0
+    for i in range(n):
+        if c[i] > tol_ratio:
+            r = wk.mu[i] / c[i]
+            if blk < 0 or r < t:
+                blk = i
+                t = r
+    if blk < 0:
+        return -1, 0.0
+    for i in range(n):
+        m = wk.mu[i] - t * c[i]
+        wk.mu[i] = m if m > 0.0 else 0.0
+    wk.mu[blk] = 0.0
+    return blk, t
+
+
+def _dual_step(wk: _Work, lam: list[float]) -> int:
+    """Blocking test toward μ*: α = min_{μ*_i<0} μ_i/(μ_i − μ*_i); step and return its entry.
+
+    Ties go to the more negative μ*_i.  Returns −1 (and leaves μ unchanged) if μ* ≥ 0.
+    """
+    n = wk.nw
+    blk = -1
+    amin = 1.0
+    for i in range(n):
+        if lam[i] < 0.0:
+            den = wk.mu[i] - lam[i]
+            r = wk.mu[i] / den if den > 0.0 else 0.0
+            if blk < 0 or r < amin or (r == amin and lam[i] < lam[blk]):
+                blk = i
+                amin = r
+    if blk < 0:
+        return -1
+    for i in range(n):
+        m = wk.mu[i] + amin * (lam[i] - wk.mu[i])
+        wk.mu[i] = m if m > 0.0 else 0.0
+    wk.mu[blk] = 0.0
+    return blk
+
+
+def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
+    """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order)."""
+    pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
+    if len(pc) != data.np_:
+        raise QPParameterError(f"p has {len(pc)} entries, expected {data.np_}")
+    if not all(np.isfinite(pc)):
+        raise QPParameterError("non-finite parameter entry")
+    E = data.E.tolist()
+    dhi = [0.0] * data.nr
+    dlo = [0.0] * data.nr
+    for j in range(data.nr):
+        acc = 0.0
+        for k in range(data.np_):
+            acc = acc + E[j][k] * pc[k]
+        dhi[j] = float(data.dhi0[j]) + acc
+        dlo[j] = float(data.dlo0[j]) + acc
+    return pc, dhi, dlo
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    v = lo if v < lo else v
+    return hi if v > hi else v
+
+
+def _first_box(data: ActiveSetData, up: float) -> tuple[float, float]:
+    a = up + data.du_min
+    b = up + data.du_max
+    lo1 = data.u_min if data.u_min > a else a
+    hi1 = data.u_max if data.u_max < b else b
+    return lo1, hi1
+
+
+def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> float:
+    acc = 0.0
+    for k in range(data.np_):
+        acc = acc + float(data.ku_p[k]) * pc[k]
+    return acc
+
+
+def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
+             max_iter: int) -> tuple[str, int]:
+    """The dual active-set loop (module docstring, steps 1–2); returns (status, iterations)."""
+    nz, nr = data.nz, data.nr
+    G = data.G.tolist()
+    prow = -1
+    pside = 0
+    pmu = 0.0
+    for it in range(max_iter):
+        if prow >= 0:
+            blk, t = _null_step(wk, nz, data.tol_ratio)
+            if blk < 0:
+                return "infeasible", it + 1
+            pmu = pmu + t
+            _remove_row(wk, blk, nz)
+            if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
+                prow = -1
+            continue
+        lam = _lam_star(wk, dhi, dlo, nz)
+        blk = _dual_step(wk, lam)
+        if blk >= 0:
+            _remove_row(wk, blk, nz)
+            continue
+        for i in range(wk.nw):
+            wk.mu[i] = lam[i]
+        prow, pside = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
+        if prow < 0:
+            return "optimal", it + 1
+        pmu = 0.0
+        if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
+            prow = -1
+    return "cap", max_iter
+
+
+def active_set_solve(data: ActiveSetData, p, warm: Sequence[tuple[int, int]] | None = None,
+                     max_iter: int | None = None) -> ActiveSetResult:
+    """Solve the QP at p exactly (dual active set), warm-started from ``warm``.
+
+    ``warm``: a working set ((row, side), …) such as the previous result's ``active``; rows
+    that are repeated, out of range or dependent are skipped.  ``max_iter``: cap (default
+    ``data.max_iter``).  Raises QPParameterError on a bad/NaN p (the C returns "bad_input").
+    See the module docstring for what each status returns.
+    """
+    cap = data.max_iter if max_iter is None else int(max_iter)
+    if cap < 1:
+        raise QPParameterError("max_iter must be >= 1")
+    pc, dhi, dlo = _params(data, p)
+    up = pc[data.i_uprev]
+    lo1, hi1 = _first_box(data, up)
+    u_unc = _u_unconstrained(data, pc)
+    wk = _Work(data.nz, data.nr)
+    if not lo1 <= hi1:
+        u = _clamp(_clamp(u_unc, up + data.du_min, up + data.du_max), data.u_min, data.u_max)
+        return _fallback(data, pc, u, "infeasible", 0)
+    G = data.G.tolist()
+    for row, side in warm or ():
+        if 0 <= row < data.nr and side in (1, -1) and not wk.inw[row]:
+            _add_row(wk, G, int(row), int(side), 0.0, data.nz, data.eps_dep)
+    status, iters = _iterate(data, wk, dhi, dlo, cap)
+    if status != "optimal":
+        u = _clamp(u_unc, lo1, hi1)
+        if status == "infeasible":
+            u = _clamp(_clamp(u_unc, up + data.du_min, up + data.du_max), data.u_min,
+                       data.u_max)
+        return _fallback(data, pc, u, status, iters)
+    acc = u_unc
+    for i in range(wk.nw):
+        t = wk.mu[i] * float(data.ku[wk.wr[i]])
+        acc = acc - t if wk.ws[i] > 0 else acc + t
+    u = _clamp(acc, lo1, hi1)
+    return _result(data, pc, wk, u, iters)
+
+
+def _result(data: ActiveSetData, pc: list[float], wk: _Work, u: float,
+            iters: int) -> ActiveSetResult:
+    """Optimal result: z = Zp p − Σ s μ Zr[:, r] and the one-sided multipliers (numpy)."""
+    pa = np.asarray(pc)
+    y = np.zeros(data.nr)
+    for i in range(wk.nw):
+        y[wk.wr[i]] = wk.mu[i] if wk.ws[i] > 0 else -wk.mu[i]
+    z = data.Zp @ pa - data.Zr @ y
+    dual = np.zeros(data.nc)
+    for j, (iu, il) in enumerate(data.rows):
+        if y[j] > 0:
+            dual[iu] = y[j] * data.row_scale[j]
+        elif y[j] < 0 and il >= 0:
+            dual[il] = -y[j] * data.row_scale[j]
+    active = tuple((wk.wr[i], wk.ws[i]) for i in range(wk.nw))
+    return ActiveSetResult(z=z, u=u, active=active, mu=tuple(wk.mu[:wk.nw]), dual=dual,
+                           iterations=iters, status="optimal")
+
+
+def _fallback(data: ActiveSetData, pc: list[float], u: float, status: str,
+              iters: int) -> ActiveSetResult:
+    """Cap / infeasible result: the held move u over the horizon, empty working set."""
+    z = data.Zhold * u + data.Zhold_p @ np.asarray(pc)
+    return ActiveSetResult(z=z, u=u, active=(), mu=(), dual=np.zeros(data.nc), iterations=iters,
+                           status=status)
+
+
+def calibrate_cap(data: ActiveSetData, p_samples: Iterable, *, warm_chain: bool = True,
+                  factor: float = 2.0) -> tuple[int, dict[str, float]]:
+    """Iteration cap = max(nz + 1, ⌈factor × worst measured count⌉) over ``p_samples``.
+
+    Every sample is solved cold; with ``warm_chain`` also warm-started from the previous
+    sample's working set (the samples then act as a trajectory).  The probing solves use a
+    cap of 50·nr so that the worst case is seen.  Returns (cap, info) with the worst and
+    median counts and the number of samples; infeasible samples are counted but skipped.
+    """
+    probe = 50 * data.nr
+    cold: list[int] = []
+    warm_counts: list[int] = []
+    prev: tuple[tuple[int, int], ...] = ()
+    n_cap = 0
+    for p in p_samples:
+        r = active_set_solve(data, p, max_iter=probe)
+        if r.status == "infeasible":
+            continue
+        n_cap += r.status == "cap"
+        cold.append(r.iterations)
+        if warm_chain:
+            rw = active_set_solve(data, p, warm=prev, max_iter=probe)
+            n_cap += rw.status == "cap"
+            warm_counts.append(rw.iterations)
+            prev = rw.active
+    if not cold:
+        raise QPParameterError("calibrate_cap: no feasible sample")
+    worst = max(cold + warm_counts)
+    cap = max(data.nz + 1, int(np.ceil(factor * worst)))
+    info = {"worst_cold": float(max(cold)), "median_cold": float(np.median(cold)),
+            "worst_warm": float(max(warm_counts)) if warm_counts else float("nan"),
+            "median_warm": float(np.median(warm_counts)) if warm_counts else float("nan"),
+            "n_samples": float(len(cold)), "n_probe_cap": float(n_cap)}
+    return cap, info
