@@ -1,0 +1,482 @@
+"""Explicit MPC: the CondensedQP solved as a multiparametric QP over a box of parameters.
+
+Method (our implementation of the textbook mpQP approach: Bemporad, Morari, Dua &
+Pistikopoulos 2002 for critical regions, Gupta, Bhartiya & Nataraj 2011 for the combinatorial
+enumeration with pruning, Tøndel, Johansen & Bemporad 2003 for the search tree):
+
+* Formulation: the scaled least-distance form of ``mpc_qp.active_set`` (two-sided rows,
+  Gram matrix Ĝ, bounds d(p) = d0 + E p).  For a working set W of (row, side) pairs with
+  Ĝ_W positive definite (LICQ) the optimal multipliers and the move are affine in p,
+  μ(p) = −Ĝ_W⁻¹ d̂_W(p), u(p) = K p + k, z(p) = K_z p + k_z, and the critical region is the
+  polytope {p in box : μ(p) ≥ 0, every other row satisfied} (H-representation in p).
+* Enumeration: depth-first over sets sorted by row index (each set once, |W| ≤ nz).  A set
+  whose rows are dependent, or for which no (w, p) with p in the box satisfies its rows with
+  equality and all other rows, is pruned with all its supersets (both properties are
+  inherited).  A region is kept when its Chebyshev radius in box-scaled coordinates
+  (p̃ = (p − centre)/half-width ∈ [−1, 1]^np) exceeds ``r_min``; lower-dimensional sets
+  (degenerate, e.g. parallel rows u_0 / Δu_0 both active) are thus dropped, and dual
+  degenerate duplicates (same law) merge below.
+* Merging: regions with the same first-move law (max |ΔK|·half-width + |Δk| ≤ ``tol_law``,
+  input units) share one law; only u is stored.
+* Point location: a binary search tree over hyperplanes h·p ≤ c chosen among region facets
+  (the one minimising the larger child, counted in regions whose part inside the node cell
+  is full dimensional, tested on the vertices of region ∩ cell); a leaf is a cell where all
+  regions share one law.  Parameters with u_prev outside [u_min − du_max, u_max − du_min] make
+  the QP infeasible and get the pseudo-law "none".
+
+Evaluation (:func:`explicit_eval`, twin of the emitted C): box test, at most ``depth`` inner
+products of length np, one affine law.  Statuses: "ok", "outside_box" (also NaN) and
+"no_region" (infeasible parameter, or an unresolved cell): the caller falls back to the
+online solver.  Where it blows up: the candidate count Σ_{k ≤ nz} C(nr, k) 2^k (12 585 for
+nz = 5, nr = 10) and the number of regions grow combinatorially with Nu (and with output rows);
+the enumeration costs one or two small LPs per surviving candidate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .active_set import NO_BOUND, ActiveSetData, active_set_matrices
+from .condensed import CondensedQP
+from .exceptions import QPParameterError
+from .polytope import chebyshev, feasible_with_equalities, normalise, vertices
+
+__all__ = ["Region", "ExplicitTree", "explicit_mpc", "explicit_eval", "enumerate_regions",
+           "EXPLICIT_STATUS_CODES"]
+
+#: status string -> integer code returned by the emitted C evaluator
+EXPLICIT_STATUS_CODES = {"ok": 0, "outside_box": 1, "no_region": 2}
+
+
+@dataclass(frozen=True)
+class Region:
+    """A critical region {p : A p ≤ b} (raw p, non-redundant rows incl. box faces).
+
+    ``active``: the working set ((row, side), …); u = K·p + k (input units); z = Kz p + kz;
+    ``law``: index of the merged u-law (−1 before merging; n_laws for the infeasible
+    pseudo-regions); ``radius``: Chebyshev radius in box-scaled coordinates.
+    """
+
+    active: tuple[tuple[int, int], ...]
+    A: np.ndarray
+    b: np.ndarray
+    K: np.ndarray
+    k: float
+    Kz: np.ndarray
+    kz: np.ndarray
+    radius: float
+    law: int = -1
+
+
+@dataclass(frozen=True)
+class ExplicitTree:
+    """Explicit law with its search tree (raw p coordinates).
+
+    ``p_min``, ``p_max`` (np,): the box; ``node_h`` (nn, np), ``node_c`` (nn,): go to child 0
+    if h·p ≤ c else child 1; ``node_next`` (nn, 2) child codes: ≥ 0 node index, < 0 leaf with
+    law −code − 1 (law ``n_laws`` = none); ``root`` the code of the root; ``law_K`` (nl, np),
+    ``law_k`` (nl,): u = K·p + k; ``depth``: longest root-to-leaf path in nodes;
+    ``regions``: the critical regions found; ``n_unresolved``: cells the tree could not split
+    (evaluated as "no_region"); ``offline_s``: wall time of the whole construction [s].
+    """
+
+    p_min: np.ndarray
+    p_max: np.ndarray
+    node_h: np.ndarray
+    node_c: np.ndarray
+    node_next: np.ndarray
+    root: int
+    law_K: np.ndarray
+    law_k: np.ndarray
+    depth: int
+    regions: tuple[Region, ...]
+    n_unresolved: int
+    offline_s: float
+
+    @property
+    def n_laws(self) -> int:
+        return int(self.law_K.shape[0])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.node_h.shape[0])
+
+    def table_bytes(self, real_bytes: int = 8, int_bytes: int = 2) -> int:
+        """Size of the C tables: box, node planes and children, laws."""
+        npar = self.p_min.shape[0]
+        reals = 2 * npar + self.n_nodes * (npar + 1) + self.n_laws * (npar + 1)
+        return reals * real_bytes + 2 * self.n_nodes * int_bytes
+
+
+# --------------------------------------------------------------------------------------------
+# critical regions
+# --------------------------------------------------------------------------------------------
+
+
+class _Box:
+    """p = centre + half ⊙ p̃, p̃ ∈ [−1, 1]^np."""
+
+    def __init__(self, p_min: np.ndarray, p_max: np.ndarray) -> None:
+        self.lo = np.asarray(p_min, dtype=float).reshape(-1)
+        self.hi = np.asarray(p_max, dtype=float).reshape(-1)
+        if self.lo.shape != self.hi.shape or not np.all(self.hi > self.lo):
+            raise QPParameterError("explicit: need p_min < p_max entrywise (same length)")
+        self.c = 0.5 * (self.lo + self.hi)
+        self.h = 0.5 * (self.hi - self.lo)
+        n = self.c.size
+        self.A = np.vstack([np.eye(n), -np.eye(n)])
+        self.b = np.ones(2 * n)
+
+    def to_scaled(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows A p ≤ b in p̃ (then unit-normalised)."""
+        An, bn, _ = normalise(A * self.h[None, :], b - A @ self.c)
+        return An, bn
+
+    def to_raw(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Ar = A / self.h[None, :]
+        return Ar, b + Ar @ self.c
+
+
+def _law(data: ActiveSetData, W: tuple[tuple[int, int], ...]):
+    """Affine μ(p), slack-row and u/z laws of working set W (None if Ĝ_W is not PD)."""
+    idx = np.array([r for r, _ in W], dtype=int)
+    s = np.array([sd for _, sd in W], dtype=float)
+    Gw = data.G[np.ix_(idx, idx)] * np.outer(s, s)
+    try:
+        Lc = np.linalg.cholesky(Gw)
+    except np.linalg.LinAlgError:
+        return None
+    if np.min(np.diag(Lc)) ** 2 <= data.eps_dep:
+        return None
+    d0 = np.where(s > 0, data.dhi0[idx], data.dlo0[idx])
+    Gi = np.linalg.inv(Gw)
+    Mmu = -Gi @ (s[:, None] * data.E[idx])
+    mmu = -Gi @ (s * d0)
+    Sy = np.diag(s)  # y = s ⊙ μ on the rows of W
+    Mw = -data.G[:, idx] @ Sy @ Mmu
+    mw = -data.G[:, idx] @ Sy @ mmu
+    ks = data.ku[idx] * s
+    K = data.ku_p - ks @ Mmu
+    k = -float(ks @ mmu)
+    Zs = data.Zr[:, idx] * s[None, :]
+    return idx, Mmu, mmu, Mw, mw, K, k, data.Zp - Zs @ Mmu, -Zs @ mmu
+
+
+def _region_rows(data: ActiveSetData, idx, Mmu, mmu, Mw, mw) -> tuple[np.ndarray, np.ndarray]:
+    """Raw rows A p ≤ b of the critical region (without the box)."""
+    rows = [-Mmu]
+    rhs = [mmu]
+    free = np.setdiff1d(np.arange(data.nr), idx)
+    rows.append(Mw[free] - data.E[free])
+    rhs.append(data.dhi0[free] - mw[free])
+    lo = free[data.dlo0[free] > -0.5 * NO_BOUND]
+    rows.append(data.E[lo] - Mw[lo])
+    rhs.append(mw[lo] - data.dlo0[lo])
+    return np.vstack(rows), np.concatenate(rhs)
+
+
+def _primal_feasible(data: ActiveSetData, Ahat: np.ndarray, W, box: _Box) -> bool:
+    """Exists (w, p̃ ∈ [−1,1]) with the rows of W at equality and every row satisfied?"""
+    nz, npar = data.nz, data.np_
+    Eh = data.E * box.h[None, :]
+    Ec = data.E @ box.c
+    idx = np.array([r for r, _ in W], dtype=int)
+    s = np.array([sd for _, sd in W], dtype=float)
+    d0 = np.where(s > 0, data.dhi0[idx], data.dlo0[idx])
+    Aeq = np.hstack([Ahat[idx], -Eh[idx]])
+    beq = d0 + Ec[idx]
+    lo = np.flatnonzero(data.dlo0 > -0.5 * NO_BOUND)
+    Aub = np.vstack([np.hstack([Ahat, -Eh]), np.hstack([-Ahat[lo], Eh[lo]]),
+                     np.hstack([np.zeros((2 * npar, nz)), box.A])])
+    bub = np.concatenate([data.dhi0 + Ec, -(data.dlo0[lo] + Ec[lo]), box.b])
+    return feasible_with_equalities(Aeq, beq, Aub, bub)
+
+
+def _make_region(data: ActiveSetData, W, box: _Box, r_min: float) -> tuple[Region | None, bool]:
+    """(region or None, LICQ holds)."""
+    law = _law(data, W)
+    if law is None:
+        return None, False
+    idx, Mmu, mmu, Mw, mw, K, k, Kz, kz = law
+    A, b = _region_rows(data, idx, Mmu, mmu, Mw, mw)
+    As, bs = box.to_scaled(A, b)
+    As = np.vstack([As, box.A])
+    bs = np.concatenate([bs, box.b])
+    ch = chebyshev(As, bs)
+    if not ch.radius > r_min:
+        return None, True
+    vt = vertices(As, bs, ch.center)
+    if vt is not None:
+        As, bs = As[vt[1]], bs[vt[1]]
+    Ar, br = box.to_raw(As, bs)
+    return Region(active=tuple(W), A=Ar, b=br, K=K, k=k, Kz=Kz, kz=kz,
+                  radius=ch.radius), True
+
+
+def enumerate_regions(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = None,
+                      r_min: float = 1e-7) -> tuple[list[Region], dict[str, int]]:
+    """All full-dimensional critical regions of ``qp`` over the box (see module docstring).
+
+    Returns (regions, counts) with counts of visited sets, LICQ failures, pruned sets and LPs.
+    """
+    data = active_set_matrices(qp) if data is None else data
+    box = _Box(p_min, p_max)
+    if box.c.size != data.np_:
+        raise QPParameterError(f"explicit: box has {box.c.size} entries, p has {data.np_}")
+    Ahat = qp.A_in[data.rows[:, 0]] * data.row_scale[:, None]
+    paired = data.dlo0 > -0.5 * NO_BOUND
+    regions: list[Region] = []
+    cnt = {"visited": 0, "dependent": 0, "pruned": 0, "lp": 0}
+    stack: list[tuple[tuple[int, int], ...]] = [()]
+    while stack:
+        W = stack.pop()
+        cnt["visited"] += 1
+        if W:
+            reg, licq = _make_region(data, W, box, r_min)
+            cnt["lp"] += 1 if licq else 0
+            if not licq:
+                cnt["dependent"] += 1
+                continue
+            if reg is not None:
+                regions.append(reg)
+            else:
+                cnt["lp"] += 1
+                if not _primal_feasible(data, Ahat, W, box):
+                    cnt["pruned"] += 1
+                    continue
+        else:
+            reg = _unconstrained_region(data, box, r_min)
+            if reg is not None:
+                regions.append(reg)
+        if len(W) >= data.nz:
+            continue
+        start = W[-1][0] + 1 if W else 0
+        for j in range(data.nr - 1, start - 1, -1):
+            sides = (1, -1) if paired[j] else (1,)
+            for sd in sides:
+                stack.append((*W, (j, sd)))
+    return regions, cnt
+
+
+def _unconstrained_region(data: ActiveSetData, box: _Box, r_min: float) -> Region | None:
+    """W = ∅: z = Zp p where every row holds."""
+    lo = np.flatnonzero(data.dlo0 > -0.5 * NO_BOUND)
+    A = np.vstack([-data.E, data.E[lo]])
+    b = np.concatenate([data.dhi0, -data.dlo0[lo]])
+    As, bs = box.to_scaled(A, b)
+    As = np.vstack([As, box.A])
+    bs = np.concatenate([bs, box.b])
+    ch = chebyshev(As, bs)
+    if not ch.radius > r_min:
+        return None
+    vt = vertices(As, bs, ch.center)
+    if vt is not None:
+        As, bs = As[vt[1]], bs[vt[1]]
+    Ar, br = box.to_raw(As, bs)
+    return Region(active=(), A=Ar, b=br, K=data.ku_p.copy(), k=0.0, Kz=data.Zp.copy(),
+                  kz=np.zeros(data.nz), radius=ch.radius)
+
+
+# --------------------------------------------------------------------------------------------
+# merging and the search tree
+# --------------------------------------------------------------------------------------------
+
+
+def _merge_laws(regions: list[Region], box: _Box, tol_law: float
+                ) -> tuple[list[Region], np.ndarray, np.ndarray]:
+    """Give every region the index of its u-law (equal within ``tol_law`` over the box)."""
+    Ks: list[np.ndarray] = []
+    ks: list[float] = []
+    out = []
+    for r in regions:
+        hit = -1
+        for i, (K, k) in enumerate(zip(Ks, ks, strict=True)):
+            kc = k + float(K @ box.c)
+            if (float(np.abs((r.K - K) * box.h).sum()) + abs(r.k + float(r.K @ box.c) - kc)
+                    <= tol_law):
+                hit = i
+                break
+        if hit < 0:
+            Ks.append(r.K)
+            ks.append(r.k)
+            hit = len(Ks) - 1
+        out.append(replace(r, law=hit))
+    return out, np.array(Ks).reshape(len(Ks), box.c.size), np.array(ks)
+
+
+def _infeasible_pseudo(data: ActiveSetData, box: _Box, law: int) -> list[Region]:
+    """Parts of the box with u_prev outside [u_min − du_max, u_max − du_min] (QP infeasible)."""
+    out = []
+    npar = box.c.size
+    e = np.zeros(npar)
+    e[data.i_uprev] = 1.0
+    for a, b in ((-e, -(data.u_max - data.du_min)), (e, data.u_min - data.du_max)):
+        As, bs = box.to_scaled(a[None, :], np.array([b]))
+        As = np.vstack([As, box.A])
+        bs = np.concatenate([bs, box.b])
+        ch = chebyshev(As, bs)
+        if ch.radius > 1e-9:
+            Ar, br = box.to_raw(As, bs)
+            out.append(Region(active=(), A=Ar, b=br, K=np.zeros(npar), k=0.0,
+                              Kz=np.zeros((data.nz, npar)), kz=np.zeros(data.nz),
+                              radius=ch.radius, law=law))
+    return out
+
+
+@dataclass(frozen=True)
+class _Item:
+    """The part of region ``reg`` inside a node cell: scaled H-rep and vertices."""
+
+    reg: int
+    law: int
+    A: np.ndarray
+    b: np.ndarray
+    V: np.ndarray
+
+
+def _clip(it: _Item, h: np.ndarray, c: float, r_min: float) -> _Item | None:
+    """it ∩ {h·x ≤ c} (None if not full dimensional or Qhull fails on it)."""
+    A = np.vstack([it.A, h[None, :]])
+    b = np.concatenate([it.b, [c]])
+    ch = chebyshev(A, b)
+    if not ch.radius > r_min:
+        return None
+    vt = vertices(A, b, ch.center)
+    if vt is None:
+        return _Item(it.reg, it.law, A, b, it.V)  # keep the unclipped vertices: conservative
+    return _Item(it.reg, it.law, A[vt[1]], b[vt[1]], vt[0])
+
+
+class _TreeBuilder:
+    """Greedy search-tree construction over region facets (see module docstring)."""
+
+    def __init__(self, facets: list[tuple[np.ndarray, np.ndarray]], none_law: int,
+                 tol_v: float, r_min: float, max_depth: int) -> None:
+        self.facets = facets
+        self.none_law = none_law
+        self.tol_v, self.r_min, self.max_depth = tol_v, r_min, max_depth
+        self.h: list[np.ndarray] = []
+        self.c: list[float] = []
+        self.next: list[list[int]] = []
+        self.depth = 0
+        self.unresolved = 0
+
+    def _candidates(self, items: list[_Item]) -> tuple[np.ndarray, np.ndarray]:
+        Hs = np.vstack([self.facets[it.reg][0] for it in items])
+        cs = np.concatenate([self.facets[it.reg][1] for it in items])
+        key = np.round(np.hstack([Hs, cs[:, None]]), 9)
+        _, first = np.unique(key, axis=0, return_index=True)
+        return Hs[first], cs[first]
+
+    def _score(self, items: list[_Item], Hs: np.ndarray, cs: np.ndarray):
+        nl = np.zeros(len(cs), dtype=int)
+        nr = np.zeros(len(cs), dtype=int)
+        for it in items:
+            s = it.V @ Hs.T - cs[None, :]
+            nl += s.min(axis=0) < -self.tol_v
+            nr += s.max(axis=0) > self.tol_v
+        return nl, nr
+
+    def build(self, items: list[_Item], depth: int) -> int:
+        """Child code of the subtree for ``items`` (the regions meeting this cell)."""
+        laws = {it.law for it in items}
+        if len(laws) <= 1:
+            self.depth = max(self.depth, depth)
+            return -(laws.pop() + 1) if laws else -(self.none_law + 1)
+        Hs, cs = self._candidates(items)
+        nl, nr = self._score(items, Hs, cs)
+        ok = (nl < len(items)) & (nr < len(items))
+        if depth >= self.max_depth or not np.any(ok):
+            self.unresolved += 1
+            self.depth = max(self.depth, depth)
+            return -(self.none_law + 1)
+        score = np.where(ok, np.maximum(nl, nr) * 4 * len(items) + nl + nr, np.iinfo(int).max)
+        j = int(np.argmin(score))
+        h, c = Hs[j], float(cs[j])
+        node = len(self.h)
+        self.h.append(h)
+        self.c.append(c)
+        self.next.append([0, 0])
+        for side, (hh, cc) in enumerate(((h, c), (-h, -c))):
+            child = []
+            for it in items:
+                s = it.V @ hh - cc
+                if s.max() <= self.tol_v:
+                    child.append(it)  # entirely on this side
+                elif s.min() < -self.tol_v:
+                    cl = _clip(it, hh, cc, self.r_min)
+                    if cl is not None:
+                        child.append(cl)
+            self.next[node][side] = self.build(child, depth + 1)
+        return node
+
+
+def _items(regions: list[Region], box: _Box) -> tuple[list[_Item], list]:
+    items = []
+    facets = []
+    for i, r in enumerate(regions):
+        As, bs = box.to_scaled(r.A, r.b)
+        ch = chebyshev(As, bs)
+        vt = vertices(As, bs, ch.center)
+        if vt is None:
+            raise QPParameterError(f"explicit: no vertices for region {i} (radius {ch.radius})")
+        As, bs = As[vt[1]], bs[vt[1]]
+        inner = ~((np.abs(As).max(axis=1) > 1 - 1e-12) & (np.abs(bs - 1.0) < 1e-12))
+        facets.append((As[inner], bs[inner]))
+        items.append(_Item(i, r.law, As, bs, vt[0]))
+    return items, facets
+
+
+def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = None,
+                 r_min: float = 1e-7, tol_law: float = 1e-9, max_depth: int = 64
+                 ) -> ExplicitTree:
+    """Explicit first-move law of ``qp`` over the box [p_min, p_max] with its search tree.
+
+    ``r_min``: smallest kept Chebyshev radius (box-scaled); ``tol_law``: law merge tolerance
+    (input units, over the box); ``max_depth``: tree depth guard (deeper cells "no_region").
+    """
+    t0 = time.perf_counter()
+    data = active_set_matrices(qp) if data is None else data
+    box = _Box(p_min, p_max)
+    regions, _ = enumerate_regions(qp, box.lo, box.hi, data=data, r_min=r_min)
+    regions, law_K, law_k = _merge_laws(regions, box, tol_law)
+    regions += _infeasible_pseudo(data, box, law_K.shape[0])
+    items, facets = _items(regions, box)
+    tb = _TreeBuilder(facets, law_K.shape[0], 1e-9, r_min, max_depth)
+    root = tb.build(items, 0)
+    nn = len(tb.h)
+    Hs = np.array(tb.h).reshape(nn, box.c.size)
+    Hr, cr = box.to_raw(Hs, np.array(tb.c, dtype=float))
+    return ExplicitTree(p_min=box.lo, p_max=box.hi, node_h=Hr, node_c=cr,
+                        node_next=np.array(tb.next, dtype=int).reshape(nn, 2), root=root,
+                        law_K=law_K, law_k=law_k, depth=tb.depth, regions=tuple(regions),
+                        n_unresolved=tb.unresolved, offline_s=time.perf_counter() - t0)
+
+
+def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
+    """u = K_law·p + k_law at the leaf of p (twin of the emitted C; NaN u unless "ok")."""
+    pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
+    npar = tree.p_min.shape[0]
+    if len(pc) != npar:
+        raise QPParameterError(f"p has {len(pc)} entries, expected {npar}")
+    for k in range(npar):
+        if not (pc[k] >= float(tree.p_min[k]) and pc[k] <= float(tree.p_max[k])):
+            return float("nan"), "outside_box"
+    code = tree.root
+    for _ in range(tree.depth):
+        if code < 0:
+            break
+        acc = 0.0
+        for k in range(npar):
+            acc = acc + float(tree.node_h[code, k]) * pc[k]
+        code = int(tree.node_next[code, 0 if acc <= float(tree.node_c[code]) else 1])
+    law = -code - 1
+    if code >= 0 or law >= tree.n_laws:
+        return float("nan"), "no_region"
+    acc = 0.0
+    for k in range(npar):
+        acc = acc + float(tree.law_K[law, k]) * pc[k]
+    return acc + float(tree.law_k[law]), "ok"
