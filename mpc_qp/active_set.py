@@ -56,9 +56,7 @@ reproduces it to the last bits (the C test checks 1e-12).  Nothing in the hot pa
 Warm start: the previous working set is re-factored row by row (dependent rows skipped) with
 μ = 0, which is dual feasible; entries whose μ* < 0 are then dropped one per iteration.
 
-Iteration cap: :func:`calibrate_cap` measures the worst iteration count over parameter samples
-(cold and warm) and returns ``2 × worst`` (at least nz + 1); ``active_set_matrices`` uses
-``2·nc`` until calibrated.
+Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """
 
 from __future__ import annotations
@@ -73,19 +71,13 @@ from .condensed import CondensedQP
 from .exceptions import QPParameterError
 from .solvers import _pair_rows
 
-__all__ = [
-    "ActiveSetData",
-    "ActiveSetResult",
-    "active_set_matrices",
-    "active_set_solve",
-    "calibrate_cap",
-    "with_cap",
-    "NO_BOUND",
-    "STATUS_CODES",
-]
+__all__ = ["ActiveSetData", "ActiveSetResult", "active_set_matrices", "active_set_solve",
+           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES"]
 
 #: stands for ±∞ on an unpaired row (finite so that float32 C tables can hold it)
 NO_BOUND = 1e30
+#: |p_k| above this is a bad parameter (QPParameterError here, "bad_input" in the C)
+P_LIMIT = 1e15
 #: status string -> integer code returned by the emitted C
 STATUS_CODES = {"optimal": 0, "cap": 1, "infeasible": 2, "bad_input": 3}
 
@@ -105,7 +97,10 @@ class ActiveSetData:
     ``tol_primal`` violation tolerance on the scaled rows (units √(cost)); ``eps_dep``
     dependency threshold on a new pivot D (dimensionless, Ĝ has unit diagonal);
     ``tol_ratio`` smallest null-direction entry c_i taken as blocking; ``max_iter`` cap;
-    ``nc`` number of one-sided rows of the QP.
+    ``nc`` number of one-sided rows of the QP; ``first_kind`` (nr,) int: 1 for the row
+    u_min ≤ u(t_k) ≤ u_max, 2 for du_min ≤ u(t_k) − u_prev ≤ du_max, else 0 — when such a row
+    is active the move is set to its bound exactly (instead of through the multipliers, whose
+    rounding is amplified when the active rows are nearly dependent in the H⁻¹ metric).
     """
 
     G: np.ndarray
@@ -130,6 +125,7 @@ class ActiveSetData:
     tol_ratio: float
     max_iter: int
     nc: int
+    first_kind: np.ndarray
 
     @property
     def nz(self) -> int:
@@ -201,7 +197,25 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
         i_uprev=qp.slice_of("u_prev").start, u_min=qp.u_min, u_max=qp.u_max,
         du_min=qp.du_min, du_max=qp.du_max, tol_primal=float(tol_primal),
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
-        max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc)
+        max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
+        first_kind=_first_kinds(qp, iu))
+
+
+def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> np.ndarray:
+    """1 / 2 for the two-sided rows whose upper row is "u_max[0]" / "du_max[0]" (checked to
+    act on u(t_k) alone: A row = u_z and S row = 0 resp. = −e_{u_prev} ± u_p)."""
+    out = np.zeros(len(iu), dtype=int)
+    n_up = qp.slice_of("u_prev").start
+    for j, i in enumerate(iu):
+        lab = qp.row_labels[i] if i < len(qp.row_labels) else ""
+        if lab not in ("u_max[0]", "du_max[0]") or not np.allclose(qp.A_in[i], qp.u_z[0]):
+            continue
+        e = np.zeros(qp.np_)
+        if lab == "du_max[0]":
+            e[n_up] = 1.0
+        if np.allclose(qp.S[i], e - qp.u_p[0]):
+            out[j] = 1 if lab == "u_max[0]" else 2
+    return out
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
@@ -402,8 +416,8 @@ def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     if len(pc) != data.np_:
         raise QPParameterError(f"p has {len(pc)} entries, expected {data.np_}")
-    if not all(np.isfinite(pc)):
-        raise QPParameterError("non-finite parameter entry")
+    if not all(-P_LIMIT <= v <= P_LIMIT for v in pc):
+        raise QPParameterError(f"non-finite parameter entry or |p_k| > {P_LIMIT:g}")
     E = data.E.tolist()
     dhi = [0.0] * data.nr
     dlo = [0.0] * data.nr
@@ -505,6 +519,12 @@ def active_set_solve(data: ActiveSetData, p, warm: Sequence[tuple[int, int]] | N
     for i in range(wk.nw):
         t = wk.mu[i] * float(data.ku[wk.wr[i]])
         acc = acc - t if wk.ws[i] > 0 else acc + t
+    for i in range(wk.nw):  # an active first-move row fixes u exactly
+        kd = int(data.first_kind[wk.wr[i]])
+        if kd == 1:
+            acc = data.u_max if wk.ws[i] > 0 else data.u_min
+        elif kd == 2:
+            acc = up + data.du_max if wk.ws[i] > 0 else up + data.du_min
     u = _clamp(acc, lo1, hi1)
     return _result(data, pc, wk, u, iters)
 
