@@ -56,32 +56,32 @@ def chebyshev(A: np.ndarray, b: np.ndarray, r_max: float = 10.0) -> Chebyshev:
     return Chebyshev(np.asarray(res.x[:n]), float(res.x[-1]))
 
 
-def vertices(A: np.ndarray, b: np.ndarray, center: np.ndarray, tol: float = 1e-9
+def vertices(A: np.ndarray, b: np.ndarray, center: np.ndarray, tol: float = 1e-7
              ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Vertices (nv, n) and the facet rows of {A x ≤ b} (Qhull "qhalf").
+    """Vertices (nv, n) and the facet rows of {A x ≤ b} (Qhull "qhalf"; rows unit norm).
 
-    A row is kept as a facet when at least n vertices lie on it (|a·v − b| ≤ tol(1 + |b|));
-    rows touching only a lower-dimensional face are dropped as redundant.
-
-    ``center`` must be strictly interior.  Qhull is retried with joggled input ("QJ",
-    perturbation ~1e-11) when it reports a precision error; returns None if both fail.
+    ``center`` must be strictly interior.  Qhull is retried with joggled input ("QJ") when it
+    reports a precision error.  A row is kept as a facet when at least n vertices lie within
+    ``tol`` of it: keeping a redundant row is harmless, dropping a facet is not, hence the
+    generous tolerance.  Returns None if Qhull fails or a vertex violates a row by > tol.
     """
     hs = np.hstack([A, -b[:, None]])
-    h = None
     for opts in (None, "QJ"):
         try:
-            h = HalfspaceIntersection(hs, np.asarray(center, dtype=float), qhull_options=opts)
-            break
+            with np.errstate(divide="ignore", invalid="ignore"):  # rows through the centre
+                h = HalfspaceIntersection(hs, np.asarray(center, dtype=float),
+                                          qhull_options=opts)
         except (QhullError, ValueError):
             continue
-    if h is None:
-        return None
-    V = np.asarray(h.intersections)
-    if V.ndim != 2 or not np.all(np.isfinite(V)):
-        return None
-    tight = np.abs(V @ A.T - b[None, :]) <= tol * (1.0 + np.abs(b[None, :]))
-    keep = np.flatnonzero(tight.sum(axis=0) >= A.shape[1])
-    return V, keep
+        V = np.asarray(h.intersections)
+        if V.ndim != 2 or V.shape[0] <= A.shape[1] or not np.all(np.isfinite(V)):
+            continue
+        s = V @ A.T - b[None, :]
+        if s.max() > tol:
+            continue
+        keep = np.flatnonzero((s >= -tol).sum(axis=0) >= A.shape[1])
+        return V, keep
+    return None
 
 
 def feasible_with_equalities(Aeq: np.ndarray, beq: np.ndarray, Aub: np.ndarray,

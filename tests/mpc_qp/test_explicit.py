@@ -1,0 +1,167 @@
+"""Explicit MPC (mpc_qp.explicit): the law and its search tree against the online solver.
+
+Tolerance 1e-9 V between the explicit move and the exact online move: both are exact
+(the law is μ(p) = −Ĝ_W⁻¹d̂_W(p) formed once offline, the online solver solves the same
+system at p), so only rounding separates them (measured ≤ 1.1e-14 over 2e4 samples); the
+bound also absorbs the online solver's tol_primal = 1e-9 on scaled rows.  Points are kept
+1e-4 (box-scaled) away from facets except in the boundary test, where both neighbouring laws
+are evaluated at the facet itself (continuity of the mpQP solution).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from mpc_qp.active_set import active_set_matrices, active_set_solve
+from mpc_qp.explicit import explicit_eval, explicit_mpc
+
+from .helpers import P_MAX, P_MIN, TS, box_samples, closed_loop_params, motor_delta_qp
+
+
+@cache
+def _tree(T: float):
+    qp = motor_delta_qp(T)
+    d = active_set_matrices(qp)
+    return qp, d, explicit_mpc(qp, P_MIN, P_MAX, data=d)
+
+
+def _region_of(tree, p, tol=1e-9):
+    return [i for i, r in enumerate(tree.regions) if np.all(r.A @ p <= r.b + tol)]
+
+
+@pytest.mark.parametrize("T", TS)
+def test_tree_statistics(T):
+    _, _, tree = _tree(T)
+    print(f"T={T}: regions {len(tree.regions)}, laws {tree.n_laws}, nodes {tree.n_nodes}, "
+          f"depth {tree.depth}, tables {tree.table_bytes(8)} B (double) "
+          f"{tree.table_bytes(4)} B (float), offline {tree.offline_s:.1f} s")
+    assert tree.n_unresolved == 0
+    assert 10 <= len(tree.regions) and tree.n_laws <= len(tree.regions)
+    assert tree.depth <= 30
+    assert tree.node_next.min() >= -(tree.n_laws + 1)
+    assert tree.node_next.max() < tree.n_nodes
+
+
+@pytest.mark.parametrize("T", TS)
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(q=st.tuples(*[st.floats(-1.0, 1.0) for _ in range(6)]))
+def test_law_equals_online_inside_box(T, q):
+    _, d, tree = _tree(T)
+    p = 0.5 * (P_MIN + P_MAX) + 0.5 * (P_MAX - P_MIN) * np.asarray(q)
+    u, status = explicit_eval(tree, p)
+    ref = active_set_solve(d, p)
+    assert status == "ok" and ref.status == "optimal"
+    assert abs(u - ref.u) <= 1e-9
+
+
+@pytest.mark.parametrize("T", TS)
+def test_law_equals_online_on_closed_loop_and_box_samples(T):
+    qp, d, tree = _tree(T)
+
+    def step(p, warm):
+        r = active_set_solve(d, p, warm=warm)
+        return r.u, r.active
+
+    P = np.vstack([box_samples(np.random.default_rng(8), 2000),
+                   closed_loop_params(qp, T, 1000, seed=9, solve=step)])
+    worst, n_ok = 0.0, 0
+    for p in P:
+        u, status = explicit_eval(tree, p)
+        inside = bool(np.all(p >= P_MIN) and np.all(p <= P_MAX))
+        assert (status == "ok") == inside
+        if inside:
+            worst = max(worst, abs(u - active_set_solve(d, p).u))
+            n_ok += 1
+    assert n_ok > 2500 and worst <= 1e-9
+
+
+def _facet_point(r, i):
+    """Chebyshev centre of facet i of region r (raw coordinates), or None."""
+    a, b = r.A[i], r.b[i]
+    others = np.delete(np.arange(len(r.b)), i)
+    Ao = r.A[others]
+    nrm = np.linalg.norm(Ao, axis=1)
+    res = linprog(np.r_[np.zeros(len(a)), -1.0], A_ub=np.c_[Ao, nrm], b_ub=r.b[others],
+                  A_eq=np.r_[a, 0.0][None, :], b_eq=[b],
+                  bounds=[(None, None)] * len(a) + [(None, 1.0)], method="highs")
+    return res.x[:-1] if res.status == 0 and res.x[-1] > 1e-7 else None
+
+
+@pytest.mark.parametrize("T", TS)
+def test_neighbouring_laws_agree_on_shared_facets(T):
+    _, d, tree = _tree(T)
+    rng = np.random.default_rng(10)
+    half = 0.5 * (P_MAX - P_MIN)
+    checked = 0
+    for ri in rng.permutation(len(tree.regions))[:40]:
+        r = tree.regions[ri]
+        for i in range(len(r.b)):
+            a = r.A[i]
+            if np.count_nonzero(a) == 1 and np.isclose(abs(a @ half), abs(r.b[i] - a @
+                                                                          (P_MAX + P_MIN) / 2)):
+                continue  # a box face
+            pf = _facet_point(r, i)
+            if pf is None:
+                continue
+            step = 1e-4 * half * (a * half) / np.linalg.norm(a * half)
+            # the region across the facet: contains pf and a point just beyond it
+            nb = [j for j in _region_of(tree, pf + 1e-3 * step) if tree.regions[j].law != r.law
+                  and np.all(tree.regions[j].A @ pf <= tree.regions[j].b + 1e-9)]
+            if not nb:
+                continue
+            n = tree.regions[nb[0]]
+            u_r = r.K @ pf + r.k
+            u_n = n.K @ pf + n.k
+            assert abs(u_r - u_n) <= 1e-9 * (1.0 + abs(u_r))
+            for q in (pf, pf - step, pf + step):
+                if np.any(q < P_MIN) or np.any(q > P_MAX):
+                    continue  # the facet runs close to a box face
+                u, status = explicit_eval(tree, q)
+                assert status == "ok" and abs(u - active_set_solve(d, q).u) <= 1e-9
+            checked += 1
+    assert checked >= 10
+
+
+def test_outside_box_and_nan_are_reported():
+    _, _, tree = _tree(0.01)
+    p = 0.5 * (P_MIN + P_MAX)
+    for k in range(6):
+        for sgn, bound in ((1.0, P_MAX), (-1.0, P_MIN)):
+            q = p.copy()
+            q[k] = bound[k] + sgn * 1e-9 * max(1.0, abs(bound[k]))
+            assert explicit_eval(tree, q)[1] == "outside_box"
+            q[k] = bound[k]
+            assert explicit_eval(tree, q)[1] == "ok"
+    q = p.copy()
+    q[3] = np.nan
+    u, status = explicit_eval(tree, q)
+    assert status == "outside_box" and np.isnan(u)
+
+
+def test_infeasible_parameters_have_no_region():
+    """A box with u_prev up to ±3 V: beyond ±2.7 V the QP is infeasible ("no_region")."""
+    qp = motor_delta_qp(0.001)
+    d = active_set_matrices(qp)
+    lo, hi = P_MIN.copy(), P_MAX.copy()
+    lo[2], hi[2] = -3.0, 3.0
+    tree = explicit_mpc(qp, lo, hi, data=d)
+    assert tree.n_unresolved == 0
+    rng = np.random.default_rng(12)
+    seen = {"ok": 0, "no_region": 0}
+    for p in box_samples(rng, 1500, lo, hi):
+        u, status = explicit_eval(tree, p)
+        ref = active_set_solve(d, p)
+        if abs(abs(p[2]) - 2.7) < 1e-6:
+            continue
+        if abs(p[2]) > 2.7:
+            assert status == "no_region" and ref.status == "infeasible"
+        else:
+            assert status == "ok" and abs(u - ref.u) <= 1e-9
+        seen[status] += 1
+    assert min(seen.values()) > 100
