@@ -12,7 +12,9 @@ from functools import cache
 import numpy as np
 import scipy.linalg as sl
 
+from mpc_qp.active_set import ActiveSetData, active_set_matrices
 from mpc_qp.condensed import CondensedQP, delta_mpc, q_mpc
+from mpc_qp.explicit import ExplicitTree, explicit_mpc
 
 #: 2-state motor: x = [angular rate (rad/s), angle (rad)], u in V, y = angle
 MOTOR_A = np.array([[-5.0196, 0.0], [1.0, 0.0]])
@@ -103,3 +105,14 @@ def closed_loop_params(qp: CondensedQP, T: float, steps: int, seed: int, solve) 
         x = x + T * dx
         u_prev = u
     return out
+
+
+@cache
+def motor_solver(T: float) -> ActiveSetData:
+    return active_set_matrices(motor_delta_qp(T))
+
+
+@cache
+def motor_tree(T: float) -> ExplicitTree:
+    """Explicit law of the motor δ-MPC over P_MIN..P_MAX (built once per test session)."""
+    return explicit_mpc(motor_delta_qp(T), P_MIN, P_MAX, data=motor_solver(T))

@@ -10,8 +10,6 @@ are evaluated at the facet itself (continuity of the mpQP solution).
 
 from __future__ import annotations
 
-from functools import cache
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -21,14 +19,20 @@ from scipy.optimize import linprog
 from mpc_qp.active_set import active_set_matrices, active_set_solve
 from mpc_qp.explicit import explicit_eval, explicit_mpc
 
-from .helpers import P_MAX, P_MIN, TS, box_samples, closed_loop_params, motor_delta_qp
+from .helpers import (
+    P_MAX,
+    P_MIN,
+    TS,
+    box_samples,
+    closed_loop_params,
+    motor_delta_qp,
+    motor_solver,
+    motor_tree,
+)
 
 
-@cache
 def _tree(T: float):
-    qp = motor_delta_qp(T)
-    d = active_set_matrices(qp)
-    return qp, d, explicit_mpc(qp, P_MIN, P_MAX, data=d)
+    return motor_delta_qp(T), motor_solver(T), motor_tree(T)
 
 
 def _region_of(tree, p, tol=1e-9):

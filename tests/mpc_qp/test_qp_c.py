@@ -1,0 +1,140 @@
+"""The emitted C (codegen.qp_c) against its Python twins, with gcc and ASan/UBSan.
+
+Tolerances: the double build performs the twin's operations in the same order in IEEE
+double (no FMA contraction: GCC's default for ``-std=c99``, and x86-64 baseline has no FMA),
+so it must agree to 1e-12 V (in practice bit for bit) with equal statuses and iteration
+counts.  The float build is compared with the double build on the move: 1e-5 V (0.0004 % of
+the 2.5 V range).  Its tables are rounded to float32 (6e-8 relative) and its sums run in
+float32; the move is the solution of the active-set equations, whose conditioning
+(Ĝ_W in the H⁻¹ metric, cond(H) ≈ 1e6 at T = 0.1) amplifies that rounding: measured worst
+2.5e-6 V at T = 0.1.
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from codegen.qp_c import emit_qp_c
+from mpc_qp.active_set import STATUS_CODES, active_set_solve
+from mpc_qp.explicit import EXPLICIT_STATUS_CODES, explicit_eval
+
+from . import c_harness
+from .helpers import (
+    P_MAX,
+    P_MIN,
+    TS,
+    box_samples,
+    closed_loop_params,
+    motor_delta_qp,
+    motor_solver,
+    motor_tree,
+)
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")]
+
+
+def _params(T: float) -> np.ndarray:
+    """300 box samples (20 % beyond the box: outside-box and infeasible cases too) and 300
+    closed-loop parameters."""
+    d = motor_solver(T)
+
+    def step(p, warm):
+        r = active_set_solve(d, p, warm=warm)
+        return r.u, r.active
+
+    rng = np.random.default_rng(21)
+    return np.vstack([box_samples(rng, 300, 1.2 * P_MIN, 1.2 * P_MAX),
+                      closed_loop_params(motor_delta_qp(T), T, 300, seed=22, solve=step)])
+
+
+@pytest.fixture(scope="module")
+def builds(tmp_path_factory):
+    out = {}
+    for T in TS:
+        d, tree = motor_solver(T), motor_tree(T)
+        wd = tmp_path_factory.mktemp(f"qp_c_{T}")
+        for real in ("double", "float"):
+            src = emit_qp_c(d, tree, prefix="tq_", real=real)
+            out[T, real] = c_harness.build(src, "tq_", wd / real, f"h_{real}")
+    return out
+
+
+def _twin(T, P, warm_chain, max_iter=None):
+    d = motor_solver(T)
+    rows, prev = [], ()
+    for p in P:
+        r = active_set_solve(d, p, warm=prev if warm_chain else None, max_iter=max_iter)
+        prev = r.active
+        rows.append((STATUS_CODES[r.status], r.iterations, r.u))
+    return rows
+
+
+@pytest.mark.parametrize("T", TS)
+@pytest.mark.parametrize("mode", [0, 1])
+def test_double_c_equals_python_twin(builds, T, mode):
+    P = _params(T)
+    c = c_harness.run(builds[T, "double"], P, mode)
+    py = _twin(T, P, warm_chain=mode == 1)
+    assert [r[:2] for r in c] == [r[:2] for r in py]
+    err = max(abs(a[2] - b[2]) for a, b in zip(c, py, strict=True))
+    assert err <= 1e-12
+    assert sum(r[0] == STATUS_CODES["infeasible"] for r in c) > 0  # u_prev beyond ±2.7 V
+
+
+@pytest.mark.parametrize("T", TS)
+def test_float_c_move_within_1e_5_of_double(builds, T):
+    P = _params(T)
+    cd = c_harness.run(builds[T, "double"], P, 0)
+    cf = c_harness.run(builds[T, "float"], P, 0)
+    worst = 0.0
+    for a, b in zip(cd, cf, strict=True):
+        assert a[0] == b[0]
+        worst = max(worst, abs(a[2] - b[2]))
+    assert worst <= 1e-5
+
+
+@pytest.mark.parametrize("T", TS)
+def test_explicit_c_equals_python_twin(builds, T):
+    P = _params(T)
+    tree = motor_tree(T)
+    cd = c_harness.run(builds[T, "double"], P, 2)
+    cf = c_harness.run(builds[T, "float"], P, 2)
+    n_ok = 0
+    for p, a, b in zip(P, cd, cf, strict=True):
+        u, status = explicit_eval(tree, p)
+        assert a[0] == EXPLICIT_STATUS_CODES[status]
+        if status == "ok":
+            n_ok += 1
+            assert abs(a[2] - u) <= 1e-12
+            if b[0] == a[0]:
+                assert abs(b[2] - u) <= 1e-5
+        else:
+            assert a[2] == 0.0
+    assert n_ok > 300
+
+
+def test_cap_bad_input_and_infeasible_paths(tmp_path):
+    T = 0.01
+    d = motor_solver(T)
+    exe = c_harness.build(emit_qp_c(d, None, prefix="cap_", max_iter=1), "cap_", tmp_path,
+                          "cap")
+    P = box_samples(np.random.default_rng(23), 200)
+    c = c_harness.run(exe, P, 0)
+    py = _twin(T, P, warm_chain=False, max_iter=1)
+    assert [r[:2] for r in c] == [r[:2] for r in py]
+    assert max(abs(a[2] - b[2]) for a, b in zip(c, py, strict=True)) <= 1e-12
+    assert sum(r[0] == STATUS_CODES["cap"] for r in c) > 20
+    qp = motor_delta_qp(T)
+    for (_st, _, u), p in zip(c, P, strict=True):
+        lo1 = max(qp.u_min, p[2] + qp.du_min)
+        hi1 = min(qp.u_max, p[2] + qp.du_max)
+        assert lo1 <= u <= hi1
+    bad = np.array([[np.nan, 0, 0, 0, 0, 0], [0, np.inf, 0, 0, 0, 0], [0, 0, 3.0, 0, 0, 0],
+                    [0, 0, -3.0, 0, 0, 0]])
+    c = c_harness.run(exe, bad, 0)
+    assert [r[0] for r in c] == [STATUS_CODES["bad_input"]] * 2 + [STATUS_CODES["infeasible"]] * 2
+    assert [r[2] for r in c] == [0.0, 0.0, qp.u_max, qp.u_min]
