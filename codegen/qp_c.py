@@ -107,7 +107,6 @@ _SOLVER = Template("""\
 
 #define ${P}ZERO ((${P}real)0)
 #define ${P}ONE ((${P}real)1)
-
 ${TABLES}
 static const ${P}real ${P}UMIN = ${UMIN};
 static const ${P}real ${P}UMAX = ${UMAX};
@@ -134,6 +133,13 @@ typedef struct {
 static ${P}work ${P}wk;
 static ${P}ws ${P}ws_state;
 
+/* working-set size clamped to [0, NZ]: every loop over it is bounded by NZ */
+static int ${P}nw(void)
+{
+    int n = ${P}wk.nw;
+    return (n < 0) ? 0 : ((n > ${P}NZ) ? ${P}NZ : n);
+}
+
 static ${P}real ${P}gram(int r1, int s1, int r2, int s2)
 {
     return (s1 == s2) ? ${P}G[r1][r2] : -${P}G[r1][r2];
@@ -149,20 +155,18 @@ static ${P}real ${P}clamp(${P}real v, ${P}real lo, ${P}real hi)
 static int ${P}add_row(int row, int side, ${P}real mu0)
 {
     ${P}work *w = &${P}wk;
-    int n = w->nw;
+    int n = ${P}nw();
     int i, k;
     ${P}real acc, dn;
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    for (i = 0; i < n; ++i) {
         acc = ${P}gram(w->wr[i], w->wsd[i], row, side);
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * w->y[k]; }
         w->y[i] = acc;
         w->l[i] = (w->D[i] > ${P}ZERO) ? acc / w->D[i] : ${P}ZERO;
     }
     dn = ${P}G[row][row];
-    for (i = 0; i < n && i < ${P}NZ; ++i) { dn = dn - w->l[i] * w->y[i]; }
-    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) {
-        return 0;
-    }
+    for (i = 0; i < n; ++i) { dn = dn - w->l[i] * w->y[i]; }
+    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
     for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
     w->D[n] = dn;
     w->wr[n] = row;
@@ -177,13 +181,11 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 static void ${P}remove_row(int k)
 {
     ${P}work *w = &${P}wk;
-    int n = w->nw;
+    int n = ${P}nw();
     int i, c, j, r;
     ${P}real v[${P}NZ] = {${P}ZERO};
     ${P}real alpha, pj, dn, beta;
-    if (k < 0 || k >= n || n > ${P}NZ) {
-        return;
-    }
+    if (k < 0 || k >= n || n > ${P}NZ) { return; }
     for (i = k + 1; i < n; ++i) { v[i - 1] = w->L[i][k]; }
     alpha = w->D[k];
     w->inw[w->wr[k]] = 0;
@@ -218,23 +220,23 @@ static void ${P}remove_row(int k)
 static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
 {
     ${P}work *w = &${P}wk;
-    int n = w->nw;
+    int n = ${P}nw();
     int i, k;
     ${P}real acc;
     for (i = 0; i < ${P}NZ; ++i) {
         x[i] = ${P}ZERO;
     }
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    for (i = 0; i < n; ++i) {
         acc = (w->wsd[i] > 0) ? -dhi[w->wr[i]] : dlo[w->wr[i]];
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * x[k]; }
         x[i] = acc;
     }
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    for (i = 0; i < n; ++i) {
         x[i] = (w->D[i] > ${P}ZERO) ? x[i] / w->D[i] : ${P}ZERO;
     }
-    for (i = ((n > ${P}NZ) ? ${P}NZ : n) - 1; i >= 0; --i) {
+    for (i = n - 1; i >= 0; --i) {
         acc = x[i];
-        for (k = i + 1; k < n && k < ${P}NZ; ++k) { acc = acc - w->L[k][i] * x[k]; }
+        for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * x[k]; }
         x[i] = acc;
     }
 }
@@ -242,52 +244,55 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
 /* most violated (row, side) above TOL_PRIMAL; row -1 if none */
 static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside)
 {
-    ${P}work *w = &${P}wk;
+    const ${P}work *w = &${P}wk;
+    int n = ${P}nw();
     int j, i;
+    int rb = -1;
+    int sb = 0;
+    ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
-    ${P}real acc, t, vhi, vlo;
-    *brow = -1;
-    *bside = 0;
+    ${P}real vhi, vlo, yi;
+    const ${P}real *g;
+    for (i = 0; i < n; ++i) {
+        yi = (w->wsd[i] > 0) ? w->mu[i] : -w->mu[i];
+        g = ${P}G[w->wr[i]];
+        for (j = 0; j < ${P}NR; ++j) { a[j] = a[j] + yi * g[j]; }
+    }
     for (j = 0; j < ${P}NR; ++j) {
-        if (w->inw[j]) {
-            continue;
-        }
-        acc = ${P}ZERO;
-        for (i = 0; i < w->nw && i < ${P}NZ; ++i) {
-            t = w->mu[i] * ${P}G[j][w->wr[i]];
-            acc = (w->wsd[i] > 0) ? acc + t : acc - t;
-        }
-        vhi = -acc - dhi[j];
-        vlo = dlo[j] + acc;
+        if (w->inw[j]) { continue; }
+        vhi = -a[j] - dhi[j];
+        vlo = dlo[j] + a[j];
         if (vhi > best) {
             best = vhi;
-            *brow = j;
-            *bside = 1;
+            rb = j;
+            sb = 1;
         }
         if (vlo > best) {
             best = vlo;
-            *brow = j;
-            *bside = -1;
+            rb = j;
+            sb = -1;
         }
     }
+    *brow = rb;
+    *bside = sb;
 }
 
 /* dependent pending row: c = L^{-T} l, first blocking entry; returns it (or -1) and t */
 static int ${P}null_step(${P}real *t_out)
 {
     ${P}work *w = &${P}wk;
-    int n = w->nw;
+    int n = ${P}nw();
     int i, k;
     int blk = -1;
     ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, r, m;
     ${P}real t = ${P}ZERO;
-    for (i = ((n > ${P}NZ) ? ${P}NZ : n) - 1; i >= 0; --i) {
+    for (i = n - 1; i >= 0; --i) {
         acc = w->l[i];
-        for (k = i + 1; k < n && k < ${P}NZ; ++k) { acc = acc - w->L[k][i] * c[k]; }
+        for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * c[k]; }
         c[i] = acc;
     }
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    for (i = 0; i < n; ++i) {
         if (c[i] > ${P}TOL_RATIO) {
             r = w->mu[i] / c[i];
             if (blk < 0 || r < t) {
@@ -297,10 +302,8 @@ static int ${P}null_step(${P}real *t_out)
         }
     }
     *t_out = ${P}ZERO;
-    if (blk < 0) {
-        return -1;
-    }
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    if (blk < 0) { return -1; }
+    for (i = 0; i < n; ++i) {
         m = w->mu[i] - t * c[i];
         w->mu[i] = (m > ${P}ZERO) ? m : ${P}ZERO;
     }
@@ -313,12 +316,12 @@ static int ${P}null_step(${P}real *t_out)
 static int ${P}dual_step(const ${P}real *lam)
 {
     ${P}work *w = &${P}wk;
-    int n = w->nw;
+    int n = ${P}nw();
     int i;
     int blk = -1;
     ${P}real amin = ${P}ONE;
     ${P}real den, r, m;
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    for (i = 0; i < n; ++i) {
         if (lam[i] < ${P}ZERO) {
             den = w->mu[i] - lam[i];
             r = (den > ${P}ZERO) ? w->mu[i] / den : ${P}ZERO;
@@ -328,10 +331,8 @@ static int ${P}dual_step(const ${P}real *lam)
             }
         }
     }
-    if (blk < 0) {
-        return -1;
-    }
-    for (i = 0; i < n && i < ${P}NZ; ++i) {
+    if (blk < 0) { return -1; }
+    for (i = 0; i < n; ++i) {
         m = w->mu[i] + amin * (lam[i] - w->mu[i]);
         w->mu[i] = (m > ${P}ZERO) ? m : ${P}ZERO;
     }
@@ -347,7 +348,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
     ${P}real t = ${P}ZERO;
     int prow = -1;
     int pside = 0;
-    int it, i, blk;
+    int it, i, blk, n;
     for (it = 0; it < ${P}MAXIT; ++it) {
         if (prow >= 0) {
             blk = ${P}null_step(&t);
@@ -357,9 +358,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             }
             pmu = pmu + t;
             ${P}remove_row(blk);
-            if (${P}add_row(prow, pside, pmu)) {
-                prow = -1;
-            }
+            if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;
         }
         ${P}lam_star(dhi, dlo, lam);
@@ -368,16 +367,15 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             ${P}remove_row(blk);
             continue;
         }
-        for (i = 0; i < w->nw && i < ${P}NZ; ++i) { w->mu[i] = lam[i]; }
+        n = ${P}nw();
+        for (i = 0; i < n; ++i) { w->mu[i] = lam[i]; }
         ${P}most_violated(dhi, dlo, &prow, &pside);
         if (prow < 0) {
             *iters = it + 1;
             return ${P}OPTIMAL;
         }
         pmu = ${P}ZERO;
-        if (${P}add_row(prow, pside, pmu)) {
-            prow = -1;
-        }
+        if (${P}add_row(prow, pside, pmu)) { prow = -1; }
     }
     *iters = ${P}MAXIT;
     return ${P}CAP;
@@ -450,11 +448,12 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
         return status;
     }
     acc = uunc;
-    for (i = 0; i < w->nw && i < ${P}NZ; ++i) {
+    n0 = ${P}nw();
+    for (i = 0; i < n0; ++i) {
         t = w->mu[i] * ${P}KU[w->wr[i]];
         acc = (w->wsd[i] > 0) ? acc - t : acc + t;
     }
-    for (i = 0; i < w->nw && i < ${P}NZ; ++i) { /* an active first-move row fixes u */
+    for (i = 0; i < n0; ++i) { /* an active first-move row fixes u */
         k = ${P}FIRST_KIND[w->wr[i]];
         if (k == 1) {
             acc = (w->wsd[i] > 0) ? ${P}UMAX : ${P}UMIN;
@@ -463,10 +462,10 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
         }
     }
     *u_out = ${P}clamp(acc, lo1, hi1);
-    ws->n = w->nw;
+    ws->n = n0;
     for (i = 0; i < ${P}NZ; ++i) {
-        ws->row[i] = (i < w->nw) ? w->wr[i] : 0;
-        ws->side[i] = (i < w->nw) ? w->wsd[i] : 1;
+        ws->row[i] = (i < n0) ? w->wr[i] : 0;
+        ws->side[i] = (i < n0) ? w->wsd[i] : 1;
     }
     return ${P}OPTIMAL;
 }
@@ -505,9 +504,7 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
     }
     code = ${P}EX_ROOT;
     for (d = 0; d < ${P}EX_DEPTH; ++d) {
-        if (code < 0 || code >= ${P}EX_NN) {
-            break;
-        }
+        if (code < 0 || code >= ${P}EX_NN) { break; }
         acc = ${P}ZERO;
         for (k = 0; k < ${P}NP; ++k) {
             acc = acc + ${P}NODE_H[code][k] * p[k];

@@ -333,19 +333,25 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int) -> list[fl
 
 def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
                    nr: int, tol: float) -> tuple[int, int]:
-    """(row, side) of the largest scaled violation above ``tol``; (−1, 0) if none."""
+    """(row, side) of the largest scaled violation above ``tol``; (−1, 0) if none.
+
+    Row values â_j w = −a_j with a = Σ_i (s_i μ_i) Ĝ[r_i, :] accumulated over i (one
+    contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).
+    """
+    a = [0.0] * nr
+    for i in range(wk.nw):
+        yi = wk.mu[i] if wk.ws[i] > 0 else -wk.mu[i]
+        g = G[wk.wr[i]]
+        for j in range(nr):
+            a[j] = a[j] + yi * g[j]
     best = tol
     brow = -1
     bside = 0
     for j in range(nr):
         if wk.inw[j]:
             continue
-        acc = 0.0
-        for i in range(wk.nw):
-            t = wk.mu[i] * G[j][wk.wr[i]]
-            acc = acc + t if wk.ws[i] > 0 else acc - t
-        vhi = -acc - dhi[j]
-        vlo = dlo[j] + acc
+        vhi = -a[j] - dhi[j]
+        vlo = dlo[j] + a[j]
         if vhi > best:
             best = vhi
             brow = j
