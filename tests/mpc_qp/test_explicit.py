@@ -169,3 +169,14 @@ def test_infeasible_parameters_have_no_region():
             assert status == "ok" and abs(u - ref.u) <= 1e-9
         seen[status] += 1
     assert min(seen.values()) > 100
+
+
+def test_without_torque_five_parameters():
+    """τ_a is optional: p = [rate, angle, u_prev, r, f̂] (np = n + 3 = 5)."""
+    qp = motor_delta_qp(0.001, with_tau=False)
+    d = active_set_matrices(qp)
+    tree = explicit_mpc(qp, P_MIN[:5], P_MAX[:5], data=d)
+    assert tree.n_unresolved == 0 and tree.node_h.shape[1] == 5
+    for p in box_samples(np.random.default_rng(13), 1000, P_MIN[:5], P_MAX[:5]):
+        u, status = explicit_eval(tree, p)
+        assert status == "ok" and abs(u - active_set_solve(d, p).u) <= 1e-9
