@@ -169,9 +169,9 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
     if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
     for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
     w->D[n] = dn;
+    w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
-    w->mu[n] = mu0;
     w->inw[row] = 1;
     w->nw = n + 1;
     return 1;
@@ -201,12 +201,8 @@ static void ${P}remove_row(int k)
     for (j = k; j < n; ++j) {
         pj = v[j];
         dn = w->D[j] + alpha * pj * pj;
-        if (dn > ${P}ZERO) {
-            beta = pj * alpha / dn;
-            alpha = w->D[j] * alpha / dn;
-        } else {
-            beta = ${P}ZERO;
-        }
+        beta = (dn > ${P}ZERO) ? pj * alpha / dn : ${P}ZERO;
+        alpha = (dn > ${P}ZERO) ? w->D[j] * alpha / dn : alpha;
         w->D[j] = dn;
         for (r = j + 1; r < n; ++r) {
             v[r] = v[r] - pj * w->L[r][j];
@@ -262,16 +258,8 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
         if (w->inw[j]) { continue; }
         vhi = -a[j] - dhi[j];
         vlo = dlo[j] + a[j];
-        if (vhi > best) {
-            best = vhi;
-            rb = j;
-            sb = 1;
-        }
-        if (vlo > best) {
-            best = vlo;
-            rb = j;
-            sb = -1;
-        }
+        if (vhi > best) { best = vhi; rb = j; sb = 1; }
+        if (vlo > best) { best = vlo; rb = j; sb = -1; }
     }
     *brow = rb;
     *bside = sb;
@@ -295,10 +283,7 @@ static int ${P}null_step(${P}real *t_out)
     for (i = 0; i < n; ++i) {
         if (c[i] > ${P}TOL_RATIO) {
             r = w->mu[i] / c[i];
-            if (blk < 0 || r < t) {
-                blk = i;
-                t = r;
-            }
+            if (blk < 0 || r < t) { blk = i; t = r; }
         }
     }
     *t_out = ${P}ZERO;
@@ -325,10 +310,7 @@ static int ${P}dual_step(const ${P}real *lam)
         if (lam[i] < ${P}ZERO) {
             den = w->mu[i] - lam[i];
             r = (den > ${P}ZERO) ? w->mu[i] / den : ${P}ZERO;
-            if (blk < 0 || r < amin || (r == amin && lam[i] < lam[blk])) {
-                blk = i;
-                amin = r;
-            }
+            if (blk < 0 || r < amin || (r == amin && lam[i] < lam[blk])) { blk = i; amin = r; }
         }
     }
     if (blk < 0) { return -1; }
@@ -380,6 +362,40 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
     *iters = ${P}MAXIT;
     return ${P}CAP;
 }
+
+static void ${P}warm_start(const ${P}ws *ws)
+{
+    int i, r, s;
+    int n0 = ws->n;
+    n0 = (n0 < 0) ? 0 : ((n0 > ${P}NZ) ? ${P}NZ : n0);
+    for (i = 0; i < n0; ++i) {
+        r = ws->row[i];
+        s = ws->side[i];
+        if (r >= 0 && r < ${P}NR && (s == 1 || s == -1) && !${P}wk.inw[r]) {
+            (void)${P}add_row(r, s, ${P}ZERO);
+        }
+    }
+}
+
+/* optimal move: uunc - sum s mu ku[r]; an active first-move row fixes u to its bound */
+static ${P}real ${P}move(${P}real uunc, ${P}real a, ${P}real b)
+{
+    const ${P}work *w = &${P}wk;
+    int n = ${P}nw();
+    int i, k;
+    ${P}real acc = uunc;
+    ${P}real t;
+    for (i = 0; i < n; ++i) {
+        t = w->mu[i] * ${P}KU[w->wr[i]];
+        acc = (w->wsd[i] > 0) ? acc - t : acc + t;
+    }
+    for (i = 0; i < n; ++i) {
+        k = ${P}FIRST_KIND[w->wr[i]];
+        if (k == 1) { acc = (w->wsd[i] > 0) ? ${P}UMAX : ${P}UMIN; }
+        if (k == 2) { acc = (w->wsd[i] > 0) ? b : a; }
+    }
+    return acc;
+}
 """)
 
 _SOLVE = Template("""\
@@ -388,8 +404,8 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     ${P}work *w = &${P}wk;
     ${P}real dhi[${P}NR];
     ${P}real dlo[${P}NR];
-    ${P}real acc, t, up, a, b, lo1, hi1, uunc;
-    int j, k, i, n0, r, s, status;
+    ${P}real acc, up, a, b, lo1, hi1, uunc;
+    int j, k, i, n0, status;
     int iters = 0;
     if (p == 0 || ws == 0 || u_out == 0 || iters_out == 0) {
         return ${P}BAD_INPUT;
@@ -427,15 +443,7 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
         *u_out = ${P}clamp(${P}clamp(uunc, a, b), ${P}UMIN, ${P}UMAX);
         return ${P}INFEASIBLE;
     }
-    n0 = ws->n;
-    n0 = (n0 < 0) ? 0 : ((n0 > ${P}NZ) ? ${P}NZ : n0);
-    for (i = 0; i < n0; ++i) {
-        r = ws->row[i];
-        s = ws->side[i];
-        if (r >= 0 && r < ${P}NR && (s == 1 || s == -1) && !w->inw[r]) {
-            (void)${P}add_row(r, s, ${P}ZERO);
-        }
-    }
+    ${P}warm_start(ws);
     status = ${P}iterate(dhi, dlo, &iters);
     *iters_out = iters;
     if (status != ${P}OPTIMAL) {
@@ -447,21 +455,8 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
         }
         return status;
     }
-    acc = uunc;
+    *u_out = ${P}clamp(${P}move(uunc, a, b), lo1, hi1);
     n0 = ${P}nw();
-    for (i = 0; i < n0; ++i) {
-        t = w->mu[i] * ${P}KU[w->wr[i]];
-        acc = (w->wsd[i] > 0) ? acc - t : acc + t;
-    }
-    for (i = 0; i < n0; ++i) { /* an active first-move row fixes u */
-        k = ${P}FIRST_KIND[w->wr[i]];
-        if (k == 1) {
-            acc = (w->wsd[i] > 0) ? ${P}UMAX : ${P}UMIN;
-        } else if (k == 2) {
-            acc = (w->wsd[i] > 0) ? b : a;
-        }
-    }
-    *u_out = ${P}clamp(acc, lo1, hi1);
     ws->n = n0;
     for (i = 0; i < ${P}NZ; ++i) {
         ws->row[i] = (i < n0) ? w->wr[i] : 0;
