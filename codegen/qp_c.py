@@ -84,8 +84,11 @@ _HEADER = Template("""\
 
 typedef ${REAL} ${P}real;
 
+/* working set (warm start): n entries (row, side +1/-1); key != 0 lets the solver reuse the
+ * factor it kept for this set (set by the solver; a hand-made set must have key = 0) */
 typedef struct {
     int n;
+    int key;
     int row[${P}NZ];
     int side[${P}NZ];
 } ${P}ws;
@@ -128,6 +131,7 @@ typedef struct {
     ${P}real y[${P}NZ];
     ${P}real l[${P}NZ];
     int inw[${P}NR];
+    int stamp;
 } ${P}work;
 
 static ${P}work ${P}wk;
@@ -219,17 +223,13 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
     int n = ${P}nw();
     int i, k;
     ${P}real acc;
-    for (i = 0; i < ${P}NZ; ++i) {
-        x[i] = ${P}ZERO;
-    }
+    for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
     for (i = 0; i < n; ++i) {
         acc = (w->wsd[i] > 0) ? -dhi[w->wr[i]] : dlo[w->wr[i]];
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * x[k]; }
         x[i] = acc;
     }
-    for (i = 0; i < n; ++i) {
-        x[i] = (w->D[i] > ${P}ZERO) ? x[i] / w->D[i] : ${P}ZERO;
-    }
+    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}ZERO) ? x[i] / w->D[i] : ${P}ZERO; }
     for (i = n - 1; i >= 0; --i) {
         acc = x[i];
         for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * x[k]; }
@@ -242,9 +242,7 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int j, i;
-    int rb = -1;
-    int sb = 0;
+    int j, i, rb = -1, sb = 0;
     ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
@@ -363,6 +361,18 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
     return ${P}CAP;
 }
 
+/* is ws the working set kept in the work storage (same entries, same order)? */
+static int ${P}same_set(const ${P}ws *ws)
+{
+    int i;
+    int n = ${P}nw();
+    if (ws->n != n) { return 0; }
+    for (i = 0; i < n; ++i) {
+        if (ws->row[i] != ${P}wk.wr[i] || ws->side[i] != ${P}wk.wsd[i]) { return 0; }
+    }
+    return 1;
+}
+
 static void ${P}warm_start(const ${P}ws *ws)
 {
     int i, r, s;
@@ -405,24 +415,21 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     ${P}real dhi[${P}NR];
     ${P}real dlo[${P}NR];
     ${P}real acc, up, a, b, lo1, hi1, uunc;
-    int j, k, i, n0, status;
+    int j, k, i, n0, status, reuse;
     int iters = 0;
-    if (p == 0 || ws == 0 || u_out == 0 || iters_out == 0) {
-        return ${P}BAD_INPUT;
-    }
+    if (p == 0 || ws == 0 || u_out == 0 || iters_out == 0) { return ${P}BAD_INPUT; }
     *iters_out = 0;
     for (k = 0; k < ${P}NP; ++k) {
         if (!(p[k] >= -${P}PLIM && p[k] <= ${P}PLIM)) {
             ws->n = 0;
+            ws->key = 0;
             *u_out = ${P}clamp(${P}ZERO, ${P}UMIN, ${P}UMAX);
             return ${P}BAD_INPUT;
         }
     }
     for (j = 0; j < ${P}NR; ++j) {
         acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) {
-            acc = acc + ${P}E[j][k] * p[k];
-        }
+        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}E[j][k] * p[k]; }
         dhi[j] = ${P}DHI0[j] + acc;
         dlo[j] = ${P}DLO0[j] + acc;
     }
@@ -432,18 +439,25 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     lo1 = (${P}UMIN > a) ? ${P}UMIN : a;
     hi1 = (${P}UMAX < b) ? ${P}UMAX : b;
     acc = ${P}ZERO;
-    for (k = 0; k < ${P}NP; ++k) {
-        acc = acc + ${P}KUP[k] * p[k];
-    }
+    for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}KUP[k] * p[k]; }
     uunc = acc;
-    w->nw = 0;
-    for (j = 0; j < ${P}NR; ++j) { w->inw[j] = 0; }
     if (!(lo1 <= hi1)) {
         ws->n = 0;
+        ws->key = 0;
         *u_out = ${P}clamp(${P}clamp(uunc, a, b), ${P}UMIN, ${P}UMAX);
         return ${P}INFEASIBLE;
     }
-    ${P}warm_start(ws);
+    reuse = (ws->key != 0 && ws->key == w->stamp && ${P}same_set(ws));
+    w->stamp = (w->stamp > 0 && w->stamp < 30000) ? w->stamp + 1 : 1;
+    ws->key = 0;
+    n0 = ${P}nw();
+    if (reuse) {
+        for (i = 0; i < n0; ++i) { w->mu[i] = ${P}ZERO; }
+    } else {
+        w->nw = 0;
+        for (j = 0; j < ${P}NR; ++j) { w->inw[j] = 0; }
+        ${P}warm_start(ws);
+    }
     status = ${P}iterate(dhi, dlo, &iters);
     *iters_out = iters;
     if (status != ${P}OPTIMAL) {
@@ -458,6 +472,7 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     *u_out = ${P}clamp(${P}move(uunc, a, b), lo1, hi1);
     n0 = ${P}nw();
     ws->n = n0;
+    ws->key = w->stamp;
     for (i = 0; i < ${P}NZ; ++i) {
         ws->row[i] = (i < n0) ? w->wr[i] : 0;
         ws->side[i] = (i < n0) ? w->wsd[i] : 1;
@@ -473,6 +488,7 @@ int ${P}qp_solve(const ${P}real *p, ${P}real *u_out, int *iters_out)
 void ${P}qp_reset(void)
 {
     ${P}ws_state.n = 0;
+    ${P}ws_state.key = 0;
 }
 """)
 
@@ -488,35 +504,23 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
 {
     int k, d, code, law;
     ${P}real acc;
-    if (p == 0 || u_out == 0) {
-        return ${P}EX_OUTSIDE;
-    }
+    if (p == 0 || u_out == 0) { return ${P}EX_OUTSIDE; }
     *u_out = ${P}ZERO;
     for (k = 0; k < ${P}NP; ++k) {
-        if (!(p[k] >= ${P}PMIN[k] && p[k] <= ${P}PMAX[k])) {
-            return ${P}EX_OUTSIDE;
-        }
+        if (!(p[k] >= ${P}PMIN[k] && p[k] <= ${P}PMAX[k])) { return ${P}EX_OUTSIDE; }
     }
     code = ${P}EX_ROOT;
     for (d = 0; d < ${P}EX_DEPTH; ++d) {
         if (code < 0 || code >= ${P}EX_NN) { break; }
         acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) {
-            acc = acc + ${P}NODE_H[code][k] * p[k];
-        }
+        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}NODE_H[code][k] * p[k]; }
         code = ${P}NODE_NEXT[code][(acc <= ${P}NODE_C[code]) ? 0 : 1];
     }
-    if (code >= 0) {
-        return ${P}EX_NO_REGION;
-    }
+    if (code >= 0) { return ${P}EX_NO_REGION; }
     law = -code - 1;
-    if (law >= ${P}EX_NL) {
-        return ${P}EX_NO_REGION;
-    }
+    if (law >= ${P}EX_NL) { return ${P}EX_NO_REGION; }
     acc = ${P}ZERO;
-    for (k = 0; k < ${P}NP; ++k) {
-        acc = acc + ${P}LAW_K[law][k] * p[k];
-    }
+    for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}LAW_K[law][k] * p[k]; }
     *u_out = acc + ${P}LAW_K0[law];
     return ${P}EX_OK;
 }

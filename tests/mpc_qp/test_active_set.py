@@ -127,16 +127,18 @@ def test_warm_start_same_answer_fewer_iterations(T):
         return r.u, r.active
 
     P = closed_loop_params(qp, T, 400, seed=5, solve=step)
-    prev: tuple = ()
+    prev = None
     cold_it, warm_it = 0, 0
     for p in P:
         rc = active_set_solve(d, p)
-        rw = active_set_solve(d, p, warm=prev)
-        assert rc.status == rw.status == "optimal"
-        assert abs(rc.u - rw.u) <= 1e-9
+        rw = active_set_solve(d, p, warm=prev)  # reuses the previous factor
+        rt = active_set_solve(d, p, warm=prev.active if prev else None)  # re-factors W
+        assert rc.status == rw.status == rt.status == "optimal"
+        assert abs(rc.u - rw.u) <= 1e-9 and abs(rc.u - rt.u) <= 1e-9
+        assert rw.iterations == rt.iterations
         cold_it += rc.iterations
         warm_it += rw.iterations
-        prev = rw.active
+        prev = rw
     assert warm_it <= cold_it
 
 

@@ -68,7 +68,7 @@ def _twin(T, P, warm_chain, max_iter=None):
     rows, prev = [], ()
     for p in P:
         r = active_set_solve(d, p, warm=prev if warm_chain else None, max_iter=max_iter)
-        prev = r.active
+        prev = r
         rows.append((STATUS_CODES[r.status], r.iterations, r.u))
     return rows
 

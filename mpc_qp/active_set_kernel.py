@@ -1,0 +1,299 @@
+"""The numerical kernel of ``mpc_qp.active_set``: the statement-by-statement twin of the C.
+
+Plain Python floats and lists, fixed loop structure and the operation order, guards and
+tie-breaks of the C emitted by ``codegen.qp_c`` (see the ``active_set`` module docstring for
+the method).  Nothing here uses numpy in the hot path.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .exceptions import QPParameterError
+
+if TYPE_CHECKING:
+    from .active_set import ActiveSetData
+
+#: |p_k| above this is a bad parameter (QPParameterError here, "bad_input" in the C)
+P_LIMIT = 1e15
+
+
+# --------------------------------------------------------------------------------------------
+# the twin of the C code: plain Python floats, fixed loops, same operation order
+# --------------------------------------------------------------------------------------------
+
+
+class _Work:
+    """Working-set factorisation Ĝ_W = L D Lᵀ and multipliers (C: static arrays of size NZ)."""
+
+    nz: int
+    nr: int
+
+    def __init__(self, nz: int, nr: int) -> None:
+        self.nz = nz
+        self.nr = nr
+        self.nw = 0
+        self.wr = [0] * nz
+        self.ws = [1] * nz
+        self.mu = [0.0] * nz
+        self.L = [[0.0] * nz for _ in range(nz)]
+        self.D = [1.0] * nz
+        self.y = [0.0] * nz   # scratch of the last add: L y = ĝ
+        self.l = [0.0] * nz   # scratch of the last add: l = D⁻¹ y
+        self.inw = [0] * nr
+
+    def copy(self) -> _Work:
+        """An independent copy (the factor kept for the next warm start)."""
+        w = _Work(self.nz, self.nr)
+        w.nw = self.nw
+        w.wr, w.ws, w.mu = list(self.wr), list(self.ws), list(self.mu)
+        w.L = [list(r) for r in self.L]
+        w.D, w.y, w.l, w.inw = list(self.D), list(self.y), list(self.l), list(self.inw)
+        return w
+
+
+def _gram(G: list[list[float]], r1: int, s1: int, r2: int, s2: int) -> float:
+    return G[r1][r2] if s1 == s2 else -G[r1][r2]
+
+
+def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, nz: int,
+             eps_dep: float) -> int:
+    """Append (row, side) to the factor if independent of W; returns 1 if appended, else 0."""
+    n = wk.nw
+    for i in range(n):
+        acc = _gram(G, wk.wr[i], wk.ws[i], row, side)
+        for k in range(i):
+            acc = acc - wk.L[i][k] * wk.y[k]
+        wk.y[i] = acc
+        wk.l[i] = acc / wk.D[i] if wk.D[i] > 0.0 else 0.0
+    dn = G[row][row]
+    for i in range(n):
+        dn = dn - wk.l[i] * wk.y[i]
+    if n >= nz or not dn > eps_dep:
+        return 0
+    for i in range(n):
+        wk.L[n][i] = wk.l[i]
+    wk.D[n] = dn
+    wk.wr[n] = row
+    wk.ws[n] = side
+    wk.mu[n] = mu0
+    wk.inw[row] = 1
+    wk.nw = n + 1
+    return 1
+
+
+def _remove_row(wk: _Work, k: int, nz: int) -> None:
+    """Delete entry k of W; rank-one update (Gill et al. 1974, C1) of the trailing block."""
+    n = wk.nw
+    w = [0.0] * nz
+    for i in range(k + 1, n):
+        w[i - 1] = wk.L[i][k]
+    alpha = wk.D[k]
+    wk.inw[wk.wr[k]] = 0
+    for i in range(k, n - 1):  # shift rows/columns > k up/left by one
+        wk.wr[i] = wk.wr[i + 1]
+        wk.ws[i] = wk.ws[i + 1]
+        wk.mu[i] = wk.mu[i + 1]
+        wk.D[i] = wk.D[i + 1]
+        for c in range(k):
+            wk.L[i][c] = wk.L[i + 1][c]
+        for c in range(k, i):
+            wk.L[i][c] = wk.L[i + 1][c + 1]
+    n = n - 1
+    for j in range(k, n):
+        pj = w[j]
+        dn = wk.D[j] + alpha * pj * pj
+        if dn > 0.0:
+            beta = pj * alpha / dn
+            alpha = wk.D[j] * alpha / dn
+        else:
+            beta = 0.0
+        wk.D[j] = dn
+        for r in range(j + 1, n):
+            w[r] = w[r] - pj * wk.L[r][j]
+            wk.L[r][j] = wk.L[r][j] + beta * w[r]
+    wk.nw = n
+
+
+def _rhs(dhi: list[float], dlo: list[float], row: int, side: int) -> float:
+    return dhi[row] if side > 0 else -dlo[row]
+
+
+def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int) -> list[float]:
+    """μ* = −Ĝ_W⁻¹ d̂_W by L y = −d̂, y ← D⁻¹y, Lᵀ μ* = y."""
+    n = wk.nw
+    x = [0.0] * nz
+    for i in range(n):
+        acc = -_rhs(dhi, dlo, wk.wr[i], wk.ws[i])
+        for k in range(i):
+            acc = acc - wk.L[i][k] * x[k]
+        x[i] = acc
+    for i in range(n):
+        x[i] = x[i] / wk.D[i] if wk.D[i] > 0.0 else 0.0
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, n):
+            acc = acc - wk.L[k][i] * x[k]
+        x[i] = acc
+    return x
+
+
+def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
+                   nr: int, tol: float) -> tuple[int, int]:
+    """(row, side) of the largest scaled violation above ``tol``; (−1, 0) if none.
+
+    Row values â_j w = −a_j with a = Σ_i (s_i μ_i) Ĝ[r_i, :] accumulated over i (one
+    contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).
+    """
+    a = [0.0] * nr
+    for i in range(wk.nw):
+        yi = wk.mu[i] if wk.ws[i] > 0 else -wk.mu[i]
+        g = G[wk.wr[i]]
+        for j in range(nr):
+            a[j] = a[j] + yi * g[j]
+    best = tol
+    brow = -1
+    bside = 0
+    for j in range(nr):
+        if wk.inw[j]:
+            continue
+        vhi = -a[j] - dhi[j]
+        vlo = dlo[j] + a[j]
+        if vhi > best:
+            best = vhi
+            brow = j
+            bside = 1
+        if vlo > best:
+            best = vlo
+            brow = j
+            bside = -1
+    return brow, bside
+
+
+def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
+    """Dependent pending row: c = L⁻ᵀ l (Ĝ_W c = ĝ); first blocking entry of μ − t c.
+
+    Returns (k, t) with t = min_{c_i > tol_ratio} μ_i / c_i, or (−1, 0) if nothing blocks.
+    μ_W ← max(μ_W − t c, 0) is applied here; the caller adds t to the pending multiplier.
+    """
+    n = wk.nw
+    c = [0.0] * nz
+    for i in range(n - 1, -1, -1):
+        acc = wk.l[i]
+        for k in range(i + 1, n):
+            acc = acc - wk.L[k][i] * c[k]
+        c[i] = acc
+    blk = -1
+    t = 0.0
+    for i in range(n):
+        if c[i] > tol_ratio:
+            r = wk.mu[i] / c[i]
+            if blk < 0 or r < t:
+                blk = i
+                t = r
+    if blk < 0:
+        return -1, 0.0
+    for i in range(n):
+        m = wk.mu[i] - t * c[i]
+        wk.mu[i] = m if m > 0.0 else 0.0
+    wk.mu[blk] = 0.0
+    return blk, t
+
+
+def _dual_step(wk: _Work, lam: list[float]) -> int:
+    """Blocking test toward μ*: α = min_{μ*_i<0} μ_i/(μ_i − μ*_i); step and return its entry.
+
+    Ties go to the more negative μ*_i.  Returns −1 (and leaves μ unchanged) if μ* ≥ 0.
+    """
+    n = wk.nw
+    blk = -1
+    amin = 1.0
+    for i in range(n):
+        if lam[i] < 0.0:
+            den = wk.mu[i] - lam[i]
+            r = wk.mu[i] / den if den > 0.0 else 0.0
+            if blk < 0 or r < amin or (r == amin and lam[i] < lam[blk]):
+                blk = i
+                amin = r
+    if blk < 0:
+        return -1
+    for i in range(n):
+        m = wk.mu[i] + amin * (lam[i] - wk.mu[i])
+        wk.mu[i] = m if m > 0.0 else 0.0
+    wk.mu[blk] = 0.0
+    return blk
+
+
+def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
+    """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order)."""
+    pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
+    if len(pc) != data.np_:
+        raise QPParameterError(f"p has {len(pc)} entries, expected {data.np_}")
+    if not all(-P_LIMIT <= v <= P_LIMIT for v in pc):
+        raise QPParameterError(f"non-finite parameter entry or |p_k| > {P_LIMIT:g}")
+    E = data.E.tolist()
+    dhi = [0.0] * data.nr
+    dlo = [0.0] * data.nr
+    for j in range(data.nr):
+        acc = 0.0
+        for k in range(data.np_):
+            acc = acc + E[j][k] * pc[k]
+        dhi[j] = float(data.dhi0[j]) + acc
+        dlo[j] = float(data.dlo0[j]) + acc
+    return pc, dhi, dlo
+
+
+def _clamp(v: float, lo: float, hi: float) -> float:
+    v = lo if v < lo else v
+    return hi if v > hi else v
+
+
+def _first_box(data: ActiveSetData, up: float) -> tuple[float, float]:
+    a = up + data.du_min
+    b = up + data.du_max
+    lo1 = data.u_min if data.u_min > a else a
+    hi1 = data.u_max if data.u_max < b else b
+    return lo1, hi1
+
+
+def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> float:
+    acc = 0.0
+    for k in range(data.np_):
+        acc = acc + float(data.ku_p[k]) * pc[k]
+    return acc
+
+
+def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
+             max_iter: int) -> tuple[str, int]:
+    """The dual active-set loop (module docstring, steps 1–2); returns (status, iterations)."""
+    nz, nr = data.nz, data.nr
+    G = data.G.tolist()
+    prow = -1
+    pside = 0
+    pmu = 0.0
+    for it in range(max_iter):
+        if prow >= 0:
+            blk, t = _null_step(wk, nz, data.tol_ratio)
+            if blk < 0:
+                return "infeasible", it + 1
+            pmu = pmu + t
+            _remove_row(wk, blk, nz)
+            if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
+                prow = -1
+            continue
+        lam = _lam_star(wk, dhi, dlo, nz)
+        blk = _dual_step(wk, lam)
+        if blk >= 0:
+            _remove_row(wk, blk, nz)
+            continue
+        for i in range(wk.nw):
+            wk.mu[i] = lam[i]
+        prow, pside = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
+        if prow < 0:
+            return "optimal", it + 1
+        pmu = 0.0
+        if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
+            prow = -1
+    return "cap", max_iter
