@@ -33,14 +33,16 @@ the final optimality check):
    it is dependent on W.
 
 The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  The move is
-u = ku_p·p − Σ_i s_i μ_i ku[r_i], clamped to the first-move box
+u = ku_p·p − Σ_i s_i μ_i ku[r_i] (or, if the row of u(t_k) or of Δu(t_k) is active, its bound
+exactly), clamped to the first-move box
 [lo1, hi1] = [max(u_min, u_prev + du_min), min(u_max, u_prev + du_max)] (u in the units of the
-input, e.g. V; the clamp only removes rounding at an optimum).
+input, e.g. V; the clamp only removes rounding at an optimum).  Divisions are guarded (a zero
+pivot or denominator gives 0, which the invariants D > eps_dep, μ ≥ 0 > μ*_i rule out).
 
 Guarantees of the returned move (``ActiveSetResult.status``):
 
 * ``"optimal"``: the exact QP optimum (up to rounding and ``tol_primal`` on the scaled rows);
-* ``"cap"``: the iteration cap was hit (or a numerical guard fired): u = clamp(ku_p·p, lo1, hi1),
+* ``"cap"``: the iteration cap was hit: u = clamp(ku_p·p, lo1, hi1),
   the unconstrained optimum's first move clamped to the first-move box.  lo1 ≤ hi1 is checked
   before, so this u satisfies u_min ≤ u ≤ u_max and du_min ≤ u − u_prev ≤ du_max; holding it
   over the horizon (z returned) satisfies every u/Δu row of the QP as well (Δu = 0 after the
@@ -53,8 +55,10 @@ Guarantees of the returned move (``ActiveSetResult.status``):
 Faithful twin.  :func:`active_set_solve` runs on Python floats with the loop structure, the
 operation order and the guards of the C emitted by ``codegen.qp_c``, so the C double build
 reproduces it to the last bits (the C test checks 1e-12).  Nothing in the hot path uses numpy.
-Warm start: the previous working set is re-factored row by row (dependent rows skipped) with
-μ = 0, which is dual feasible; entries whose μ* < 0 are then dropped one per iteration.
+Warm start with μ = 0 (dual feasible) on the previous working set: from the previous result its
+factor is reused (the C keeps it in static storage), from a bare list of (row, side) the set
+is re-factored row by row (dependent rows skipped); entries whose μ* < 0 are then dropped one
+per iteration.
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """
