@@ -11,8 +11,12 @@ f̂, τ_a]):
    (or the explicit evaluator) and ``--dump-after`` it (one profile per call), host gcc -O2,
    on ``n`` box samples (cold) and ``n`` closed-loop steps (warm), double and float builds.
 
-Prints a table; writes nothing outside a temporary directory.  x86-64 counts are a proxy for
-a Cortex-M4F (float build): Thumb-2 needs somewhat more instructions per operation.
+3. with ``--m4``: the float build for a Cortex-M4F (arm-none-eabi-gcc -O2, FPv4-SP) run under
+   ``qemu-system-arm -M mps2-an386 -icount shift=0``; each call is timed with SysTick and
+   converted to instructions with a calibration loop of known length (as
+   ``codegen.measure.qemu_instructions`` does), on the first ``--m4n`` vectors of each set.
+
+Prints a table; writes nothing outside a temporary directory.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+import codegen
 from codegen.qp_c import emit_qp_c
 from mpc_qp.active_set import active_set_solve, with_cap
 
@@ -62,11 +67,79 @@ def _callgrind(exe: Path, P: np.ndarray, mode: int, fn: str, wd: Path) -> np.nda
     return np.array(counts)
 
 
+_M4_MAIN = r"""
+#include <stdio.h>
+#include "m_qp.h"
+#include "m4_params.h"
+#define CSR (*(volatile unsigned long *)0xE000E010u)
+#define RVR (*(volatile unsigned long *)0xE000E014u)
+#define CVR (*(volatile unsigned long *)0xE000E018u)
+static unsigned long el(unsigned long t0, unsigned long t1) { return (t0 - t1) & 0xFFFFFFul; }
+int main(void)
+{
+    int i, k, it, st;
+    unsigned long t0, t1, n = 100000ul;
+    m_real p[m_NP], u;
+    RVR = 0xFFFFFFul;
+    CVR = 0ul;
+    CSR = 5ul;
+    t0 = CVR;
+    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
+    t1 = CVR;
+    printf("calib %lu %lu\n", el(t0, t1), 200000ul);
+    for (i = 0; i < M4_N; ++i) {
+        for (k = 0; k < m_NP; ++k) { p[k] = M4_P[i][k]; }
+        if (M4_MODE == 0) { m_qp_reset(); }
+        t0 = CVR;
+#if M4_MODE == 2
+        st = m_explicit_eval(p, &u);
+        it = 0;
+#else
+        st = m_qp_solve(p, &u, &it);
+#endif
+        t1 = CVR;
+        printf("%d %d %lu\n", st, it, el(t0, t1));
+    }
+    return 0;
+}
+"""
+
+
+def _m4(src, P: np.ndarray, mode: int, wd: Path) -> np.ndarray:
+    """Cortex-M4F instructions per call under qemu -icount (float build ``src``)."""
+    d = wd / f"m4_{mode}"
+    d.mkdir(parents=True, exist_ok=True)
+    tpl = Path(codegen.__file__).parent / "templates"
+    for f in ("startup_m4.c", "mps2_an386.ld"):
+        (d / f).write_text((tpl / f).read_text())
+    (d / src.header_name).write_text(src.header)
+    (d / src.source_name).write_text(src.source)
+    rows = ",\n".join("{" + ", ".join(f"{float(np.float32(v))!r}f" for v in r) + "}"
+                       for r in P)
+    (d / "m4_params.h").write_text(f"#define M4_N {len(P)}\n#define M4_MODE {mode}\n"
+                                   f"static const m_real M4_P[{len(P)}][m_NP] = {{{rows}}};\n")
+    (d / "main.c").write_text(_M4_MAIN)
+    mcu = ["-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"]
+    subprocess.run(["arm-none-eabi-gcc", "-O2", "-std=c99", *mcu, "--specs=rdimon.specs",
+                    "-nostartfiles", "-T", "mps2_an386.ld", "-o", "a.elf", "main.c",
+                    src.source_name, "startup_m4.c", "-lm"], cwd=d, check=True)
+    r = subprocess.run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none",
+                        "-serial", "none", "-icount", "shift=0", "-semihosting-config",
+                        "enable=on,target=native", "-kernel", "a.elf"], cwd=d,
+                       capture_output=True, text=True, timeout=1800, check=True)
+    lines = r.stdout.split("\n")
+    ct, ci = (int(v) for v in lines[0].split()[1:3])
+    ticks = np.array([int(x.split()[2]) for x in lines[1:] if x.strip()])
+    if len(ticks) != len(P):
+        raise RuntimeError(f"m4: {len(ticks)} results for {len(P)} calls")
+    return ticks * ci / ct
+
+
 def _stats(a: np.ndarray) -> str:
     return f"median {np.median(a):7.0f}  p99 {np.percentile(a, 99):7.0f}  worst {a.max():7.0f}"
 
 
-def measure(T: float, n: int, ncal: int, wd: Path) -> None:
+def measure(T: float, n: int, ncal: int, wd: Path, m4n: int = 0) -> None:
     d, tree = motor_solver(T), motor_tree(T)
     rng = np.random.default_rng(31)
     Pc, Pw = box_samples(rng, ncal), _trajectory(T, ncal, seed=32)
@@ -91,6 +164,12 @@ def measure(T: float, n: int, ncal: int, wd: Path) -> None:
         print(f"  {real:6s} online cold (box)   {_stats(ic)}")
         print(f"  {real:6s} online warm (loop)  {_stats(iw)}")
         print(f"  {real:6s} explicit (both)     {_stats(ie)}")
+    if m4n > 0:
+        src = emit_qp_c(dc, tree, prefix="m_", real="float")
+        for mode, P, what in ((0, Pc[:m4n], "online cold (box)  "),
+                              (1, Pw[:m4n], "online warm (loop) "),
+                              (2, np.vstack([Pc[:m4n], Pw[:m4n]]), "explicit (both)    ")):
+            print(f"  M4F    {what} {_stats(_m4(src, P, mode, wd))}")
 
 
 def main() -> None:
@@ -98,10 +177,12 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=10000, help="calls measured per set")
     ap.add_argument("--ncal", type=int, default=100000, help="samples for the cap")
     ap.add_argument("--T", type=float, nargs="*", default=list(TS))
+    ap.add_argument("--m4", action="store_true", help="also count on a Cortex-M4F (qemu)")
+    ap.add_argument("--m4n", type=int, default=2000, help="calls per set on the M4F")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         for T in a.T:
-            measure(T, a.n, max(a.ncal, a.n), Path(tmp))
+            measure(T, a.n, max(a.ncal, a.n), Path(tmp), a.m4n if a.m4 else 0)
 
 
 if __name__ == "__main__":
