@@ -29,7 +29,10 @@ products of length np, one affine law.  Statuses: "ok", "outside_box" (also NaN)
 "no_region" (infeasible parameter, or an unresolved cell): the caller falls back to the
 online solver.  Where it blows up: the candidate count Σ_{k ≤ nz} C(nr, k) 2^k (12 585 for
 nz = 5, nr = 10) and the number of regions grow combinatorially with Nu (and with output rows);
-the enumeration costs one or two small LPs per surviving candidate.
+the enumeration costs one or two small LPs per surviving candidate.  Measured on the motor
+δ-MPC at T = 0.01 (np = 6, loaded host): Nu = 2: 41 regions, 4 s; Nu = 3: 83, 20 s; Nu = 4:
+145 regions (3 277 sets visited, 5 128 LPs), 13 s; Nu = 5: 223 regions (13 661 sets, 21 506
+LPs), 408 s; the search tree then adds about as much again.
 """
 
 from __future__ import annotations
