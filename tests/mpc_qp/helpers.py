@@ -16,6 +16,16 @@ from mpc_qp.active_set import ActiveSetData, active_set_matrices
 from mpc_qp.condensed import CondensedQP, delta_mpc, q_mpc
 from mpc_qp.explicit import ExplicitTree, explicit_mpc
 
+try:  # newer trees pass horizons and limits to the builders as one settings object
+    from mpc_qp.settings import MPCSettings
+except ImportError:  # builders with positional Ny, Nu
+    MPCSettings = None
+
+
+def _horizons() -> tuple:
+    """The product's Ny = 20, Nu = 4 (thesis limits) in the builders' positional form."""
+    return (MPCSettings(Ny=20, Nu=4),) if MPCSettings is not None else (20, 4)
+
 #: 2-state motor: x = [angular rate (rad/s), angle (rad)], u in V, y = angle
 MOTOR_A = np.array([[-5.0196, 0.0], [1.0, 0.0]])
 MOTOR_B = np.array([[33.725], [0.0]])
@@ -43,7 +53,7 @@ def motor_delta_qp(T: float, with_tau: bool = True) -> CondensedQP:
     """The product-sized δ-MPC (Ny = 20, Nu = 4, λ = 1, |u| ≤ 2.5, |Δu| ≤ 0.2) on the motor."""
     Ad, Bin = zoh_delta(MOTOR_A, np.hstack([MOTOR_B, MOTOR_BT]), T)
     Bd, Btd = Bin[:, :1], Bin[:, 1:]
-    return delta_mpc(Ad, Bd, MOTOR_C, Bd, T, 20, 4, Bt=Btd if with_tau else None)
+    return delta_mpc(Ad, Bd, MOTOR_C, Bd, T, *_horizons(), Bt=Btd if with_tau else None)
 
 
 @cache
@@ -51,7 +61,7 @@ def motor_q_qp(T: float) -> CondensedQP:
     """The same problem as a q-MPC in increments (z = ΔU)."""
     Ad, Bd = zoh_delta(MOTOR_A, MOTOR_B, T)
     n = Ad.shape[0]
-    return q_mpc(np.eye(n) + T * Ad, T * Bd, MOTOR_C, T * Bd, 20, 4, T=T)
+    return q_mpc(np.eye(n) + T * Ad, T * Bd, MOTOR_C, T * Bd, *_horizons(), T=T)
 
 
 def random_plant(seed: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -70,7 +80,7 @@ def random_plant(seed: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 def random_delta_qp(seed: int, n: int, T: float) -> CondensedQP:
     A, B, C = random_plant(seed, n)
     Ad, Bd = zoh_delta(A, B, T)
-    return delta_mpc(Ad, Bd, C, Bd, T, 20, 4)
+    return delta_mpc(Ad, Bd, C, Bd, T, *_horizons())
 
 
 def box_samples(rng: np.random.Generator, count: int, lo=P_MIN, hi=P_MAX) -> np.ndarray:
