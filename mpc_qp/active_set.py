@@ -1,0 +1,364 @@
+"""Exact dual active-set solver for a CondensedQP (dual active set with recursive LDLᵀ).
+
+Method (written for this package; the ideas are those of Goldfarb & Idnani 1983 and of the
+DAQP solver of Arnström, Bemporad & Axehill 2022): with z = Z0 p + w, Z0 = −H⁻¹F (the
+unconstrained optimum), the QP becomes the least-distance problem in the H-metric
+
+    min_w ½ wᵀHw   s.t.  dlo_j(p) ≤ â_j w ≤ dhi_j(p),   j = 0 … nr−1,
+
+on the nr two-sided rows (a one-sided row and its negation with opposite p-shift are one row,
+see ``solvers._pair_rows``), each scaled so that â_j H⁻¹ â_jᵀ = 1.  Its dual is
+
+    min_{μ ≥ 0}  ½ μᵀ Ĝ_W μ + d̂_Wᵀ μ,     Ĝ = Â H⁻¹ Âᵀ  (unit diagonal),  d(p) = d0 + E p,
+
+on a working set W of (row, side) pairs; side +1 is â_j w ≤ dhi_j, side −1 is −â_j w ≤ −dlo_j
+(signed rows s·â_j, signed right-hand sides d̂ = dhi or −dlo).  The solver keeps Ĝ_W = L D Lᵀ
+(unit lower L, D > 0) and changes it by one row at a time:
+
+* add (row, side): one forward substitution (O(|W|²)), the new pivot D_new is the squared
+  H⁻¹-distance of the row from the span of W; D_new ≤ ``eps_dep`` means linearly dependent;
+* remove entry k: the trailing block is updated by the rank-one update of Gill, Golub, Murray
+  & Saunders (1974, method C1), O(|W|²), every pivot stays ≥ its old value > 0.
+
+One *iteration* is one pass of the loop (one add, one remove, one dependent-row dual step, or
+the final optimality check):
+
+1. if a violated row j is pending (it was dependent on W), take the dual step along the null
+   direction (−c, 1), Ĝ_W c = ĝ_j, to the first blocking entry (c_i > 0), remove that entry
+   and try to add j again (with its multiplier t); nothing blocking means the dual is
+   unbounded, i.e. the QP is infeasible;
+2. else solve Ĝ_W μ* = −d̂_W; if some μ*_i < 0 step μ ← μ + α(μ* − μ) to the first blocking
+   entry and remove it; else μ = μ*, find the most violated row (primal residual on the
+   scaled rows > ``tol_primal``; none: optimal) and add it (μ_j = 0), or mark it pending if
+   it is dependent on W.
+
+The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  The move is
+u = ku_p·p − Σ_i s_i μ_i ku[r_i] (or, if the row of u(t_k) or of Δu(t_k) is active, its bound
+exactly), clamped to the first-move box
+[lo1, hi1] = [max(u_min, u_prev + du_min), min(u_max, u_prev + du_max)] (u in the units of the
+input, e.g. V; the clamp only removes rounding at an optimum).  Divisions are guarded (a zero
+pivot or denominator gives 0, which the invariants D > eps_dep, μ ≥ 0 > μ*_i rule out).
+
+Guarantees of the returned move (``ActiveSetResult.status``):
+
+* ``"optimal"``: the exact QP optimum (up to rounding and ``tol_primal`` on the scaled rows);
+* ``"cap"``: the iteration cap was hit: u = clamp(ku_p·p, lo1, hi1),
+  the unconstrained optimum's first move clamped to the first-move box.  lo1 ≤ hi1 is checked
+  before, so this u satisfies u_min ≤ u ≤ u_max and du_min ≤ u − u_prev ≤ du_max; holding it
+  over the horizon (z returned) satisfies every u/Δu row of the QP as well (Δu = 0 after the
+  first move, which needs du_min ≤ 0 ≤ du_max);
+* ``"infeasible"``: lo1 > hi1 (u_prev outside [u_min − du_max, u_max − du_min]: no u/Δu-feasible
+  move exists, an exact certificate for the u/Δu QP) or the dual was found unbounded:
+  u = clamp(clamp(ku_p·p, u_prev + du_min, u_prev + du_max), u_min, u_max) — the amplitude
+  limits win over the rate limits.
+
+Faithful twin.  :func:`active_set_solve` runs on Python floats with the loop structure, the
+operation order and the guards of the C emitted by ``codegen.qp_c``, so the C double build
+reproduces it to the last bits (the C test checks 1e-12).  Nothing in the hot path uses numpy.
+Warm start with μ = 0 (dual feasible) on the previous working set: from the previous result its
+factor is reused (the C keeps it in static storage), from a bare list of (row, side) the set
+is re-factored row by row (dependent rows skipped); entries whose μ* < 0 are then dropped one
+per iteration.
+
+Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.linalg as sl
+
+from .active_set_kernel import (
+    P_LIMIT,
+    _add_row,
+    _clamp,
+    _first_box,
+    _iterate,
+    _params,
+    _u_unconstrained,
+    _Work,
+)
+from .condensed import CondensedQP
+from .exceptions import QPParameterError
+from .solvers import _pair_rows
+
+__all__ = ["ActiveSetData", "ActiveSetResult", "active_set_matrices", "active_set_solve",
+           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES"]
+
+#: stands for ±∞ on an unpaired row (finite so that float32 C tables can hold it)
+NO_BOUND = 1e30
+#: status string -> integer code returned by the emitted C
+STATUS_CODES = {"optimal": 0, "cap": 1, "infeasible": 2, "bad_input": 3}
+
+
+@dataclass(frozen=True)
+class ActiveSetData:
+    """Offline constants of the dual active-set solver (float64; emitted verbatim into C).
+
+    Two-sided rows j = 0 … nr−1 (scaled, see module docstring):
+    ``G`` (nr, nr) Gram matrix Ĝ = Â H⁻¹ Âᵀ, unit diagonal; ``E`` (nr, np) parameter map;
+    ``dhi0``, ``dlo0`` (nr,) constant bounds (dhi = dhi0 + E p, dlo = dlo0 + E p, dlo0 =
+    −NO_BOUND on an unpaired row); ``ku_p`` (np,), ``ku`` (nr,): u = ku_p·p − Σ s μ ku[r];
+    ``Zp`` (nz, np), ``Zr`` (nz, nr): z = Zp p − Σ s μ Zr[:, r] (Python only, not emitted);
+    ``Zhold`` (nz,), ``Zhold_p`` (nz, np): z of the held move u·1 (cap/infeasible result);
+    ``rows`` (nr, 2) one-sided indices (upper, lower; −1 none); ``row_scale`` (nr,) scale of
+    each two-sided row; ``i_uprev`` index of u_prev in p; input bounds in input units;
+    ``tol_primal`` violation tolerance on the scaled rows (units √(cost)); ``eps_dep``
+    dependency threshold on a new pivot D (dimensionless, Ĝ has unit diagonal);
+    ``tol_ratio`` smallest null-direction entry c_i taken as blocking; ``max_iter`` cap;
+    ``nc`` number of one-sided rows of the QP; ``first_kind`` (nr,) int: 1 for the row
+    u_min ≤ u(t_k) ≤ u_max, 2 for du_min ≤ u(t_k) − u_prev ≤ du_max, else 0 — when such a row
+    is active the move is set to its bound exactly (instead of through the multipliers, whose
+    rounding is amplified when the active rows are nearly dependent in the H⁻¹ metric).
+    """
+
+    G: np.ndarray
+    E: np.ndarray
+    dhi0: np.ndarray
+    dlo0: np.ndarray
+    ku_p: np.ndarray
+    ku: np.ndarray
+    Zp: np.ndarray
+    Zr: np.ndarray
+    Zhold: np.ndarray
+    Zhold_p: np.ndarray
+    rows: np.ndarray
+    row_scale: np.ndarray
+    i_uprev: int
+    u_min: float
+    u_max: float
+    du_min: float
+    du_max: float
+    tol_primal: float
+    eps_dep: float
+    tol_ratio: float
+    max_iter: int
+    nc: int
+    first_kind: np.ndarray
+
+    @property
+    def nz(self) -> int:
+        return int(self.Zp.shape[0])
+
+    @property
+    def nr(self) -> int:
+        return int(self.G.shape[0])
+
+    @property
+    def np_(self) -> int:
+        return int(self.E.shape[1])
+
+
+@dataclass(frozen=True)
+class ActiveSetResult:
+    """One solve: z (nz,) in the qp's basis, u = u(t_k) (input units), the working set as
+    ((two-sided row, side ±1), …) — the warm start for the next call (empty after "cap" /
+    "infeasible") —, its multipliers ``mu`` (≥ 0, scaled rows), ``dual`` (nc,) multipliers of
+    the one-sided unscaled rows A_in z ≤ b, iteration count and status (see module docstring).
+    ``factor``: the final L D Lᵀ of the working set (optimal only), reused by a warm start
+    from this result (the C keeps it in its static work storage likewise).
+    """
+
+    z: np.ndarray
+    u: float
+    active: tuple[tuple[int, int], ...]
+    mu: tuple[float, ...]
+    dual: np.ndarray
+    iterations: int
+    status: str
+    factor: _Work | None = field(default=None, repr=False, compare=False)
+
+
+def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: float = 1e-10,
+                        tol_ratio: float = 1e-12, max_iter: int | None = None
+                        ) -> ActiveSetData:
+    """Precompute the solver constants for ``qp`` (Cholesky of H; see module docstring).
+
+    Needs positive definite H, rows paired as in ``solvers._pair_rows`` (unpaired rows get
+    dlo0 = −NO_BOUND), and u_min < u_max, du_min ≤ 0 ≤ du_max for the cap guarantee.
+    """
+    if not (qp.du_min <= 0.0 <= qp.du_max):
+        raise QPParameterError("active set: need du_min <= 0 <= du_max (held move feasible)")
+    try:
+        cf = sl.cho_factor(qp.H, lower=True)
+    except np.linalg.LinAlgError as exc:
+        raise QPParameterError("active set: H is not positive definite") from exc
+    Z0 = -sl.cho_solve(cf, qp.F)
+    pairs = _pair_rows(qp)
+    iu = np.array([i for i, _ in pairs], dtype=int)
+    A = qp.A_in[iu]
+    HiA = sl.cho_solve(cf, A.T)  # H⁻¹ Aᵀ (nz, nr)
+    g = np.einsum("ij,ji->i", A, HiA)
+    if np.any(g <= 0):
+        raise QPParameterError("active set: a constraint row is zero")
+    rs = 1.0 / np.sqrt(g)
+    Zr = HiA * rs[None, :]
+    G = (A * rs[:, None]) @ Zr
+    G = 0.5 * (G + G.T)
+    np.fill_diagonal(G, 1.0)
+    E = rs[:, None] * (qp.S[iu] - A @ Z0)
+    dhi0 = rs * qp.b0[iu, 0]
+    dlo0 = np.array([-rs[k] * qp.b0[j, 0] if j >= 0 else -NO_BOUND
+                     for k, (_, j) in enumerate(pairs)])
+    Uzi = np.linalg.inv(qp.U_z)
+    nc = qp.nc
+    return ActiveSetData(
+        G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=(qp.u_z @ Z0 + qp.u_p)[0],
+        ku=(qp.u_z @ Zr)[0], Zp=Z0, Zr=Zr, Zhold=Uzi @ np.ones(qp.Nu + 1),
+        Zhold_p=-Uzi @ qp.U_p, rows=np.array(pairs, dtype=int).reshape(-1, 2), row_scale=rs,
+        i_uprev=qp.slice_of("u_prev").start, u_min=qp.u_min, u_max=qp.u_max,
+        du_min=qp.du_min, du_max=qp.du_max, tol_primal=float(tol_primal),
+        eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
+        max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
+        first_kind=_first_kinds(qp, iu))
+
+
+def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> np.ndarray:
+    """1 / 2 for the two-sided rows whose upper row is "u_max[0]" / "du_max[0]" (checked to
+    act on u(t_k) alone: A row = u_z and S row = 0 resp. = −e_{u_prev} ± u_p)."""
+    out = np.zeros(len(iu), dtype=int)
+    n_up = qp.slice_of("u_prev").start
+    for j, i in enumerate(iu):
+        lab = qp.row_labels[i] if i < len(qp.row_labels) else ""
+        if lab not in ("u_max[0]", "du_max[0]") or not np.allclose(qp.A_in[i], qp.u_z[0]):
+            continue
+        e = np.zeros(qp.np_)
+        if lab == "du_max[0]":
+            e[n_up] = 1.0
+        if np.allclose(qp.S[i], e - qp.u_p[0]):
+            out[j] = 1 if lab == "u_max[0]" else 2
+    return out
+
+
+def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
+    """A copy of ``data`` with another iteration cap (≥ 1)."""
+    if max_iter < 1:
+        raise QPParameterError("max_iter must be >= 1")
+    return replace(data, max_iter=int(max_iter))
+
+
+def active_set_solve(data: ActiveSetData, p,
+                     warm: ActiveSetResult | Sequence[tuple[int, int]] | None = None,
+                     max_iter: int | None = None) -> ActiveSetResult:
+    """Solve the QP at p exactly (dual active set), warm-started from ``warm``.
+
+    ``warm``: the previous result (its factor is reused, as the C does when called with the
+    working set it returned last time) or a working set ((row, side), …), re-factored with
+    repeated, out-of-range or dependent rows skipped.  ``max_iter``: cap (default
+    ``data.max_iter``).  Raises QPParameterError on a bad/NaN p (the C returns "bad_input").
+    See the module docstring for what each status returns.
+    """
+    cap = data.max_iter if max_iter is None else int(max_iter)
+    if cap < 1:
+        raise QPParameterError("max_iter must be >= 1")
+    pc, dhi, dlo = _params(data, p)
+    up = pc[data.i_uprev]
+    lo1, hi1 = _first_box(data, up)
+    u_unc = _u_unconstrained(data, pc)
+    if not lo1 <= hi1:
+        u = _clamp(_clamp(u_unc, up + data.du_min, up + data.du_max), data.u_min, data.u_max)
+        return _fallback(data, pc, u, "infeasible", 0)
+    wk = _warm_work(data, warm)
+    status, iters = _iterate(data, wk, dhi, dlo, cap)
+    if status != "optimal":
+        u = _clamp(u_unc, lo1, hi1)
+        if status == "infeasible":
+            u = _clamp(_clamp(u_unc, up + data.du_min, up + data.du_max), data.u_min,
+                       data.u_max)
+        return _fallback(data, pc, u, status, iters)
+    acc = u_unc
+    for i in range(wk.nw):
+        t = wk.mu[i] * float(data.ku[wk.wr[i]])
+        acc = acc - t if wk.ws[i] > 0 else acc + t
+    for i in range(wk.nw):  # an active first-move row fixes u exactly
+        kd = int(data.first_kind[wk.wr[i]])
+        if kd == 1:
+            acc = data.u_max if wk.ws[i] > 0 else data.u_min
+        if kd == 2:
+            acc = up + data.du_max if wk.ws[i] > 0 else up + data.du_min
+    u = _clamp(acc, lo1, hi1)
+    return _result(data, pc, wk, u, iters)
+
+
+def _warm_work(data: ActiveSetData, warm) -> _Work:
+    """The starting factor: a copy of the previous result's (μ = 0) or W re-factored."""
+    if isinstance(warm, ActiveSetResult):
+        f = warm.factor
+        if f is not None and f.nz == data.nz and f.nr == data.nr:
+            wk = f.copy()
+            for i in range(wk.nw):
+                wk.mu[i] = 0.0
+            return wk
+        warm = warm.active
+    wk = _Work(data.nz, data.nr)
+    G = data.G.tolist()
+    for row, side in warm or ():
+        if 0 <= row < data.nr and side in (1, -1) and not wk.inw[row]:
+            _add_row(wk, G, int(row), int(side), 0.0, data.nz, data.eps_dep)
+    return wk
+
+
+def _result(data: ActiveSetData, pc: list[float], wk: _Work, u: float,
+            iters: int) -> ActiveSetResult:
+    """Optimal result: z = Zp p − Σ s μ Zr[:, r] and the one-sided multipliers (numpy)."""
+    pa = np.asarray(pc)
+    y = np.zeros(data.nr)
+    for i in range(wk.nw):
+        y[wk.wr[i]] = wk.mu[i] if wk.ws[i] > 0 else -wk.mu[i]
+    z = data.Zp @ pa - data.Zr @ y
+    dual = np.zeros(data.nc)
+    for j, (iu, il) in enumerate(data.rows):
+        if y[j] > 0:
+            dual[iu] = y[j] * data.row_scale[j]
+        elif y[j] < 0 and il >= 0:
+            dual[il] = -y[j] * data.row_scale[j]
+    active = tuple((wk.wr[i], wk.ws[i]) for i in range(wk.nw))
+    return ActiveSetResult(z=z, u=u, active=active, mu=tuple(wk.mu[:wk.nw]), dual=dual,
+                           iterations=iters, status="optimal", factor=wk)
+
+
+def _fallback(data: ActiveSetData, pc: list[float], u: float, status: str,
+              iters: int) -> ActiveSetResult:
+    """Cap / infeasible result: the held move u over the horizon, empty working set."""
+    z = data.Zhold * u + data.Zhold_p @ np.asarray(pc)
+    return ActiveSetResult(z=z, u=u, active=(), mu=(), dual=np.zeros(data.nc), iterations=iters,
+                           status=status)
+
+
+def calibrate_cap(data: ActiveSetData, p_samples: Iterable, *, warm_chain: bool = True,
+                  factor: float = 2.0) -> tuple[int, dict[str, float]]:
+    """Iteration cap = max(nz + 1, ⌈factor × worst measured count⌉) over ``p_samples``.
+
+    Every sample is solved cold; with ``warm_chain`` also warm-started from the previous
+    sample's working set (the samples then act as a trajectory).  The probing solves use a
+    cap of 50·nr so that the worst case is seen.  Returns (cap, info) with the worst and
+    median counts and the number of samples; infeasible samples are counted but skipped.
+    """
+    probe = 50 * data.nr
+    cold: list[int] = []
+    warm_counts: list[int] = []
+    prev: ActiveSetResult | None = None
+    n_cap = 0
+    for p in p_samples:
+        r = active_set_solve(data, p, max_iter=probe)
+        if r.status == "infeasible":
+            continue
+        n_cap += r.status == "cap"
+        cold.append(r.iterations)
+        if warm_chain:
+            rw = active_set_solve(data, p, warm=prev, max_iter=probe)
+            n_cap += rw.status == "cap"
+            warm_counts.append(rw.iterations)
+            prev = rw
+    if not cold:
+        raise QPParameterError("calibrate_cap: no feasible sample")
+    worst = max(cold + warm_counts)
+    cap = max(data.nz + 1, int(np.ceil(factor * worst)))
+    info = {"worst_cold": float(max(cold)), "median_cold": float(np.median(cold)),
+            "worst_warm": float(max(warm_counts)) if warm_counts else float("nan"),
+            "median_warm": float(np.median(warm_counts)) if warm_counts else float("nan"),
+            "n_samples": float(len(cold)), "n_probe_cap": float(n_cap)}
+    return cap, info
