@@ -88,7 +88,7 @@ def section_theorem(ctx: Any, theorem: str) -> Section:
     from sbw_design.design.synth import DesignInfeasible, default_decay, synthesize
     from sbw_design.model.delta import c2delta
     from sbw_design.model.plant import builtin
-    from sbw_design.thesis.tables import REPORTED_GAINS
+    from sbw_design.thesis.load import all_reported_gains
 
     sid = "thm" + theorem.replace(".", "")
     sec = Section(sid, TITLES[theorem])
@@ -232,7 +232,7 @@ def section_theorem(ctx: Any, theorem: str) -> Section:
 
     # the thesis's reported gains
     rep_rows = []
-    for rg in (r for r in REPORTED_GAINS if r.theorem == theorem):
+    for rg in (r for r in all_reported_gains() if r.theorem == theorem):
         pname = "sbw2" if rg.n_states == 2 else "sbw6"
         p = builtin(pname)
         m = c2delta(p, rg.T)

@@ -8,7 +8,7 @@
   (r = 0.2 rad, fault (5-131) f = 0.2 sin t for t ≥ 5, disturbance 0.05 sin t from t = 8 s,
   V = 12 m/s, no vehicle by default, see docs/simulation.md §3), Ny = 6, Nu = 2, MAE and
   sample SD (5-132) of e = r − δ_f [rad]. Our numbers beside the thesis's
-  (:func:`sbw_design.thesis.tables.table`).
+  (:func:`sbw_design.thesis.load.table`).
 * :func:`fig5_12` -- Fig 5-12 (§5.4.4 2)): SD (population form, as printed there) of the
   tracking error of the FTC δ-MPC (scheme 5.4) under fault f₃ against Ny and Nu.
 * :func:`plot_table5_3`, :func:`plot_fig5_12` -- the figures (matplotlib Agg, atomic write).
@@ -78,7 +78,7 @@ def compare_operators(plant: Any, scenario: str, Ts: tuple[float, ...], *, durat
 
 
 def _thesis_53(label: str, metric: str, variation: float) -> float | None:
-    from sbw_design.thesis.tables import table
+    from sbw_design.thesis.load import table
 
     col = _VAR_LABEL.get(round(float(variation), 6))
     if col is None:

@@ -531,7 +531,7 @@ def sweep(cfg: StudyConfig, bits: Sequence[int] = SWEEP_BITS, *, ctx: _Context |
 
 def thesis_rows(scheme: str) -> dict[str, dict[int, float]]:
     """The thesis table of ``scheme`` (5-1, 5-2, 5-4) as {"delta"|"q": {bits: RMSE}} (T = 0.01)."""
-    from sbw_design.thesis.tables import table
+    from sbw_design.thesis.load import table
 
     t = table(THESIS_TABLE[scheme])
     vals = t.values

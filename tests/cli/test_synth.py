@@ -5,11 +5,11 @@ import warnings
 
 import numpy as np
 
-from lmi.thesis_gains import thesis_gains
 from sbw_design.cli.app import main
 from sbw_design.design.gainfile import GainFile, write_gainfile
 from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
+from sbw_design.thesis.load import reported_gains
 
 warnings.simplefilter("ignore")
 
@@ -56,7 +56,7 @@ def test_verify_rejects_thesis_53_gains(tmp_path, capsys):
     gf = GainFile(theorem="5.3", form="printed", T=0.01, plant_name="sbw2",
                   continuous={"A": p.A, "B": p.B, "C": p.C, "E": p.E},
                   delta={"A": dm.A, "B": dm.B, "C": dm.C, "E": dm.E},
-                  gains=thesis_gains("5.3", 0.01), certificate={}, provenance={})
+                  gains=dict(reported_gains("5.3", 0.01).gains), certificate={}, provenance={})
     f = tmp_path / "thesis53.json"
     write_gainfile(f, gf)
     assert main(["verify", str(f)]) == 4
@@ -156,7 +156,7 @@ def test_verify_thesis_51_52_gains_on_our_sbw6(tmp_path, capsys):
         gf = GainFile(theorem=theorem, form="printed", T=T, plant_name="sbw6",
                       continuous={"A": p.A, "B": p.B, "C": p.C, "E": p.E},
                       delta={"A": dm.A, "B": dm.B, "C": dm.C, "E": dm.E},
-                      gains=thesis_gains(theorem, T), certificate={}, provenance={})
+                      gains=dict(reported_gains(theorem, T).gains), certificate={}, provenance={})
         f = tmp_path / f"thesis{theorem}_{T:g}.json"
         write_gainfile(f, gf)
         assert main(["verify", str(f)]) == 4

@@ -8,11 +8,11 @@ import pytest
 from lmi import theorem51, theorem52, theorem53
 from lmi.certificate import augmented_observer, check_theorem53, observer_lmi
 from lmi.exceptions import Infeasible, InfeasibleByConstruction, SolverFailed
-from lmi.thesis_gains import thesis_gains
 from lmi.uncertainty import Uncertainty
 from sbw_design.design.synth import DesignOptions, default_decay, sweep, synthesize
 from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
+from sbw_design.thesis.load import reported_gains
 
 warnings.simplefilter("ignore")
 TS = (0.1, 0.01, 0.001, 1e-4)
@@ -141,10 +141,10 @@ def test_printed_infeasible_second_solver():
 
 def test_thesis_53_gains_fail_certificate():
     dm = c2delta(builtin("sbw2"), 0.01)
-    g = thesis_gains("5.3", 0.01)
+    g = dict(reported_gains("5.3", 0.01).gains)
     c = check_theorem53(dm.A, dm.B, dm.C, 0.01, g["K"], g["L"], g["H"])
     assert not c.holds
-    assert _rho(_aerr(dm, g["K"], g["L"], g["H"]), 0.01) > 1  # spec ch5-thm53 §4.4: 1.1045
+    assert _rho(_aerr(dm, g["K"], g["L"], g["H"]), 0.01) > 1  # erratum E5.5-17: 1.1045
 
 
 @pytest.mark.parametrize("plant", ["sbw2", "sbw6"])
