@@ -294,18 +294,19 @@ def section_table5_3(ctx) -> Section:
 
 def section_errata(ctx) -> Section:
     """Assumptions and thesis errata."""
-    from sbw_design.thesis.errata import ERRATA
+    from sbw_design.thesis.load import errata
 
+    errs = errata()
     sec = Section("errata", "Thesis errata and our assumptions")
     sec.blocks.append(Para(
-        f"{len(ERRATA)} thesis inconsistencies, each with its equation and our handling "
-        "(sbw_design/errata.py; docs/errata.md is generated from it). Every value the thesis "
-        "does not give is listed with its source in docs/assumptions.md; plant values are in "
-        "the plant section above."))
+        f"{len(errs)} thesis inconsistencies, each with its equation and our handling "
+        "(sbw_design/thesis/data/errata.toml; docs/errata.md is generated from it). Every value "
+        "the thesis does not give is listed with its source in docs/assumptions.md; plant "
+        "values are in the plant section above."))
     sec.blocks.append(Table(("id", "chapter", "equation", "severity", "summary", "our handling"),
                             tuple((e.id, e.chapter, e.equation, e.severity, e.summary,
-                                   e.our_handling) for e in ERRATA)))
-    sec.results["n_errata"] = len(ERRATA)
+                                   e.handling) for e in errs)))
+    sec.results["n_errata"] = len(errs)
     n = 0
     for heading, header, rows in assumption_tables():
         sec.blocks.append(Table(header, rows, caption=f"Assumptions: {heading}"))
@@ -321,27 +322,8 @@ def section_errata(ctx) -> Section:
 
 
 def assumption_tables() -> list[tuple[str, tuple[str, ...], tuple[tuple[str, ...], ...]]]:
-    """The markdown tables of docs/assumptions.md as (section heading, header, rows)."""
-    from pathlib import Path
+    """The assumption tables (sbw_design/thesis/data/assumptions.toml, the source of
+    docs/assumptions.md) as (section heading, header, rows)."""
+    from sbw_design.thesis.load import assumptions
 
-    path = Path(__file__).resolve().parent.parent / "docs" / "assumptions.md"
-    if not path.is_file():
-        return []
-    out, heading, header, rows = [], "", None, []
-
-    def cells(line: str) -> tuple[str, ...]:
-        body = line.strip()[1:-1].replace("\\|", "\x00")
-        return tuple(c.strip().replace("\x00", "|") for c in body.split("|"))
-
-    for line in [*path.read_text(encoding="utf-8").splitlines(), ""]:
-        if line.startswith("## "):
-            heading = line[3:].strip()
-        if line.startswith("|"):
-            if header is None:
-                header = cells(line)
-            elif not set(line) <= set("|-: "):
-                rows.append(cells(line))
-        elif header is not None:
-            out.append((heading, header, tuple(rows)))
-            header, rows = None, []
-    return out
+    return [(s.title, s.columns, s.rows) for s in assumptions().sections]
