@@ -15,8 +15,8 @@ printed as "f(t) = a at t = t₀" are one-sample pulses: active where |t − t�
 sample period T passed to the evaluators. Intervals "t₀ ≤ t ≤ t₁" are closed.
 
 Names are per section: ``scenario("f3", section="5.4")`` (default section 5.4); "none" is the
-fault-free run of every section. The catalogue with thesis references: :data:`CATALOGUE` and
-docs/simulation.md §5.
+fault-free run of every section. The catalogue with thesis references: :data:`CATALOGUE`, read
+from ``sbw_design/thesis/data/faults.toml``, and docs/simulation.md §5.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import numpy as np
 from sbw_design.errors import InputError
 from sbw_design.io import read_toml
 from sbw_design.model.driver import ConstantReference, Driver, driver_for_section
+from sbw_design.thesis import load as thesis
 
 __all__ = [
     "SHAPES",
@@ -238,115 +239,53 @@ class Scenario:
 
 
 # ----------------------------------------------------------------------------------------------
-# catalogue
+# catalogue: the thesis's faults and disturbances are data (sbw_design/thesis/data/faults.toml,
+# disturbances.toml; speeds and durations from settings.toml), one definition each. The two
+# dicts are filled at the end of this module, by the term reader user fault files use.
 
-def _F(name: str, sec: str, desc: str, src: str, add: tuple[Term, ...] = (),
-       eff: tuple[Term, ...] = ()) -> Fault:
-    return Fault(name=name, section=sec, description=desc, source=src, additive=add,
-                 effectiveness=eff)
+#: section -> fault name -> Fault: "none" (fault-free), then the thesis's faults in file order.
+CATALOGUE: dict[str, dict[str, Fault]] = {}
+#: name -> robustness disturbance: w1, w2, w1+w2 (§5.4), v (§5.5), all ·ones(n, 1).
+DISTURBANCES: dict[str, Disturbance] = {}
+
+SECTIONS: tuple[str, ...] = thesis.fault_sections()
+#: §4.3 prints no duration; its runs last as long as §4.4's (docs/assumptions.md §2).
+_DURATION_NOT_PRINTED = 15.0
+_SECTION_V = {sec: thesis.settings(sec).V_x for sec in SECTIONS}
+_SECTION_DURATION = {sec: thesis.settings(sec).duration or _DURATION_NOT_PRINTED
+                     for sec in SECTIONS}
 
 
-_LOE_F3 = (Term("linear", slope=-0.08, start=0.0),)
-_F2_53 = (Term("sine", offset=0.01, amplitude=0.02, omega=1.0, start=5.0),)
+def _thesis_terms(terms: tuple[Mapping[str, Any], ...], where: str) -> tuple[Term, ...]:
+    """Terms of the thesis data, read (and checked) like a user fault file's."""
+    return tuple(_term_from_dict({k: list(v) if isinstance(v, tuple) else v
+                                  for k, v in t.items()}, f"{where}[{i}]")
+                 for i, t in enumerate(terms))
 
-#: section -> fault name -> Fault (thesis definitions, verbatim numbers).
-CATALOGUE: dict[str, dict[str, Fault]] = {
-    "4.3": {
-        "none": _F("none", "4.3", "fault-free", "thesis §4.3.4"),
-        "f1": _F("f1", "4.3", "Scenario 1: u at 50 % effectiveness during t = 3~4 s",
-                 "thesis §4.3.4, lines 2713-2719, (4-9); Table 4-1, Fig. 4-1",
-                 eff=(Term("step", amplitude=-0.5, start=3.0, end=4.0),)),
-        "f2": _F("f2", "4.3", "Scenario 2: u at 50 % effectiveness after t = 3.7 s",
-                 "thesis §4.3.4, lines 2713-2719, (4-9); Table 4-2, Fig. 4-2",
-                 eff=(Term("step", amplitude=-0.5, start=3.7),)),
-        "f3": _F("f3", "4.3", "Scenario 3: gradual loss from t = 5 s to 20 % effectiveness at "
-                              "t = 10 s (linear ramp assumed; held after 10 s)",
-                 "thesis §4.3.4, lines 2713-2719, (4-9); Table 4-3, Fig. 4-3",
-                 eff=(Term("ramp", amplitude=-0.8, start=5.0, end=10.0),)),
-    },
-    "4.4": {
-        "none": _F("none", "4.4", "fault-free", "thesis §4.4.4"),
-        "f1": _F("f1", "4.4", "Case III/IV: F(t) = 0.6 for 3 ≤ t ≤ 7, 1 otherwise",
-                 "thesis §4.4.4.2 Case III, (4-51); Fig. 4-9, Tables 4-5..4-7",
-                 eff=(Term("step", amplitude=-0.4, start=3.0, end=7.0),)),
-        "f2": _F("f2", "4.4", "Case II: F = 0.6 on [1, 5], 1 − 0.5 sin²(4πt) on [10, 14] "
-                              "(printed 1 − 0.5 sin(4π); our reading keeps F ≤ 1)",
-                 "thesis §4.4.4.2 Case II; Fig. 4-8",
-                 eff=(Term("step", amplitude=-0.4, start=1.0, end=5.0),
-                      Term("sine", amplitude=-0.25, offset=-0.25, omega=8 * math.pi,
-                           phase=-math.pi / 2, start=10.0, end=14.0))),
-    },
-    "5.3": {
-        "none": _F("none", "5.3", "fault-free", "thesis §5.3.3"),
-        "f1": _F("f1", "5.3", "transient (EMI): f₁ = 0.05 for 4 ≤ t ≤ 5",
-                 "thesis §5.3.3(h), lines 5006-5070; Fig. 5-2",
-                 add=(Term("step", amplitude=0.05, start=4.0, end=5.0),)),
-        "f2": _F("f2", "5.3", "permanent (battery disconnection): f₂ = 0.01 + 0.02 sin t, t ≥ 5",
-                 "thesis §5.3.3(h); Fig. 5-3", add=_F2_53),
-        "f3": _F("f3", "5.3", "loss of effectiveness: f₃ = −0.08t·u (ρ = 1 − 0.08t, 20 % at 10 s)",
-                 "thesis §5.3.3(h); Fig. 5-4, Fig. 5-5", eff=_LOE_F3),
-    },
-    "5.4": {
-        "none": _F("none", "5.4", "fault-free", "thesis §5.4.4"),
-        "f1": _F("f1", "5.4", "transient: f₁ = 0.02 for 4 ≤ t ≤ 8",
-                 "thesis §5.4.4(f), lines 6385-6610; Fig. 5-7",
-                 add=(Term("step", amplitude=0.02, start=4.0, end=8.0),)),
-        "f2": _F("f2", "5.4", "floating (motor broken, road-driven): f₂ = 0.01 + 0.02 sin t, t ≥ 5",
-                 "thesis §5.4.4(f); Fig. 5-8", add=_F2_53),
-        "f3": _F("f3", "5.4", "gradual loss of effectiveness: f₃ = −0.08t·u",
-                 "thesis §5.4.4(f); Fig. 5-9, Fig. 5-12, 5-13, 5-14", eff=_LOE_F3),
-        "f4": _F("f4", "5.4", "abrupt (rotor bar breakage): f₄ = 0.05 at t = 3 (one sample)",
-                 "thesis §5.4.4(f); Fig. 5-10",
-                 add=(Term("pulse", amplitude=0.05, times=(3.0,)),)),
-        "f4-step": _F("f4-step", "5.4", "f₄ read as a step: 0.05 for t ≥ 3 (alternative reading)",
-                      "thesis §5.4.4(f); spec ch5-thm52.md §4.2 [?]",
-                      add=(Term("step", amplitude=0.05, start=3.0),)),
-        "f5": _F("f5", "5.4", "periodic pulses: f₅ = 0.1 at t = 1, 2, …, 7 s (printed '1,…,7,7')",
-                 "thesis §5.4.4(f); Fig. 5-11",
-                 add=(Term("pulse", amplitude=0.1, times=tuple(float(k) for k in range(1, 8))),)),
-    },
-    "5.5": {
-        "none": _F("none", "5.5", "fault-free", "thesis §5.5.3"),
-        "f1": _F("f1", "5.5", "fluctuating: f₁ = 0.04 at t = 5 (one sample)",
-                 "thesis §5.5.3 A, lines ~8296-8320; Fig. 5-15",
-                 add=(Term("pulse", amplitude=0.04, times=(5.0,)),)),
-        "f2": _F("f2", "5.5", "lock-in-place: f₂ = 0.02 for 4 ≤ t ≤ 7",
-                 "thesis §5.5.3 A; Fig. 5-16",
-                 add=(Term("step", amplitude=0.02, start=4.0, end=7.0),)),
-        "f3": _F("f3", "5.5", "loss of effectiveness: f₃ = −0.08t·u", "thesis §5.5.3 A; Fig. 5-17, "
-                 "Fig. 5-21", eff=_LOE_F3),
-        "f4": _F("f4", "5.5", "permanent: f₄ = 0.05 sin t for t ≥ 3",
-                 "thesis §5.5.3 A; Fig. 5-18",
-                 add=(Term("sine", amplitude=0.05, omega=1.0, start=3.0),)),
-        "f5": _F("f5", "5.5", "periodic: f₅ = 0.1 at t = 1, 2, …, 8 s (one sample each)",
-                 "thesis §5.5.3 A; Fig. 5-19",
-                 add=(Term("pulse", amplitude=0.1, times=tuple(float(k) for k in range(1, 9))),)),
-        "table5-3": _F("table5-3", "5.5", "robustness run of Table 5-3: permanent failure (5-131) "
-                       "f = 0.2 sin t for t ≥ 5, r = 0.2, disturbance 0.05 sin t from t = 8 s",
-                       "thesis §5.5.3 B, (5-131), (5-132); Table 5-3, Fig. 5-20",
-                       add=(Term("sine", amplitude=0.2, omega=1.0, start=5.0),)),
-    },
-}
 
-#: §5.4 robustness disturbances and the §5.5 one (all ·ones(n, 1)).
-DISTURBANCES: dict[str, Disturbance] = {
-    "w1": Disturbance("w1", (Term("step", amplitude=0.1, start=3.5),),
-                      "step w₁(t_k) = 0.1·ones(n,1) from t = 3.5 s",
-                      "thesis §5.4.4, Fig. 5-13 (printed ones(6,1))"),
-    "w2": Disturbance("w2", (Term("sine", amplitude=0.1, omega=2.0, start=6.5),),
-                      "sinusoid w₂(t_k) = 0.1 sin(2t)·ones(n,1) from t = 6.5 s",
-                      "thesis §5.4.4, Fig. 5-13 (printed ones(6,1))"),
-    "w1+w2": Disturbance("w1+w2", (Term("step", amplitude=0.1, start=3.5),
-                                   Term("sine", amplitude=0.1, omega=2.0, start=6.5)),
-                         "w₁ and w₂ together", "thesis §5.4.4, Fig. 5-13"),
-    "v": Disturbance("v", (Term("sine", amplitude=0.05, omega=1.0, start=8.0),),
-                     "V(t_k) = 0.05 sin t·ones(n,1) from t = 8 s",
-                     "thesis §5.5.3 B(b) (printed ones(6,1))"),
-}
+def _catalogue() -> dict[str, dict[str, Fault]]:
+    """CATALOGUE from sbw_design/thesis/data/faults.toml."""
+    out: dict[str, dict[str, Fault]] = {}
+    for sec in SECTIONS:
+        out[sec] = {"none": Fault("none", sec, "fault-free", thesis.settings(sec).source)}
+        for f in thesis.faults(sec):
+            where = f"faults.toml {sec} {f.name}"
+            out[sec][f.name] = Fault(
+                name=f.name, section=sec, description=f.description, source=f.source,
+                additive=_thesis_terms(f.additive, f"{where}.additive"),
+                effectiveness=_thesis_terms(f.effectiveness, f"{where}.effectiveness"))
+    return out
 
-SECTIONS: tuple[str, ...] = tuple(CATALOGUE)
-_SECTION_V = {"4.3": 20.0, "4.4": 20.0, "5.3": 20.0, "5.4": 20.0, "5.5": 12.0}
-_SECTION_DURATION = {"4.3": 15.0, "4.4": 15.0, "5.3": 10.0, "5.4": 10.0, "5.5": 10.0}
+
+def _disturbances() -> dict[str, Disturbance]:
+    """DISTURBANCES from sbw_design/thesis/data/disturbances.toml (``combine`` sums terms)."""
+    defs = thesis.disturbances()
+    terms = {d.name: _thesis_terms(d.terms, f"disturbances.toml {d.name}") for d in defs}
+    out = {}
+    for d in defs:
+        own = terms[d.name] or tuple(t for name in d.combine for t in terms[name])
+        out[d.name] = Disturbance(d.name, own, d.description, d.source)
+    return out
 
 
 def _section(section: Any) -> str:
@@ -541,3 +480,6 @@ def load_fault(path: str | Path) -> Fault:
 
 
 FaultFunction = Callable[[np.ndarray, float], np.ndarray]
+
+CATALOGUE.update(_catalogue())
+DISTURBANCES.update(_disturbances())
