@@ -29,7 +29,7 @@ from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import solve
 from sbw_design.control.ch4.atskf import ATSKFSettings, EffectivenessObserver
 from sbw_design.errors import InputError
-from sbw_design.thesis.tables import settings as thesis_settings
+from sbw_design.thesis.load import settings as thesis_settings
 
 __all__ = ["FDIMPCSettings", "FDIMPC", "conventional_settings", "DEFAULT_FILTER"]
 

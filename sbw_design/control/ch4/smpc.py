@@ -47,7 +47,7 @@ from sbw_design.control.ch4.atskf import ATSKFSettings, EffectivenessObserver
 from sbw_design.control.ch4.fdi_mpc import DEFAULT_FILTER
 from sbw_design.control.ch4.pso import OPTIMIZERS, SwarmSettings, minimize
 from sbw_design.errors import InputError
-from sbw_design.thesis.tables import settings as thesis_settings
+from sbw_design.thesis.load import settings as thesis_settings
 
 __all__ = [
     "smc_matrices",

@@ -25,7 +25,7 @@ from sbw_design.model.plant import sbw2
 from sbw_design.sim.closedloop import simulate_loop
 from sbw_design.sim.faults import scenario
 from sbw_design.sim.metrics import mae
-from sbw_design.thesis.tables import settings as thesis_settings
+from sbw_design.thesis.load import settings as thesis_settings
 
 PLANT = sbw2()
 
