@@ -9,7 +9,8 @@ Lookups
 -------
 * :func:`reported_gains` (theorem, T) / :func:`all_reported_gains` -- gains printed as solutions
   of Theorems 5.1-5.3 (``reported_gains.toml``);
-* :func:`table` (id) / :func:`all_tables` -- Tables 5-1 … 5-4 (``tables.toml``);
+* :func:`table` (id) / :func:`all_tables` -- Tables 4-1 … 4-7 and 5-1 … 5-4 (``tables.toml``);
+  :func:`parse_cell` -- the number a printed cell holds;
 * :func:`settings` (section key) / :func:`all_settings` -- simulation settings
   (``settings.toml``);
 * :func:`faults` (section) / :func:`fault_sections` -- the simulator's fault catalogue
@@ -27,7 +28,7 @@ import functools
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -70,7 +71,8 @@ __all__ = [
     "SimSettings", "FaultDef", "DisturbanceDef", "MetricDef", "Erratum", "AssumptionSection",
     "Assumptions", "read_data", "reported_gains", "all_reported_gains", "table", "all_tables",
     "settings", "all_settings", "faults", "fault_sections", "disturbances", "metrics", "errata",
-    "erratum", "severities", "chapters", "assumptions", "clear_cache", "load_all",
+    "erratum", "severities", "chapters", "assumptions", "parse_cell", "clear_cache",
+    "load_all",
 ]
 
 # ----------------------------------------------------------------------------- reported gains
@@ -179,14 +181,24 @@ def reported_gains(theorem: str, T: float) -> ReportedGains:
 
 # ----------------------------------------------------------------------------- tables
 
-_CELL = re.compile(r"([-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?)\s*(?:%|s)?")
+_NUM = r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
+_CELL = re.compile(rf"({_NUM})\s*(?:%|s)?")
+_RANGE = re.compile(rf"({_NUM})\s*%?\s*~\s*({_NUM})\s*%?")
+#: the symbols a printed cell may hold instead of a number
+SYMBOLS = ("√", "×", "-")
 
 
-def _cell_value(cell: str, where: str) -> float:
-    m = _CELL.fullmatch(cell.strip().replace("−", "-"))
-    if not m:
-        raise ThesisDataError(f"{where}: {cell!r} is not a number (a trailing % or s allowed)")
-    return float(m.group(1))
+def parse_cell(cell: str) -> float | tuple[float, float] | None:
+    """The number a printed cell holds: a float ("3.1s", "75.53%"), a (lo, hi) range
+    ("81.20% ~ 86.58%"), or None for a symbol (√, ×, -); ValueError for anything else."""
+    text = cell.strip().replace("−", "-")
+    if text in SYMBOLS:
+        return None
+    if m := _CELL.fullmatch(text):
+        return float(m.group(1))
+    if m := _RANGE.fullmatch(text):
+        return float(m.group(1)), float(m.group(2))
+    raise ValueError(f"{cell!r} is not a number, a range 'a% ~ b%' or one of {SYMBOLS}")
 
 
 @dataclass(frozen=True)
@@ -194,7 +206,9 @@ class ThesisTable:
     """One results table, labels as printed (hierarchical labels as tuples of levels).
 
     ``cells[i][j]`` is the printed text of row i, column j; ``values`` the read-only float
-    array of those numbers; ``reading`` says what the numbers are, ``units`` their unit.
+    array of those numbers (NaN for symbols and ranges; for a cell whose printed text is
+    corrupt, its reading in ``readings``, flagged in ``uncertain``); ``reading`` says what the
+    numbers are, ``units`` their unit.
     """
 
     id: str
@@ -209,6 +223,7 @@ class ThesisTable:
     source: str
     notes: tuple[str, ...] = ()
     uncertain: tuple[Uncertain, ...] = ()
+    readings: Mapping[tuple[int, int], float] = field(default_factory=lambda: _ro())
 
     def row_names(self) -> tuple[str, ...]:
         """Row labels joined by ' / '."""
@@ -223,7 +238,7 @@ class ThesisTable:
         return self.cells[self.row_names().index(row)][self.col_names().index(col)]
 
     def value(self, row: str, col: str) -> float:
-        """The number at (``row``, ``col``)."""
+        """The number at (``row``, ``col``) (NaN if the cell is a symbol or a range)."""
         return float(self.values[self.row_names().index(row), self.col_names().index(col)])
 
 
@@ -234,38 +249,78 @@ def _labels(x: Any, where: str) -> tuple[tuple[str, ...], ...]:
     return out
 
 
-def _thesis_table(t: Any, readings: Mapping[str, str], where: str) -> ThesisTable:
-    t = _table(t, where, {"id", "caption", "corner", "rows", "columns", "cells", "reading",
-                          "units", "source"}, {"reading_from", "notes", "uncertain"})
-    rows, cols = _labels(t["rows"], f"{where}.rows"), _labels(t["columns"], f"{where}.columns")
+def _cells(t: dict[str, Any], n_rows: int, n_cols: int, where: str
+           ) -> tuple[tuple[tuple[str, ...], ...], np.ndarray]:
+    """The printed cells and their values (NaN for symbols and ranges)."""
     cells = tuple(_strs(r, f"{where}.cells[{i}]") for i, r in enumerate(_list(t["cells"], where)))
-    if len(cells) != len(rows) or any(len(r) != len(cols) for r in cells):
-        raise ThesisDataError(f"{where}.cells: must be {len(rows)} rows of {len(cols)} cells")
-    values = np.array([[_cell_value(c, f"{where}.cells[{i}][{j}]") for j, c in enumerate(r)]
-                       for i, r in enumerate(cells)])
+    if len(cells) != n_rows or any(len(r) != n_cols for r in cells):
+        raise ThesisDataError(f"{where}.cells: must be {n_rows} rows of {n_cols} cells")
+    values = np.full((n_rows, n_cols), np.nan)
+    for i, row in enumerate(cells):
+        for j, c in enumerate(row):
+            try:
+                v = parse_cell(c)
+            except ValueError as exc:
+                raise ThesisDataError(f"{where}.cells[{i}][{j}]: {exc}") from None
+            if isinstance(v, float):
+                values[i, j] = v
+    return cells, values
+
+
+def _readings(t: dict[str, Any], cells: tuple[tuple[str, ...], ...], values: np.ndarray,
+              flags: tuple[Uncertain, ...], where: str) -> Mapping[tuple[int, int], float]:
+    """Corrected readings of corrupt cells (each flagged), written into ``values``."""
+    out = {}
+    for k, r in enumerate(t.get("readings", [])):
+        w = f"{where}.readings[{k}]"
+        r = _table(r, w, {"row", "column", "value"})
+        i, j = r["row"], r["column"]
+        if not (isinstance(i, int) and isinstance(j, int) and 0 <= i < len(cells)
+                and 0 <= j < len(cells[0])):
+            raise ThesisDataError(f"{w}: no cell ({i!r}, {j!r})")
+        if not any(cells[i][j] in u.what for u in flags):
+            raise ThesisDataError(f"{w}: the corrected cell {cells[i][j]!r} is not flagged in "
+                                  "`uncertain`")
+        out[(i, j)] = values[i, j] = _num(r["value"], f"{w}.value")
+    return _ro(out)
+
+
+def _thesis_table(t: Any, texts: Mapping[str, Mapping[str, str]], where: str) -> ThesisTable:
+    t = _table(t, where, {"id", "caption", "rows", "columns", "cells", "units", "source"},
+               {"corner", "reading", "reading_from", "notes", "readings", "uncertain"})
+    rows, cols = _labels(t["rows"], f"{where}.rows"), _labels(t["columns"], f"{where}.columns")
+    cells, values = _cells(t, len(rows), len(cols), where)
+    flags = _opt_uncertain(t, where)
+    readings = _readings(t, cells, values, flags, where)
     values.setflags(write=False)
-    reading = _str(t["reading"], f"{where}.reading")
-    if "reading_from" in t:
-        ref = t["reading_from"]
-        if ref not in readings:
-            raise ThesisDataError(f"{where}.reading_from: no reading {ref!r} in [readings]")
-        reading = f"{readings[ref]} {reading}"
+    parts = [_ref(t["reading_from"], texts["readings"], f"{where}.reading_from")
+             ] if "reading_from" in t else []
+    if "reading" in t or not parts:
+        parts.append(_str(t.get("reading"), f"{where}.reading"))
+    notes = tuple(_ref(n[1:], texts["notes"], f"{where}.notes") if n.startswith("@") else n
+                  for n in (_strs(t["notes"], f"{where}.notes") if "notes" in t else ()))
     return ThesisTable(
         id=_str(t["id"], f"{where}.id"), caption=_str(t["caption"], f"{where}.caption"),
-        corner=_str(t["corner"], f"{where}.corner"), row_labels=rows, col_labels=cols,
-        cells=cells, values=values, reading=reading, units=_str(t["units"], f"{where}.units"),
-        source=_str(t["source"], f"{where}.source"),
-        notes=_strs(t["notes"], f"{where}.notes") if "notes" in t else (),
-        uncertain=_opt_uncertain(t, where))
+        corner=_opt_str(t, "corner", where) or "", row_labels=rows, col_labels=cols,
+        cells=cells, values=values, reading=" ".join(parts),
+        units=_str(t["units"], f"{where}.units"), source=_str(t["source"], f"{where}.source"),
+        notes=notes, uncertain=flags, readings=readings)
+
+
+def _ref(name: str, texts: Mapping[str, str], where: str) -> str:
+    if name not in texts:
+        raise ThesisDataError(f"{where}: no text {name!r}")
+    return texts[name]
 
 
 @functools.cache
 def all_tables() -> tuple[ThesisTable, ...]:
     """Every thesis table held, in file order."""
-    data = _table(_schema.read_data("tables.toml"), "tables.toml", {"table"}, {"readings"})
-    readings = {k: _str(v, f"tables.toml readings.{k}")
-                for k, v in data.get("readings", {}).items()}
-    out = tuple(_thesis_table(t, readings, f"tables.toml table[{i}]")
+    data = _table(_schema.read_data("tables.toml"), "tables.toml", {"table"},
+                  {"readings", "notes"})
+    texts = {part: {k: _str(v, f"tables.toml {part}.{k}") for k, v in data.get(part, {}).items()}
+             for part in ("readings", "notes")}
+    out = tuple(_thesis_table(t, texts, f"tables.toml table[{i}]")
                 for i, t in enumerate(_list(data["table"], "tables.toml table")))
     if len({t.id for t in out}) != len(out):
         raise ThesisDataError("tables.toml: table ids must be unique")
