@@ -335,6 +335,8 @@ def state_box(program: Program, real: str = "double") -> StateBox:
     """The state box of ``program`` (QP expanded first if needed); see the module docstring."""
     prog = expand_qp(program) if any(isinstance(o, QPSolve) for o in program.ops) else program
     u = UNIT_ROUNDOFF[real]
+    if not prog.states:  # a stateless step: nothing to bound
+        return StateBox({}, {}, {}, unit_roundoff=u)
     n_terms = max([len(op.terms) for fo in prog.flat() if isinstance(op := fo.op, Affine)]
                   + [1])
     gamma = 4.0 * len(list(prog.flat())) * (n_terms + 1) * u

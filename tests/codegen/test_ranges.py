@@ -65,3 +65,13 @@ def test_meta_and_drivers(tmp_path: Path) -> None:
     src, assumed = driver_source(meta)
     assert "Frama_C_make_unknown" in src and "assert sbw_box_" in src
     assert {b["source"] for b in assumed["state_box"]} == {"bound", "fallback"}
+
+
+def test_stateless_program_has_an_empty_box() -> None:
+    from codegen.program import Affine, Input, Program
+    from codegen.ranges import state_box
+
+    prog = Program((Input("x", 1, 1.0),), (), (Affine("u", ((np.eye(1), "x"),)),), ("u",),
+                   0.01, "delta")
+    box = state_box(prog)
+    assert box.lo == {} and box.hi == {} and box.bounded == {}
