@@ -22,7 +22,8 @@ from sbw_design.errors import SbwError
 
 #: one module per command (or command group), named after it
 COMMAND_MODULES: tuple[str, ...] = ("plant", "synth", "verify", "mpc_step", "qp", "simulate",
-                                    "wordlength", "codegen", "step", "prove", "reproduce")
+                                    "wordlength", "codegen", "step", "prove", "reproduce",
+                                    "campaign")
 
 #: modules whose UserWarnings (attributed by warnings' stacklevel to the caller of the solver)
 #: the CLI silences: the command reports the outcome itself

@@ -1,0 +1,217 @@
+"""Run one case (worker side): build the controller, perturb plant and scenario, simulate.
+
+Engines (the ``engine`` case key):
+
+* ``python`` -- the reference: :func:`sbw_design.sim.closedloop.simulate_loop` with the
+  controller program run by :class:`codegen.floateval.FloatController`; ``qp = "daqp"``
+  solves the QP exactly (DAQP, the closed loop's default), ``qp = "fgm"`` runs the program
+  with the QP expanded into the embedded fixed-iteration dual fast gradient method; with
+  ``bits`` the expanded program runs in :class:`codegen.fixed.FixedController`
+  (``FixedConfig(bits, rounding="around")``: W-bit coefficients, data path at min(2W, 62)
+  bits, signal ranges from a float run of the grid point's nominal case, 1 margin bit);
+* ``c`` -- :func:`sbw_design.sim.kernel.simulate_kernel`, the compiled closed loop
+  (controller C from :func:`codegen.casadi_c.emit_c`, expanded QP).
+
+A case is a pure function of its definition and the cell's resources: :func:`run_case`
+returns one result row whatever happens (an exception becomes ``status = "error: …"``).
+Controller programs, compiled kernels, verified gains and fixed-point ranges are memoised
+per process (by content ids), never per case.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from codegen.fixed import FixedConfig, FixedController, plan_fixed
+from codegen.floateval import FloatController
+from codegen.program import Program, expand_qp
+from mpc_qp.settings import MPCSettings
+from sbw_design.campaign.case import CaseDef, draws, perturb_plant, perturb_scenario
+from sbw_design.campaign.designs import Design, load_case_plant, verified_gains
+from sbw_design.control.adapter import ProgramController
+from sbw_design.control.controllers import build_program
+from sbw_design.design.gainfile import tool_version
+from sbw_design.errors import SbwError
+from sbw_design.model.delta import c2delta
+from sbw_design.sim.closedloop import RunResult, simulate_loop, summarize
+from sbw_design.sim.faults import Scenario
+from sbw_design.sim.faults import scenario as make_scenario
+from sbw_design.sim.kernel import compile_loop, simulate_kernel
+
+__all__ = ["CellResources", "resources_for", "run_case", "run_batch", "simulate_case",
+           "METRIC_COLUMNS", "EvaluatorController"]
+
+#: metric columns of a result row (NaN when not defined, e.g. no fault estimate)
+METRIC_COLUMNS = ("mae", "rmse", "sd", "steering_performance", "fe_rmse", "detection_time",
+                  "detection_delay", "u_max_abs", "du_max_abs")
+_LOCK = threading.Lock()
+_MEMO: dict[tuple[str, str], Any] = {}
+
+
+@dataclass(frozen=True)
+class CellResources:
+    """What the cases of one grid point share: the nominal plant, the base scenario (section
+    applied) and the gain file text (or the design error). Shipped with every batch."""
+
+    plant: Any
+    scenario: Scenario
+    gain_text: str | None = None
+    design_error: str | None = None
+
+
+def resources_for(case: CaseDef, designs: dict[Any, Design]) -> CellResources:
+    """Client side: the resources of ``case``'s grid point."""
+    plant = load_case_plant(case)
+    name = case.scenario_file[0] if case.scenario_file else case.scenario
+    sc = make_scenario(name, case.section)
+    d = designs.get(case.design_key) if case.design_key else None
+    return CellResources(plant=plant, scenario=sc, gain_text=d.text if d else None,
+                         design_error=d.error if d else None)
+
+
+def _memo(kind: str, key: str, build: Any) -> Any:
+    with _LOCK:
+        if (kind, key) in _MEMO:
+            return _MEMO[(kind, key)]
+    value = build()
+    with _LOCK:
+        return _MEMO.setdefault((kind, key), value)
+
+
+class EvaluatorController:
+    """A float or fixed-point program evaluator as a closed-loop controller
+    (``reset()``, ``step(y, r, tau_a) -> u`` [V], ``fault_estimate`` [V])."""
+
+    def __init__(self, evaluator: FloatController | FixedController) -> None:
+        self.evaluator = evaluator
+        prog = evaluator.program
+        self._has_f = "fh" in prog.state_names
+        self._tau = "tau" in prog.input_names
+        self.fault_estimate: float | None = 0.0 if self._has_f else None
+        self.qp_failures = 0
+
+    def reset(self) -> None:
+        self.evaluator.reset()
+        self.fault_estimate = 0.0 if self._has_f else None
+
+    def step(self, y: float, r: float, tau_a_meas: float = 0.0) -> float:
+        args = (y, r, tau_a_meas) if self._tau else (y, r)
+        u = float(np.asarray(self.evaluator.step(*args)).reshape(-1)[0])
+        if self._has_f:
+            self.fault_estimate = float(np.asarray(self.evaluator.value("fh")).reshape(-1)[0])
+        return u
+
+
+def _program(case: CaseDef, res: CellResources) -> Program:
+    """The controller program on the nominal plant (QP declarative)."""
+    if case.theorem is not None and res.gain_text is None:
+        raise SbwError(res.design_error or "no gains for this case")
+    gains = verified_gains(res.gain_text) if case.theorem is not None else None
+    settings = MPCSettings(Ny=case.Ny, Nu=case.Nu, lam=case.lam)
+    return build_program(case.controller, c2delta(res.plant, case.T), gains,
+                         scheme=case.scheme, settings=settings)
+
+
+def _expanded(case: CaseDef, res: CellResources) -> Program:
+    return _memo("expanded", case.program_id, lambda: expand_qp(
+        _memo("program", case.program_id, lambda: _program(case, res)),
+        iters=case.qp_iters, restart=case.qp_restart or None))
+
+
+def _ranges(case: CaseDef, res: CellResources) -> dict[str, float]:
+    """Signal ranges of the float expanded program on the grid point's nominal run."""
+    def build() -> dict[str, float]:
+        fc = FloatController(_expanded(case, res), track_ranges=True)
+        simulate_loop(res.plant, EvaluatorController(fc), res.scenario, T=case.T,
+                      duration=case.duration)
+        return fc.ranges()
+    return _memo("ranges", case.cell_id, build)
+
+
+def _python_controller(case: CaseDef, res: CellResources) -> Any:
+    if case.bits is not None:
+        plan = plan_fixed(_expanded(case, res), FixedConfig(case.bits, rounding="around"),
+                          _ranges(case, res))
+        return EvaluatorController(FixedController(plan))
+    if case.qp == "daqp":
+        prog = _memo("program", case.program_id, lambda: _program(case, res))
+        return ProgramController(prog, qp_solver="daqp")
+    return ProgramController(_expanded(case, res))
+
+
+def simulate_case(case: CaseDef, res: CellResources) -> tuple[RunResult, dict[str, Any]]:
+    """Run the case; returns the run and the extra columns (fixed-point overflows)."""
+    d = draws(case)
+    plant = perturb_plant(res.plant, d, case.uncertainty.a_variation_mode)
+    sc = perturb_scenario(res.scenario, d, case.uncertainty.noise_sd)
+    extra: dict[str, Any] = {"fx_overflows": None}
+    if case.engine == "c":
+        loop = _memo("kernel", case.program_id, lambda: compile_loop(_expanded(case, res)))
+        run = simulate_kernel(plant, loop, sc, T=case.T, duration=case.duration,
+                              seed=d.noise_seed)
+        return run, extra
+    ctl = _python_controller(case, res)
+    run = simulate_loop(plant, ctl, sc, T=case.T, duration=case.duration, seed=d.noise_seed)
+    if isinstance(getattr(ctl, "evaluator", None), FixedController):
+        extra["fx_overflows"] = int(ctl.evaluator.counters["overflows"])
+    return run, extra
+
+
+def _num(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+def metrics_row(summary: dict[str, Any]) -> dict[str, Any]:
+    """The metric columns of a :func:`~sbw_design.sim.closedloop.summarize` result."""
+    m, fe, c = summary["metrics"], summary["fault_estimation"], summary["constraints"]
+    return {"mae": _num(m["mae"]), "rmse": _num(m["rmse"]), "sd": _num(m["sd"]),
+            "steering_performance": _num(m.get("steering_performance")),
+            "fe_rmse": _num(fe.get("rmse")), "detection_time": _num(fe.get("detection_time")),
+            "detection_delay": _num(fe.get("detection_delay")),
+            "false_alarm": fe.get("false_alarm"),
+            "u_max_abs": _num(c["u_max_abs"]), "du_max_abs": _num(c["du_max_abs"]),
+            "qp_failures": int(c["qp_failures"]), "nonfinite_u": int(c["nonfinite_u"])}
+
+
+def identity_row(case: CaseDef) -> dict[str, Any]:
+    """The identity columns of a case's row (ids, every case key, seed, draws)."""
+    import json
+
+    d = draws(case)
+    return {"case_id": case.case_id, "cell_id": case.cell_id, "plant": case.plant,
+            "controller": case.controller, "scheme": case.scheme, "scenario": case.scenario,
+            "section": case.section, "T": case.T, "duration": case.duration, "Ny": case.Ny,
+            "Nu": case.Nu, "lam": case.lam, "bits": case.bits, "engine": case.engine,
+            "qp": case.qp, "qp_iters": case.qp_iters, "qp_restart": case.qp_restart,
+            "seed": case.seed, "draw_a": d.a, "draw_b": d.b, "draw_friction": d.friction,
+            "draw_fault_scale": d.fault_scale, "draw_fault_shift": d.fault_shift,
+            "noise_seed": d.noise_seed,
+            "definition": json.dumps(case.definition(), sort_keys=True)}
+
+
+def run_case(case: CaseDef, res: CellResources) -> dict[str, Any]:
+    """One result row; never raises for a failing case (its error becomes the status)."""
+    t0 = time.perf_counter()
+    row = identity_row(case)
+    try:
+        run, extra = simulate_case(case, res)
+        row.update(metrics_row(summarize(run)), **extra, steps=len(run.t), status="ok")
+    except Exception as exc:  # noqa: BLE001 - a failing case is a result, not an abort
+        msg = str(exc).splitlines()[0] if str(exc) else ""
+        row.update(status=f"error: {type(exc).__name__}: {msg}"[:500], steps=0)
+    row.update(runtime_s=time.perf_counter() - t0, tool_version=tool_version(),
+               worker=f"{socket.gethostname()}:{os.getpid()}", finished_at=time.time())
+    return row
+
+
+def run_batch(cases: list[CaseDef], res: CellResources) -> list[dict[str, Any]]:
+    """The rows of a batch of cases of one grid point (the Dask task)."""
+    return [run_case(c, res) for c in cases]
