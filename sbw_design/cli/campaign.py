@@ -114,6 +114,48 @@ def campaign(
                                  "command again to run them")
 
 
+def replay_command(out_dir: Path, case_id: str, out_csv: Path | None, plot: Path | None,
+                   as_json: bool) -> None:
+    """``simulate --case DIR CASE_ID``: re-run the case, print its metrics (table or JSON) and
+    whether they equal the stored row; optional CSV and plot."""
+    import json
+
+    from rich.table import Table
+
+    from codegen.atomic import Outputs
+    from sbw_design.campaign.replay import replay_case
+    from sbw_design.cli import options as opt
+    from sbw_design.io import figure_bytes, jsonable
+    from sbw_design.sim.closedloop import csv_text, run_figure
+
+    opt.output_file(out_csv, "--out")
+    opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
+    rp = replay_case(out_dir, case_id)
+    c = rp.case
+    title = (f"case {case_id}: {c.controller} ({c.scheme}) on {c.plant}, {c.scenario} "
+             f"(section {c.section}), T = {c.T:g} s, seed {c.seed}, engine {c.engine}")
+    with Outputs() as out:
+        if out_csv is not None:
+            out.text(out_csv, csv_text(rp.result))
+        if plot is not None:
+            out.data(plot, figure_bytes(run_figure(rp.result, title), plot.suffix))
+    s = rp.summary
+    if as_json:
+        typer.echo(json.dumps(jsonable({**s, "case": c.definition(),
+                                        "matches_stored": rp.matches})))
+        return
+    tab = Table(title=title)
+    tab.add_column("metric")
+    tab.add_column("value", justify="right")
+    for k, v in (*s["metrics"].items(), *s["fault_estimation"].items(),
+                 *s["constraints"].items()):
+        tab.add_row(k, f"{v:.5g}" if isinstance(v, float) else str(v))
+    Console().print(tab)
+    verdict = {True: "equal to the stored row (bit for bit)", False: "DIFFERENT from the "
+               "stored row", None: "no stored ok row to compare"}[rp.matches]
+    typer.echo(f"metrics {verdict}")
+
+
 def register(app: typer.Typer) -> None:
     """Add ``campaign``."""
     app.command("campaign")(campaign)

@@ -42,8 +42,15 @@ def simulate(
                     typer.Option("--plot", help="Write thesis-style panels (.png, .pdf or "
                                                 ".svg).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    case: Annotated[tuple[Path, str] | None, typer.Option(
+        "--case", metavar="DIR CASE_ID", help="Re-run one case of the campaign in DIR exactly "
+        "(the other run options are ignored).")] = None,
 ) -> None:
     """Run a controller on the SbW plant through a thesis fault scenario."""
+    if case is not None:
+        from sbw_design.cli.campaign import replay_command
+
+        return replay_command(case[0], case[1], out_csv, plot, as_json)
     check_names(controller, scheme)
     opt.output_file(out_csv, "--out")
     opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
