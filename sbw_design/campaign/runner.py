@@ -20,6 +20,7 @@ per process (by content ids), never per case.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import socket
@@ -120,10 +121,20 @@ def _program(case: CaseDef, res: CellResources) -> Program:
                          scheme=case.scheme, settings=settings)
 
 
+def _pkey(case: CaseDef, res: CellResources) -> str:
+    """Memo key of the controller program: its definition and the gain file's content (a
+    long-lived worker may serve campaigns with different gain files)."""
+    g = hashlib.sha256((res.gain_text or "").encode("utf-8")).hexdigest()[:20]
+    return f"{case.program_id}:{g}"
+
+
+def _base_program(case: CaseDef, res: CellResources) -> Program:
+    return _memo("program", _pkey(case, res), lambda: _program(case, res))
+
+
 def _expanded(case: CaseDef, res: CellResources) -> Program:
-    return _memo("expanded", case.program_id, lambda: expand_qp(
-        _memo("program", case.program_id, lambda: _program(case, res)),
-        iters=case.qp_iters, restart=case.qp_restart or None))
+    return _memo("expanded", _pkey(case, res), lambda: expand_qp(
+        _base_program(case, res), iters=case.qp_iters, restart=case.qp_restart or None))
 
 
 def _ranges(case: CaseDef, res: CellResources) -> dict[str, float]:
@@ -133,7 +144,7 @@ def _ranges(case: CaseDef, res: CellResources) -> dict[str, float]:
         simulate_loop(res.plant, EvaluatorController(fc), res.scenario, T=case.T,
                       duration=case.duration)
         return fc.ranges()
-    return _memo("ranges", case.cell_id, build)
+    return _memo("ranges", f"{case.cell_id}:{_pkey(case, res)}", build)
 
 
 def _python_controller(case: CaseDef, res: CellResources) -> Any:
@@ -142,8 +153,7 @@ def _python_controller(case: CaseDef, res: CellResources) -> Any:
                           _ranges(case, res))
         return EvaluatorController(FixedController(plan))
     if case.qp == "daqp":
-        prog = _memo("program", case.program_id, lambda: _program(case, res))
-        return ProgramController(prog, qp_solver="daqp")
+        return ProgramController(_base_program(case, res), qp_solver="daqp")
     return ProgramController(_expanded(case, res))
 
 
@@ -154,7 +164,7 @@ def simulate_case(case: CaseDef, res: CellResources) -> tuple[RunResult, dict[st
     sc = perturb_scenario(res.scenario, d, case.uncertainty.noise_sd)
     extra: dict[str, Any] = {"fx_overflows": None}
     if case.engine == "c":
-        loop = _memo("kernel", case.program_id, lambda: compile_loop(_expanded(case, res)))
+        loop = _memo("kernel", _pkey(case, res), lambda: compile_loop(_expanded(case, res)))
         run = simulate_kernel(plant, loop, sc, T=case.T, duration=case.duration,
                               seed=d.noise_seed)
         return run, extra

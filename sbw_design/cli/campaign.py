@@ -80,6 +80,9 @@ def campaign(
         "--retry-failed", help="Also re-run cases recorded with an error.")] = False,
     no_summary: Annotated[bool, typer.Option(
         "--no-summary", help="Skip summary.md/summary.html.")] = False,
+    flush_seconds: Annotated[float, typer.Option(
+        "--flush-seconds", help="Write a results part at least this often [s] (an "
+                                "interrupted campaign loses at most this much).")] = 5.0,
 ) -> None:
     """Run every case of a campaign spec (grid × seeds) on Dask; results in DIR."""
     from sbw_design.campaign.execute import CampaignIncomplete, ExecOptions, run_campaign
@@ -89,6 +92,8 @@ def campaign(
     for flag, v in (("--workers", workers), ("--batch", batch)):
         if v is not None and v < 1:
             raise InputError(flag, f"must be an integer >= 1, got {v}")
+    if not (flush_seconds >= 0 and flush_seconds < float("inf")):
+        raise InputError("--flush-seconds", f"must be a finite number >= 0, got {flush_seconds}")
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("-o", f"{out_dir} exists and is not a directory")
     spec = read_spec(spec_path)
@@ -99,7 +104,7 @@ def campaign(
         shutil.copyfile(spec_path, tmp)
         tmp.replace(out_dir / "spec.toml")
     opts = ExecOptions(scheduler=scheduler, workers=workers, batch=batch,
-                       retry_failed=retry_failed)
+                       retry_failed=retry_failed, flush_seconds=flush_seconds)
     outcome = run_campaign(spec, out_dir, opts, progress=RichProgress(console),
                            log=lambda s: console.print(s, markup=False, highlight=False))
     if not no_summary:

@@ -1,0 +1,82 @@
+"""Parquet store: atomic parts, fixed schema, dedupe by case_id on write and on read."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from sbw_design.campaign import store
+from sbw_design.campaign.execute import Writer, make_batches
+
+
+def row(case_id: str, t: float, mae: float = 0.1, **kw):
+    return {"case_id": case_id, "cell_id": "c", "plant": "sbw2", "controller": "pd", "T": 0.01,
+            "seed": 0, "bits": None, "mae": mae, "fe_rmse": math.nan, "status": "ok",
+            "finished_at": t, "false_alarm": None, **kw}
+
+
+def test_parts_round_trip_with_the_fixed_schema(tmp_path):
+    store.write_part(tmp_path, [row("a", 1.0), row("b", 2.0, bits=16)])
+    df = store.read_results(tmp_path)
+    assert list(df.columns) == list(store.COLUMNS)
+    assert df.set_index("case_id").loc["b", "bits"] == 16
+    assert df.set_index("case_id").loc["a", "bits"] is pd.NA
+    assert math.isnan(df.loc[0, "fe_rmse"])
+    plain = pd.read_parquet(store.results_dir(tmp_path))  # the documented reader
+    assert len(plain) == 2 and set(plain["case_id"]) == {"a", "b"}
+
+
+def test_read_keeps_the_latest_row_per_case(tmp_path):
+    store.write_part(tmp_path, [row("a", 1.0, mae=1.0), row("b", 1.0)])
+    store.write_part(tmp_path, [row("a", 2.0, mae=2.0)])
+    df = store.read_results(tmp_path)
+    assert len(df) == 2 and df.set_index("case_id").loc["a", "mae"] == 2.0
+    assert store.done_ids(tmp_path) == {"a", "b"}
+
+
+def test_temporary_and_foreign_files_are_ignored(tmp_path):
+    store.write_part(tmp_path, [row("a", 1.0)])
+    d = store.results_dir(tmp_path)
+    (d / ".part-x.parquet.tmp").write_bytes(b"half a file")  # an interrupted write
+    assert len(store.read_results(tmp_path)) == 1
+    assert len(pd.read_parquet(d)) == 1
+
+
+def test_compact_merges_parts_without_loss(tmp_path):
+    for i in range(4):
+        store.write_part(tmp_path, [row(f"id{i}", float(i)), row("dup", float(i), mae=i)])
+    assert len(store.part_files(tmp_path)) == 4
+    store.compact(tmp_path)
+    assert len(store.part_files(tmp_path)) == 1
+    df = store.read_results(tmp_path)
+    assert len(df) == 5 and df.set_index("case_id").loc["dup", "mae"] == 3.0
+    assert len(pd.read_parquet(store.results_dir(tmp_path))) == 5
+
+
+def test_no_rows_no_part_and_empty_read(tmp_path):
+    assert store.write_part(tmp_path, []) is None
+    assert store.read_results(tmp_path).empty
+    assert store.done_ids(tmp_path) == set()
+
+
+def test_writer_skips_ids_already_written_and_flushes_by_count(tmp_path):
+    w = Writer(tmp_path, "camp", {"old"}, flush_rows=3, flush_seconds=1e9)
+    w.add([row("old", 1.0), row("a", 1.0), row("b", 1.0)])
+    assert store.part_files(tmp_path) == []
+    w.add([row("a", 2.0), row("c", 1.0, status="error: boom")])
+    assert len(store.part_files(tmp_path)) == 1
+    w.flush()
+    df = store.read_results(tmp_path)
+    assert sorted(df["case_id"]) == ["a", "b", "c"] and set(df["campaign"]) == {"camp"}
+    assert (w.ok, w.failed) == (2, 1)
+
+
+def test_batches_hold_cases_of_one_grid_point():
+    class C:
+        def __init__(self, cell):
+            self.cell_id = cell
+
+    cs = [C("x")] * 5 + [C("y")] * 2
+    sizes = [(len(b), b[0].cell_id) for b in make_batches(cs, 2)]
+    assert sizes == [(2, "x"), (2, "x"), (1, "x"), (2, "y")]
