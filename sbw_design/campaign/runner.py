@@ -20,7 +20,9 @@ per process (by content ids), never per case.
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import json
 import math
 import os
 import socket
@@ -35,7 +37,7 @@ from codegen.fixed import FixedConfig, FixedController, plan_fixed
 from codegen.floateval import FloatController
 from codegen.program import Program, expand_qp
 from mpc_qp.settings import MPCSettings
-from sbw_design.campaign.case import CaseDef, draws, perturb_plant, perturb_scenario
+from sbw_design.campaign.case import CaseDef, Draws, draws, perturb_plant, perturb_scenario
 from sbw_design.campaign.designs import Design, load_case_plant, verified_gains
 from sbw_design.control.adapter import ProgramController
 from sbw_design.control.controllers import build_program
@@ -157,9 +159,11 @@ def _python_controller(case: CaseDef, res: CellResources) -> Any:
     return ProgramController(_expanded(case, res))
 
 
-def simulate_case(case: CaseDef, res: CellResources) -> tuple[RunResult, dict[str, Any]]:
-    """Run the case; returns the run and the extra columns (fixed-point overflows)."""
-    d = draws(case)
+def simulate_case(case: CaseDef, res: CellResources,
+                  d: Draws | None = None) -> tuple[RunResult, dict[str, Any]]:
+    """Run the case (``d``: its draws, computed if not given); returns the run and the extra
+    columns (fixed-point overflows)."""
+    d = draws(case) if d is None else d
     plant = perturb_plant(res.plant, d, case.uncertainty.a_variation_mode)
     sc = perturb_scenario(res.scenario, d, case.uncertainty.noise_sd)
     extra: dict[str, Any] = {"fx_overflows": None}
@@ -191,11 +195,8 @@ def metrics_row(summary: dict[str, Any]) -> dict[str, Any]:
             "qp_failures": int(c["qp_failures"]), "nonfinite_u": int(c["nonfinite_u"])}
 
 
-def identity_row(case: CaseDef) -> dict[str, Any]:
-    """The identity columns of a case's row (ids, every case key, seed, draws)."""
-    import json
-
-    d = draws(case)
+def identity_row(case: CaseDef, d: Draws) -> dict[str, Any]:
+    """The identity columns of a case's row (ids, every case key, seed, draws ``d``)."""
     return {"case_id": case.case_id, "cell_id": case.cell_id, "plant": case.plant,
             "controller": case.controller, "scheme": case.scheme, "scenario": case.scenario,
             "section": case.section, "T": case.T, "duration": case.duration, "Ny": case.Ny,
@@ -210,16 +211,22 @@ def identity_row(case: CaseDef) -> dict[str, Any]:
 def run_case(case: CaseDef, res: CellResources) -> dict[str, Any]:
     """One result row; never raises for a failing case (its error becomes the status)."""
     t0 = time.perf_counter()
-    row = identity_row(case)
+    d = draws(case)
+    row = identity_row(case, d)
     try:
-        run, extra = simulate_case(case, res)
+        run, extra = simulate_case(case, res, d)
         row.update(metrics_row(summarize(run)), **extra, steps=len(run.t), status="ok")
     except Exception as exc:  # noqa: BLE001 - a failing case is a result, not an abort
         msg = str(exc).splitlines()[0] if str(exc) else ""
         row.update(status=f"error: {type(exc).__name__}: {msg}"[:500], steps=0)
-    row.update(runtime_s=time.perf_counter() - t0, tool_version=tool_version(),
+    row.update(runtime_s=time.perf_counter() - t0, tool_version=_version(),
                worker=f"{socket.gethostname()}:{os.getpid()}", finished_at=time.time())
     return row
+
+
+@functools.lru_cache(maxsize=1)
+def _version() -> str:
+    return tool_version()
 
 
 def run_batch(cases: list[CaseDef], res: CellResources) -> list[dict[str, Any]]:

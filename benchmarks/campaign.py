@@ -1,0 +1,188 @@
+"""Campaign benchmarks: closed-loop steps/s per core, cases/s on 1 and 2 workers, overhead.
+
+Usage::
+
+    python benchmarks/campaign.py [--quick] [--json]
+
+Prints a markdown table (or JSON). Cases:
+
+* ``steps_per_s/<engine>``: one closed-loop run of the δ-MPC FTC (scheme 5.4, Theorem 5.2
+  gains, Ny = 20, Nu = 4) on sbw2 with the default vehicle, fault f1 of §5.4, T = 1 ms, on one
+  core: ``python`` = the reference (:func:`sbw_design.sim.closedloop.simulate_loop`, DAQP per
+  step), ``python-fgm`` = the same with the expanded fixed-iteration QP, ``c`` = the compiled
+  kernel (:func:`sbw_design.sim.kernel.simulate_kernel`, compilation excluded, cache warm);
+* ``cases_per_s/<n>w``: a campaign of identical-cost cases (engine c, δ-MPC, T = 1 ms) on a
+  LocalCluster of n = 1, 2 worker processes, the steady-state rate over the second half of
+  the results (cluster start, worker imports, kernel loading, design and summary excluded),
+  and the scaling efficiency rate(2) / (2 · rate(1));
+* ``overhead_per_case``: (campaign time per case on 1 worker − plain loop time per case) for
+  the same cases, the plain loop being :func:`sbw_design.campaign.runner.run_case` over them in
+  this process (warm); in ms and in % of the plain per-case time.
+
+Numbers depend on the machine and its load (the load average is printed with them).
+"""
+
+from __future__ import annotations
+
+import os
+
+# one BLAS thread per process (a core per worker, as Dask's nanny sets for its workers):
+# multithreaded OpenBLAS on these 16×16 matrix exponentials is 100× slower on a busy machine
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+T_LOOP = 0.001  # s
+
+
+def _program(T: float) -> Any:
+    from sbw_design.control.controllers import build_program
+    from sbw_design.model.delta import c2delta
+    from sbw_design.model.plant import builtin
+    from sbw_design.sim.run import design_gains
+
+    p = builtin("sbw2")
+    return build_program("delta-mpc", c2delta(p, T), design_gains("5.2", p, T))
+
+
+def steps_per_second(quick: bool) -> list[dict[str, Any]]:
+    """Closed-loop samples per second on one core, per engine."""
+    from codegen.program import expand_qp
+    from sbw_design.control.adapter import ProgramController
+    from sbw_design.model.plant import builtin
+    from sbw_design.sim.closedloop import simulate_loop
+    from sbw_design.sim.kernel import compile_loop, simulate_kernel
+
+    p, prog = builtin("sbw2"), _program(T_LOOP)
+    ex = expand_qp(prog)
+    loop = compile_loop(ex)
+    simulate_kernel(p, loop, "f1", T=T_LOOP, duration=0.1)  # load the library
+    rows = []
+    runs = (("python", lambda d: simulate_loop(p, ProgramController(prog), "f1", T=T_LOOP,
+                                               duration=d), 0.5 if quick else 2.0),
+            ("python-fgm", lambda d: simulate_loop(p, ProgramController(ex), "f1", T=T_LOOP,
+                                                   duration=d), 0.5 if quick else 2.0),
+            ("c", lambda d: simulate_kernel(p, loop, "f1", T=T_LOOP, duration=d), 10.0))
+    for name, fn, dur in runs:
+        best = float("inf")
+        for _ in range(1 if quick or name != "c" else 3):
+            t0 = time.perf_counter()
+            fn(dur)
+            best = min(best, time.perf_counter() - t0)
+        n = round(dur / T_LOOP)
+        rows.append({"case": f"steps_per_s/{name}", "value": n / best, "unit": "steps/s",
+                     "details": f"{n} steps in {best:.3f} s (δ-MPC FTC, T = 1 ms, f1, "
+                                f"one core)"})
+    return rows
+
+
+def _spec(n_seeds: int, duration: float) -> Any:
+    from sbw_design.campaign.spec import spec_from_dict
+
+    return spec_from_dict({"name": "bench", "duration": duration, "seeds": n_seeds,
+                           "engine": "c", "T": T_LOOP,
+                           "uncertainty": {"a_variation": 0.1, "noise_sd": 1e-4},
+                           "grid": {"controller": ["delta-mpc"]}})
+
+
+class _Clock:
+    """Progress hook recording when results arrive; :meth:`rate` is the steady-state rate
+    over the second half of the cases (worker start-up, imports, kernel loading excluded)."""
+
+    def __init__(self) -> None:
+        self.marks: list[tuple[float, int]] = []
+        self.done = 0
+
+    def start(self, total: int) -> None:
+        self.marks = [(time.perf_counter(), 0)]
+
+    def advance(self, n: int) -> None:
+        self.done += n
+        self.marks.append((time.perf_counter(), self.done))
+
+    def stop(self) -> None:
+        pass
+
+    def rate(self) -> float:
+        half = self.done / 2
+        t_mid, n_mid = next((t, n) for t, n in self.marks if n >= half)
+        t_end, n_end = self.marks[-1]
+        return (n_end - n_mid) / (t_end - t_mid)
+
+
+def campaign_rates(quick: bool) -> list[dict[str, Any]]:
+    """Cases/s on 1 and 2 local workers, and the overhead against a plain loop."""
+    from sbw_design.campaign.case import enumerate_cases
+    from sbw_design.campaign.designs import design_all
+    from sbw_design.campaign.execute import ExecOptions, run_campaign
+    from sbw_design.campaign.runner import resources_for, run_case
+
+    spec = _spec(24 if quick else 96, 1.0 if quick else 2.0)
+    cases = enumerate_cases(spec)
+    rows, rate = [], {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (1, 2):
+            clock = _Clock()
+            out = Path(tmp) / f"w{n}"
+            run_campaign(spec, out, ExecOptions(workers=n, batch=4), progress=clock,
+                         log=lambda s: None)
+            rate[n] = clock.rate()
+            rows.append({"case": f"cases_per_s/{n}w", "value": rate[n], "unit": "cases/s",
+                         "details": f"{len(cases)} cases of {spec.fixed['duration']:g} s at "
+                                    f"T = 1 ms (engine c), {n} worker process(es)"})
+        designs = design_all(cases, Path(tmp) / "w1")
+        res = resources_for(cases[0], designs)
+        run_case(cases[0], res)  # warm: program, kernel library
+        t0 = time.perf_counter()
+        for c in cases:
+            run_case(c, res)
+        plain = (time.perf_counter() - t0) / len(cases)
+    eff = rate[2] / (2 * rate[1])
+    per = 1.0 / rate[1]
+    rows.append({"case": "scaling_efficiency", "value": 100 * eff, "unit": "%",
+                 "details": "rate(2 workers) / (2 · rate(1 worker))"})
+    rows.append({"case": "plain_loop", "value": 1.0 / plain, "unit": "cases/s",
+                 "details": "run_case over the same cases in this process (no Dask)"})
+    rows.append({"case": "overhead_per_case", "value": 1e3 * (per - plain), "unit": "ms",
+                 "details": f"{100 * (per - plain) / plain:.1f} % of the plain per-case time "
+                            f"{1e3 * plain:.1f} ms (1 worker vs plain loop)"})
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]], load: tuple[float, ...]) -> str:
+    lines = [f"cores {os.cpu_count()}, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}",
+             "", "| case | value | unit | details |", "|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['case']} | {r['value']:.4g} | {r['unit']} | {r['details']} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer cases, shorter runs")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    args = ap.parse_args(argv)
+    os.environ.setdefault("SBW_KERNEL_CACHE", str(Path(tempfile.gettempdir())
+                                                  / "sbw-bench-kernels"))
+    rows = steps_per_second(args.quick) + campaign_rates(args.quick)
+    load = os.getloadavg()
+    if args.json:
+        print(json.dumps({"load_avg": load, "cores": os.cpu_count(), "results": rows}))
+    else:
+        print(markdown(rows, load), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
