@@ -17,7 +17,10 @@ Prints a markdown table (or JSON). Cases:
   and the scaling efficiency rate(2) / (2 · rate(1));
 * ``overhead_per_case``: (campaign time per case on 1 worker − plain loop time per case) for
   the same cases, the plain loop being :func:`sbw_design.campaign.runner.run_case` over them in
-  this process (warm); in ms and in % of the plain per-case time.
+  this process (warm); in ms and in % of the plain per-case time. It includes the CPU the
+  client, the scheduler and the worker's own threads take from the one core the worker runs
+  on; ``dask_share_per_case`` is the part of the campaign's wall time per case not spent in
+  ``run_case`` on the worker (scheduling, transfer, writing the results).
 
 Numbers depend on the machine and its load (the load average is printed with them).
 """
@@ -127,10 +130,11 @@ def campaign_rates(quick: bool) -> list[dict[str, Any]]:
     from sbw_design.campaign.designs import design_all
     from sbw_design.campaign.execute import ExecOptions, run_campaign
     from sbw_design.campaign.runner import resources_for, run_case
+    from sbw_design.campaign.store import read_results
 
     spec = _spec(24 if quick else 96, 1.0 if quick else 2.0)
     cases = enumerate_cases(spec)
-    rows, rate = [], {}
+    rows, rate, busy = [], {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in (1, 2):
             clock = _Clock()
@@ -138,9 +142,12 @@ def campaign_rates(quick: bool) -> list[dict[str, Any]]:
             run_campaign(spec, out, ExecOptions(workers=n, batch=4), progress=clock,
                          log=lambda s: None)
             rate[n] = clock.rate()
+            df = read_results(out).sort_values("finished_at")
+            busy[n] = float(df["runtime_s"].iloc[len(df) // 2:].mean())  # in the worker
             rows.append({"case": f"cases_per_s/{n}w", "value": rate[n], "unit": "cases/s",
                          "details": f"{len(cases)} cases of {spec.fixed['duration']:g} s at "
-                                    f"T = 1 ms (engine c), {n} worker process(es)"})
+                                    f"T = 1 ms (engine c), {n} worker process(es); run_case "
+                                    f"took {1e3 * busy[n]:.1f} ms per case on a worker"})
         designs = design_all(cases, Path(tmp) / "w1")
         res = resources_for(cases[0], designs)
         run_case(cases[0], res)  # warm: program, kernel library
@@ -151,12 +158,18 @@ def campaign_rates(quick: bool) -> list[dict[str, Any]]:
     eff = rate[2] / (2 * rate[1])
     per = 1.0 / rate[1]
     rows.append({"case": "scaling_efficiency", "value": 100 * eff, "unit": "%",
-                 "details": "rate(2 workers) / (2 · rate(1 worker))"})
+                 "details": "rate(2 workers) / (2 · rate(1 worker)); below 100 % while the "
+                            "per-case run_case time on a worker grows with the worker count "
+                            "(the cores are not free: see the load average)"})
     rows.append({"case": "plain_loop", "value": 1.0 / plain, "unit": "cases/s",
                  "details": "run_case over the same cases in this process (no Dask)"})
     rows.append({"case": "overhead_per_case", "value": 1e3 * (per - plain), "unit": "ms",
                  "details": f"{100 * (per - plain) / plain:.1f} % of the plain per-case time "
                             f"{1e3 * plain:.1f} ms (1 worker vs plain loop)"})
+    rows.append({"case": "dask_share_per_case", "value": 1e3 * (per - busy[1]), "unit": "ms",
+                 "details": f"{100 * (per - busy[1]) / per:.1f} % of the campaign's per-case "
+                            f"wall time not spent in run_case on the worker (which took "
+                            f"{1e3 * busy[1]:.1f} ms there)"})
     return rows
 
 
