@@ -5,10 +5,10 @@
 1. takes an exclusive lock on DIR (``DIR/.lock``), writes ``DIR/campaign.json``;
 2. enumerates the cases and drops those with a row already (resume; ``retry_failed`` re-runs
    the failed ones too);
-3. designs the gains the remaining cases need, once per (plant, T, theorem)
-   (:mod:`sbw_design.campaign.designs`);
-4. starts a ``LocalCluster`` (processes, one thread each, ``workers`` of them; default: the
+3. starts a ``LocalCluster`` (processes, one thread each, ``workers`` of them; default: the
    CPUs this process may use) or connects to ``scheduler`` (``tcp://host:port``);
+4. designs the gains the remaining cases need, once per (plant, T, theorem), before any case
+   is scattered (:mod:`sbw_design.campaign.designs`);
 5. submits batches of cases of one grid point (Dask task key = hash of the case ids, so the
    task is pure: if a worker dies, the scheduler re-runs its tasks elsewhere) through a
    sliding window of in-flight tasks, and hands every finished batch to a :class:`Writer`
@@ -226,6 +226,20 @@ def _submit_all(client: Any, batches: list[list[CaseDef]], res: dict[str, CellRe
     return lost
 
 
+def _resources(todo: list[CaseDef], out: Path,
+               log: Callable[[str], None]) -> dict[str, CellResources]:
+    """Design the gains the cases need (once per (plant, T, theorem)) and the resources of
+    every grid point (client side, before anything is scattered)."""
+    designs = design_all(todo, out, on_design=lambda d: log(
+        f"gains {d.key[0]} T={d.key[1]:g} Theorem {d.key[2]}: "
+        + ("ok" if d.error is None else d.error)))
+    res: dict[str, CellResources] = {}
+    for c in todo:
+        if c.cell_id not in res:
+            res[c.cell_id] = resources_for(c, designs)
+    return res
+
+
 def run_campaign(spec: CampaignSpec, out_dir: str | Path, opts: ExecOptions | None = None,
                  *, progress: Any = None, log: Callable[[str], None] = print) -> Outcome:
     """Run the missing cases of ``spec`` into ``out_dir`` (see the module docstring).
@@ -246,16 +260,9 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, opts: ExecOptions | No
             log(f"all {len(cases)} cases have results in {store.results_dir(out)}")
             return Outcome(len(cases), skipped, 0, 0, 0, 0, time.perf_counter() - t0, 0)
         log(f"{len(cases)} cases, {skipped} with results, {len(todo)} to run")
-        designs = design_all(todo, out, on_design=lambda d: log(
-            f"gains {d.key[0]} T={d.key[1]:g} Theorem {d.key[2]}: "
-            + ("ok" if d.error is None else d.error)))
-        res: dict[str, CellResources] = {}
-        for c in todo:
-            if c.cell_id not in res:
-                res[c.cell_id] = resources_for(c, designs)
-        writer = Writer(out, spec.name, known,
-                        opts.flush_rows, opts.flush_seconds)
-        with _client(opts) as (client, threads):
+        writer = Writer(out, spec.name, known, opts.flush_rows, opts.flush_seconds)
+        with _client(opts) as (client, threads):  # connect first: a bad address fails fast
+            res = _resources(todo, out, log)
             size = opts.batch or _auto_batch(len(todo), threads)
             batches = make_batches(todo, size)
             window = opts.window or 4 * threads

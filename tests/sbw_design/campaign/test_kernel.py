@@ -28,11 +28,13 @@ from sbw_design.sim.run import design_gains
 
 ATOL_Y, ATOL_U, RTOL_METRIC = 1e-9, 1e-7, 1e-9
 THEOREM = {"delta-mpc": "5.2", "classic-mpc": "5.2", "minimax": "5.3", "q-mpc": "5.2"}
+THEOREM_53 = {"delta-mpc": "5.1", "q-mpc": "5.1", "classic-mpc": "5.1", "minimax": "5.3"}
 
 
 def program(controller: str, T: float, scheme: str = "5.4", settings=None):
     p = builtin("sbw2")
-    g = design_gains(THEOREM[controller], p, T) if controller != "pd" else None
+    th = (THEOREM if scheme == "5.4" else THEOREM_53).get(controller)
+    g = design_gains(th, p, T) if th else None
     return build_program(controller, c2delta(p, T), g, scheme=scheme, settings=settings)
 
 
@@ -55,15 +57,17 @@ def compare(prog, sc, T, duration, **kw):
     return got, ref
 
 
-@pytest.mark.parametrize(("controller", "T", "name", "section"), [
-    ("delta-mpc", 0.01, "f3", "5.4"),     # loss of effectiveness, 10 substeps per sample
-    ("classic-mpc", 0.005, "f2", "5.4"),  # no fault estimate, 5 substeps
-    ("pd", 0.001, "f1", "5.3"),           # one substep, stick-slip at every reversal
-    ("minimax", 0.01, "table5-3", "5.5"),  # no vehicle, A varied, disturbance v
+@pytest.mark.parametrize(("controller", "T", "name", "section", "scheme"), [
+    ("delta-mpc", 0.01, "f3", "5.4", "5.4"),  # loss of effectiveness, 10 substeps per sample
+    ("delta-mpc", 0.01, "f2", "5.3", "5.3"),  # Theorem 5.1 observer + δ-MPC
+    ("q-mpc", 0.01, "f1", "5.4", "5.4"),      # shift realisation
+    ("classic-mpc", 0.005, "f2", "5.4", "5.4"),  # no fault estimate, 5 substeps
+    ("pd", 0.001, "f1", "5.3", "5.4"),           # one substep, stick-slip at every reversal
+    ("minimax", 0.01, "table5-3", "5.5", "5.4"),  # no vehicle, A varied, disturbance v
 ])
 def test_kernel_equals_the_python_run_of_the_same_expanded_program(controller, T, name,
-                                                                   section):
-    got, ref = compare(program(controller, T), scenario(name, section), T, 2.0)
+                                                                   section, scheme):
+    got, ref = compare(program(controller, T, scheme), scenario(name, section), T, 2.0)
     slip = np.isclose(np.abs(ref.tau_f), 2.8, rtol=1e-12)
     assert slip.any() and (~slip).any()  # both friction modes occur
 
