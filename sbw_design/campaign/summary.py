@@ -25,7 +25,7 @@ from sbw_design.campaign.spec import CampaignSpec
 from sbw_design.campaign.store import read_results, results_dir
 from sbw_design.io import figure_bytes
 
-__all__ = ["METRICS", "WORST", "write_summary", "cell_label", "summary_blocks"]
+__all__ = ["METRICS", "WORST", "write_summary", "cell_label", "labels", "summary_blocks"]
 
 #: (column, label with unit)
 METRICS = (("mae", "MAE [rad]"), ("rmse", "RMSE [rad]"), ("sd", "SD [rad]"),
@@ -57,6 +57,17 @@ def cell_label(row: Any, keys: Sequence[str]) -> str:
     return ", ".join(parts) or "all"
 
 
+def labels(df: pd.DataFrame, keys: Sequence[str]) -> pd.Series:
+    """:func:`cell_label` of every row, computed once per distinct combination of ``keys``."""
+    keys = list(keys)
+    if not keys or df.empty:
+        return pd.Series("all", index=df.index, dtype=object)
+    combos = df[keys].drop_duplicates()
+    lab = {tuple(r[k] for k in keys): cell_label(r, keys) for _, r in combos.iterrows()}
+    return pd.Series([lab[t] for t in df[keys].itertuples(index=False, name=None)],
+                     index=df.index, dtype=object)
+
+
 def _stats_table(df: pd.DataFrame, metric: str, keys: list[str]) -> Block:
     rows = []
     for _, g in df.groupby(keys, sort=False, dropna=False) if keys else [((), df)]:
@@ -78,12 +89,11 @@ def _box_figure(df: pd.DataFrame, metric: str, label: str, keys: list[str]) -> l
 
     gkeys = [k for k in keys if k != "controller"]
     ctrls = list(dict.fromkeys(df["controller"]))
-    labels = list(dict.fromkeys(cell_label(r, gkeys) for _, r in df.iterrows()))
-    lab_col = [cell_label(r, gkeys) for _, r in df.iterrows()]
-    d = df.assign(_g=lab_col)
+    d = df.assign(_g=labels(df, gkeys))
+    groups = list(dict.fromkeys(d["_g"]))
     figs = []
-    for start in range(0, len(labels), GROUPS_PER_FIGURE):
-        chunk = labels[start:start + GROUPS_PER_FIGURE]
+    for start in range(0, len(groups), GROUPS_PER_FIGURE):
+        chunk = groups[start:start + GROUPS_PER_FIGURE]
         fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(chunk) * max(1, len(ctrls)) ** 0.5),
                                         4.5))
         width = 0.8 / max(1, len(ctrls))

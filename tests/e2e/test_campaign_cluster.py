@@ -229,3 +229,27 @@ def test_sigint_keeps_finished_cases_and_the_same_command_resumes(tmp_path):
     assert (kept.to_numpy() == first["finished_at"].to_numpy()).all()  # not re-run
     again = run(args, tmp_path)
     assert again.returncode == 0 and "30 already done, 0 run" in again.stdout
+
+
+def test_a_failing_case_is_recorded_and_the_campaign_goes_on(tmp_path, monkeypatch):
+    # 4-bit fixed point cannot be planned for the δ-MPC's QP: those cases fail, the rest runs
+    spec = tmp_path / "fail.toml"
+    spec.write_text('name = "fail"\nduration = 0.2\nseeds = 2\ncontroller = "delta-mpc"\n'
+                    '[grid]\nbits = [4, 16]\n')
+    for k, v in env(tmp_path).items():
+        monkeypatch.setenv(k, v)
+    out = tmp_path / "out"
+    assert main(["campaign", str(spec), "-o", str(out), "--workers", "1"]) == 0
+    df = store.read_results(out).set_index("case_id")
+    assert len(df) == 4
+    bad = df[df["bits"] == 4]
+    assert (bad["status"].str.startswith("error: ")).all() and (df[df["bits"] == 16]["status"]
+                                                                == "ok").all()
+    assert "Failed cases" in (out / "summary.md").read_text()
+    before = bad["finished_at"]
+    assert main(["campaign", str(spec), "-o", str(out), "--workers", "1", "--retry-failed",
+                 "--no-summary"]) == 0
+    after = store.read_results(out).set_index("case_id")
+    assert len(after) == 4
+    assert (after.loc[before.index, "finished_at"] > before).all()  # re-run, still one row each
+    assert (after[after["bits"] == 16]["finished_at"] == df[df["bits"] == 16]["finished_at"]).all()
