@@ -138,9 +138,13 @@ def case_from_definition(data: Mapping[str, Any]) -> CaseDef:
 
 
 def _resolve_qp(pt: Mapping[str, Any]) -> str:
+    """``auto``: DAQP on the Python engine, the exact active-set QP in the C kernel, the
+    fixed-iteration method for fixed point."""
     if pt["qp"] != "auto":
         return str(pt["qp"])
-    return "daqp" if pt["engine"] == "python" and pt["bits"] is None else "fgm"
+    if pt["bits"] is not None:
+        return "fgm"
+    return "daqp" if pt["engine"] == "python" else "exact"
 
 
 def enumerate_cases(spec: CampaignSpec) -> list[CaseDef]:

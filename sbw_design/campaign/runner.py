@@ -4,13 +4,16 @@ Engines (the ``engine`` case key):
 
 * ``python`` -- the reference: :func:`sbw_design.sim.closedloop.simulate_loop` with the
   controller program run by :class:`codegen.floateval.FloatController`; ``qp = "daqp"``
-  solves the QP exactly (DAQP, the closed loop's default), ``qp = "fgm"`` runs the program
+  solves the QP exactly (DAQP, the closed loop's default), ``qp = "exact"`` with the exact
+  dual active-set solver of :mod:`mpc_qp.active_set` (the Python twin of the kernel's C,
+  :class:`sbw_design.sim.kernel_ops.ExactQPController`), ``qp = "fgm"`` runs the program
   with the QP expanded into the embedded fixed-iteration dual fast gradient method; with
   ``bits`` the expanded program runs in :class:`codegen.fixed.FixedController`
   (``FixedConfig(bits, rounding="around")``: W-bit coefficients, data path at min(2W, 62)
   bits, signal ranges from a float run of the grid point's nominal case, 1 margin bit);
 * ``c`` -- :func:`sbw_design.sim.kernel.simulate_kernel`, the compiled closed loop
-  (controller C from :func:`codegen.casadi_c.emit_c`, expanded QP).
+  (``qp = "exact"``: the exact active-set QP of :func:`codegen.qp_c.emit_qp_c`;
+  ``qp = "fgm"``: CasADi's C of the expanded program, :func:`codegen.casadi_c.emit_c`).
 
 A case is a pure function of its definition and the cell's resources: :func:`run_case`
 returns one result row whatever happens (an exception becomes ``status = "error: …"``).
@@ -48,6 +51,7 @@ from sbw_design.sim.closedloop import RunResult, simulate_loop, summarize
 from sbw_design.sim.faults import Scenario
 from sbw_design.sim.faults import scenario as make_scenario
 from sbw_design.sim.kernel import compile_loop, simulate_kernel
+from sbw_design.sim.kernel_ops import ExactQPController
 
 __all__ = ["CellResources", "resources_for", "run_case", "run_batch", "simulate_case",
            "METRIC_COLUMNS", "EvaluatorController"]
@@ -99,7 +103,11 @@ class EvaluatorController:
         self._has_f = "fh" in prog.state_names
         self._tau = "tau" in prog.input_names
         self.fault_estimate: float | None = 0.0 if self._has_f else None
-        self.qp_failures = 0
+
+    @property
+    def qp_failures(self) -> int:
+        """QP solves the evaluator survived (0 for evaluators without a QP)."""
+        return int(getattr(self.evaluator, "qp_failures", 0))
 
     def reset(self) -> None:
         self.evaluator.reset()
@@ -156,6 +164,8 @@ def _python_controller(case: CaseDef, res: CellResources) -> Any:
         return EvaluatorController(FixedController(plan))
     if case.qp == "daqp":
         return ProgramController(_base_program(case, res), qp_solver="daqp")
+    if case.qp == "exact":
+        return EvaluatorController(ExactQPController(_base_program(case, res)))
     return ProgramController(_expanded(case, res))
 
 
@@ -168,7 +178,8 @@ def simulate_case(case: CaseDef, res: CellResources,
     sc = perturb_scenario(res.scenario, d, case.uncertainty.noise_sd)
     extra: dict[str, Any] = {"fx_overflows": None}
     if case.engine == "c":
-        loop = _memo("kernel", _pkey(case, res), lambda: compile_loop(_expanded(case, res)))
+        prog = _base_program(case, res) if case.qp == "exact" else _expanded(case, res)
+        loop = _memo("kernel", _pkey(case, res), lambda: compile_loop(prog, qp=case.qp))
         run = simulate_kernel(plant, loop, sc, T=case.T, duration=case.duration,
                               seed=d.noise_seed)
         return run, extra

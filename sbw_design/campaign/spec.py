@@ -53,7 +53,7 @@ TOP_KEYS = ("name", "description", "seeds", "base_seed", "grid", "uncertainty")
 UNCERTAINTY_KEYS = ("distribution", "a_variation", "a_variation_mode", "b_variation",
                     "friction_variation", "fault_scale", "fault_shift", "noise_sd")
 ENGINES = ("python", "c")
-QP_METHODS = ("auto", "daqp", "fgm")
+QP_METHODS = ("auto", "daqp", "fgm", "exact")
 #: word lengths the fixed-point evaluator takes (codegen.fixed.FixedConfig)
 BITS_RANGE = (2, 64)
 MAX_SEEDS = 10_000_000
@@ -281,9 +281,12 @@ def _check_point(pt: Mapping[str, Any], where: Mapping[str, str],
     if pt["bits"] is not None and pt["engine"] == "c":
         raise InputError(where["bits"], "fixed point runs on engine \"python\" (codegen's "
                                         "fixed-point evaluator); engine \"c\" is float64")
-    if pt["qp"] == "daqp" and (pt["engine"] == "c" or pt["bits"] is not None):
-        raise InputError(where["qp"], "engine \"c\" and fixed point run the embedded QP "
-                                      "(qp = \"fgm\" or \"auto\"), not DAQP")
+    if pt["qp"] == "daqp" and pt["engine"] == "c":
+        raise InputError(where["qp"], "engine \"c\" runs qp = \"exact\" (active set) or "
+                                      "\"fgm\" (fixed-iteration), not DAQP")
+    if pt["qp"] in ("daqp", "exact") and pt["bits"] is not None:
+        raise InputError(where["qp"], "fixed point runs the embedded fixed-iteration QP "
+                                      "(qp = \"fgm\" or \"auto\")")
     sc = scen.get(pt["scenario"], pt["scenario"])
     try:
         make_scenario(sc, pt["section"])

@@ -96,27 +96,36 @@ class CompiledLoop:
     sha: str
     library: Path
     fh_offset: int
+    qp: str = "fgm"
 
-    def function(self) -> Any:
-        """The loaded ``sbw_kernel_run`` (loaded once per process)."""
+    def function(self) -> tuple[Any, threading.Lock]:
+        """The loaded ``sbw_kernel_run`` (loaded once per process) and the lock its calls take
+        (the exact QP's C keeps static storage: one run at a time per library)."""
         with _LOCK:
-            fn = _LOADED.get(self.sha)
-            if fn is None:
+            got = _LOADED.get(self.sha)
+            if got is None:
                 fn = ctypes.CDLL(str(self.library)).sbw_kernel_run
                 fn.restype = ctypes.c_int
                 fn.argtypes = ([ctypes.c_int] * 6 + [_DBL] * 10 + [ctypes.c_int]
                                + [_DBL] * 5 + [_DBL] * 7 + [_INT])
-                _LOADED[self.sha] = fn
-        return fn
+                got = _LOADED[self.sha] = (fn, threading.Lock())
+        return got
 
 
-def _sources(program: Program) -> tuple[dict[str, str], int]:
-    from codegen.casadi_c import emit_c
+def _sources(program: Program, qp: str) -> tuple[dict[str, str], int]:
+    """Controller C (CasADi for an expanded program, kernel_ops for the exact QP) + loop C."""
+    if qp == "exact":
+        from sbw_design.sim.kernel_ops import program_sources
 
-    em = emit_c(program, "c-double")
-    files = {k: v for k, v in em.files.items() if k.endswith((".c", ".h"))}
+        files, offsets = program_sources(program)
+    else:
+        from codegen.casadi_c import emit_c
+
+        em = emit_c(program, "c-double")
+        files = {k: v for k, v in em.files.items() if k.endswith((".c", ".h"))}
+        offsets = em.layout.offsets
     files["sbw_kernel.c"] = kc.KERNEL_C
-    fh = em.layout.offsets.get("fh", -1) if program.is_state("fh") else -1
+    fh = offsets.get("fh", -1) if program.is_state("fh") else -1
     return files, int(fh)
 
 
@@ -141,17 +150,21 @@ def _build(files: dict[str, str], target: Path, cc: str) -> None:
         os.replace(out, target)  # atomic: concurrent builders of the same sha race harmlessly
 
 
-def compile_loop(program: Program, *, qp_iters: int | None = None,
+def compile_loop(program: Program, *, qp: str = "fgm", qp_iters: int | None = None,
                  qp_restart: int | None | str = "default",
                  cache_dir: str | os.PathLike[str] | None = None) -> CompiledLoop:
-    """Compile ``program`` (QP expanded first if it still holds a QPSolve) into the kernel.
+    """Compile ``program`` into the kernel. Built once per distinct source (disk + process).
 
-    ``qp_iters``/``qp_restart``: the embedded method's iterations and momentum restart
-    (:func:`codegen.program.expand_qp`). Built once per distinct source (disk + process cache).
+    ``qp = "fgm"``: a QPSolve is expanded into the embedded fixed-iteration dual fast gradient
+    method (``qp_iters``/``qp_restart``, :func:`codegen.program.expand_qp`) and the controller
+    is CasADi's C; ``qp = "exact"``: the QP is the exact dual active-set solver of
+    :func:`codegen.qp_c.emit_qp_c` (:mod:`sbw_design.sim.kernel_ops`).
     """
-    if any(isinstance(op, QPSolve) for op in program.ops):
+    if qp not in ("fgm", "exact"):
+        raise InputError("qp", f"the kernel runs qp = 'fgm' or 'exact', got {qp!r}")
+    if qp == "fgm" and any(isinstance(op, QPSolve) for op in program.ops):
         program = expand_qp(program, iters=qp_iters, restart=qp_restart)
-    files, fh = _sources(program)
+    files, fh = _sources(program, qp)
     cc = _gcc()
     h = hashlib.sha256()
     for name in sorted(files):
@@ -162,7 +175,7 @@ def compile_loop(program: Program, *, qp_iters: int | None = None,
     target = lib / f"sbw-loop-{sha[:32]}.so"
     if not target.exists():
         _build(files, target, cc)
-    return CompiledLoop(program=program, sha=sha, library=target, fh_offset=fh)
+    return CompiledLoop(program=program, sha=sha, library=target, fh_offset=fh, qp=qp)
 
 
 @dataclass(frozen=True)
@@ -271,13 +284,14 @@ def simulate_kernel(plant: Any, loop: CompiledLoop, scenario: Scenario | str,
     s0 = sim.initial(x0)
     z = _c(s0.z.copy())
     logs = [np.empty(N) for _ in range(7)]
-    counts = np.zeros(2, dtype=np.int32)
-    fn = loop.function()
-    rc = fn(N, z.size, sim.n, sim.substeps, _flags(sim, loop.fh_offset >= 0, saturate),
-            loop.fh_offset, _dpar(sim, sc.u_limit), _c(sim.Phi), _c(sim.Gam), _c(sim.Gam1),
-            _c(sim.Az), _c(sim.Gz), _c(sim.c_out), _c(sim.c_rate), _c(sim.proj), z,
-            int(s0.stuck), _c(li.reference), _c(li.noise), _c(li.rho), _c(li.fadd), _c(li.w),
-            *logs, counts)
+    counts = np.zeros(3, dtype=np.int32)
+    fn, lock = loop.function()
+    with lock:
+        rc = fn(N, z.size, sim.n, sim.substeps, _flags(sim, loop.fh_offset >= 0, saturate),
+                loop.fh_offset, _dpar(sim, sc.u_limit), _c(sim.Phi), _c(sim.Gam),
+                _c(sim.Gam1), _c(sim.Az), _c(sim.Gz), _c(sim.c_out), _c(sim.c_rate),
+                _c(sim.proj), z, int(s0.stuck), _c(li.reference), _c(li.noise), _c(li.rho),
+                _c(li.fadd), _c(li.w), *logs, counts)
     if rc != 0:
         raise KernelError(f"kernel refused the plant: {z.size} states > the kernel's 64")
     y_log, u_log, fhat, tau_a, beta, yaw, tauf = logs
@@ -287,13 +301,13 @@ def simulate_kernel(plant: Any, loop: CompiledLoop, scenario: Scenario | str,
                 "substeps": sim.substeps, "vehicle": li.vehicle.to_dict() if li.vehicle else None,
                 "friction": sim.friction, "aligning": aligning and li.vehicle is not None,
                 "saturate": saturate, "seed": seed, "controller": "CompiledLoop",
-                "engine": "c", "kernel": loop.sha[:16], **sc.describe()}
+                "engine": "c", "qp": loop.qp, "kernel": loop.sha[:16], **sc.describe()}
     if driver is not None:
         settings["reference"] = driver.describe()
     return RunResult(t=li.t, reference=li.reference, delta_f=y_log, u=u_log, du=du,
                      fault=fault, fault_estimate=fhat, tau_a=tau_a, effectiveness=li.rho,
                      additive_fault=li.fadd, disturbance=li.w, beta=beta, yaw_rate=yaw,
-                     tau_f=tauf, qp_failures=0, nonfinite_u=int(counts[0]),
+                     tau_f=tauf, qp_failures=int(counts[2]), nonfinite_u=int(counts[0]),
                      fault_onset=sc.fault.onset, u_limit=sc.u_limit, du_limit=sc.du_limit,
                      settings=settings)
 

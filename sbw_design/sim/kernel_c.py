@@ -189,7 +189,7 @@ static double plant_step(const kern_t *K, double *z, int *stuck, double u, doubl
 /* A whole run of N samples.  Returns 0, or -1 when nz exceeds NZ_MAX.  Logs one entry per
  * sample in y, u, fhat (NaN without a fault estimate), tau_a, beta, yaw, tauf; counts[0] =
  * non-finite controller outputs replaced by the last finite one, counts[1] = controller
- * steps that reported an error. */
+ * steps that reported an error, counts[2] = QP solves that did not end optimal (exact QP). */
 SBW_EXPORT int sbw_kernel_run(int N, int nz, int n, int m, int flags, int fh_off,
                               const double *d, const double *Phi, const double *Gam,
                               const double *Gam1, const double *Az, const double *Gz,
@@ -207,7 +207,7 @@ SBW_EXPORT int sbw_kernel_run(int N, int nz, int n, int m, int flags, int fh_off
     if (nz > NZ_MAX) return -1;
     K.nz = nz; K.n = n; K.m = m; K.flags = flags; K.d = d; K.Phi = Phi; K.Gam = Gam;
     K.Gam1 = Gam1; K.Az = Az; K.Gz = Gz; K.c_out = c_out; K.c_rate = c_rate; K.proj = proj;
-    counts[0] = counts[1] = 0;
+    counts[0] = counts[1] = counts[2] = 0;
     sbw_ctrl_init(&cs);
     for (k = 0; k < N; ++k) {
         double y = dot(c_out, z, nz), ta = aligning_torque(&K, z), yin, rin[2], u = 0.0, ua;
@@ -232,6 +232,9 @@ SBW_EXPORT int sbw_kernel_run(int N, int nz, int n, int m, int flags, int fh_off
         }
         tauf[k] = plant_step(&K, z, &stuck, ua, fadd[k], w[k]);
     }
+#ifdef SBW_QP_FAILURES
+    counts[2] = cs.qp_fail;
+#endif
     return 0;
 }
 """

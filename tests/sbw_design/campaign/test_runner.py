@@ -32,14 +32,18 @@ def run(case, out):
 
 
 def test_engines_agree_and_a_case_is_deterministic(out):
-    py, fgm, c = (cases({"qp": ["daqp"]})[0], cases({"qp": ["fgm"]})[0],
-                  cases({"engine": ["c"]})[0])
-    rows = {k: run(x, out) for k, x in (("py", py), ("fgm", fgm), ("c", c))}
+    named = {"py": cases({"qp": ["daqp"]})[0], "fgm": cases({"qp": ["fgm"]})[0],
+             "exact": cases({"qp": ["exact"]})[0], "c": cases({"engine": ["c"]})[0],
+             "c-fgm": cases({"engine": ["c"]}, qp="fgm")[0]}
+    assert named["c"].qp == "exact"
+    rows = {k: run(x, out) for k, x in named.items()}
     assert all(r["status"] == "ok" for r in rows.values()), rows
     for k in ("mae", "rmse", "sd", "u_max_abs"):
-        assert rows["c"][k] == pytest.approx(rows["fgm"][k], rel=1e-9)
-        assert rows["c"][k] == pytest.approx(rows["py"][k], rel=1e-6)
-    again = run(c, out)
+        assert rows["c"][k] == pytest.approx(rows["exact"][k], rel=1e-9)
+        assert rows["c"][k] == pytest.approx(rows["py"][k], rel=1e-9)
+        assert rows["c-fgm"][k] == pytest.approx(rows["fgm"][k], rel=1e-9)
+        assert rows["c-fgm"][k] == pytest.approx(rows["py"][k], rel=1e-6)
+    again = run(named["c"], out)
     for k in METRIC_COLUMNS:
         assert repr(again[k]) == repr(rows["c"][k])  # bit-identical, NaN included
     assert rows["c"]["draw_a"] == rows["py"]["draw_a"] != 0.0  # common random numbers

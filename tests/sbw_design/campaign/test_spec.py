@@ -41,9 +41,10 @@ def test_defaults_fill_every_case_key():
     assert c.bits is None and c.engine == "python" and c.qp == "daqp"
 
 
-def test_auto_qp_is_the_embedded_method_for_the_c_engine_and_fixed_point():
-    assert enumerate_cases(spec(engine="c"))[0].qp == "fgm"
+def test_auto_qp_is_exact_in_the_kernel_and_fixed_iteration_for_fixed_point():
+    assert enumerate_cases(spec(engine="c"))[0].qp == "exact"
     assert enumerate_cases(spec(bits=16))[0].qp == "fgm"
+    assert enumerate_cases(spec(engine="c", qp="fgm"))[0].qp == "fgm"
 
 
 @pytest.mark.parametrize(("where", "typo", "best"), [
@@ -84,6 +85,8 @@ def test_nearest_is_none_for_nonsense():
     ({"grid": {"T": [0.01]}, "T": 0.01}, "grid.T"),
     ({"grid": {"bits": [16]}, "engine": "c"}, "grid.bits"),
     ({"grid": {"engine": ["c"]}, "qp": "daqp"}, "qp"),
+    ({"grid": {"bits": [16]}, "qp": "exact"}, "qp"),
+    ({"grid": {"qp": ["osqp"]}}, "grid.qp"),
     ({"seeds": 0}, "seeds"),
     ({"seeds": 1.5}, "seeds"),
     ({"name": ""}, "name"),
