@@ -9,9 +9,12 @@ Prints a markdown table (or JSON). Cases:
 * ``steps_per_s/<engine>``: one closed-loop run of the δ-MPC FTC (scheme 5.4, Theorem 5.2
   gains, Ny = 20, Nu = 4) on sbw2 with the default vehicle, fault f1 of §5.4, T = 1 ms, on one
   core: ``python`` = the reference (:func:`sbw_design.sim.closedloop.simulate_loop`, DAQP per
-  step), ``python-fgm`` = the same with the expanded fixed-iteration QP, ``c`` = the compiled
-  kernel (:func:`sbw_design.sim.kernel.simulate_kernel`, compilation excluded, cache warm);
-* ``cases_per_s/<n>w``: a campaign of identical-cost cases (engine c, δ-MPC, T = 1 ms) on a
+  step), ``python-exact`` = the same with the exact active-set QP in Python (the kernel's
+  twin), ``python-fgm`` = with the expanded fixed-iteration QP, ``c-exact`` / ``c-fgm`` = the
+  compiled kernel (:func:`sbw_design.sim.kernel.simulate_kernel`) with either QP
+  (compilation excluded, cache warm);
+* ``cases_per_s/<n>w``: a campaign of identical-cost cases (engine c, exact QP, δ-MPC,
+  T = 1 ms) on a
   LocalCluster of n = 1, 2 worker processes, the steady-state rate over the second half of
   the results (cluster start, worker imports, kernel loading, design and summary excluded),
   and the scaling efficiency rate(2) / (2 · rate(1));
@@ -49,37 +52,81 @@ if str(ROOT) not in sys.path:
 T_LOOP = 0.001  # s
 
 
-def _program(T: float) -> Any:
+def _program(T: float, settings: Any = None) -> Any:
     from sbw_design.control.controllers import build_program
     from sbw_design.model.delta import c2delta
     from sbw_design.model.plant import builtin
     from sbw_design.sim.run import design_gains
 
     p = builtin("sbw2")
-    return build_program("delta-mpc", c2delta(p, T), design_gains("5.2", p, T))
+    return build_program("delta-mpc", c2delta(p, T), design_gains("5.2", p, T),
+                         settings=settings)
 
 
-def steps_per_second(quick: bool) -> list[dict[str, Any]]:
-    """Closed-loop samples per second on one core, per engine."""
+def steps_with_limits_active(quick: bool) -> list[dict[str, Any]]:
+    """The QP-heavy case: Table 5-3's Ny = 6, Nu = 2 at T = 10 ms (the |u|, |Δu| limits are
+    active in most samples, 10 plant substeps per sample)."""
     from codegen.program import expand_qp
+    from mpc_qp.settings import MPCSettings
     from sbw_design.control.adapter import ProgramController
     from sbw_design.model.plant import builtin
     from sbw_design.sim.closedloop import simulate_loop
     from sbw_design.sim.kernel import compile_loop, simulate_kernel
 
+    T, dur = 0.01, 10.0
+    p, prog = builtin("sbw2"), _program(T, MPCSettings(Ny=6, Nu=2))
+    loops = {"c-exact": compile_loop(prog, qp="exact"), "c-fgm": compile_loop(expand_qp(prog))}
+    rows = []
+    for name in ("python", "c-exact", "c-fgm"):
+        if name == "python":
+            def fn() -> Any:
+                return simulate_loop(p, ProgramController(prog), "table5-3", section="5.5",
+                                     T=T, duration=dur)
+        else:
+            def fn(lp: Any = loops[name]) -> Any:
+                return simulate_kernel(p, lp, "table5-3", section="5.5", T=T, duration=dur)
+        fn()
+        t0 = time.perf_counter()
+        fn()
+        dt = time.perf_counter() - t0
+        n = round(dur / T)
+        rows.append({"case": f"steps_per_s_limits_active/{name}", "value": n / dt,
+                     "unit": "steps/s", "details": f"{n} steps in {dt:.3f} s (δ-MPC, Ny = 6, "
+                                                   f"Nu = 2, Table 5-3, T = 10 ms)"})
+    return rows
+
+
+def steps_per_second(quick: bool) -> list[dict[str, Any]]:
+    """Closed-loop samples per second on one core, per engine."""
+    from codegen.program import expand_qp
+    from sbw_design.campaign.runner import EvaluatorController
+    from sbw_design.control.adapter import ProgramController
+    from sbw_design.model.plant import builtin
+    from sbw_design.sim.closedloop import simulate_loop
+    from sbw_design.sim.kernel import compile_loop, simulate_kernel
+    from sbw_design.sim.kernel_ops import ExactQPController
+
     p, prog = builtin("sbw2"), _program(T_LOOP)
     ex = expand_qp(prog)
-    loop = compile_loop(ex)
-    simulate_kernel(p, loop, "f1", T=T_LOOP, duration=0.1)  # load the library
+    loops = {"fgm": compile_loop(ex), "exact": compile_loop(prog, qp="exact")}
+    for lp in loops.values():
+        simulate_kernel(p, lp, "f1", T=T_LOOP, duration=0.1)  # load the library
     rows = []
-    runs = (("python", lambda d: simulate_loop(p, ProgramController(prog), "f1", T=T_LOOP,
-                                               duration=d), 0.5 if quick else 2.0),
-            ("python-fgm", lambda d: simulate_loop(p, ProgramController(ex), "f1", T=T_LOOP,
-                                                   duration=d), 0.5 if quick else 2.0),
-            ("c", lambda d: simulate_kernel(p, loop, "f1", T=T_LOOP, duration=d), 10.0))
+    short = 0.5 if quick else 2.0
+
+    def py(ctl: Any) -> Any:
+        return lambda d: simulate_loop(p, ctl, "f1", T=T_LOOP, duration=d)
+
+    def c(qp: str) -> Any:
+        return lambda d: simulate_kernel(p, loops[qp], "f1", T=T_LOOP, duration=d)
+
+    runs = (("python", py(ProgramController(prog)), short),
+            ("python-exact", py(EvaluatorController(ExactQPController(prog))), short),
+            ("python-fgm", py(ProgramController(ex)), short),
+            ("c-exact", c("exact"), 10.0), ("c-fgm", c("fgm"), 10.0))
     for name, fn, dur in runs:
         best = float("inf")
-        for _ in range(1 if quick or name != "c" else 3):
+        for _ in range(3 if name.startswith("c-") and not quick else 1):
             t0 = time.perf_counter()
             fn(dur)
             best = min(best, time.perf_counter() - t0)
@@ -188,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("SBW_KERNEL_CACHE", str(Path(tempfile.gettempdir())
                                                   / "sbw-bench-kernels"))
-    rows = steps_per_second(args.quick) + campaign_rates(args.quick)
+    rows = (steps_per_second(args.quick) + steps_with_limits_active(args.quick)
+            + campaign_rates(args.quick))
     load = os.getloadavg()
     if args.json:
         print(json.dumps({"load_avg": load, "cores": os.cpu_count(), "results": rows}))

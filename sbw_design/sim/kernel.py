@@ -31,6 +31,7 @@ truncation error, reported separately, not a tolerance of the kernel.
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import os
 import shutil
@@ -201,6 +202,22 @@ class LoopInputs:
     ref_source: Any
 
 
+@functools.lru_cache(maxsize=64)
+def _cached_reference(ref_src: Any, Ts: float, N: int) -> np.ndarray:
+    ref = np.asarray(ref_src.reference(np.arange(N) * Ts), dtype=float)
+    ref.setflags(write=False)
+    return ref
+
+
+def _reference(ref_src: Any, Ts: float, N: int) -> np.ndarray:
+    """r(t_k) [rad] of the driver model: a pure function of (driver, T, N), cached (the same
+    for every case of a grid point; a driver that is not hashable is evaluated each time)."""
+    try:
+        return _cached_reference(ref_src, Ts, N)
+    except TypeError:
+        return np.asarray(ref_src.reference(np.arange(N) * Ts), dtype=float)
+
+
 def loop_inputs(plant: Any, scenario: Scenario | str, T: float | None = None,
                 duration: float | None = None, *, section: str = "5.4",
                 vehicle: Vehicle | None | str = "default",
@@ -230,7 +247,7 @@ def loop_inputs(plant: Any, scenario: Scenario | str, T: float | None = None,
     true_plant = vary_A(plant, sc.a_variation, sc.a_variation_mode) if sc.a_variation else plant
     sim = build_plantsim(true_plant, Ts, veh, friction=friction, aligning=aligning, h_max=h_max)
     t = np.arange(N) * Ts
-    ref = np.asarray(ref_src.reference(t), dtype=float)
+    ref = _reference(ref_src, Ts, N)
     rho = sc.fault.effectiveness_factor(t, Ts)
     fadd = sc.fault.additive_fault(t, Ts)
     wprof = sc.disturbance(t, Ts) if sc.disturbance is not None else np.zeros(N)
