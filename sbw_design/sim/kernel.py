@@ -5,8 +5,11 @@ The Python reference (:func:`sbw_design.sim.closedloop.simulate_loop` with a
 interpreter and numpy overhead (program closures, the DAQP call with its scaling and checks,
 ``PlantSim.step``). The kernel removes all of it:
 
-* the controller is the C of :func:`codegen.casadi_c.emit_c` (target ``c-double``) for the
-  program with its QP expanded into the embedded fixed-iteration dual fast-gradient method
+* the controller is C from the code generators: with ``qp = "exact"`` the exact dual
+  active-set QP of :func:`codegen.qp_c.emit_qp_c` called from plain C loops for the other ops
+  (:mod:`sbw_design.sim.kernel_ops`); with ``qp = "fgm"`` the C of
+  :func:`codegen.casadi_c.emit_c` (target ``c-double``) for the program with its QP expanded
+  into the embedded fixed-iteration dual fast-gradient method
   (:func:`codegen.program.expand_qp`) -- the same C the code generator ships;
 * the plant step and the sample loop are :data:`sbw_design.sim.kernel_c.KERNEL_C`, a
   transcription of ``PlantSim.step`` and ``simulate_loop``;
@@ -19,13 +22,14 @@ interpreter and numpy overhead (program closures, the DAQP call with its scaling
   :class:`~sbw_design.sim.closedloop.RunResult`, so :func:`~sbw_design.sim.closedloop.summarize`
   applies unchanged.
 
-Agreement (tests/sbw_design/campaign/test_kernel.py, docs/campaign.md): against the Python
-reference running the *same expanded program* (``ProgramController(expand_qp(p))``) the runs
-agree to rounding -- |Δδ_f| ≤ 1e-9 rad, |Δu| ≤ 1e-7 V; the C and numpy differ only in the
-summation order of small matrix-vector products (~1e-16 relative per op), which the closed
-loop carries but does not amplify beyond that (stable loop, friction decisions far from their
-thresholds). Against the DAQP reference (exact QP) the difference is the embedded method's
-truncation error, reported separately, not a tolerance of the kernel.
+Agreement (tests/sbw_design/campaign/test_kernel.py, docs/campaign.md §6): against the Python
+reference running the *same controller* (the same expanded program for ``fgm``, the Python twin
+of the active-set solver for ``exact``) the runs agree to rounding -- |Δδ_f| ≤ 1e-9 rad,
+|Δu| ≤ 1e-7 V; the C and numpy differ only in the summation order of small matrix-vector
+products (~1e-16 relative per op), which the stable closed loop carries but does not amplify.
+Against the DAQP reference the exact kernel agrees to the same tolerance; the ``fgm`` one
+differs by the embedded method's truncation error (reported separately, not a tolerance of the
+kernel).
 """
 
 from __future__ import annotations

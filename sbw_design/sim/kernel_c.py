@@ -1,8 +1,9 @@
 """C source of the compiled closed loop (:mod:`sbw_design.sim.kernel`): plant step + run loop.
 
-One C translation unit, ``sbw_kernel.c``, linked with the controller C that
-:func:`codegen.casadi_c.emit_c` generates (``sbw_ctrl.c``/``sbw_casadi.c``, target
-``c-double``). It is a line-by-line transcription of
+One C translation unit, ``sbw_kernel.c``, linked with a controller C of the ``sbw_ctrl_*`` API:
+the one :func:`codegen.casadi_c.emit_c` generates (``sbw_ctrl.c``/``sbw_casadi.c``, target
+``c-double``) or the exact-QP one of :mod:`sbw_design.sim.kernel_ops`. It is a line-by-line
+transcription of
 
 * :meth:`sbw_design.model.plantsim.PlantSim.step` (exact ZOH of the linear part over ``m``
   substeps, ETD2RK correction of the tyre/τ_a residual, stick-slip Coulomb friction) and
