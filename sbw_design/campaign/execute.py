@@ -231,7 +231,7 @@ def _resources(todo: list[CaseDef], out: Path,
     """Design the gains the cases need (once per (plant, T, theorem)) and the resources of
     every grid point (client side, before anything is scattered)."""
     designs = design_all(todo, out, on_design=lambda d: log(
-        f"gains {d.key[0]} T={d.key[1]:g} Theorem {d.key[2]}: "
+        f"gains {d.key[0][:21]} T={d.key[1]:g} Theorem {d.key[2]}: "
         + ("ok" if d.error is None else d.error)))
     res: dict[str, CellResources] = {}
     for c in todo:

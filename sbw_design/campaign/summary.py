@@ -109,7 +109,7 @@ def _box_figure(df: pd.DataFrame, metric: str, label: str, keys: list[str]) -> l
                 continue
             allv += [float(x) for a in data for x in a]
             bp = ax.boxplot(data, positions=pos, widths=0.9 * width, patch_artist=True,
-                            manage_ticks=False)
+                            manage_ticks=False, medianprops={"color": "black"})
             color = plt.get_cmap("tab10")(j % 10)
             for b in bp["boxes"]:
                 b.set_facecolor(color)
