@@ -3,7 +3,7 @@
 Every check here re-derives its matrices from the gains; nothing is taken from the solver except,
 optionally, the Lyapunov matrices at which the assembled LMI is re-evaluated.
 
-Error-dynamics contract (issue 3; a gain file's gains substituted into these give the certified
+Error-dynamics contract (a gain file's gains substituted into these give the certified
 dynamics). A_δ, B_δ, C_δ, E_δ are the δ-model matrices at sampling period T (s):
 
 * Theorem 5.1, observer (5-3), corrected error system (spec ch5-thm51 §2.3)::
@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+import scipy.linalg
+
 from lmi.core import max_eig, min_eig, scaled_max_eig
 from lmi.uncertainty import Uncertainty
 
@@ -47,6 +49,105 @@ def delta_margin(A: np.ndarray, T: float) -> float:
     d = T * (2.0 * lam.real + T * np.abs(lam) ** 2)  # ρ_λ² − 1
     rho = np.sqrt(np.maximum(1.0 + d, 0.0))
     return float(np.min(-d / (1.0 + rho)))
+
+
+def achieved_decay(A: np.ndarray, T: float) -> float:
+    """Largest α [1/s] with |1 + Tλ|² ≤ 1 − αT for every eigenvalue λ of A:
+    α* = min_λ −(2 Re λ + T|λ|²) = (1 − ρ²)/T, computed without the cancellation in 1 − ρ²."""
+    lam = np.linalg.eigvals(np.asarray(A, dtype=float))
+    return float(np.min(-(2.0 * lam.real + T * np.abs(lam) ** 2)))
+
+
+def lyapunov_matrix(A: np.ndarray, T: float, decay: float = 0.0, kind: str = "primal"
+                    ) -> np.ndarray | None:
+    """A Lyapunov matrix of the δ-system δe = A e with decay α, recomputed from A alone.
+
+    With Ã = (I + T A)/√(1 − αT) (the decay-shifted closed loop in shift form), the δ-Lyapunov
+    inequality AᵀP + PA + T AᵀPA ≺ −αP is ÃᵀPÃ − P ≺ 0. ``kind="primal"`` returns the P ⪰ I
+    solving ÃᵀPÃ − P + I = 0 (observer LMIs); ``"dual"`` the X solving ÃXÃᵀ − X + I = 0
+    (X = P⁻¹ of the state-feedback LMIs). None when ρ(Ã) ≥ 1 (no such matrix exists) or the
+    solution is not finite and symmetric positive definite.
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    k = A.shape[0]
+    if not (np.all(np.isfinite(A)) and 0.0 <= decay * T < 1.0):
+        return None
+    At = (np.eye(k) + T * A) / np.sqrt(1.0 - decay * T)
+    if np.max(np.abs(np.linalg.eigvals(At))) >= 1.0:
+        return None
+    a = At.T if kind == "primal" else At
+    with np.errstate(all="ignore"):
+        try:
+            P = scipy.linalg.solve_discrete_lyapunov(a, np.eye(k))
+        except (np.linalg.LinAlgError, ValueError):
+            return None
+    P = 0.5 * (P + P.T)
+    if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P).min() <= 0:
+        return None
+    return P
+
+
+def robust_lyapunov_matrix(A: np.ndarray, D: np.ndarray, E: np.ndarray, T: float,
+                           decay: float = 0.0, kind: str = "primal",
+                           etas: tuple[float, ...] = (1e-4, 1e-6, 1e-8)) -> np.ndarray | None:
+    """A Lyapunov matrix of δe = (A + D F E) e for every ‖F‖₂ ≤ 1 with decay α, from A, D, E.
+
+    In shift form Ã = (I + TA)/√(1 − αT), D̃ = T D/√(1 − αT): by the bounded real lemma (a
+    single full block F, for which the S-procedure of Lemma 5.4 is lossless) such a matrix
+    exists iff ‖E (zI − Ã)⁻¹ D̃‖∞ < 1, and then the stabilising solution of the Riccati
+    equation ÃᵀPÃ − P + ÃᵀPD̃(I − D̃ᵀPD̃)⁻¹D̃ᵀPÃ + (1 + η)EᵀE + η‖E‖²I = 0 (``kind="primal"``;
+    ``"dual"``: the same for the transposed system, X = P⁻¹ form) satisfies the Lemma-5.4 LMI
+    strictly. Tried for each η in ``etas`` (a larger η gives a larger margin); None when no
+    solution with P ≻ 0 and I − D̃ᵀPD̃ ≻ 0 exists (robustness not proven).
+    """
+    A, D, E = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (A, D, E))
+    k = A.shape[0]
+    if not (np.all(np.isfinite(A)) and 0.0 <= decay * T < 1.0):
+        return None
+    s = np.sqrt(1.0 - decay * T)
+    At, Dt = (np.eye(k) + T * A) / s, T * D / s
+    a, b, c = (At, Dt, E) if kind == "primal" else (At.T, E.T, Dt.T)
+    for eta in etas:
+        q = (1.0 + eta) * c.T @ c + eta * max(np.linalg.norm(c, 2) ** 2, 1e-300) * np.eye(k)
+        with np.errstate(all="ignore"):
+            try:
+                P = scipy.linalg.solve_discrete_are(a, b, q, -np.eye(b.shape[1]))
+            except (np.linalg.LinAlgError, ValueError):
+                continue
+        P = 0.5 * (P + P.T)
+        if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P).min() <= 0:
+            continue
+        if np.linalg.eigvalsh(np.eye(b.shape[1]) - b.T @ P @ b).min() <= 0:
+            continue
+        return P if kind == "primal" else P
+    return None
+
+
+def best_multiplier(lmi_of_eps, lo: float = 1e-12, hi: float = 1e12, grid: int = 97,
+                    refine: int = 60) -> tuple[float, float]:
+    """(ε, max eig) minimising the Jacobi-scaled max eigenvalue of the Lemma-5.4 LMI
+    ``lmi_of_eps(ε)`` over ε > 0: a log grid on [lo, hi], then golden-section refinement of
+    log ε around the best grid point. Deterministic; the multiplier of the S-procedure is a
+    scalar, so this is a complete search up to the grid's resolution."""
+    logs = np.linspace(np.log(lo), np.log(hi), grid)
+    vals = [scaled_max_eig(lmi_of_eps(float(np.exp(t)))) for t in logs]
+    i = int(np.argmin(vals))
+    a, b = logs[max(i - 1, 0)], logs[min(i + 1, grid - 1)]
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = scaled_max_eig(lmi_of_eps(float(np.exp(c)))), scaled_max_eig(
+        lmi_of_eps(float(np.exp(d))))
+    for _ in range(refine):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = scaled_max_eig(lmi_of_eps(float(np.exp(c))))
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = scaled_max_eig(lmi_of_eps(float(np.exp(d))))
+    best = min((vals[i], logs[i]), (fc, c), (fd, d))
+    return float(np.exp(best[1])), float(best[0])
 
 
 # --------------------------------------------------------------------------- error matrices

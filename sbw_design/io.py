@@ -7,7 +7,9 @@ users give (:func:`read_toml`).
 
 from __future__ import annotations
 
+import difflib
 import io
+import json
 import math
 import os
 import tomllib
@@ -19,8 +21,8 @@ import numpy as np
 
 from sbw_design.errors import InputError
 
-__all__ = ["MAX_INPUT_BYTES", "figure_bytes", "jsonable", "read_input_bytes", "read_toml",
-           "save_figure"]
+__all__ = ["MAX_INPUT_BYTES", "check_keys", "figure_bytes", "jsonable", "nearest",
+           "read_input_bytes", "read_json", "read_toml", "reject_bools", "save_figure"]
 
 #: Input files larger than this are refused before parsing (a plant, fault or gain file is a
 #: few kB; 10 MB is far above any real one and far below what would exhaust memory).
@@ -91,6 +93,60 @@ def read_toml(path: str | os.PathLike[str], field: str, what: str = "file",
         raise error(str(path), f"not UTF-8 text ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(str(path), f"malformed TOML ({exc})") from None
+
+
+def nearest(key: str, allowed: Any) -> str:
+    """``"; did you mean 'X'?"`` for the closest spelling in ``allowed`` (difflib), or ``""``."""
+    near = difflib.get_close_matches(str(key), [str(a) for a in allowed], n=1, cutoff=0.5)
+    return f"; did you mean {near[0]!r}?" if near else ""
+
+
+def check_keys(data: Mapping[str, Any], allowed: Any, where: str = "",
+               error: type[InputError] = InputError) -> None:
+    """Refuse the first key of ``data`` not in ``allowed``, naming it and its nearest valid
+    spelling (``fricton`` → ``friction``); ``where`` prefixes the field name."""
+    allowed = tuple(allowed)
+    for key in data:
+        if key not in allowed:
+            name = f"{where}.{key}" if where else str(key)
+            raise error(name, f"unknown key (allowed: {', '.join(allowed)})"
+                              f"{nearest(key, allowed)}")
+
+
+def reject_bools(value: Any, field: str, error: type[InputError] = InputError) -> None:
+    """Refuse a boolean anywhere inside ``value`` (``true`` is not the number 1)."""
+    if isinstance(value, bool | np.bool_):
+        raise error(field, f"must be a number, got the boolean {value!r}")
+    if isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            reject_bools(v, f"{field}[{i}]", error)
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"duplicate key {k!r}")
+        out[k] = v
+    return out
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def read_json(path: str | os.PathLike[str], field: str, what: str = "file",
+              error: type[InputError] = InputError) -> tuple[Any, bytes]:
+    """(parsed JSON, raw bytes) of a user's JSON file: size/regular-file checks of
+    :func:`read_input_bytes`, strict UTF-8, no NaN/Infinity literals, no duplicate keys."""
+    raw = read_input_bytes(path, field, what, error)
+    try:
+        return json.loads(raw.decode("utf-8"), object_pairs_hook=_no_duplicates,
+                          parse_constant=_no_constant), raw
+    except UnicodeDecodeError as exc:
+        raise error(str(path), f"not UTF-8 text ({exc})") from None
+    except (ValueError, RecursionError) as exc:
+        raise error(str(path), f"not valid JSON ({exc})") from None
 
 
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 110) -> Path:

@@ -21,8 +21,8 @@ from mpc_qp.exceptions import QPError
 from sbw_design.errors import SbwError
 
 #: one module per command (or command group), named after it
-COMMAND_MODULES: tuple[str, ...] = ("plant", "synth", "verify", "mpc_step", "qp", "simulate",
-                                    "wordlength", "codegen", "step", "reproduce")
+COMMAND_MODULES: tuple[str, ...] = ("plant", "synth", "verify", "certify", "mpc_step", "qp",
+                                    "simulate", "wordlength", "codegen", "step", "reproduce")
 
 #: modules whose UserWarnings (attributed by warnings' stacklevel to the caller of the solver)
 #: the CLI silences: the command reports the outcome itself

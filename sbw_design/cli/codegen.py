@@ -21,20 +21,27 @@ from sbw_design.control.assemble import controller_program
 from sbw_design.errors import InputError
 
 C_TARGETS = ("c-double", "c-float", "c-fixed16", "c-fixed32")
+#: golden vectors at most (each is one controller step in the harness)
+MAX_VECTORS = 100_000
 
 QPIters = Annotated[int, typer.Option("--qp-iters", help="Dual fast-gradient iterations.")]
 QPRestart = Annotated[int, typer.Option(
     "--qp-restart", help="Momentum restart period (0: plain FISTA).")]
 PlantCheck = Annotated[str | None, typer.Option(
-    "--plant", help="Plant (default: the gain file's built-in plant).")]
+    "--plant", help="Optional: refuse unless this plant is the gain file's plant (the file "
+                    "carries its whole plant).")]
+ControllerOpt = Annotated[str | None, typer.Option(
+    "--controller", help="Controller (default: the first one using the file's theorem).")]
+SchemeOpt = Annotated[str | None, typer.Option(
+    "--scheme", help="5.3 or 5.4 (default: the controller's scheme for the file's theorem).")]
 
 
 def codegen(
     gains: opt.GainsIn,
     target: Annotated[str, typer.Option("--target", help=", ".join(C_TARGETS))],
     output: Annotated[Path, typer.Option("-o", "--output", help="Output directory.")],
-    controller: opt.Controller = "delta-mpc",
-    scheme: opt.Scheme = "5.4",
+    controller: ControllerOpt = None,
+    scheme: SchemeOpt = None,
     plant: PlantCheck = None,
     Ny: opt.Ny = 20,
     Nu: opt.Nu = 4,
@@ -48,11 +55,11 @@ def codegen(
     """Emit C for a verified gain file: sbw_ctrl.c/.h, golden vectors, harness, Makefile."""
     if target not in C_TARGETS:
         raise InputError("--target", f"must be one of {', '.join(C_TARGETS)}, got {target!r}")
-    if vectors < 1:
-        raise InputError("--vectors", f"must be ≥ 1, got {vectors}")
+    if not 1 <= vectors <= MAX_VECTORS:
+        raise InputError("--vectors", f"must lie in 1…{MAX_VECTORS}, got {vectors}")
     out = opt.output_dir(output, "--output", force)
-    prog = controller_program(gains, controller, scheme, plant, opt.mpc_settings(Ny, Nu, lam),
-                              qp_iters, qp_restart)
+    prog, tr = controller_program(gains, controller, scheme, plant,
+                                  opt.mpc_settings(Ny, Nu, lam), qp_iters, qp_restart)
     if target.startswith("c-fixed"):
         from codegen.fixed_c import emit_fixed_c
 
@@ -64,6 +71,8 @@ def codegen(
         d = emit_float_c(prog, out, target, n_vectors=vectors, seed=opt.seed(seed))
     qp = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
           if prog.meta.get("qp_expanded") else "")
+    for note in tr.verification.notes:
+        typer.echo(f"note: {note}")
     typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s{qp}); "
                f"run `make -C {d} test`")
 

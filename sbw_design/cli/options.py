@@ -87,10 +87,25 @@ def finite(value: float, flag: str, *, positive: bool = False) -> float:
     return float(value)
 
 
+#: closed-loop samples at most (duration / T) for a run
+MAX_SAMPLES = 1_000_000
+
+
+def samples(duration: float, T: float, flag: str = "--duration") -> int:
+    """Number of samples of a run, checked before work: 1 … :data:`MAX_SAMPLES`."""
+    n = duration / T
+    if not n >= 1:
+        raise InputError(flag, f"{duration:g} s is shorter than one sample (T = {T:g} s)")
+    if n > MAX_SAMPLES:
+        raise InputError(flag, f"{duration:g} s at T = {T:g} s is {n:.3g} samples; at most "
+                               f"{MAX_SAMPLES} are run")
+    return int(round(n))
+
+
 def seed(value: int, flag: str = "--seed") -> int:
     """A seed for numpy's Generator: an integer ≥ 0."""
-    if value < 0:
-        raise InputError(flag, f"must be an integer >= 0, got {value}")
+    if value < 0 or value >= 2**63:
+        raise InputError(flag, f"must be an integer in 0…2^63 − 1, got {value}")
     return int(value)
 
 

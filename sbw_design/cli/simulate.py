@@ -12,9 +12,8 @@ from rich.table import Table
 
 from codegen.atomic import Outputs
 from sbw_design.cli import options as opt
-from sbw_design.control.assemble import check_fits, plant_of
-from sbw_design.control.controllers import check_names, required_theorem
-from sbw_design.design.gainfile import read_gainfile
+from sbw_design.control.assemble import trusted_gainfile
+from sbw_design.control.controllers import check_names
 from sbw_design.io import figure_bytes, jsonable
 from sbw_design.model.delta import check_T
 from sbw_design.model.plant import load_plant
@@ -23,13 +22,16 @@ from sbw_design.sim.run import run_controller
 
 
 def simulate(
-    plant: opt.Plant = "sbw2",
+    plant: Annotated[str | None, typer.Option(
+        "--plant", help="Built-in plant (sbw2, sbw6) or a plant .toml file (default sbw2; with "
+                        "--gains the file's plant, and a different --plant is refused).")] = None,
     controller: opt.Controller = "delta-mpc",
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the section (none, f1, …) or a fault .toml.")] = "f1",
     section: Annotated[str, typer.Option("--section", help="Thesis section: 5.3|5.4|5.5.")] = "5.4",
     scheme: opt.Scheme = "5.4",
-    T: opt.SamplingT = 0.01,
+    T: Annotated[float | None, typer.Option(
+        "--T", help="Sampling period [s] (default 0.01; with --gains the file's T).")] = None,
     duration: Annotated[float, typer.Option("--duration", help="Run length [s].")] = 10.0,
     gains: Annotated[Path | None, typer.Option(
         "--gains", help="Gain file; default: design with the repaired LMIs.")] = None,
@@ -47,15 +49,19 @@ def simulate(
     check_names(controller, scheme)
     opt.output_file(out_csv, "--out")
     opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
-    Tv = check_T(T, "--T")
+    Tv = check_T(T, "--T") if T is not None else None
     opt.finite(duration, "--duration", positive=True)
     settings = opt.mpc_settings(Ny, Nu, lam)
-    p, g = load_plant(plant), None
+    g = None
     if gains is not None:
-        gf = read_gainfile(gains)
-        check_fits(gf, required_theorem(controller, scheme), f"{controller} (scheme {scheme})",
-                   Tv)
-        p, g = plant_of(gf, plant), dict(gf.gains)
+        tr = trusted_gainfile(gains, plant=plant, controller=controller, scheme=scheme, T=Tv,
+                              nothing="nothing run")
+        p, g, Tv = tr.plant, dict(tr.gainfile.gains), tr.gainfile.T
+        for note in tr.verification.notes:
+            typer.echo(f"note: {note}", err=True)
+    else:
+        p, Tv = load_plant(plant or "sbw2"), Tv or 0.01
+    opt.samples(duration, Tv)
     run = run_controller(p, controller, scenario, T=Tv, duration=duration, section=section,
                          scheme=scheme, gains=g, settings=settings)
     with Outputs() as out:

@@ -16,7 +16,7 @@ import typer
 from codegen.atomic import write_text
 from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART
 from sbw_design.cli import options as opt
-from sbw_design.cli.codegen import PlantCheck, QPIters, QPRestart
+from sbw_design.cli.codegen import ControllerOpt, PlantCheck, QPIters, QPRestart, SchemeOpt
 from sbw_design.control.assemble import controller_program
 from sbw_design.control.twin import STEP_TARGETS, read_rows, reference, run_rows
 from sbw_design.errors import InputError
@@ -27,8 +27,8 @@ def step(
     target: Annotated[str, typer.Option("--target", help=", ".join(STEP_TARGETS))],
     inputs: Annotated[Path, typer.Option("--inputs", help="Rows 'y r [tau]'.")],
     output: Annotated[Path, typer.Option("-o", "--output", help="One u [V] per line.")],
-    controller: opt.Controller = "delta-mpc",
-    scheme: opt.Scheme = "5.4",
+    controller: ControllerOpt = None,
+    scheme: SchemeOpt = None,
     plant: PlantCheck = None,
     Ny: opt.Ny = 20,
     Nu: opt.Nu = 4,
@@ -44,10 +44,13 @@ def step(
     if output.resolve() == inputs.resolve():
         raise InputError("--output", "is the --inputs file; write the outputs elsewhere")
     rows = read_rows(inputs)
-    prog = controller_program(gains, controller, scheme, plant, opt.mpc_settings(Ny, Nu, lam),
-                              qp_iters, qp_restart, nothing="no output written")
+    prog, tr = controller_program(gains, controller, scheme, plant,
+                                  opt.mpc_settings(Ny, Nu, lam), qp_iters, qp_restart,
+                                  nothing="no output written")
     lines = run_rows(reference(prog, target, qp_iters), prog, rows)
     write_text(output, "\n".join(lines) + "\n")
+    for note in tr.verification.notes:
+        typer.echo(f"note: {note}")
     typer.echo(f"wrote {output} ({len(lines)} steps, {target} reference of {prog.name})")
 
 

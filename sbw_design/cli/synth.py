@@ -15,10 +15,14 @@ import typer
 
 from sbw_design.cli import options as opt
 from sbw_design.design.gainfile import write_gainfile
-from sbw_design.design.synth import BIAS_WARN, DesignOptions, design, sweep
+from sbw_design.design.synth import BIAS_WARN, DesignOptions, design_verified, sweep
 from sbw_design.errors import InputError, VerificationFailed
 from sbw_design.io import jsonable
 from sbw_design.model.plant import load_plant
+
+
+#: sampling periods per sweep at most
+MAX_SWEEP = 1000
 
 
 def _print_sweep(rows: list[dict[str, Any]], header: str) -> None:
@@ -56,11 +60,17 @@ def synth(
     opt.output_file(output, "--output")
     opts = DesignOptions(solver=solver, decay=decay, theta=theta, operator=operator,
                          seed=opt.seed(seed))
+    if decay is not None:
+        opt.finite(decay, "--decay")
+    opt.finite(theta, "--theta")
     if (T is None) == (sweep_T is None):
         raise InputError("--T", "give exactly one of --T and --sweep-T")
     p = load_plant(plant)
     if sweep_T is not None:
-        rows = sweep(p, theorem, form, opt.number_list(sweep_T, "--sweep-T"), opts)
+        Ts = opt.number_list(sweep_T, "--sweep-T")
+        if len(Ts) > MAX_SWEEP:
+            raise InputError("--sweep-T", f"at most {MAX_SWEEP} periods, got {len(Ts)}")
+        rows = sweep(p, theorem, form, Ts, opts)
         if as_json:
             typer.echo(json.dumps(jsonable(rows)))
         else:
@@ -69,7 +79,7 @@ def synth(
         if not all(r["holds"] for r in rows):
             raise typer.Exit(3 if any("message" in r for r in rows) else 4)
         return
-    gf = design(p, theorem, form, T, opts)
+    gf, ver = design_verified(p, theorem, form, T, opts)
     cert = gf.certificate
     typer.echo(f"Theorem {theorem} ({form}) on {p.name} at T = {gf.T:g} s: "
                f"{'certified' if cert['holds'] else 'NOT certified'}; "
@@ -90,6 +100,9 @@ def synth(
     if not cert["holds"]:
         raise VerificationFailed("certificate does not hold: " + "; ".join(cert["reasons"])
                                  + " (no file written)")
+    if not ver.holds:
+        raise VerificationFailed("the verifier does not reproduce the certificate: "
+                                 + "; ".join(ver.reasons) + " (no file written)")
     if output is not None:
         write_gainfile(output, gf)
         typer.echo(f"wrote {output}")

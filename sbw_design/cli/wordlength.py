@@ -15,8 +15,8 @@ from rich.table import Table
 
 from codegen.atomic import Outputs
 from sbw_design.cli import options as opt
-from sbw_design.control.assemble import check_fits
-from sbw_design.design.gainfile import read_gainfile
+from sbw_design.control.assemble import trusted_gainfile
+from sbw_design.design.verify import DECAY_RTOL
 from sbw_design.errors import InputError
 from sbw_design.io import figure_bytes, jsonable
 from sbw_design.studies.wordlength import (
@@ -56,8 +56,11 @@ def _parse_bits(text: str) -> tuple[int, ...]:
 
 
 def wordlength(
-    plant: Annotated[str, typer.Option("--plant", help="Built-in name or plant .toml.")] = "sbw2",
-    T: Annotated[float, typer.Option("--T", help="Sampling period [s].")] = 0.01,
+    plant: Annotated[str | None, typer.Option(
+        "--plant", help="Built-in name or plant .toml (default sbw2; with --gains the file's "
+                        "plant, and a different --plant is refused).")] = None,
+    T: Annotated[float | None, typer.Option(
+        "--T", help="Sampling period [s] (default 0.01; with --gains the file's T).")] = None,
     bits: Annotated[str, typer.Option(
         "--bits", help="Comma-separated coefficient word lengths W (2…64).")] = "4,8,12,16",
     scheme: Annotated[str, typer.Option(
@@ -108,7 +111,12 @@ def wordlength(
     t_start = time.perf_counter()
     opt.output_file(out_md, "--out")
     opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
-    cfg = StudyConfig(plant=plant, T=T, bits=_parse_bits(bits), scheme=scheme,
+    tr = None
+    if gains is not None:
+        tr = trusted_gainfile(gains, plant=plant, T=T, nothing="nothing run")
+        T, plant = tr.gainfile.T, tr.plant.name
+    cfg = StudyConfig(plant=plant or "sbw2", T=0.01 if T is None else T,
+                      bits=_parse_bits(bits), scheme=scheme,
                       scenario=scenario, mode=mode, quantize=quantize, duration=duration,
                       law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
                       overflow=overflow, coef_scaling=coef_scaling,
@@ -117,14 +125,17 @@ def wordlength(
         raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
     t0 = time.perf_counter()
     kw: dict[str, Any] = {}
-    if gains is not None:
-        gf = read_gainfile(gains)
-        check_fits(gf, cfg.theorem, f"scheme {cfg.scheme}", cfg.T)
-        rec = dict(gf.certificate or {})
-        lyap = rec.get("lyapunov") or None
-        kw = {"gains": dict(gf.gains), "lyapunov": lyap,
-              "decay": float((rec.get("settings") or {}).get("decay", 0.0)),
-              "source": f"gain file {gains}"}
+    opt.samples(cfg.duration, cfg.T)
+    if tr is not None:
+        if tr.gainfile.theorem != cfg.theorem:
+            raise InputError("--gains", f"scheme {cfg.scheme} needs Theorem {cfg.theorem} "
+                                        f"gains, the file has Theorem {tr.gainfile.theorem}")
+        v = tr.verification
+        lyap, decay = v.lyapunov or None, (1.0 - DECAY_RTOL) * v.decay
+        if v.robust is not None:  # the robust LMIs, at the verifier's robust matrices
+            lyap, decay = v.robust["lyapunov"], v.robust["proven_decay"]
+        kw = {"plant": tr.plant, "gains": dict(tr.gainfile.gains), "lyapunov": lyap,
+              "decay": decay, "source": f"gain file {gains} (verified)"}
     ctx = prepare(cfg, **kw)
     t_prep = time.perf_counter() - t0
     study = run_study(cfg, ctx=ctx)

@@ -39,20 +39,12 @@ import numpy as np
 from codegen.program import Affine, Assign, Clamp, Input, Integrate, Program, QPSolve, State
 from mpc_qp.condensed import CondensedQP, classic_mpc, delta_mpc, q_mpc
 from mpc_qp.settings import MPCSettings
+from sbw_design.design import theorems
 from sbw_design.errors import InputError
 from sbw_design.model.delta import DeltaModel
 
 CONTROLLERS = ("delta-mpc", "q-mpc", "classic-mpc", "minimax", "pd")
 SCHEMES = ("5.3", "5.4")
-#: gain names each controller needs, and the theorem that provides them
-NEEDS = {("delta-mpc", "5.3"): ("5.1", ("L", "Gamma", "theta")),
-         ("delta-mpc", "5.4"): ("5.2", ("K", "L", "G")),
-         ("q-mpc", "5.3"): ("5.1", ("L", "Gamma", "theta")),
-         ("q-mpc", "5.4"): ("5.2", ("K", "L", "G")),
-         ("classic-mpc", "5.3"): ("5.1", ("L",)),
-         ("classic-mpc", "5.4"): ("5.2", ("L",)),
-         ("minimax", "5.3"): ("5.3", ("K", "L", "H")),
-         ("minimax", "5.4"): ("5.3", ("K", "L", "H"))}
 ANGLE_MAX = 0.8  # rad, ±45° front-wheel range (thesis §3) rounded up: fixed-point input range
 TAU_MAX = 400.0  # N·m, aligning-torque input range assumed for fixed point
 
@@ -92,9 +84,21 @@ def condensed_qp(model: DeltaModel, operator: str, settings: MPCSettings, *,
 
 
 def required_theorem(controller: str, scheme: str = "5.4") -> str | None:
-    """Theorem whose gains ``controller`` needs (None for pd)."""
+    """Theorem whose gains ``controller`` needs (None for pd), from the theorem registry."""
     check_names(controller, scheme)
-    return None if controller == "pd" else NEEDS[(controller, scheme)][0]
+    if controller == "pd":
+        return None
+    found = theorems.for_controller(controller, scheme)
+    if found is None:
+        raise InputError("--controller", f"no registered theorem provides gains for "
+                                         f"{controller} (scheme {scheme})")
+    return found[0].key
+
+
+def needs(controller: str, scheme: str) -> tuple[str, tuple[str, ...]] | None:
+    """(theorem, gain names) ``controller`` (``scheme``) reads, from the registry."""
+    found = theorems.for_controller(controller, scheme)
+    return None if found is None else (found[0].key, found[1].gains)
 
 
 def check_names(controller: str, scheme: str) -> None:

@@ -17,6 +17,8 @@ from sbw_design.io import read_input_bytes
 __all__ = ["STEP_TARGETS", "read_rows", "reference", "run_rows"]
 
 STEP_TARGETS = ("double", "float", "fixed16", "fixed32")
+#: input rows at most (one controller step each)
+MAX_ROWS = 1_000_000
 
 
 def read_rows(path: Path, flag: str = "--inputs") -> np.ndarray:
@@ -38,6 +40,8 @@ def read_rows(path: Path, flag: str = "--inputs") -> np.ndarray:
                              f"got {len(vals)} numbers")
         if not all(math.isfinite(v) for v in vals):
             raise InputError(flag, f"line {i}: non-finite number")
+        if len(rows) >= MAX_ROWS:
+            raise InputError(flag, f"more than {MAX_ROWS} rows")
         rows.append(vals + [0.0] * (3 - len(vals)))
     if not rows:
         raise InputError(flag, "no rows")
@@ -64,9 +68,15 @@ def run_rows(controller: Any, program: Program, rows: np.ndarray) -> list[str]:
     """One output line (every output entry, ``%.17g``) per input row, from the initial state."""
     names = program.input_names
     lines = []
-    for row in rows:
+    for i, row in enumerate(rows, 1):
         vals = dict(zip(("y", "r", "tau"), row, strict=True))
-        u = controller.step(**{n: vals.get(n, 0.0) for n in names})
+        with np.errstate(all="ignore"):
+            u = controller.step(**{n: vals.get(n, 0.0) for n in names})
         u = u if isinstance(u, tuple) else (u,)
-        lines.append(" ".join(f"{float(v):.17g}" for o in u for v in np.ravel(o)))
+        flat = [float(v) for o in u for v in np.ravel(o)]
+        if not all(math.isfinite(v) for v in flat):
+            raise InputError("--inputs", f"row {i} ({' '.join(f'{x:g}' for x in row)}): the "
+                                         "controller output is not finite (input far outside "
+                                         "the controller's range); nothing written")
+        lines.append(" ".join(f"{v:.17g}" for v in flat))
     return lines

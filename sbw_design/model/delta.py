@@ -12,6 +12,16 @@ cancellation as T → 0 (A_δ → A).
 δ-stability (every eigenvalue γ of A_δ inside |1 + Tγ| < 1) and its margin have one home,
 :func:`lmi.certificate.delta_radius` / :func:`lmi.certificate.delta_margin`.
 
+Sampling rule (:func:`check_sampling`, applied by every c2δ): with ε = 2⁻⁵² the float64
+resolution, a δ-model is refused when
+
+* T·‖A‖₂ < 2^:data:`RESOLUTION_BITS`·ε ≈ 1.5e-8 (T far below the plant's time scales): the
+  per-sample update T·A_δx is then resolved with fewer than 26 of the 52 mantissa bits of x,
+  the shift twin A_q = I + T A_δ is the identity to half precision and ρ(I + T A_err) prints as
+  1.0000000000 — a "certified" design that does nothing (A = 0 is refused by the same rule);
+* T·max|λ(A)| > :data:`EXP_LIMIT` = 700 (T far above them): e^{λT} of the fastest mode leaves
+  the float64 range (e⁷⁰⁹ ≈ 1.8e308), so A_δ = (e^{AT} − I)/T is not representable.
+
 Units: T in s; A_δ in 1/s; B_δ, E_δ, Bt_δ in (state unit)/(input unit)/s; C unchanged.
 """
 
@@ -31,6 +41,7 @@ __all__ = [
     "ShiftModel",
     "ConditioningRow",
     "check_T",
+    "check_sampling",
     "zoh_psi",
     "c2delta_arrays",
     "c2delta",
@@ -56,6 +67,32 @@ def check_T(T: Any, field: str = "T", what: str = "sampling period") -> float:
     return t
 
 
+#: mantissa bits the per-sample update T·A_δx must keep (of float64's 52)
+RESOLUTION_BITS = 26
+#: largest T·max|λ(A)| (e^{λT} within float64)
+EXP_LIMIT = 700.0
+
+
+def check_sampling(A: Any, T: float, field: str = "T") -> float:
+    """Refuse a T at which the δ-model of ``A`` is not numerically meaningful (module doc);
+    returns T·‖A‖₂."""
+    A = np.asarray(A, dtype=float)
+    norm = float(np.linalg.norm(A, 2)) if A.size else 0.0
+    floor = 2.0**RESOLUTION_BITS * np.finfo(float).eps
+    if not T * norm >= floor:
+        what = "A = 0: the plant has no dynamics" if norm == 0 else (
+            f"T·‖A‖ = {T * norm:.3g} < {floor:.2g}: T is far below the plant's time scale "
+            f"1/‖A‖ = {1 / norm:.3g} s, so x + T·δx keeps fewer than {RESOLUTION_BITS} of the "
+            "52 float64 mantissa bits of the dynamics (the δ-model is numerically the identity)")
+        raise InputError(field, f"T = {T:g} s refused: {what}")
+    omega = float(np.max(np.abs(np.linalg.eigvals(A))))
+    if T * omega > EXP_LIMIT:
+        raise InputError(field, f"T = {T:g} s refused: T·max|λ(A)| = {T * omega:.3g} > "
+                                f"{EXP_LIMIT:g}: T is far above the plant's time scale "
+                                f"1/max|λ| = {1 / omega:.3g} s (e^(λT) overflows float64)")
+    return T * norm
+
+
 def zoh_psi(A: np.ndarray, T: float) -> np.ndarray:
     """Ψ = (1/T) ∫₀^T e^{Aη} dη from one block matrix exponential (no cancellation)."""
     A = np.asarray(A, dtype=float)
@@ -69,6 +106,7 @@ def zoh_psi(A: np.ndarray, T: float) -> np.ndarray:
 def c2delta_arrays(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
     """(A_δ, B_δ) of ẋ = A x + B u under ZOH at period T [s] (thesis §5.2)."""
     T = check_T(T)
+    check_sampling(A, T)
     psi = zoh_psi(A, T)
     return np.asarray(A, float) @ psi, psi @ np.asarray(B, float)
 
@@ -123,7 +161,11 @@ def c2delta(plant: Any, T: float) -> DeltaModel:
     B = np.asarray(plant.B, dtype=float)
     E = np.asarray(getattr(plant, "E", B), dtype=float)
     Bt = np.asarray(getattr(plant, "Bt", np.zeros((A.shape[0], 1))), dtype=float)
-    psi = zoh_psi(A, T)
+    check_sampling(A, T)
+    with np.errstate(over="ignore", invalid="ignore"):
+        psi = zoh_psi(A, T)
+    if not np.all(np.isfinite(psi)):
+        raise InputError("T", f"T = {T:g} s: the matrix exponential e^(AT) is not finite")
     return DeltaModel(T, A @ psi, psi @ B, np.asarray(plant.C, float).copy(), psi @ E, psi @ Bt)
 
 

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from sbw_design.errors import PlantError
-from sbw_design.io import read_toml
+from sbw_design.io import check_keys, read_toml, reject_bools
 
 __all__ = [
     "Param",
@@ -38,6 +38,10 @@ __all__ = [
     "builtin",
     "load_plant",
     "plant_from_toml",
+    "plant_from_dict",
+    "plant_record",
+    "plant_from_record",
+    "first_difference",
     "sbw2",
     "sbw6",
     "SBW2_PARAMS",
@@ -56,6 +60,8 @@ class Param:
 
 
 def _matrix(value: Any, field_name: str) -> np.ndarray:
+    if not isinstance(value, np.ndarray):
+        reject_bools(value, field_name, PlantError)
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -122,6 +128,11 @@ class Plant:
         C_ = _matrix(C, f"{prefix}C")
         if C_.shape[1] != n:
             raise PlantError(f"{prefix}C", f"must have {n} columns (A is {n}x{n}), got {C_.shape}")
+        if not np.any(B_):
+            raise PlantError(f"{prefix}B", "is zero: the input has no authority over the states "
+                                           "(nothing to control)")
+        if not np.any(C_):
+            raise PlantError(f"{prefix}C", "is zero: no state is measured (nothing to observe)")
         E_ = B_.copy() if E is None else _matrix(E, f"{prefix}E")
         if E_.shape[0] != n:
             raise PlantError(f"{prefix}E", f"must have {n} rows (A is {n}x{n}), got {E_.shape}")
@@ -141,6 +152,14 @@ class Plant:
         units = tuple(state_units) if state_units else ()
         if units and len(units) != n:
             raise PlantError("state_units", f"has {len(units)} entries, expected {n}")
+        if not isinstance(name, str) or not name.strip():
+            raise PlantError("name", f"must be a non-empty string, got {name!r}")
+        if not isinstance(description, str):
+            raise PlantError("description", "must be a string")
+        if units and not all(isinstance(u, str) for u in units):
+            raise PlantError("state_units", "must be a list of strings")
+        if isinstance(friction, bool) or not isinstance(friction, int | float):
+            raise PlantError("friction", f"must be a number (N·m), got {friction!r}")
         if not math.isfinite(friction) or friction < 0:
             raise PlantError("friction", f"must be a finite number >= 0, got {friction}")
         unc = {k: _matrix(v, f"uncertainty.{k}") for k, v in (uncertainty or {}).items()}
@@ -184,6 +203,111 @@ class Plant:
         return {"name": self.name, "states": list(self.states), "inputs": list(self.inputs),
                 "outputs": list(self.outputs), "A": self.A.tolist(), "B": self.B.tolist(),
                 "C": self.C.tolist(), "E": self.E.tolist()}
+
+
+#: keys of a plant record in a gain file (schema v2, docs/formats.md): every Plant field
+RECORD_KEYS = ("name", "description", "states", "inputs", "outputs", "state_units", "friction",
+               "params", "continuous", "uncertainty")
+PARAM_KEYS = ("name", "value", "unit", "source")
+
+
+def plant_record(p: Plant) -> dict[str, Any]:
+    """Every field of ``p`` as JSON-able data (the ``plant`` object of a v2 gain file)."""
+    return {"name": p.name, "description": p.description, "states": list(p.states),
+            "inputs": list(p.inputs), "outputs": list(p.outputs),
+            "state_units": list(p.state_units), "friction": float(p.friction),
+            "params": [{"name": q.name, "value": float(q.value), "unit": q.unit,
+                        "source": q.source} for q in p.params],
+            "continuous": {k: getattr(p, k).tolist() for k in CONTINUOUS_KEYS},
+            "uncertainty": {k: np.asarray(v).tolist() for k, v in p.uncertainty.items()}}
+
+
+def _strings(value: Any, field_name: str) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+        raise PlantError(field_name, "must be a list of non-empty strings")
+    return value
+
+
+def plant_from_record(d: Any, where: str = "plant") -> Plant:
+    """Inverse of :func:`plant_record`; every key required, unknown keys refused."""
+    if not isinstance(d, Mapping):
+        raise PlantError(where, "must be an object (the whole plant)")
+    check_keys(d, RECORD_KEYS, where, PlantError)
+    for key in RECORD_KEYS:
+        if key not in d:
+            raise PlantError(f"{where}.{key}", "missing")
+    cont, unc, params = d["continuous"], d["uncertainty"], d["params"]
+    if not isinstance(cont, Mapping):
+        raise PlantError(f"{where}.continuous", "must be an object with A, B, C, E, Bt")
+    check_keys(cont, CONTINUOUS_KEYS, f"{where}.continuous", PlantError)
+    for key in CONTINUOUS_KEYS:
+        if key not in cont:
+            raise PlantError(f"{where}.continuous.{key}", "missing")
+    if not isinstance(unc, Mapping):
+        raise PlantError(f"{where}.uncertainty", "must be an object ({} or E1, M1, …, M3)")
+    check_keys(unc, UNCERTAINTY_KEYS, f"{where}.uncertainty", PlantError)
+    if not isinstance(params, list):
+        raise PlantError(f"{where}.params", "must be a list of {name, value, unit, source}")
+    plist = []
+    for i, q in enumerate(params):
+        w = f"{where}.params[{i}]"
+        if not isinstance(q, Mapping):
+            raise PlantError(w, "must be an object")
+        check_keys(q, PARAM_KEYS, w, PlantError)
+        for key in PARAM_KEYS:
+            if key not in q:
+                raise PlantError(f"{w}.{key}", "missing")
+        for key in ("name", "unit", "source"):
+            if not isinstance(q[key], str):
+                raise PlantError(f"{w}.{key}", "must be a string")
+        v = q["value"]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise PlantError(f"{w}.value", f"must be a finite number, got {v!r}")
+        plist.append(Param(q["name"], float(v), q["unit"], q["source"]))
+    if not isinstance(d["name"], str):
+        raise PlantError(f"{where}.name", "must be a non-empty string")
+    return Plant.create(
+        d["name"], cont["A"], cont["B"], cont["C"], cont["E"], cont["Bt"],
+        states=_strings(d["states"], f"{where}.states"),
+        inputs=_strings(d["inputs"], f"{where}.inputs"),
+        outputs=_strings(d["outputs"], f"{where}.outputs"),
+        state_units=(_strings(d["state_units"], f"{where}.state_units")
+                     if d["state_units"] else None),
+        description=d["description"], params=plist, friction=d["friction"],
+        uncertainty=unc or None, prefix=f"{where}.continuous.")
+
+
+def first_difference(a: Plant, b: Plant, rtol: float = 1e-12) -> str | None:
+    """The first field in which plants ``a`` and ``b`` differ (a matrix entry is named with its
+    indices, numbers compared to ``rtol``), or None when they are the same plant."""
+    order = ("continuous", "uncertainty", "friction")
+    ra, rb = ({k: r[k] for k in (*order, *[k for k in r if k not in order])}
+              for r in (plant_record(a), plant_record(b)))
+
+    def walk(x: Any, y: Any, path: str) -> str | None:
+        if isinstance(x, dict) and isinstance(y, dict):
+            for k in list(x) + [k for k in y if k not in x]:
+                if k not in x or k not in y:
+                    return f"{path}.{k} (present in only one)"
+                r = walk(x[k], y[k], f"{path}.{k}")
+                if r:
+                    return r
+            return None
+        if isinstance(x, list) and isinstance(y, list):
+            if len(x) != len(y):
+                return f"{path} (length {len(x)} vs {len(y)})"
+            for i, (u, v) in enumerate(zip(x, y, strict=True)):
+                r = walk(u, v, f"{path}[{i}]")
+                if r:
+                    return r
+            return None
+        if isinstance(x, float | int) and isinstance(y, float | int):
+            if abs(x - y) <= rtol * max(abs(x), abs(y)):
+                return None
+            return f"{path} = {x!r} vs {y!r}"
+        return None if x == y else f"{path} = {x!r} vs {y!r}"
+
+    return walk(ra, rb, "plant")
 
 
 # --------------------------------------------------------------------------------------------
@@ -316,8 +440,17 @@ def plant_from_toml(path: str | Path) -> Plant:
     return plant_from_dict(data)
 
 
+#: keys of a plant TOML file (docs/formats.md) and of its tables
+PLANT_KEYS = ("name", "description", "states", "inputs", "outputs", "state_units", "friction",
+              "continuous", "uncertainty")
+CONTINUOUS_KEYS = ("A", "B", "C", "E", "Bt")
+UNCERTAINTY_KEYS = ("E1", "M1", "E2", "M2", "E3", "M3")
+
+
 def plant_from_dict(data: Mapping[str, Any]) -> Plant:
-    """Build a plant from the parsed TOML mapping."""
+    """Build a plant from the parsed TOML mapping; unknown keys at any level are refused with
+    the nearest valid spelling."""
+    check_keys(data, PLANT_KEYS, error=PlantError)
     for key in ("name", "continuous"):
         if key not in data:
             raise PlantError(key, "missing (required key of a plant file)")
@@ -327,26 +460,33 @@ def plant_from_dict(data: Mapping[str, Any]) -> Plant:
     for key in ("A", "B", "C"):
         if key not in cont:
             raise PlantError(f"continuous.{key}", "missing (required matrix)")
-    unknown = set(cont) - {"A", "B", "C", "E", "Bt"}
-    if unknown:
-        raise PlantError("continuous", f"unknown keys {sorted(unknown)}; allowed A, B, C, E, Bt")
+    check_keys(cont, CONTINUOUS_KEYS, "continuous", PlantError)
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise PlantError("name", "must be a non-empty string")
     friction = data.get("friction", 0.0)
-    if not isinstance(friction, int | float):
+    if isinstance(friction, bool) or not isinstance(friction, int | float):
         raise PlantError("friction", "must be a number (Coulomb friction, N·m)")
     unc = data.get("uncertainty")
     if unc is not None and not isinstance(unc, Mapping):
         raise PlantError("uncertainty", "must be a table of matrices E1, M1, E2, M2, E3, M3")
+    if unc is not None:
+        check_keys(unc, UNCERTAINTY_KEYS, "uncertainty", PlantError)
+        for key in UNCERTAINTY_KEYS:
+            if key not in unc:
+                raise PlantError(f"uncertainty.{key}", "missing (all six matrices are required "
+                                                       "when the table is present)")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise PlantError("description", "must be a string")
     for key in ("states", "inputs", "outputs", "state_units"):
         if key in data and not isinstance(data[key], list):
             raise PlantError(key, "must be a list of strings")
     return Plant.create(
         name, cont["A"], cont["B"], cont["C"], cont.get("E"), cont.get("Bt"),
         states=data.get("states"), inputs=data.get("inputs"), outputs=data.get("outputs"),
-        state_units=data.get("state_units"), description=str(data.get("description", "")),
-        friction=float(friction), uncertainty=unc, prefix="continuous.",
+        state_units=data.get("state_units"), description=desc,
+        friction=friction, uncertainty=unc, prefix="continuous.",
     )
 
 

@@ -15,11 +15,11 @@ import numpy as np
 
 from sbw_design.report.doc import Check, Figure, Para, Section, Table
 
-TITLES = {"5.1": "Theorem 5.1: δ-domain fault-estimation observer (§5.3)",
-          "5.2": "Theorem 5.2: observer + FTC law (5-41) (§5.4)",
-          "5.3": "Theorem 5.3: non-fragile observer + FTC under gain perturbations (§5.5)"}
-ERROR_EQ = {"5.1": "(5-3)", "5.2": "(5-40), (5-41)", "5.3": "(5-87)–(5-95)"}
-PRINTED_EXPECTED_INFEASIBLE = {"5.1": True, "5.2": True, "5.3": True}
+from sbw_design.design import theorems as _registry
+
+TITLES = {s.key: s.title for s in _registry.specs()}
+ERROR_EQ = {s.key: s.equations["error"] for s in _registry.specs()}
+PRINTED_EXPECTED_INFEASIBLE = {s.key: s.printed_expected_infeasible for s in _registry.specs()}
 # 5.1 as printed: 1 + T·ε₃ = 0 at the thesis's ε₃ = −100, T = 0.01 s (spec ch5-thm51 §3);
 # 5.2: Ω(3,3) ⪰ 0 (ch5-thm52); 5.3: Σ(1,1) slot 3 = 0 (ch5-thm53).
 
@@ -30,13 +30,8 @@ def _g(x: float) -> str:
 
 def error_matrix(theorem: str, model: Any, gains: dict[str, np.ndarray]) -> np.ndarray:
     """A_err of the theorem's error dynamics (lmi.certificate's sign contract)."""
-    from lmi import certificate
-
-    if theorem == "5.1":
-        return certificate.error_matrix_51(model.A, model.C, model.E, gains["L"], gains["Gamma"],
-                                           float(np.asarray(gains["theta"]).ravel()[0]))
-    f = gains["G"] if theorem == "5.2" else gains["H"]
-    return certificate.error_matrix_52(model.A, model.B, model.C, gains["K"], gains["L"], f)
+    spec = _registry.get(theorem)
+    return spec.error_matrix(model, spec.canonical(gains))
 
 
 def fault_estimator_ss(theorem: str, model: Any, gains: dict[str, np.ndarray]) -> Any:

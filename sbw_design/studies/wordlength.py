@@ -94,7 +94,9 @@ THESIS_TABLE = {"5.3": "5-1", "5.4": "5-2", "5.5": "5-4"}
 #: δ-margin 1 − ρ below which a loop counts as not δ-stable (a mode on the unit circle to
 #: rounding, e.g. an observer frozen by T quantised to 0, is not asymptotically stable)
 STABLE_MARGIN = 1e-9
-_THEOREM = {"5.3": "5.1", "5.4": "5.2", "5.5": "5.3"}
+#: the controller (and scheme) each study scheme builds (build_pair); its theorem comes from
+#: the theorem registry
+_CONTROLLER = {"5.3": ("delta-mpc", "5.3"), "5.4": ("delta-mpc", "5.4"), "5.5": ("minimax", "5.4")}
 _GROUPS = {"all": None, "observer": frozenset({"observer"}), "mpc": frozenset({"mpc"})}
 
 
@@ -194,7 +196,9 @@ class StudyConfig:
 
     @property
     def theorem(self) -> str:
-        return _THEOREM[self.scheme]
+        from sbw_design.control.controllers import required_theorem
+
+        return str(required_theorem(*_CONTROLLER[self.scheme]))
 
     def to_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
@@ -669,20 +673,12 @@ def quantised_gains(program: Program, plan: FixedPlan | None = None) -> dict[str
 def _certificate(theorem: str, model: DeltaModel, g: Mapping[str, np.ndarray],
                  lyap: dict[str, Any] | None, decay: float, uncertainty: Any, seed: int,
                  n_samples: int) -> Any:
-    from lmi import certificate as cert
+    from sbw_design.design import theorems
 
-    Ad, Bd, Cd, Ed, T = model.A, model.B, model.C, model.E, model.T
-    if theorem == "5.1":
-        th = float(np.asarray(g["theta"]).ravel()[0])
-        return cert.check_theorem51(Ad, Cd, Ed, T, g["L"], g["Gamma"], th,
-                                    lyapunov=lyap if lyap and "P_o" in lyap else None,
-                                    decay=decay)
-    if theorem == "5.2":
-        return cert.check_theorem52(Ad, Bd, Cd, T, g["K"], g["L"], g["G"], lyapunov=lyap,
-                                    decay=decay)
-    return cert.check_theorem53(Ad, Bd, Cd, T, g["K"], g["L"], g["G"], uncertainty=uncertainty,
-                                lyapunov=lyap, decay=decay, rng=np.random.default_rng(seed),
-                                n_samples=n_samples)
+    spec = theorems.get(theorem)
+    return spec.check(model, spec.canonical(g), lyapunov=lyap, decay=decay,
+                      uncertainty=uncertainty if spec.robust else None,
+                      rng=np.random.default_rng(seed), n_samples=n_samples)
 
 
 def fragility(program: Program, model: DeltaModel, theorem: str, plan: FixedPlan | None = None,
