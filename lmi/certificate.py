@@ -123,8 +123,8 @@ def robust_lyapunov_matrix(A: np.ndarray, D: np.ndarray, E: np.ndarray, T: float
     return None
 
 
-def best_multiplier(lmi_of_eps, lo: float = 1e-12, hi: float = 1e12, grid: int = 97,
-                    refine: int = 60) -> tuple[float, float]:
+def best_multiplier(lmi_of_eps, lo: float = 1e-12, hi: float = 1e12, grid: int = 49,
+                    refine: int = 40) -> tuple[float, float]:
     """(ε, max eig) minimising the Jacobi-scaled max eigenvalue of the Lemma-5.4 LMI
     ``lmi_of_eps(ε)`` over ε > 0: a log grid on [lo, hi], then golden-section refinement of
     log ε around the best grid point. Deterministic; the multiplier of the S-procedure is a

@@ -12,8 +12,8 @@ from rich.table import Table
 
 from codegen.atomic import Outputs
 from sbw_design.cli import options as opt
-from sbw_design.control.assemble import trusted_gainfile
-from sbw_design.control.controllers import check_names
+from sbw_design.control.assemble import check_fits, default_controller, trusted_gainfile
+from sbw_design.control.controllers import check_names, required_theorem
 from sbw_design.io import figure_bytes, jsonable
 from sbw_design.model.delta import check_T
 from sbw_design.model.plant import load_plant
@@ -25,11 +25,15 @@ def simulate(
     plant: Annotated[str | None, typer.Option(
         "--plant", help="Built-in plant (sbw2, sbw6) or a plant .toml file (default sbw2; with "
                         "--gains the file's plant, and a different --plant is refused).")] = None,
-    controller: opt.Controller = "delta-mpc",
+    controller: Annotated[str | None, typer.Option(
+        "--controller", help="delta-mpc, q-mpc, classic-mpc, minimax or pd (default delta-mpc; "
+                             "with --gains the first controller of the file's theorem).")] = None,
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the section (none, f1, …) or a fault .toml.")] = "f1",
     section: Annotated[str, typer.Option("--section", help="Thesis section: 5.3|5.4|5.5.")] = "5.4",
-    scheme: opt.Scheme = "5.4",
+    scheme: Annotated[str | None, typer.Option(
+        "--scheme", help="5.3 or 5.4 (default 5.4; with --gains the controller's scheme for "
+                         "the file's theorem).")] = None,
     T: Annotated[float | None, typer.Option(
         "--T", help="Sampling period [s] (default 0.01; with --gains the file's T).")] = None,
     duration: Annotated[float, typer.Option("--duration", help="Run length [s].")] = 10.0,
@@ -46,7 +50,8 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Run a controller on the SbW plant through a thesis fault scenario."""
-    check_names(controller, scheme)
+    if controller is not None:
+        check_names(controller, scheme or "5.4")
     opt.output_file(out_csv, "--out")
     opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
     Tv = check_T(T, "--T") if T is not None else None
@@ -57,10 +62,16 @@ def simulate(
         tr = trusted_gainfile(gains, plant=plant, controller=controller, scheme=scheme, T=Tv,
                               nothing="nothing run")
         p, g, Tv = tr.plant, dict(tr.gainfile.gains), tr.gainfile.T
+        if controller is None:
+            controller, dflt = default_controller(tr.gainfile.theorem)
+            scheme = scheme or dflt
+        check_fits(tr.gainfile, required_theorem(controller, scheme or "5.4"),
+                   f"{controller} (scheme {scheme or '5.4'})")
         for note in tr.verification.notes:
             typer.echo(f"note: {note}", err=True)
     else:
         p, Tv = load_plant(plant or "sbw2"), Tv or 0.01
+    controller, scheme = controller or "delta-mpc", scheme or "5.4"
     opt.samples(duration, Tv)
     run = run_controller(p, controller, scenario, T=Tv, duration=duration, section=section,
                          scheme=scheme, gains=g, settings=settings)

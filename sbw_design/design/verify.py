@@ -46,6 +46,10 @@ __all__ = ["DECAY_RTOL", "CLAIM_RTOL", "Verification", "verify_gainfile", "plant
 DECAY_RTOL = 1e-6
 #: stored claims (ρ, α*, f̂/f, sampled ρ) must equal the recomputed ones to this relative size
 CLAIM_RTOL = 1e-7
+#: design.solver values (v1 conversions may not know theirs)
+SOLVERS = ("clarabel", "scs", "unknown")
+#: how design.decay was chosen
+DECAY_RULES = ("given", "default min(30, 0.5/T)", "from the v1 certificate")
 #: stored δ-model entries must equal c2δ(plant, T) to rtol 1e-9 (scaled by the matrix norm)
 DELTA_RTOL = 1e-9
 
@@ -103,6 +107,15 @@ def check_settings(spec: theorems.TheoremSpec, gf: GainFile) -> float:
         raise GainFileError("design.decay", f"must be a finite number >= 0 [1/s], got {decay!r}")
     if not decay * T < 1:
         raise GainFileError("design.decay", f"decay·T = {decay * T:g} must be < 1")
+    if d.get("solver") not in SOLVERS:
+        raise GainFileError("design.solver", f"must be one of {', '.join(SOLVERS)}, got "
+                                             f"{d.get('solver')!r}")
+    margin = d.get("margin")
+    if margin is not None and not (isinstance(margin, float | int) and 0 < margin < 1):
+        raise GainFileError("design.margin", f"must be null or in (0, 1), got {margin!r}")
+    if d.get("decay_rule") not in DECAY_RULES:
+        raise GainFileError("design.decay_rule", f"must be one of {', '.join(DECAY_RULES)}, "
+                                                 f"got {d.get('decay_rule')!r}")
     if d.get("operator") not in spec.operators:
         raise GainFileError("design.operator", f"must be one of {', '.join(spec.operators)} "
                                                f"for Theorem {spec.key}, got {d.get('operator')!r}")
@@ -191,9 +204,12 @@ def _close(a: float, b: float, rtol: float = CLAIM_RTOL) -> bool:
 
 
 def _claim_reasons(gf: GainFile, rho: float, achieved: float, derived: Mapping[str, float],
-                   robust: Mapping[str, Any] | None) -> list[str]:
+                   robust: Mapping[str, Any] | None, *, robust_pending: bool = False,
+                   only_robust: bool = False) -> list[str]:
     out, c = [], gf.claims
-    for key, val in (("spectral_radius", rho), ("decay_achieved", achieved), *derived.items()):
+    scalars = () if only_robust else (("spectral_radius", rho), ("decay_achieved", achieved),
+                                      *derived.items())
+    for key, val in scalars:
         if key in c and not _close(float(c[key]), float(val)):
             out.append(f"claims.{key}: the file claims {c[key]!r}, recomputed {val!r}")
         elif key not in c and gf.read_as == SCHEMA:
@@ -205,8 +221,12 @@ def _claim_reasons(gf: GainFile, rho: float, achieved: float, derived: Mapping[s
         elif not _close(float(claimed), robust["worst_sampled_radius"]):
             out.append(f"claims.robust.worst_sampled_radius: the file claims {claimed!r}, "
                        f"recomputed {robust['worst_sampled_radius']!r}")
-    elif robust is None and "robust" in c:
+    elif robust is None and not robust_pending and not only_robust and "robust" in c:
         out.append(f"claims.robust: Theorem {gf.theorem} makes no robustness claim")
+    for key in c:
+        if not only_robust and key not in ("spectral_radius", "decay_achieved", "robust",
+                                           *derived):
+            out.append(f"claims.{key}: Theorem {gf.theorem} makes no such claim")
     return out
 
 
@@ -283,7 +303,14 @@ def verify_gainfile(gf: GainFile, *, model: DeltaModel | None = None,
     if spec.fault_through_B and not np.allclose(model.E, model.B):
         reasons.append(f"plant.continuous.E: Theorem {spec.key} models the fault through B "
                        "(E must equal B)")
-    A_err = spec.error_matrix(model, g)
+    with np.errstate(all="ignore"):
+        A_err = spec.error_matrix(model, g)
+    if not np.all(np.isfinite(A_err)):
+        reasons.append("gains: the error dynamics overflow (a gain is far too large to be "
+                       "represented in the closed loop)")
+        return Verification(False, spec.key, gf.form, T, model, math.inf, decay, -math.inf,
+                            {}, {}, None, {}, tuple(reasons), {"claims": dict(gf.claims)},
+                            gf.notes)
     rho, achieved = cert.delta_radius(A_err, T), cert.achieved_decay(A_err, T)
     margins = {"stability": cert.delta_margin(A_err, T)}
     if not margins["stability"] > 0:
@@ -296,9 +323,12 @@ def verify_gainfile(gf: GainFile, *, model: DeltaModel | None = None,
     reasons += why
     if c is not None:
         margins.update({k: v for k, v in c.margins.items() if k != "stability"})
-    derived = spec.derived(model, g)
-    robust = _robust(spec, gf, model, g, margins, reasons) if spec.robust and \
-        margins["stability"] > 0 else None
+    with np.errstate(all="ignore"):
+        try:
+            derived = spec.derived(model, g)
+        except np.linalg.LinAlgError as exc:
+            derived = {}
+            reasons.append(f"derived quantities cannot be computed ({exc})")
     if gf.form == "printed":
         why_printed = spec.printed_obstruction(T, gf.certificate.get("settings") or {})
         if why_printed:
@@ -306,7 +336,12 @@ def verify_gainfile(gf: GainFile, *, model: DeltaModel | None = None,
                            f"{spec.key} as printed is {why_printed}")
     if check_claims:
         reasons += _delta_reasons(gf, model)
-        reasons += _claim_reasons(gf, rho, achieved, derived, robust)
+        reasons += _claim_reasons(gf, rho, achieved, derived, None, robust_pending=spec.robust)
+    robust = None
+    if spec.robust and not reasons:  # the expensive part only for a file still standing
+        robust = _robust(spec, gf, model, g, margins, reasons)
+        if check_claims:
+            reasons += _claim_reasons(gf, rho, achieved, {}, robust, only_robust=True)
     return Verification(not reasons, spec.key, gf.form, T, model, rho, decay, achieved,
                         margins, derived, robust, lyap, tuple(reasons),
                         _stored_report(spec, gf, model, g), gf.notes)

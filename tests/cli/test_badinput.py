@@ -120,8 +120,12 @@ def test_simulate_plot_bad_suffix(work):
 # 5. messages ----------------------------------------------------------------------------------
 
 def _edited(work: Path, name: str, edit) -> Path:
+    """``edit`` applied and the digest recomputed, so the structural check is what refuses."""
+    from sbw_design.design.gainfile import digest_of
+
     data = json.loads((work / "g52.json").read_text())
     edit(data)
+    data["digest"] = digest_of(data)
     p = work / name
     p.write_text(json.dumps(data))
     return p
