@@ -254,7 +254,10 @@ def _claims(raw: Any) -> dict[str, Any]:
 
 
 def _header(data: Mapping[str, Any]) -> tuple[theorems.TheoremSpec, str, float]:
-    spec = theorems.get(data["theorem"])
+    try:
+        spec = theorems.get(data["theorem"])
+    except InputError as exc:
+        raise GainFileError(exc.field, exc.problem) from None
     if data["form"] not in spec.forms:
         raise GainFileError("form", f"must be one of {', '.join(spec.forms)}, "
                                     f"got {data['form']!r}")

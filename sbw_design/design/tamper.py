@@ -11,7 +11,9 @@ by the structural checks or by verification from first principles).
 *Meaning-preserving* mutations, accepted and listed: text-level edits that parse to the same
 JSON value (key order, whitespace, number spelling ``0.01`` → ``1e-2``), and, with a
 recomputed digest, edits of the informational records ``certificate`` (the solver's report)
-and ``provenance`` that the structural checks let through: the verifier never reads them to
+and ``provenance`` that the structural checks let through (mutated at their top two levels),
+and of ``design.margin`` (a record of the solver's strictness margin) and, for theorems without
+a robustness claim, ``design.seed``/``design.n_samples``: the verifier never reads them to
 decide, which the study checks by comparing the verification (holds, ρ, α*, margins) with the
 unmutated file's; and renaming a built-in plant to a name that is not built in (recomputed
 digest): the plant keeps its dynamics and is no longer claimed to be the built-in. Edits that
@@ -39,6 +41,9 @@ __all__ = ["Mutation", "mutations", "text_mutations", "Gate", "gates", "run", "s
 
 #: paths (dotted, JSON) whose edits with a recomputed digest leave the meaning unchanged
 NEUTRAL_PREFIXES = ("certificate", "provenance")
+#: design settings that record how the solve was run and that the verifier does not use
+#: (solver strictness margin; the sampling settings of a theorem without a robustness claim)
+RECORD_SETTINGS = ("design.margin", "design.seed", "design.n_samples")
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,8 @@ def mutations(data: dict[str, Any], *, rng: np.random.Generator | None = None,
 
     base = list(_leaves(data))
     for i, (path, _c, _k, v) in enumerate(base):
+        if path.startswith(("certificate.", "provenance.")) and path.count(".") > 1:
+            continue  # inside the informational records: their top level stands for them
         vals = _values(v)
         if max_per_path is not None and rng is not None and len(vals) > max_per_path:
             vals = [vals[j] for j in sorted(rng.choice(len(vals), max_per_path, replace=False))]
@@ -184,12 +191,16 @@ def gates(theorem: str) -> tuple[Gate, ...]:
 
 
 def _fingerprint(v: Any) -> tuple[Any, ...]:
+    rob = None if v.robust is None else (v.robust["worst_sampled_radius"],
+                                         v.robust["n_samples"], v.robust["seed"])
     return (v.holds, round(v.spectral_radius, 12), round(v.decay_achieved, 9),
-            tuple(sorted((k, round(x, 9)) for k, x in v.margins.items())))
+            tuple(sorted((k, round(x, 9)) for k, x in v.margins.items())), rob)
 
 
 def _neutral(mut: Mutation) -> bool:
-    if mut.kind == "relabel:myplant":  # a label: same dynamics, no longer the built-in name
+    if mut.path == "plant.name" and mut.kind in ("relabel:myplant", "value:alter"):
+        return True  # a label: same dynamics, no longer claimed to be the built-in
+    if mut.path in RECORD_SETTINGS:
         return True
     return any(mut.path == p or mut.path.startswith(p + ".") for p in NEUTRAL_PREFIXES)
 

@@ -132,7 +132,8 @@ def test_tampered_gain_file_refused_and_dir_untouched(work):
         r = run_cli("codegen", "--gains", str(bad), "--target", target, "-o", str(out),
                     "--force")
         assert r.returncode == 4, r.stdout + r.stderr
-        assert "does not hold" in r.stderr and "Traceback" not in r.stderr
+        assert "edited after synthesis: field gains" in r.stderr
+        assert "Traceback" not in r.stderr
     r = run_cli("step", "--gains", str(bad), "--target", "double",
                 "--inputs", str(work / "rows.txt"), "-o", str(work / "never.txt"))
     assert r.returncode == 4

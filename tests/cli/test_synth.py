@@ -8,6 +8,17 @@ import numpy as np
 from lmi.thesis_gains import thesis_gains
 from sbw_design.cli.app import main
 from sbw_design.design.gainfile import GainFile, write_gainfile
+
+
+def _thesis_file(plant, theorem: str, T: float, gains) -> GainFile:
+    """A v2 file holding the thesis's reported gains (no claims: nothing certified them)."""
+    dm = c2delta(plant, T)
+    return GainFile(theorem=theorem, form="printed", T=T, plant=plant, gains=gains,
+                    delta={k: getattr(dm, k) for k in ("A", "B", "C", "E", "Bt")},
+                    design={"decay": 0.0, "decay_rule": "given",
+                            "theta": float(np.ravel(gains["theta"])[0]) if "theta" in gains
+                            else None, "operator": "delta", "solver": "unknown",
+                            "margin": None, "seed": 0, "n_samples": 200})
 from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
 
@@ -23,6 +34,11 @@ def test_synth_verify_roundtrip_and_tamper(tmp_path, capsys):
     assert main(["verify", str(out)]) == 0
     data["gains"]["K"] = (np.array(data["gains"]["K"]) * -20).tolist()  # tamper
     bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    assert main(["verify", str(bad)]) == 4
+    from sbw_design.design.gainfile import digest_of
+
+    data["digest"] = digest_of(data)  # tamper and forge the digest: verification refuses
     bad.write_text(json.dumps(data))
     assert main(["verify", str(bad)]) == 4
 
@@ -53,10 +69,7 @@ def test_bad_input_exit2(tmp_path):
 def test_verify_rejects_thesis_53_gains(tmp_path, capsys):
     p = builtin("sbw2")
     dm = c2delta(p, 0.01)
-    gf = GainFile(theorem="5.3", form="printed", T=0.01, plant_name="sbw2",
-                  continuous={"A": p.A, "B": p.B, "C": p.C, "E": p.E},
-                  delta={"A": dm.A, "B": dm.B, "C": dm.C, "E": dm.E},
-                  gains=thesis_gains("5.3", 0.01), certificate={}, provenance={})
+    gf = _thesis_file(p, "5.3", 0.01, thesis_gains("5.3", 0.01))
     f = tmp_path / "thesis53.json"
     write_gainfile(f, gf)
     assert main(["verify", str(f)]) == 4
@@ -91,7 +104,11 @@ def test_sbw6_53_synth_verify_and_tampered_plant(tmp_path):
     assert data["certificate"]["status"] == ["optimal"] * 4
     assert main(["verify", str(out)]) == 0
     # a file whose continuous plant no longer matches its stored δ model is rejected
+    from sbw_design.design.gainfile import digest_of
+
+    data["plant"]["name"] = "not-sbw6"
     data["plant"]["continuous"]["A"][0][0] *= 1.01
+    data["digest"] = digest_of(data)
     bad = tmp_path / "bad6.json"
     bad.write_text(json.dumps(data))
     assert main(["verify", str(bad)]) == 4
@@ -124,7 +141,7 @@ def test_53_takes_uncertainty_from_plant_toml(tmp_path):
     assert main(["synth", "--theorem", "5.3", "--plant", str(toml), "--T", "0.01", "-o",
                  str(out)]) == 0
     data = json.loads(out.read_text())
-    assert data["certificate"]["settings"]["uncertainty"] == unc
+    assert data["plant"]["uncertainty"] == unc
     assert main(["verify", str(out)]) == 0
     # independent sampled check with this uncertainty: ΔK = E1 F M1 etc., |F| ≤ 1 (scalars)
     p = builtin("sbw2")
@@ -153,10 +170,7 @@ def test_verify_thesis_51_52_gains_on_our_sbw6(tmp_path, capsys):
     p = builtin("sbw6")
     for theorem, T in (("5.1", 0.01), ("5.2", 0.1), ("5.2", 0.01), ("5.2", 0.001)):
         dm = c2delta(p, T)
-        gf = GainFile(theorem=theorem, form="printed", T=T, plant_name="sbw6",
-                      continuous={"A": p.A, "B": p.B, "C": p.C, "E": p.E},
-                      delta={"A": dm.A, "B": dm.B, "C": dm.C, "E": dm.E},
-                      gains=thesis_gains(theorem, T), certificate={}, provenance={})
+        gf = _thesis_file(p, theorem, T, thesis_gains(theorem, T))
         f = tmp_path / f"thesis{theorem}_{T:g}.json"
         write_gainfile(f, gf)
         assert main(["verify", str(f)]) == 4

@@ -21,7 +21,8 @@ from tests.conftest import run_cli
 def test_default_decay_is_recorded_and_certified(T: float) -> None:
     p = builtin("sbw2")
     gf = design(p, "5.2", "repaired", T)
-    a = gf.provenance["options"]["decay"]
+    a = gf.design["decay"]
+    assert gf.design["decay_rule"] == "default min(30, 0.5/T)"
     assert a == pytest.approx(min(30.0, 0.5 / T))
     m = c2delta(p, T)
     K, L, G = (gf.gains[k] for k in ("K", "L", "G"))
@@ -76,6 +77,9 @@ def test_verify_rejects_a_certificate_filed_under_the_printed_form(tmp_path) -> 
     assert run_cli("synth", "--theorem", "5.2", "--T", "0.01", "-o", str(good)).returncode == 0
     d = json.loads(good.read_text())
     d["form"] = "printed"
+    from sbw_design.design.gainfile import digest_of
+
+    d["digest"] = digest_of(d)  # the forged file also forges its digest
     bad = tmp_path / "kp.json"
     bad.write_text(json.dumps(d))
     r = run_cli("verify", str(bad))
