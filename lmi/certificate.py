@@ -330,6 +330,14 @@ def _finish(theorem, A_err, T, lmis, lyaps, robust=None, extra_reasons=()) -> Ce
     return Certificate(theorem, not reasons, rho, margins, worst, robust, tuple(reasons))
 
 
+def generic_certificate(theorem: str, A_err: np.ndarray, T: float,
+                        lmis: dict[str, np.ndarray], lyaps: dict[str, np.ndarray],
+                        robust: dict[str, Any] | None = None) -> Certificate:
+    """Certificate of any error matrix with its assembled LMIs and Lyapunov matrices (the
+    check behind the Theorem 5.1–5.3 functions; a new theorem's spec builds on it)."""
+    return _finish(theorem, A_err, T, lmis, lyaps, robust)
+
+
 def check_theorem51(Ad, Cd, Ed, T, L, Gamma, theta, *, lyapunov=None, decay=0.0
                     ) -> Certificate:
     """Certificate of a Theorem 5.1 design (observer (5-3), gains L, Γ, θ).

@@ -21,6 +21,9 @@ __all__ = ["MPCSettings", "MAX_HORIZON"]
 #: Largest prediction horizon accepted: the condensed prediction holds (Ny+1)×Ny dense matrices,
 #: so Ny = 2000 is about 32 MB per matrix; any horizon a sampled steering loop uses is far below.
 MAX_HORIZON = 2000
+#: largest weight λ and limit accepted: the condensed Hessian holds λ·DᵀD next to O(1) output
+#: terms, and λ near 1e308 overflows it (any meaningful weight or voltage is far below)
+MAX_MAGNITUDE = 1e12
 
 
 def _integer(value: Any, name: str, lo: int, hi: int) -> int:
@@ -38,6 +41,8 @@ def _real(value: Any, name: str, *, positive: bool) -> float:
     v = float(value)
     if (v <= 0) if positive else (v < 0):
         raise SettingsError(name, f"must be {'> 0' if positive else '>= 0'}, got {v:g}")
+    if v > MAX_MAGNITUDE:
+        raise SettingsError(name, f"must be <= {MAX_MAGNITUDE:g}, got {v:g}")
     return v
 
 
