@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-
 import scipy.linalg
 
 from lmi.core import max_eig, min_eig, scaled_max_eig

@@ -20,7 +20,6 @@ from sbw_design.errors import InputError, VerificationFailed
 from sbw_design.io import jsonable
 from sbw_design.model.plant import load_plant
 
-
 #: sampling periods per sweep at most
 MAX_SWEEP = 1000
 

@@ -20,7 +20,7 @@ from sbw_design.design import theorems
 from sbw_design.design.gainfile import GainFile, load_gainfile
 from sbw_design.design.verify import Verification, verify_gainfile
 from sbw_design.errors import InputError, VerificationFailed
-from sbw_design.model.plant import load_plant, first_difference
+from sbw_design.model.plant import first_difference, load_plant
 
 __all__ = ["Trusted", "check_fits", "default_controller", "trusted_gainfile",
            "controller_program", "qp_options"]

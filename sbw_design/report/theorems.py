@@ -13,9 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from sbw_design.report.doc import Check, Figure, Para, Section, Table
-
 from sbw_design.design import theorems as _registry
+from sbw_design.report.doc import Check, Figure, Para, Section, Table
 
 TITLES = {s.key: s.title for s in _registry.specs()}
 ERROR_EQ = {s.key: s.equations["error"] for s in _registry.specs()}

@@ -74,7 +74,7 @@ def test_fuzz_no_traceback(work, capsys, tmp_path_factory):
     cases = _cases(work, str(work / "g.json"))
     counts = {"cases": 0, "refused": 0, "ok": 0, "internal_error": 0}
     bad = []
-    for name, argv in cases:
+    for _name, argv in cases:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             rc = main(argv)

@@ -8,6 +8,8 @@ import numpy as np
 from lmi.thesis_gains import thesis_gains
 from sbw_design.cli.app import main
 from sbw_design.design.gainfile import GainFile, write_gainfile
+from sbw_design.model.delta import c2delta
+from sbw_design.model.plant import builtin
 
 
 def _thesis_file(plant, theorem: str, T: float, gains) -> GainFile:
@@ -19,8 +21,7 @@ def _thesis_file(plant, theorem: str, T: float, gains) -> GainFile:
                             "theta": float(np.ravel(gains["theta"])[0]) if "theta" in gains
                             else None, "operator": "delta", "solver": "unknown",
                             "margin": None, "seed": 0, "n_samples": 200})
-from sbw_design.model.delta import c2delta
-from sbw_design.model.plant import builtin
+
 
 warnings.simplefilter("ignore")
 
@@ -68,7 +69,7 @@ def test_bad_input_exit2(tmp_path):
 
 def test_verify_rejects_thesis_53_gains(tmp_path, capsys):
     p = builtin("sbw2")
-    dm = c2delta(p, 0.01)
+    c2delta(p, 0.01)
     gf = _thesis_file(p, "5.3", 0.01, thesis_gains("5.3", 0.01))
     f = tmp_path / "thesis53.json"
     write_gainfile(f, gf)
@@ -169,7 +170,7 @@ def test_verify_thesis_51_52_gains_on_our_sbw6(tmp_path, capsys):
     not δ-stable there (documented as not evidence about the thesis's own model)."""
     p = builtin("sbw6")
     for theorem, T in (("5.1", 0.01), ("5.2", 0.1), ("5.2", 0.01), ("5.2", 0.001)):
-        dm = c2delta(p, T)
+        c2delta(p, T)
         gf = _thesis_file(p, theorem, T, thesis_gains(theorem, T))
         f = tmp_path / f"thesis{theorem}_{T:g}.json"
         write_gainfile(f, gf)
