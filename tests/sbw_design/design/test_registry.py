@@ -88,3 +88,27 @@ def test_toy_theorem_end_to_end(tmp_path, capsys):
         assert main(["verify", str(out)]) == 4
     assert "luenberger" not in theorems.keys()
     assert main(["verify", str(out)]) == 2  # unregistered again: an unknown theorem
+
+
+def test_c2delta_once_for_design_once_for_verification(tmp_path, monkeypatch):
+    """synth → gain file → codegen runs c2δ once in the design and once in the verifier."""
+    import sbw_design.design.synth as synth_mod
+    import sbw_design.design.verify as verify_mod
+    from sbw_design.model import delta
+
+    calls = []
+
+    def counted(*a, **k):
+        calls.append(1)
+        return delta.c2delta(*a, **k)
+
+    monkeypatch.setattr(synth_mod, "c2delta", counted)
+    monkeypatch.setattr(verify_mod, "c2delta", counted)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert main(["synth", "--theorem", "5.2", "--T", "0.01", "-o", str(tmp_path / "g.json")
+                     ]) == 0
+        assert len(calls) == 1
+        assert main(["codegen", "--gains", str(tmp_path / "g.json"), "--target", "c-float",
+                     "-o", str(tmp_path / "c")]) == 0
+    assert len(calls) == 2
