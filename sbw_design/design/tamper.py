@@ -277,10 +277,10 @@ def _one(out: dict[str, Any], per: dict[str, int], theorem: str, label: str,
     out["accepted_cases"].append(f"{theorem} {label}")
 
 
-def summary(workdir: Path | None = None, *, T: float = 0.01, max_per_path: int | None = 3,
-            seed: int = 0) -> dict[str, Any]:
-    """Design the three repaired sbw2 files at T, run the study, return the counts (a few
-    tens of seconds; the test suite runs the full mutation set)."""
+def summary(workdir: Path | None = None, *, T: float = 0.01, max_per_path: int | None = 1,
+            seed: int = 0, full_gates_every: int = 10) -> dict[str, Any]:
+    """Design the three repaired sbw2 files at T, run the study, return the counts (about a
+    minute; the test suite runs a larger mutation set)."""
     import tempfile
     import warnings
 
@@ -296,4 +296,5 @@ def summary(workdir: Path | None = None, *, T: float = 0.01, max_per_path: int |
             for th in ("5.1", "5.2", "5.3"):
                 files[th] = write_gainfile(wd / f"valid{th}.json",
                                            design(builtin("sbw2"), th, "repaired", T))
-        return run(files, wd, max_per_path=max_per_path, seed=seed)
+        return run(files, wd, max_per_path=max_per_path, seed=seed,
+                   full_gates_every=full_gates_every)

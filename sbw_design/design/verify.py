@@ -116,6 +116,9 @@ def check_settings(spec: theorems.TheoremSpec, gf: GainFile) -> float:
     if d.get("decay_rule") not in DECAY_RULES:
         raise GainFileError("design.decay_rule", f"must be one of {', '.join(DECAY_RULES)}, "
                                                  f"got {d.get('decay_rule')!r}")
+    if d.get("decay_rule") == DECAY_RULES[1] and abs(decay - min(30.0, 0.5 / T)) > 1e-12 * decay:
+        raise GainFileError("design.decay", f"decay_rule {DECAY_RULES[1]!r} gives "
+                                            f"{min(30.0, 0.5 / T):g} at T = {T:g}, got {decay!r}")
     if d.get("operator") not in spec.operators:
         raise GainFileError("design.operator", f"must be one of {', '.join(spec.operators)} "
                                                f"for Theorem {spec.key}, got {d.get('operator')!r}")

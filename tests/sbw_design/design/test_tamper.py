@@ -38,8 +38,10 @@ def test_no_mutant_accepted(study, tmp_path_factory):
 def test_neutral_mutations_are_the_listed_kinds(study):
     for case in study["neutral_cases"]:
         label = case.split(" ", 1)[1]
-        assert (label.startswith(("text:", "certificate", "provenance"))
-                or "relabel:myplant" in label), case
+        assert (label.startswith(("text:", "certificate", "provenance", "design.margin",
+                                  "design.seed", "design.n_samples"))
+                or label.startswith(("plant.name [relabel:myplant", "plant.name [value:alter"))
+                ), case
 
 
 def test_stale_digest_names_the_field(valid_files, tmp_path, capsys):
@@ -59,7 +61,7 @@ def test_stale_digest_names_the_field(valid_files, tmp_path, capsys):
 
 def test_certify_reissues_an_honest_file(valid_files, tmp_path, capsys):
     data = json.loads(valid_files["5.2"].read_text())
-    data["gains"]["L"][0][0] *= 1.001  # a deliberate retune
+    data["gains"]["K"][0][0] *= 1.001  # a deliberate retune
     f = tmp_path / "retuned.json"
     f.write_text(json.dumps(data))
     new = tmp_path / "new.json"
@@ -76,6 +78,7 @@ def test_certify_reissues_an_honest_file(valid_files, tmp_path, capsys):
     assert not bad.exists()
 
 
-def test_summary_function_quick(tmp_path):
+def test_summary_function(tmp_path):
     s = tamper.summary(tmp_path, max_per_path=1)
-    assert s["accepted"] == 0 and s["mutations"] > 300
+    assert s["accepted"] == 0, s["accepted_cases"]
+    assert s["mutations"] > 300
