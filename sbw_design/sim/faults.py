@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from sbw_design.errors import InputError
-from sbw_design.io import read_toml
+from sbw_design.io import check_keys, read_toml
 from sbw_design.model.driver import ConstantReference, Driver, driver_for_section
 
 __all__ = [
@@ -475,11 +475,7 @@ def _term_from_dict(d: Any, where: str) -> Term:
     if shape not in SHAPES:
         raise InputError(f"{where}.shape", f"must be one of {', '.join(SHAPES)}, got {shape!r}")
     required, optional = _TERM_KEYS[shape]
-    unknown = set(d) - required - optional - {"shape"}
-    if unknown:
-        raise InputError(f"{where}.{sorted(unknown)[0]}",
-                         f"not a key of a '{shape}' term (allowed: "
-                         f"{', '.join(sorted(required | optional))})")
+    check_keys(d, ("shape", *sorted(required | optional)), where)
     for key in sorted(required):
         if key not in d:
             raise InputError(f"{where}.{key}", f"missing (required for shape '{shape}')")
@@ -510,10 +506,7 @@ def fault_from_dict(data: Mapping[str, Any], source: str = "") -> Fault:
     """
     if not isinstance(data, Mapping):
         raise InputError("fault", "must be a table")
-    unknown = set(data) - {"name", "description", "additive", "effectiveness"}
-    if unknown:
-        raise InputError(sorted(unknown)[0], "unknown key of a fault file (allowed: name, "
-                                             "description, additive, effectiveness)")
+    check_keys(data, ("name", "description", "additive", "effectiveness"))
     name = data.get("name")
     if not isinstance(name, str) or not name.strip():
         raise InputError("name", "missing or not a non-empty string")
