@@ -13,6 +13,7 @@ from rich.table import Table
 from codegen.atomic import Outputs
 from sbw_design.cli import options as opt
 from sbw_design.control.assemble import check_fits, default_controller, trusted_gainfile
+from sbw_design.control.ch4.factory import CH4_CONTROLLERS
 from sbw_design.control.controllers import check_names, required_theorem
 from sbw_design.io import figure_bytes, jsonable
 from sbw_design.model.delta import check_T
@@ -27,10 +28,14 @@ def simulate(
                         "--gains the file's plant, and a different --plant is refused).")] = None,
     controller: Annotated[str | None, typer.Option(
         "--controller", help="delta-mpc, q-mpc, classic-mpc, minimax or pd (default delta-mpc; "
-                             "with --gains the first controller of the file's theorem).")] = None,
+                             "with --gains the first controller of the file's theorem); "
+                             "Chapter 4: atskf-mpc, ch4-mpc (section 4.3), smpc-cpso, smpc-qp "
+                             "(section 4.4).")] = None,
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the section (none, f1, …) or a fault .toml.")] = "f1",
-    section: Annotated[str, typer.Option("--section", help="Thesis section: 5.3|5.4|5.5.")] = "5.4",
+    section: Annotated[str | None, typer.Option(
+        "--section", help="Thesis section of the scenario: 4.3|4.4|5.3|5.4|5.5 (default 5.4, a "
+                          "Chapter 4 controller's own section).")] = None,
     scheme: Annotated[str | None, typer.Option(
         "--scheme", help="5.3 or 5.4 (default 5.4; with --gains the controller's scheme for "
                          "the file's theorem).")] = None,
@@ -48,6 +53,7 @@ def simulate(
                     typer.Option("--plot", help="Write thesis-style panels (.png, .pdf or "
                                                 ".svg).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    seed: opt.Seed = 0,
     case: Annotated[tuple[Path, str] | None, typer.Option(
         "--case", metavar="DIR CASE_ID", help="Re-run one case of the campaign in DIR exactly "
         "(the other run options are ignored).")] = None,
@@ -79,9 +85,10 @@ def simulate(
     else:
         p, Tv = load_plant(plant or "sbw2"), Tv or 0.01
     controller, scheme = controller or "delta-mpc", scheme or "5.4"
+    section = section or CH4_CONTROLLERS.get(controller, "5.4")
     opt.samples(duration, Tv)
     run = run_controller(p, controller, scenario, T=Tv, duration=duration, section=section,
-                         scheme=scheme, gains=g, settings=settings)
+                         scheme=scheme, gains=g, settings=settings, seed=opt.seed(seed))
     with Outputs() as out:
         if out_csv is not None:
             out.text(out_csv, csv_text(run.result))

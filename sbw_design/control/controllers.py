@@ -85,8 +85,10 @@ def condensed_qp(model: DeltaModel, operator: str, settings: MPCSettings, *,
 
 def required_theorem(controller: str, scheme: str = "5.4") -> str | None:
     """Theorem whose gains ``controller`` needs (None for pd), from the theorem registry."""
+    from sbw_design.control.ch4.factory import CH4_CONTROLLERS
+
     check_names(controller, scheme)
-    if controller == "pd":
+    if controller == "pd" or controller in CH4_CONTROLLERS:
         return None
     found = theorems.for_controller(controller, scheme)
     if found is None:
@@ -102,10 +104,15 @@ def needs(controller: str, scheme: str) -> tuple[str, tuple[str, ...]] | None:
 
 
 def check_names(controller: str, scheme: str) -> None:
-    """Validate a controller name and scheme (InputError naming the field)."""
+    """Validate a controller name and scheme (InputError naming the field); the Chapter 4
+    controllers (:mod:`sbw_design.control.ch4.factory`) are known names too."""
+    from sbw_design.control.ch4.factory import CH4_CONTROLLERS
+
+    if controller in CH4_CONTROLLERS:
+        return
     if controller not in CONTROLLERS:
         raise InputError("--controller", f"unknown controller {controller!r}; known: "
-                         f"{', '.join(CONTROLLERS)}")
+                         f"{', '.join((*CONTROLLERS, *CH4_CONTROLLERS))}")
     if scheme not in SCHEMES:
         raise InputError("--scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
 
@@ -135,6 +142,12 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
     ``model``: the δ model at the controller's T; ``gains``: named gain matrices as in gain
     files (δ-domain, the contract of lmi.certificate). Units: y, r in rad; u in V.
     """
+    from sbw_design.control.ch4.factory import CH4_CONTROLLERS
+
+    if controller in CH4_CONTROLLERS:
+        raise InputError("--controller", f"{controller} is a Chapter 4 closed-loop object, not a "
+                         "controller program: it runs in simulation (sbw-design simulate); "
+                         f"programs and C exist for {', '.join(CONTROLLERS)}")
     check_names(controller, scheme)
     s = settings or MPCSettings()
     pdg = pd or PDGains()

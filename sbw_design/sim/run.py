@@ -46,14 +46,21 @@ def run_controller(plant: Any, controller: str, scenario: str, *, T: float, dura
                    section: str = "5.4", scheme: str = "5.4",
                    gains: dict[str, np.ndarray] | None = None,
                    settings: MPCSettings | None = None, qp_solver: str = "daqp",
-                   **loop_kw: Any) -> Run:
-    """Build ``controller`` (gains designed if not given) and run ``scenario`` of ``section``."""
-    model = c2delta(plant, T)
-    th = required_theorem(controller, scheme)
-    if gains is None and th is not None:
-        gains = design_gains(th, plant, T)
-    prog = build_program(controller, model, gains, scheme=scheme, settings=settings)
-    ctrl = ProgramController(prog, qp_solver=qp_solver)
+                   seed: int = 0, **loop_kw: Any) -> Run:
+    """Build ``controller`` (gains designed if not given) and run ``scenario`` of ``section``;
+    a Chapter 4 controller (:data:`~sbw_design.control.ch4.factory.CH4_CONTROLLERS`) is built
+    by its factory (``seed``: its swarm's generator)."""
+    from sbw_design.control.ch4.factory import CH4_CONTROLLERS, chapter4_controller
+
+    if controller in CH4_CONTROLLERS:
+        ctrl: Any = chapter4_controller(controller, plant, T, seed=seed)
+    else:
+        th = required_theorem(controller, scheme)
+        if gains is None and th is not None:
+            gains = design_gains(th, plant, T)
+        prog = build_program(controller, c2delta(plant, T), gains, scheme=scheme,
+                             settings=settings)
+        ctrl = ProgramController(prog, qp_solver=qp_solver)
     res = simulate_loop(plant, ctrl, scenario, T=T, duration=duration, section=section,
                         **loop_kw)
     summ = summarize(res)
