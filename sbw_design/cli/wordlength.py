@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -16,10 +15,9 @@ from rich.table import Table
 from codegen.atomic import Outputs
 from sbw_design.cli import options as opt
 from sbw_design.control.assemble import trusted_gainfile
-from sbw_design.design.verify import DECAY_RTOL
 from sbw_design.errors import InputError
 from sbw_design.io import figure_bytes, jsonable
-from sbw_design.report.render_wordlength import markdown_table, sweep_figure
+from sbw_design.report.render_wordlength import run_markdown, run_sweep_figure
 from sbw_design.studies.wordlength import (
     DEFAULT_QP_ITERS,
     LAWS,
@@ -28,12 +26,11 @@ from sbw_design.studies.wordlength import (
     SCHEMES,
     SWEEP_BITS,
     StudyConfig,
+    StudyRun,
     check_bits,
-    min_bits,
-    prepare,
-    run_study,
-    sweep,
+    run_full,
     thesis_rows,
+    verified_inputs,
 )
 
 
@@ -54,6 +51,19 @@ def _parse_bits(text: str) -> tuple[int, ...]:
     return check_bits(parts, "--bits")
 
 
+_Law = Annotated[str, typer.Option(
+    "--law", help="MPC move: unconstrained (thesis closed form + saturation), prediction (the "
+                  "same closed form evaluated the thesis's way, free response first) or "
+                  "embedded (dual fast gradient, --qp-iters).")]
+_CoefScaling = Annotated[str, typer.Option(
+    "--coef-scaling", help="matrix: one Q format per coefficient matrix (thesis protocol); "
+                           "element: every coefficient keeps W significant bits (block floating "
+                           "point, as the generated fixed-point C).")]
+_Mode = Annotated[str, typer.Option(
+    "--mode", help="coefficients: W-bit constants, signals/states/accumulators at min(2W, 62) "
+                   "bits; all: everything at W bits.")]
+
+
 def wordlength(
     plant: Annotated[str | None, typer.Option(
         "--plant", help="Built-in name or plant .toml (default sbw2; with --gains the file's "
@@ -71,16 +81,11 @@ def wordlength(
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the scheme's section (default f3, gradual loss of "
                            "effectiveness; the thesis does not say).")] = "f3",
-    mode: Annotated[str, typer.Option(
-        "--mode", help="coefficients: W-bit constants, signals/states/accumulators at "
-                       "min(2W, 62) bits; all: everything at W bits.")] = "coefficients",
+    mode: _Mode = "coefficients",
     quantize: Annotated[str, typer.Option(
         "--quantize", help="Part run in fixed point (rest float64): all|observer|mpc.")] = "all",
     duration: Annotated[float, typer.Option("--duration", help="Run length [s].")] = 10.0,
-    law: Annotated[str, typer.Option(
-        "--law", help="MPC move: unconstrained (thesis closed form + saturation), prediction "
-                      "(the same closed form evaluated the thesis's way, free response first) "
-                      "or embedded (dual fast gradient, --qp-iters).")] = "unconstrained",
+    law: _Law = "unconstrained",
     split_p: Annotated[bool, typer.Option(
         "--split-p", help="Unconstrained law on the sources of p (x, u_prev, r, τ_a), each with "
                           "its own Q format, instead of the packed p.")] = False,
@@ -89,10 +94,7 @@ def wordlength(
     rounding: Annotated[str, typer.Option(
         "--rounding", help="trunc|floor|around|ceil|fix (fxpmath names).")] = "around",
     overflow: Annotated[str, typer.Option("--overflow", help="saturate|wrap.")] = "saturate",
-    coef_scaling: Annotated[str, typer.Option(
-        "--coef-scaling", help="matrix: one Q format per coefficient matrix (thesis protocol); "
-                               "element: every coefficient keeps W significant bits (block "
-                               "floating point, as the generated fixed-point C).")] = "matrix",
+    coef_scaling: _CoefScaling = "matrix",
     no_fragility: Annotated[bool, typer.Option(
         "--no-fragility", help="Skip the LMI certificate re-run with quantised gains.")] = False,
     find_min: Annotated[bool, typer.Option(
@@ -110,72 +112,44 @@ def wordlength(
     t_start = time.perf_counter()
     opt.output_file(out_md, "--out")
     opt.output_file(plot, "--plot", opt.PLOT_SUFFIXES)
-    tr = None
-    if gains is not None:
-        tr = trusted_gainfile(gains, plant=plant, T=T, nothing="nothing run")
+    tr = trusted_gainfile(gains, plant=plant, T=T, nothing="nothing run") if gains else None
+    if tr is not None:
         T, plant = tr.gainfile.T, tr.plant.name
     cfg = StudyConfig(plant=plant or "sbw2", T=0.01 if T is None else T,
-                      bits=_parse_bits(bits), scheme=scheme,
-                      scenario=scenario, mode=mode, quantize=quantize, duration=duration,
-                      law=law, split_p=split_p, qp_iters=qp_iters, rounding=rounding,
-                      overflow=overflow, coef_scaling=coef_scaling,
-                      fragility=not no_fragility)
-    if find_min and not (math.isfinite(tol) and tol > 0):
-        raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
-    t0 = time.perf_counter()
-    kw: dict[str, Any] = {}
+                      bits=_parse_bits(bits), scheme=scheme, scenario=scenario, mode=mode,
+                      quantize=quantize, duration=duration, law=law, split_p=split_p,
+                      qp_iters=qp_iters, rounding=rounding, overflow=overflow,
+                      coef_scaling=coef_scaling, fragility=not no_fragility)
     opt.samples(cfg.duration, cfg.T)
-    if tr is not None:
-        if tr.gainfile.theorem != cfg.theorem:
-            raise InputError("--gains", f"scheme {cfg.scheme} needs Theorem {cfg.theorem} "
-                                        f"gains, the file has Theorem {tr.gainfile.theorem}")
-        v = tr.verification
-        lyap, decay = v.lyapunov or None, (1.0 - DECAY_RTOL) * v.decay
-        if v.robust is not None:  # the robust LMIs, at the verifier's robust matrices
-            lyap, decay = v.robust["lyapunov"], v.robust["proven_decay"]
-        kw = {"plant": tr.plant, "gains": dict(tr.gainfile.gains), "lyapunov": lyap,
-              "decay": decay, "source": f"gain file {gains} (verified)"}
-    ctx = prepare(cfg, **kw)
-    t_prep = time.perf_counter() - t0
-    study = run_study(cfg, ctx=ctx)
-    study.timings.update(prepare=t_prep, total=time.perf_counter() - t0)
-    out: dict[str, Any] = study.to_dict()
-    out["thesis"] = {"table": f"Table {study.settings['thesis_table']}", "T": 0.01,
-                     "rows": {op: {str(b): v for b, v in r.items()}
-                              for op, r in thesis_rows(cfg.scheme).items()}}
-    md = markdown_table(study)
-    if find_min:
-        mb = min_bits(cfg, tol, ctx=ctx)
-        out["min_bits"] = mb
-        md += "\n" + "\n".join(
-            [f"Minimum word length (rmse_vs_float ≤ {tol:g} rad and δ-stable, scan 2…32): "
-             + ", ".join(f"{op}: {mb[op]['min_bits'] if mb[op]['min_bits'] else 'none'}"
-                         for op in mb), ""])
-    figure = None
-    if plot is not None:
-        rows = sweep(cfg, SWEEP_BITS, ctx=ctx)
-        out["sweep"] = [{k: r[k] for k in ("operator", "bits", "rmse_vs_float", "rmse_tracking",
-                                            "overflows", "stable")} for r in rows]
-        figure = figure_bytes(sweep_figure(
-            rows, thesis=thesis_rows(cfg.scheme) if abs(cfg.T - 0.01) < 1e-12 else None,
-            title=f"{study.settings['plant_name']}, scheme {cfg.scheme}, T = {cfg.T:g} s, "
-                  f"mode {cfg.mode}, quantize {cfg.quantize}"), plot.suffix)
+    if tr is not None and tr.gainfile.theorem != cfg.theorem:
+        raise InputError("--gains", f"scheme {cfg.scheme} needs Theorem {cfg.theorem} gains, "
+                                    f"the file has Theorem {tr.gainfile.theorem}")
+    run = run_full(cfg, inputs=verified_inputs(tr, str(gains)) if tr else None,
+                   tol=tol if find_min else None, sweep_bits=SWEEP_BITS if plot else None)
     with Outputs() as o:
         if out_md is not None:
-            o.text(out_md, md)
-        if plot is not None and figure is not None:
-            o.data(plot, figure)
+            o.text(out_md, run_markdown(run))
+        if plot is not None:
+            o.data(plot, figure_bytes(run_sweep_figure(run), plot.suffix))
     if as_json:
-        typer.echo(json.dumps(jsonable(out)))
+        typer.echo(json.dumps(jsonable(run.to_dict())))
         return
+    _print(run)
+    extra = "".join(x for x, on in ((", --min-bits scan", find_min), (", --plot sweep", plot))
+                    if on)
+    typer.echo(f"study {run.study.timings['total']:.2f} s (design, float references, fixed "
+               f"runs); total {_elapsed(t_start):.2f} s (whole process: start-up{extra}, output)")
+
+
+def _print(run: StudyRun) -> None:
+    """The study as a console table, the float references beside the thesis's rows."""
+    study, s = run.study, run.study.settings
     con = Console()
-    tab = Table(title=f"word length: {study.settings['plant_name']}, scheme {cfg.scheme}, "
-                      f"T = {cfg.T:g} s, scenario {cfg.scenario}, mode {cfg.mode}, quantize "
-                      f"{cfg.quantize}")
+    tab = Table(title=f"word length: {s['plant_name']}, scheme {s['scheme']}, T = {s['T']:g} s, "
+                      f"scenario {s['scenario']}, mode {s['mode']}, quantize {s['quantize']}")
     for c in ("operator", "bits", "rmse_vs_float", "rmse_tracking", "overflows", "stable (ρ)",
               "certificate"):
         tab.add_column(c, justify="right")
-    th = thesis_rows(cfg.scheme)
     errors: list[str] = []
     for r in study.rows:
         if r.get("error"):
@@ -190,16 +164,13 @@ def wordlength(
     con.print(tab)
     for e in errors:
         con.print(e)
+    th = thesis_rows(s["scheme"])
     for op in ("delta", "q"):
         con.print(f"{op}: float64 tracking RMSE {study.float_runs[op]['rmse_tracking']:.4g} rad; "
-                  f"thesis Table {study.settings['thesis_table']} (T = 0.01): "
+                  f"thesis Table {s['thesis_table']} (T = 0.01): "
                   + ", ".join(f"{b} bits {v:g}" for b, v in th[op].items()))
-    if find_min:
-        con.print(", ".join(f"min bits {op}: {v['min_bits']}" for op, v in out["min_bits"].items()))
-    extra = "".join(x for x, on in ((", --min-bits scan", find_min), (", --plot sweep", plot))
-                    if on)
-    con.print(f"study {study.timings['total']:.2f} s (design, float references, fixed runs); "
-              f"total {_elapsed(t_start):.2f} s (whole process: start-up{extra}, output)")
+    if run.min_bits is not None:
+        con.print(", ".join(f"min bits {op}: {v['min_bits']}" for op, v in run.min_bits.items()))
 
 
 def register(app: typer.Typer) -> None:

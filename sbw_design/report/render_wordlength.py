@@ -7,9 +7,9 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sbw_design.studies.wordlength import THESIS_TABLE, Study, thesis_rows
+from sbw_design.studies.wordlength import THESIS_TABLE, Study, StudyRun, thesis_rows
 
-__all__ = ["markdown_table", "sweep_figure"]
+__all__ = ["markdown_table", "sweep_figure", "run_markdown", "run_sweep_figure"]
 
 
 def _fmt(v: Any, nd: int = 4) -> str:
@@ -94,3 +94,23 @@ def sweep_figure(rows: Sequence[Mapping[str, Any]], *,
     ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def run_markdown(run: StudyRun) -> str:
+    """The study's Markdown (:func:`markdown_table`) and, when scanned, the minimum word
+    lengths."""
+    md = markdown_table(run.study)
+    if run.min_bits is not None:
+        md += "\n" + (f"Minimum word length (rmse_vs_float ≤ {run.tol:g} rad and δ-stable, scan "
+                      "2…32): " + ", ".join(f"{op}: {v['min_bits'] or 'none'}"
+                                            for op, v in run.min_bits.items())) + "\n"
+    return md
+
+
+def run_sweep_figure(run: StudyRun) -> Any:
+    """The sweep figure of a run (thesis values marked at T = 0.01 s, where the tables are)."""
+    s = run.study.settings
+    return sweep_figure(run.sweep or [],
+                        thesis=thesis_rows(s["scheme"]) if abs(s["T"] - 0.01) < 1e-12 else None,
+                        title=f"{s['plant_name']}, scheme {s['scheme']}, T = {s['T']:g} s, "
+                              f"mode {s['mode']}, quantize {s['quantize']}")

@@ -64,7 +64,8 @@ __all__ = [
     "OPERATORS", "SCHEMES", "MODES", "QUANTIZE", "DEFAULT_BITS", "SWEEP_BITS",
     "DEFAULT_QP_ITERS", "THESIS_TABLE", "StudyConfig", "Study", "build_pair", "fixed_config",
     "float_reference", "fixed_adapter", "LAWS", "STABLE_MARGIN", "fragility", "run_study",
-    "min_bits", "sweep", "thesis_rows", "check_bits", "prepare", "evaluate",
+    "min_bits", "sweep", "thesis_rows", "check_bits", "prepare", "evaluate", "StudyRun",
+    "run_full", "verified_inputs",
 ]
 
 OPERATORS = ("delta", "q")
@@ -534,3 +535,60 @@ def thesis_rows(scheme: str) -> dict[str, dict[int, float]]:
     bits = [int(c[-1].split()[0]) for c in t.col_labels]
     return {"delta": {b: float(v) for b, v in zip(bits, vals[0], strict=True)},
             "q": {b: float(v) for b, v in zip(bits, vals[1], strict=True)}}
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """What ``sbw-design wordlength`` computes: the study, and on request the minimum word
+    length per operator (``tol`` [rad]) and the RMSE-vs-bits sweep rows."""
+
+    study: Study
+    min_bits: dict[str, dict[str, Any]] | None = None
+    tol: float | None = None
+    sweep: list[dict[str, Any]] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON the command prints: the study, the thesis's table, min bits and sweep."""
+        out = self.study.to_dict()
+        scheme = self.study.settings["scheme"]
+        out["thesis"] = {"table": f"Table {THESIS_TABLE[scheme]}", "T": 0.01,
+                         "rows": {op: {str(b): v for b, v in r.items()}
+                                  for op, r in thesis_rows(scheme).items()}}
+        if self.min_bits is not None:
+            out["min_bits"] = self.min_bits
+        if self.sweep is not None:
+            keys = ("operator", "bits", "rmse_vs_float", "rmse_tracking", "overflows", "stable")
+            out["sweep"] = [{k: r[k] for k in keys} for r in self.sweep]
+        return out
+
+
+def verified_inputs(trusted: Any, source: str) -> dict[str, Any]:
+    """:func:`prepare` keyword arguments from a verified gain file
+    (:class:`sbw_design.control.assemble.Trusted`): its plant and gains, and the Lyapunov
+    matrices and decay the verifier itself proved (the robust ones for Theorem 5.3), so the
+    fragility check re-evaluates a certificate nobody but the verifier produced."""
+    from sbw_design.design.verify import DECAY_RTOL
+
+    v = trusted.verification
+    lyap, decay = v.lyapunov or None, (1.0 - DECAY_RTOL) * v.decay
+    if v.robust is not None:
+        lyap, decay = v.robust["lyapunov"], v.robust["proven_decay"]
+    return {"plant": trusted.plant, "gains": dict(trusted.gainfile.gains), "lyapunov": lyap,
+            "decay": decay, "source": f"gain file {source} (verified)"}
+
+
+def run_full(cfg: StudyConfig, *, inputs: Mapping[str, Any] | None = None,
+             tol: float | None = None, sweep_bits: Sequence[int] | None = None) -> StudyRun:
+    """The study of ``cfg`` (:func:`prepare` with ``inputs``, then :func:`run_study`), plus
+    :func:`min_bits` at ``tol`` [rad] and :func:`sweep` over ``sweep_bits`` when given, all on
+    the one prepared context."""
+    if tol is not None and not (math.isfinite(tol) and tol > 0):
+        raise InputError("--tol", f"must be a finite number > 0 rad, got {tol}")
+    t0 = time.perf_counter()
+    ctx = prepare(cfg, **dict(inputs or {}))
+    t_prep = time.perf_counter() - t0
+    study = run_study(cfg, ctx=ctx)
+    study.timings.update(prepare=t_prep, total=time.perf_counter() - t0)
+    mb = min_bits(cfg, tol, ctx=ctx) if tol is not None else None
+    rows = sweep(cfg, sweep_bits, ctx=ctx) if sweep_bits is not None else None
+    return StudyRun(study, mb, tol, rows)
