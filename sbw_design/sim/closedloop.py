@@ -94,6 +94,74 @@ class RunResult:
 
 
 
+def _resolve(scenario: Scenario | str, section: str, T: float | None,
+             duration: float | None, seed: Any, vehicle: Vehicle | None | str
+             ) -> tuple[Scenario, float, float, int, Vehicle | None]:
+    """The scenario, T [s], duration [s], sample count and vehicle of a run (validated)."""
+    sc = make_scenario(scenario, section) if isinstance(scenario, str) else scenario
+    if not isinstance(sc, Scenario):
+        raise InputError("scenario", f"must be a Scenario or a scenario name, got {scenario!r}")
+    Ts = check_T(sc.T if T is None else T)
+    dur = check_T(sc.duration if duration is None else duration, "duration", "duration")
+    N = int(round(dur / Ts))
+    if N < 1 or abs(N * Ts - dur) > 1e-9 * max(1.0, dur):
+        raise InputError("T", f"{Ts} s does not divide the duration {dur} s into whole samples")
+    if seed is not None and not isinstance(seed, int | np.integer):
+        raise InputError("seed", f"must be an integer, got {seed!r}")
+    if not isinstance(vehicle, str):
+        return sc, Ts, dur, N, vehicle
+    if vehicle != "default":
+        raise InputError("vehicle", f"must be a Vehicle, None or 'default', got {vehicle!r}")
+    return sc, Ts, dur, N, (passenger_car(sc.V) if sc.use_vehicle else None)
+
+
+def _exogenous(sc: Scenario, ref_src: Any, N: int, Ts: float, seed: int | None
+               ) -> dict[str, np.ndarray]:
+    """Sample times and the sequences a run is driven by: reference [rad], effectiveness ρ,
+    additive fault [V], disturbance w [state unit/s] and output noise [rad]."""
+    t = np.arange(N) * Ts
+    rng = np.random.default_rng(seed)
+    noisy = sc.output_noise_sd > 0 or sc.output_noise_mean != 0
+    return {"t": t, "ref": np.asarray(ref_src.reference(t), dtype=float),
+            "rho": sc.fault.effectiveness_factor(t, Ts), "fadd": sc.fault.additive_fault(t, Ts),
+            "w": sc.disturbance(t, Ts) if sc.disturbance is not None else np.zeros(N),
+            "noise": (rng.normal(sc.output_noise_mean, sc.output_noise_sd, N) if noisy
+                      else np.zeros(N))}
+
+
+def _step_loop(controller: Any, sim: Any, ex: dict[str, np.ndarray], x0: Any, saturate: bool,
+               ulim: float) -> tuple[dict[str, np.ndarray], int]:
+    """The sample loop (see the module docstring): logs per sample and the count of non-finite
+    commands replaced by the last finite one."""
+    N = len(ex["t"])
+    log = {k: np.empty(N) for k in ("y", "u", "fhat", "tau_a", "beta", "yaw", "tauf")}
+    controller.reset()
+    s = sim.initial(x0)
+    u_last, bad = 0.0, 0
+    ref_l, noise_l, rho_l, fadd_l, w_l = (ex[k].tolist()
+                                          for k in ("ref", "noise", "rho", "fadd", "w"))
+    for k in range(N):
+        y, ta = sim.output(s), sim.aligning_torque(s)
+        log["y"][k], log["tau_a"][k] = y, ta
+        log["beta"][k], log["yaw"][k] = sim.vehicle_state(s)
+        u_raw = controller.step(y + noise_l[k], ref_l[k], ta)
+        try:
+            u = float(np.asarray(u_raw, dtype=float).reshape(-1)[0])
+        except (TypeError, ValueError, IndexError):
+            u = math.nan
+        if not math.isfinite(u):
+            bad += 1
+            u = u_last
+        u_last = log["u"][k] = u
+        fe = getattr(controller, "fault_estimate", None)
+        log["fhat"][k] = math.nan if fe is None else float(np.asarray(fe, float).reshape(-1)[0])
+        ua = rho_l[k] * u
+        if saturate:
+            ua = min(max(ua, -ulim), ulim)
+        s, log["tauf"][k] = sim.step(s, ua, fadd_l[k], w_l[k])
+    return log, bad
+
+
 def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: float | None = None,
                   duration: float | None = None, *, section: str = "5.4",
                   vehicle: Vehicle | None | str = "default",
@@ -113,67 +181,12 @@ def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: floa
     """
     if not (hasattr(controller, "step") and hasattr(controller, "reset")):
         raise InputError("controller", "must provide step(y, r, tau_a_meas) -> u and reset()")
-    sc = make_scenario(scenario, section) if isinstance(scenario, str) else scenario
-    if not isinstance(sc, Scenario):
-        raise InputError("scenario", f"must be a Scenario or a scenario name, got {scenario!r}")
-    Ts = check_T(sc.T if T is None else T)
-    dur = check_T(sc.duration if duration is None else duration, "duration", "duration")
-    N = int(round(dur / Ts))
-    if N < 1 or abs(N * Ts - dur) > 1e-9 * max(1.0, dur):
-        raise InputError("T", f"{Ts} s does not divide the duration {dur} s into whole samples")
-    if seed is not None and not isinstance(seed, int | np.integer):
-        raise InputError("seed", f"must be an integer, got {seed!r}")
-    veh: Vehicle | None
-    if isinstance(vehicle, str):
-        if vehicle != "default":
-            raise InputError("vehicle", f"must be a Vehicle, None or 'default', got {vehicle!r}")
-        veh = passenger_car(sc.V) if sc.use_vehicle else None
-    else:
-        veh = vehicle
-    ref_src = sc.reference if driver is None else driver
+    sc, Ts, dur, N, veh = _resolve(scenario, section, T, duration, seed, vehicle)
     true_plant = vary_A(plant, sc.a_variation, sc.a_variation_mode) if sc.a_variation else plant
     sim = build_plantsim(true_plant, Ts, veh, friction=friction, aligning=aligning, h_max=h_max)
-
-    t = np.arange(N) * Ts
-    ref = np.asarray(ref_src.reference(t), dtype=float)
-    rho = sc.fault.effectiveness_factor(t, Ts)
-    fadd = sc.fault.additive_fault(t, Ts)
-    wprof = sc.disturbance(t, Ts) if sc.disturbance is not None else np.zeros(N)
-    rng = np.random.default_rng(seed)
-    noise = (rng.normal(sc.output_noise_mean, sc.output_noise_sd, N)
-             if (sc.output_noise_sd > 0 or sc.output_noise_mean != 0) else np.zeros(N))
-
-    y_log, u_log, fhat, tau_a, beta, yaw, tauf = (np.empty(N) for _ in range(7))
-    controller.reset()
-    s = sim.initial(x0)
-    u_last = 0.0
-    bad = 0
-    ulim = sc.u_limit
-    ref_l, noise_l, rho_l, fadd_l, w_l = (a.tolist() for a in (ref, noise, rho, fadd, wprof))
-    for k in range(N):
-        y = sim.output(s)
-        ta = sim.aligning_torque(s)
-        y_log[k], tau_a[k] = y, ta
-        beta[k], yaw[k] = sim.vehicle_state(s)
-        u_raw = controller.step(y + noise_l[k], ref_l[k], ta)
-        try:
-            u = float(np.asarray(u_raw, dtype=float).reshape(-1)[0])
-        except (TypeError, ValueError, IndexError):
-            u = math.nan
-        if not math.isfinite(u):
-            bad += 1
-            u = u_last
-        u_last = u
-        u_log[k] = u
-        fe = getattr(controller, "fault_estimate", None)
-        fhat[k] = math.nan if fe is None else float(np.asarray(fe, float).reshape(-1)[0])
-        ua = rho_l[k] * u
-        if saturate:
-            ua = min(max(ua, -ulim), ulim)
-        s, tauf[k] = sim.step(s, ua, fadd_l[k], w_l[k])
-    du = np.diff(u_log, prepend=0.0)
-    fault = (rho - 1.0) * u_log + fadd
-    qpf = int(getattr(controller, "qp_failures", 0) or 0)
+    ex = _exogenous(sc, sc.reference if driver is None else driver, N, Ts, seed)
+    log, bad = _step_loop(controller, sim, ex, x0, saturate, sc.u_limit)
+    u_log = log["u"]
     settings = {"plant": plant.name, "T": Ts, "duration": dur, "samples": N,
                 "substeps": sim.substeps, "vehicle": veh.to_dict() if veh else None,
                 "friction": sim.friction, "aligning": aligning and veh is not None,
@@ -181,9 +194,12 @@ def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: floa
                 **sc.describe()}
     if driver is not None:
         settings["reference"] = driver.describe()
-    return RunResult(t=t, reference=ref, delta_f=y_log, u=u_log, du=du, fault=fault,
-                     fault_estimate=fhat, tau_a=tau_a, effectiveness=rho, additive_fault=fadd,
-                     disturbance=wprof, beta=beta, yaw_rate=yaw, tau_f=tauf, qp_failures=qpf,
+    return RunResult(t=ex["t"], reference=ex["ref"], delta_f=log["y"], u=u_log,
+                     du=np.diff(u_log, prepend=0.0), fault=(ex["rho"] - 1.0) * u_log + ex["fadd"],
+                     fault_estimate=log["fhat"], tau_a=log["tau_a"], effectiveness=ex["rho"],
+                     additive_fault=ex["fadd"], disturbance=ex["w"], beta=log["beta"],
+                     yaw_rate=log["yaw"], tau_f=log["tauf"],
+                     qp_failures=int(getattr(controller, "qp_failures", 0) or 0),
                      nonfinite_u=bad, fault_onset=sc.fault.onset, u_limit=sc.u_limit,
                      du_limit=sc.du_limit, settings=settings)
 
