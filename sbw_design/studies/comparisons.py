@@ -56,15 +56,20 @@ _VAR_LABEL = {0.05: "5%", 0.15: "15%", 0.25: "25%"}
 
 
 def compare_operators(plant: Any, scenario: str, Ts: tuple[float, ...], *, duration: float,
-                      section: str = "5.4", scheme: str = "5.4") -> list[dict[str, Any]]:
+                      section: str = "5.4", scheme: str = "5.4",
+                      gains: dict[float, dict[str, np.ndarray]] | None = None
+                      ) -> list[dict[str, Any]]:
     """Fig 5-5: δ-MPC vs q-MPC vs classic MPC at each T (same gains for δ and q).
 
-    Rows: T, controller, the summary metrics, u_max_abs [V], qp_failures, delta_f_max_abs and
-    reference_rms [rad] (whether the loop follows the driver at all)."""
+    ``gains``: T -> the gains of the scheme's theorem at T (designed with the repaired LMIs
+    where not given). Rows: T, controller, the summary metrics, u_max_abs [V], qp_failures,
+    delta_f_max_abs and reference_rms [rad] (whether the loop follows the driver at all)."""
     rows = []
     for T in Ts:
         th = required_theorem("delta-mpc", scheme)
-        g = design_gains(th, plant, T) if th else None
+        g = (gains or {}).get(T)
+        if g is None and th:
+            g = design_gains(th, plant, T)
         for ctrl in ("delta-mpc", "q-mpc", "classic-mpc"):
             r = run_controller(plant, ctrl, scenario, T=T, duration=duration, section=section,
                                scheme=scheme, gains=g)

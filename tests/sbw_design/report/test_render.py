@@ -61,7 +61,7 @@ def test_committed_report_renders(tmp_path) -> None:
     n_png = len(list(COMMITTED.glob("*.png")))
     assert seen["broken"] == []
     assert seen["images"] == n_png  # every figure shipped is shown
-    assert seen["fails"] == sum(not c["passed"] for c in results["checks"])
+    assert seen["fails"] == sum(c["status"] == "FAIL" for c in results["checks"])
     assert seen["tables"] >= len(results["sections"])
     assert seen["height"] > 2000
     shot = tmp_path / "shot.png"
