@@ -80,11 +80,15 @@ def _timing(specs: list[Any], done: Mapping[str, TaskResult], workers: int,
     part_names = {p.name for s in specs for p in s.parts}
     return {"workers": workers, "wall_s": round(wall, 2),
             "compute_s": round(sum(r.seconds for r in done.values()), 2),
+            "cpu_s": round(sum(r.cpu for r in done.values()), 2),
             "sections": {s.id: round(sum(done[p.name].seconds for p in s.parts), 2)
                          for s in specs},
+            "sections_cpu": {s.id: round(sum(done[p.name].cpu for p in s.parts), 2)
+                             for s in specs},
             "shared": {n: round(r.seconds, 2) for n, r in done.items() if n not in part_names},
-            "tasks": {n: {"seconds": round(r.seconds, 2), "start": round(r.start, 2),
-                          "end": round(r.end, 2)} for n, r in done.items()}}
+            "tasks": {n: {"seconds": round(r.seconds, 2), "cpu": round(r.cpu, 2),
+                          "start": round(r.start, 2), "end": round(r.end, 2)}
+                      for n, r in done.items()}}
 
 
 def compute_results(*, quick: bool = False, workers: int | None = None,

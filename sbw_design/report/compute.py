@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import resource
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -111,7 +112,9 @@ def merge(parts: list[Computed]) -> Computed:
 
 @dataclass(frozen=True)
 class TaskResult:
-    """A finished task: its value (or the error text), and where its time went [s]."""
+    """A finished task: its value (or the error text), its wall and CPU seconds (CPU: the
+    worker and the programs it ran; it does not grow when the machine is busy), and when it
+    started and ended [s from the run's start]."""
 
     name: str
     value: Any
@@ -119,6 +122,7 @@ class TaskResult:
     seconds: float
     start: float
     end: float
+    cpu: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -138,14 +142,23 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
-def _call(fn: TaskFn, ctx: Context, inputs: Mapping[str, Any]) -> tuple[Any, str, float]:
-    """Run one task in a worker: (value, error text, seconds)."""
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished children (compilers, Frama-C, CLI)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _call(fn: TaskFn, ctx: Context, inputs: Mapping[str, Any]
+          ) -> tuple[Any, str, float, float]:
+    """Run one task in a worker: (value, error text, wall seconds, CPU seconds)."""
+    t0, c0 = time.perf_counter(), _cpu()
     try:
-        return fn(ctx, inputs), "", time.perf_counter() - t0
+        value, err = fn(ctx, inputs), ""
     except Exception as exc:  # noqa: BLE001 - a failing task is reported, not hidden
         tb = "".join(traceback.format_exception(exc))[-4000:]
-        return None, f"{type(exc).__name__}: {exc}\n{tb}", time.perf_counter() - t0
+        value, err = None, f"{type(exc).__name__}: {exc}\n{tb}"
+    return value, err, time.perf_counter() - t0, _cpu() - c0
 
 
 def _init_worker() -> None:
@@ -174,10 +187,32 @@ def _pool(workers: int):
                 os.environ[k] = v
 
 
-def _ready(tasks: dict[str, Task], pending: set[str], done: dict[str, TaskResult]) -> list[str]:
-    """Pending tasks whose needs are all done, heaviest first (then by name)."""
+def _ranks(tasks: dict[str, Task]) -> dict[str, float]:
+    """Each task's weight plus the heaviest chain of tasks that wait for it (critical path
+    first: a small task that a long one needs is started early)."""
+    users: dict[str, list[str]] = {n: [] for n in tasks}
+    for t in tasks.values():
+        for d in t.needs:
+            users[d].append(t.name)
+    rank: dict[str, float] = {}
+
+    def of(n: str, seen: tuple[str, ...] = ()) -> float:
+        if n not in rank:
+            if n in seen:
+                raise ValueError(f"task graph has a cycle through {n}")
+            rank[n] = tasks[n].weight + max((of(u, (*seen, n)) for u in users[n]), default=0.0)
+        return rank[n]
+
+    for n in tasks:
+        of(n)
+    return rank
+
+
+def _ready(tasks: dict[str, Task], pending: set[str], done: dict[str, TaskResult],
+           rank: dict[str, float]) -> list[str]:
+    """Pending tasks whose needs are all done, longest remaining chain first (then by name)."""
     ok = [n for n in pending if all(d in done for d in tasks[n].needs)]
-    return sorted(ok, key=lambda n: (-tasks[n].weight, n))
+    return sorted(ok, key=lambda n: (-rank[n], n))
 
 
 def _failed_need(task: Task, done: dict[str, TaskResult]) -> str:
@@ -197,6 +232,7 @@ def run_tasks(ctx: Context, tasks: list[Task], *, workers: int,
         unknown = [d for d in t.needs if d not in by]
         if unknown:
             raise ValueError(f"task {t.name} needs unknown {unknown}")
+    rank = _ranks(by)
     pending, done = set(by), {}
     running: dict[Future, tuple[str, float]] = {}
     w_total = sum(t.weight for t in tasks)
@@ -210,7 +246,7 @@ def run_tasks(ctx: Context, tasks: list[Task], *, workers: int,
     with _pool(workers) as ex:
         report()
         while pending or running:
-            for name in _ready(by, pending, done):
+            for name in _ready(by, pending, done, rank):
                 if len(running) >= workers:
                     break
                 pending.discard(name)
@@ -223,15 +259,14 @@ def run_tasks(ctx: Context, tasks: list[Task], *, workers: int,
                 running[ex.submit(_call, by[name].fn, ctx, inputs)] = (
                     name, time.perf_counter() - t0)
             if not running:
-                if pending and not _ready(by, pending, done):
-                    raise ValueError(f"task graph has a cycle among {sorted(pending)}")
                 continue
             report()
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
             for fut in sorted(finished, key=lambda f: running[f][0]):
                 name, start = running.pop(fut)
-                value, err, secs = fut.result()
-                done[name] = TaskResult(name, value, err, secs, start, time.perf_counter() - t0)
+                value, err, secs, cpu = fut.result()
+                done[name] = TaskResult(name, value, err, secs, start, time.perf_counter() - t0,
+                                        cpu)
                 report(name)
     return done
 
