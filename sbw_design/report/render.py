@@ -25,10 +25,11 @@ def _intro(results: Mapping[str, Any]) -> tuple[str, ...]:
         "on the built-in default plant (sbw2, thesis settings). Every number below comes from "
         "this run; thesis values are shown beside ours and marked as the thesis's. Thesis "
         "equations, sections and tables are cited by their numbers in the thesis.",
-        f"Computed in {t['wall_s']:.0f} s on {t['workers']} worker process(es) "
-        f"({t['compute_s']:.0f} s of work; per-section times are in results.json, "
-        "timing.sections). A check is PASS or FAIL when it ran, SKIPPED when a tool it needs "
-        "is not installed on the machine that wrote the report.",
+        f"Computed in {t['wall_s']:.0f} s on {t['workers']} worker process(es): "
+        f"{t['compute_s']:.0f} s of task time, {t.get('cpu_s', 0.0):.0f} CPU seconds (wall "
+        "times grow with the machine's load, CPU seconds do not; per-section times are in "
+        "results.json, timing). A check is PASS or FAIL when it ran, SKIPPED when a tool it "
+        "needs is not installed on the machine that wrote the report.",
     )
 
 

@@ -80,7 +80,10 @@ def _ranges(d: Mapping[str, Any]) -> str:
     parts = []
     for ch in d["inputs"]:
         if "raw_min" in ch:
-            parts.append(f"{ch['channel']} ∈ [{ch['raw_min']}, {ch['raw_max']}] (raw)")
+            scale = f", i.e. ±{ch['raw_max'] / 2 ** ch['frac']:.4g} with {ch['frac']} " \
+                    "fraction bits" if ch.get("frac") is not None else ""
+            parts.append(f"{ch['channel']} ∈ [{ch['raw_min']}, {ch['raw_max']}] "
+                         f"(raw{scale})")
         else:
             parts.append(f"{ch['channel']} ∈ [{ch['min']:.4g}, {ch['max']:.4g}]")
     return "; ".join(parts) + f"; steps: {d['steps']}"

@@ -28,6 +28,7 @@ WHERE = "#tables"
 SCHEMES = (("5.3", "5-1"), ("5.4", "5-2"), ("5.5", "5-4"))
 PART_BITS = (10, 12, 16)
 ELEMENT_BITS = (8, 12, 16)
+_THEOREM = {"5.3": "5.1", "5.4": "5.2", "5.5": "5.3"}  # scheme -> theorem of its gains
 
 
 def row(study: Mapping[str, Any], operator: str, bits: int) -> dict[str, Any]:
@@ -173,8 +174,6 @@ def parts(quick: bool) -> tuple[Task, ...]:
     out.append(Task("tables:min-bits", compute_min_bits, ("wl-prep:5.4@0.01",), weight=6.0))
     return tuple(out)
 
-
-_THEOREM = {"5.3": "5.1", "5.4": "5.2", "5.5": "5.3"}
 
 
 # --------------------------------------------------------------------------------------------
