@@ -54,37 +54,37 @@ def load_results(path: Path) -> dict[str, Any]:
     return json.loads((Path(path) / "results.json").read_text(encoding="utf-8"))
 
 
-def _section(spec: Any, done: Mapping[str, TaskResult]) -> dict[str, Any]:
+def _section(sdef: Any, done: Mapping[str, TaskResult]) -> dict[str, Any]:
     """One section's stored form from its parts' results."""
     parts: list[Computed] = []
     errors: dict[str, str] = {}
-    for p in spec.parts:
+    for p in sdef.parts:
         r = done[p.name]
         if r.error:
             errors[p.name] = r.error
-            parts.append(failed_part(f"{spec.title} / {p.name}", f"#{spec.id}", r.error))
+            parts.append(failed_part(f"{sdef.title} / {p.name}", f"#{sdef.id}", r.error))
             parts[-1] = Computed({}, parts[-1].checks)
         else:
             parts.append(r.value)
     m = merge(parts)
-    sec: dict[str, Any] = {"title": spec.title, "data": m.data, "figures": m.figures,
-                           "checks": [c.to_dict(spec.id) for c in m.checks],
-                           "parts": [p.name for p in spec.parts]}
+    sec: dict[str, Any] = {"title": sdef.title, "data": m.data, "figures": m.figures,
+                           "checks": [c.to_dict(sdef.id) for c in m.checks],
+                           "parts": [p.name for p in sdef.parts]}
     if errors:
         sec["errors"] = errors
     return sec
 
 
-def _timing(specs: list[Any], done: Mapping[str, TaskResult], workers: int,
+def _timing(sdefs: list[Any], done: Mapping[str, TaskResult], workers: int,
             wall: float) -> dict[str, Any]:
-    part_names = {p.name for s in specs for p in s.parts}
+    part_names = {p.name for s in sdefs for p in s.parts}
     return {"workers": workers, "wall_s": round(wall, 2),
             "compute_s": round(sum(r.seconds for r in done.values()), 2),
             "cpu_s": round(sum(r.cpu for r in done.values()), 2),
             "sections": {s.id: round(sum(done[p.name].seconds for p in s.parts), 2)
-                         for s in specs},
+                         for s in sdefs},
             "sections_cpu": {s.id: round(sum(done[p.name].cpu for p in s.parts), 2)
-                             for s in specs},
+                             for s in sdefs},
             "shared": {n: round(r.seconds, 2) for n, r in done.items() if n not in part_names},
             "tasks": {n: {"seconds": round(r.seconds, 2), "cpu": round(r.cpu, 2),
                           "start": round(r.start, 2), "end": round(r.end, 2)}
@@ -99,7 +99,7 @@ def compute_results(*, quick: bool = False, workers: int | None = None,
     from sbw_design.report.registry import tasks
 
     workers = workers or default_workers()
-    specs, graph = tasks(quick, only)
+    sdefs, graph = tasks(quick, only)
     work = tempfile.mkdtemp(prefix="sbw-report-work-")
     t0 = time.perf_counter()
     try:
@@ -108,13 +108,13 @@ def compute_results(*, quick: bool = False, workers: int | None = None,
     finally:
         shutil.rmtree(work, ignore_errors=True)
     wall = time.perf_counter() - t0
-    sections = {s.id: _section(s, done) for s in specs}
+    sections = {s.id: _section(s, done) for s in sdefs}
     checks = [c for s in sections.values() for c in s.pop("checks")]
     results = {"schema": SCHEMA, "quick": quick, "tool_version": tool_version(), "seed": seed,
                "summary": counts(checks), "checks": checks, "sections": sections,
                "tools": {n: t.present() for n, t in TOOLS.items()},
                "python": platform.python_version(),
-               "timing": _timing(specs, done, workers, wall)}
+               "timing": _timing(sdefs, done, workers, wall)}
     return json.loads(json.dumps(jsonable(results)))
 
 

@@ -47,14 +47,14 @@ def _evidence(results: Mapping[str, Any]) -> Table:
                        for c in results["checks"]))
 
 
-def _section_blocks(spec: Any, sec: Mapping[str, Any]) -> list[Block]:
+def _section_blocks(sdef: Any, sec: Mapping[str, Any]) -> list[Block]:
     """A section's blocks: its render of the stored data, or the errors of its parts."""
     errors = sec.get("errors", {})
     if errors:
         return [Para(f"This section did not complete: {', '.join(errors)} raised (the failed "
                      "check in the table above).")] + [Code(e) for e in errors.values()]
     try:
-        return list(spec.render(sec["data"]))
+        return list(sdef.render(sec["data"]))
     except Exception as exc:  # noqa: BLE001 - a render bug is shown, not hidden
         return [Para("This section's data could not be rendered."),
                 Code("".join(traceback.format_exception(exc))[-3000:])]
@@ -64,11 +64,11 @@ def document(results: Mapping[str, Any]) -> Document:
     """The report document of a results.json mapping."""
     from sbw_design.report.registry import sections
 
-    specs = {s.id: s for s in sections(bool(results["quick"]))}
+    sdefs = {s.id: s for s in sections(bool(results["quick"]))}
     secs = []
     for sid, sec in results["sections"].items():
-        spec = specs.get(sid)
-        blocks = (_section_blocks(spec, sec) if spec else
+        sdef = sdefs.get(sid)
+        blocks = (_section_blocks(sdef, sec) if sdef else
                   [Para(f"No renderer for section {sid!r} in this version.")])
         secs.append(SectionDoc(sid, sec["title"], tuple(blocks)))
     checks = results["checks"]

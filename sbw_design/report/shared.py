@@ -5,6 +5,8 @@
   Table 5-3, Fig 5-12 and the word-length study all use them);
 * ``wl-prep:5.4@0.01``: the Table 5-2 word-length preparation (design, both programs, float
   references) reused by the Table 5-2 cells, the word-length sweep and the minimum-bits search;
+  ``wl-prep:5.4@0.001`` the same at T = 0.001 s for the part-only studies (and Table 5-2 at
+  T = 0.001 s in the full run);
 * ``gains``: the Theorem 5.2 gain file (sbw2, T = 0.01 s) written by ``sbw-design synth``;
 * ``cdir:<controller>:<target>``: one ``sbw-design codegen`` directory, used by the generated-C
   section and by the runtime-error proofs.
@@ -28,6 +30,7 @@ import numpy as np
 from sbw_design.report.compute import Context, Task
 
 __all__ = ["design_grid", "designs", "design_key", "gains_of", "prepare_from", "tasks",
+           "part_duration",
            "cli", "CODEGEN_CONTROLLERS", "C_TARGETS"]
 
 THEOREMS = ("5.1", "5.2", "5.3")
@@ -87,11 +90,19 @@ def prepare_from(cfg: Any, inputs: Mapping[str, Any]) -> Any:
                    source=f"Theorem {cfg.theorem} repaired, decay {default_decay(cfg.T):g} 1/s")
 
 
-def wordlength_prep(ctx: Context, inputs: Mapping[str, Any]) -> Any:
-    """The Table 5-2 preparation (scheme 5.4, T = 0.01 s)."""
+def part_duration(quick: bool) -> float:
+    """Run length [s] of the word-length study's T = 0.001 s part-only studies."""
+    return 2.0 if quick else 10.0
+
+
+def wordlength_prep(ctx: Context, inputs: Mapping[str, Any], *, T: float) -> Any:
+    """A scheme 5.4 word-length preparation: at T = 0.01 s the Table 5-2 one (10 s), at
+    T = 0.001 s the one of the part-only studies (and of Table 5-2 at T = 0.001 s in the full
+    run, where both last 10 s)."""
     from sbw_design.studies.wordlength import StudyConfig
 
-    return prepare_from(StudyConfig(scheme="5.4", T=0.01, fragility=not ctx.quick), inputs)
+    duration = 10.0 if T == 0.01 else part_duration(ctx.quick)
+    return prepare_from(StudyConfig(scheme="5.4", T=T, duration=duration), inputs)
 
 
 def cli(*args: str, cwd: Path, timeout: float = 900) -> subprocess.CompletedProcess[str]:
@@ -134,9 +145,10 @@ def tasks(quick: bool, controllers: tuple[str, ...]) -> list[Task]:
     """The shared tasks of a run (weights: seconds on one core, measured)."""
     n = len(design_grid(quick))
     out = [Task(f"designs:{th}", partial(designs, theorem=th),
-                weight=(0.6 if th == "5.3" else 0.3) * n) for th in THEOREMS]
-    out.append(Task("wl-prep:5.4@0.01", wordlength_prep, ("designs:5.2",), weight=6.0))
-    out.append(Task("gains", gains_file, weight=2.0))
+                weight=(0.25 if th == "5.3" else 0.06) * n) for th in THEOREMS]
+    out += [Task(f"wl-prep:5.4@{T:g}", partial(wordlength_prep, T=T), ("designs:5.2",),
+                 weight=w) for T, w in ((0.01, 1.0), (0.001, 3.0 if quick else 8.0))]
+    out.append(Task("gains", gains_file, weight=1.5))
     out += [Task(f"cdir:{c}:{t}", partial(codegen_dir, controller=c, target=t), ("gains",),
-                 weight=2.5) for c in controllers for t in C_TARGETS]
+                 weight=2.0) for c in controllers for t in C_TARGETS]
     return out

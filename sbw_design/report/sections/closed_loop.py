@@ -160,6 +160,6 @@ def render(data: Mapping[str, Any]) -> list[Block]:
     return out
 
 
-PARTS = (Task("closed-loop:fig5-5", compute_fig5_5, ("designs:5.2",), weight=9.0),
-         Task("closed-loop:5.5", compute_minimax, ("designs:5.2", "designs:5.3"), weight=5.0),
-         Task("closed-loop:runs", compute_runs, ("designs:5.2",), weight=5.0))
+PARTS = (Task("closed-loop:fig5-5", compute_fig5_5, ("designs:5.2",), weight=10.0),
+         Task("closed-loop:5.5", compute_minimax, ("designs:5.2", "designs:5.3"), weight=3.0),
+         Task("closed-loop:runs", compute_runs, ("designs:5.2",), weight=2.5))

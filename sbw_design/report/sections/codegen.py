@@ -203,7 +203,7 @@ def render(data: Mapping[str, Any]) -> list[Block]:
 def shared_tasks(quick: bool) -> list[Task]:
     """One build-and-measure task per target."""
     return [Task(f"cbuild:{t}", partial(build_target, target=t),
-                 ("gains", f"cdir:delta-mpc:{t}"), weight=12.0) for t in targets(quick)]
+                 ("gains", f"cdir:delta-mpc:{t}"), weight=7.0) for t in targets(quick)]
 
 
 def parts(quick: bool) -> tuple[Task, ...]:

@@ -123,4 +123,4 @@ def render(data: Mapping[str, Any]) -> list[Block]:
     ]
 
 
-PARTS = (Task("mpc", compute, weight=4.0),)
+PARTS = (Task("mpc", compute, weight=5.0),)

@@ -79,4 +79,4 @@ def render(data: Mapping[str, Any]) -> list[Block]:
     ]
 
 
-PARTS = (Task("plant", compute, weight=2.0),)
+PARTS = (Task("plant", compute, weight=1.0),)

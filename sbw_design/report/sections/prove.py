@@ -25,9 +25,9 @@ ID = "prove"
 TITLE = "Generated C proven free of runtime errors (Frama-C EVA)"
 WHERE = "#prove"
 LABELS = {"delta-mpc": "δ-MPC (scheme 5.4)", "pd": "PD"}
-#: expected seconds of one proof on one core (measured: δ-MPC c-fixed16 16 s, c-float 7 s)
-WEIGHTS = {"delta-mpc": {"c-double": 8.0, "c-float": 7.0, "c-fixed16": 16.0,
-                         "c-fixed32": 16.0}, "pd": dict.fromkeys(C_TARGETS, 1.0)}
+#: CPU seconds of one proof (measured on the thesis controllers, Frama-C 25)
+WEIGHTS = {"delta-mpc": {"c-double": 8.0, "c-float": 9.0, "c-fixed16": 15.0,
+                         "c-fixed32": 8.0}, "pd": dict.fromkeys(C_TARGETS, 0.6)}
 
 
 def runs(quick: bool) -> tuple[tuple[str, str], ...]:

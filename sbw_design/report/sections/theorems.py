@@ -247,4 +247,4 @@ def render(data: Mapping[str, Any], *, theorem: str) -> list[Block]:
 def parts(theorem: str) -> tuple[Task, ...]:
     """The section's one part: it needs the theorem's shared designs."""
     sid = "thm" + theorem.replace(".", "")
-    return (Task(sid, partial(compute, theorem=theorem), (f"designs:{theorem}",), weight=1.5),)
+    return (Task(sid, partial(compute, theorem=theorem), (f"designs:{theorem}",), weight=0.1),)

@@ -20,7 +20,7 @@ from typing import Any
 from sbw_design.report.checks import Check, outcome
 from sbw_design.report.compute import Computed, Context, Task
 from sbw_design.report.doc import Block, Figure, Para, Table
-from sbw_design.report.shared import prepare_from
+from sbw_design.report.shared import part_duration, prepare_from
 
 ID = "tables"
 TITLE = "Word length: Tables 5-1, 5-2, 5-4 (δ vs q in fixed point)"
@@ -106,8 +106,8 @@ def compute_part_only(ctx: Context, inputs: Mapping[str, Any], *, part: str) -> 
     from sbw_design.studies.wordlength import StudyConfig, run_study
 
     cfg = StudyConfig(scheme="5.4", T=0.001, quantize=part, fragility=False, bits=PART_BITS,
-                      duration=2.0 if ctx.quick else 10.0)
-    st = run_study(cfg, ctx=prepare_from(cfg, inputs)).to_dict()
+                      duration=part_duration(ctx.quick))
+    st = run_study(cfg, ctx=inputs["wl-prep:5.4@0.001"]).to_dict()
     ok = all(delta_beats_q(row(st, "delta", b), row(st, "q", b)) for b in cfg.bits)
     return Computed({f"{part}_only_T0.001": st}, (outcome(
         f"with only the {part} in fixed point at T = 0.001, δ beats q at 10, 12 and 16 bits",
@@ -120,8 +120,8 @@ def compute_element(ctx: Context, inputs: Mapping[str, Any]) -> Computed:
 
     cfg = StudyConfig(scheme="5.4", T=0.001, quantize="observer", fragility=False,
                       bits=ELEMENT_BITS, coef_scaling="element",
-                      duration=2.0 if ctx.quick else 10.0)
-    st = run_study(cfg, ctx=prepare_from(cfg, inputs)).to_dict()
+                      duration=part_duration(ctx.quick))
+    st = run_study(cfg, ctx=inputs["wl-prep:5.4@0.001"]).to_dict()
     ok = all(delta_beats_q(row(st, "delta", b), row(st, "q", b)) and row(st, "delta", b)["stable"]
              for b in cfg.bits)
     return Computed({"observer_only_element_T0.001": st}, (outcome(
@@ -161,17 +161,19 @@ def parts(quick: bool) -> tuple[Task, ...]:
     for scheme, tid in SCHEMES:
         for T in Ts:
             needs = [f"designs:{_THEOREM[scheme]}"]
-            if (scheme, T) == ("5.4", 0.01):
-                needs.append("wl-prep:5.4@0.01")
+            if scheme == "5.4":  # the shared preparation (same settings, see shared.py)
+                needs.append(f"wl-prep:5.4@{T:g}")
             out.append(Task(f"tables:{tid}@{T:g}",
                             partial(compute_table, scheme=scheme, tid=tid, T=T), tuple(needs),
-                            weight=8.0 if T == 0.01 else 30.0))
-    out += [Task(f"tables:{p}-only", partial(compute_part_only, part=p), ("designs:5.2",),
-                 weight=6.0 if quick else 20.0) for p in ("observer", "mpc")]
-    out.append(Task("tables:element", compute_element, ("designs:5.2",),
-                    weight=6.0 if quick else 20.0))
-    out.append(Task("tables:sweep", compute_sweep, ("wl-prep:5.4@0.01",), weight=15.0))
-    out.append(Task("tables:min-bits", compute_min_bits, ("wl-prep:5.4@0.01",), weight=6.0))
+                            weight=5.0 if T == 0.01 else 28.0))
+    out += [Task(f"tables:{p}-only", partial(compute_part_only, part=p),
+                 ("wl-prep:5.4@0.001",), weight=5.0 if quick else 22.0)
+            for p in ("observer", "mpc")]
+    out.append(Task("tables:element", compute_element, ("wl-prep:5.4@0.001",),
+                    weight=5.0 if quick else 25.0))
+    out.append(Task("tables:sweep", compute_sweep, ("wl-prep:5.4@0.01",),
+                    weight=8.0 if quick else 25.0))
+    out.append(Task("tables:min-bits", compute_min_bits, ("wl-prep:5.4@0.01",), weight=14.0))
     return tuple(out)
 
 
