@@ -210,9 +210,10 @@ def _ranks(tasks: dict[str, Task]) -> dict[str, float]:
 
 def _ready(tasks: dict[str, Task], pending: set[str], done: dict[str, TaskResult],
            rank: dict[str, float]) -> list[str]:
-    """Pending tasks whose needs are all done, longest remaining chain first (then by name)."""
+    """Pending tasks whose needs are all done: the quick ones (under a second: they finish
+    sections early, at no cost to the total) first, then the longest remaining chain."""
     ok = [n for n in pending if all(d in done for d in tasks[n].needs)]
-    return sorted(ok, key=lambda n: (-rank[n], n))
+    return sorted(ok, key=lambda n: (tasks[n].weight >= 1.0, -rank[n], n))
 
 
 def _failed_need(task: Task, done: dict[str, TaskResult]) -> str:
