@@ -54,6 +54,23 @@ def load_results(path: Path) -> dict[str, Any]:
     return json.loads((Path(path) / "results.json").read_text(encoding="utf-8"))
 
 
+def _scalar(v: Any) -> bool:
+    return v is None or isinstance(v, bool | int | float | str)
+
+
+def json_text(obj: Any, level: int = 0) -> str:
+    """``obj`` as JSON, one key per line, lists of plain values (signals, table rows) on one
+    line each, so the committed file stays readable and its diffs short."""
+    pad, inner = " " * level, " " * (level + 1)
+    if isinstance(obj, dict) and obj:
+        items = [f"{inner}{json.dumps(str(k), ensure_ascii=False)}: {json_text(v, level + 1)}"
+                 for k, v in obj.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(obj, list) and obj and not all(_scalar(v) for v in obj):
+        return "[\n" + ",\n".join(inner + json_text(v, level + 1) for v in obj) + "\n" + pad + "]"
+    return json.dumps(obj, ensure_ascii=False)
+
+
 def _section(sdef: Any, done: Mapping[str, TaskResult]) -> dict[str, Any]:
     """One section's stored form from its parts' results."""
     parts: list[Computed] = []
@@ -132,8 +149,7 @@ def write_report(results: dict[str, Any], out_dir: Path) -> Path:
         (tmp / "report.md").write_text(markdown_of(results), encoding="utf-8")
         (tmp / "index.html").write_text(html_of(results), encoding="utf-8")
         results["timing"]["render_s"] = round(time.perf_counter() - t0, 2)
-        (tmp / "results.json").write_text(json.dumps(results, indent=1, ensure_ascii=False)
-                                          + "\n", encoding="utf-8")
+        (tmp / "results.json").write_text(json_text(results) + "\n", encoding="utf-8")
     return out_dir
 
 
