@@ -37,7 +37,8 @@ def reproduce(
     out: Annotated[Path, typer.Option(
         "-o", "--out", help="Output directory (a previous report there is replaced).")
     ] = DEFAULT_DIR,
-    quick: Annotated[bool, typer.Option("--quick", help="Shorter runs (about 1 minute).")] = False,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Shorter runs (about half the work of the full report).")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Replace an existing directory that is not a previous report.")] = False,
     workers: Annotated[int, typer.Option(
