@@ -43,6 +43,7 @@ def _shared(quick: bool) -> list[Task]:
     """Shared tasks: designs, the word-length preparation, the gain file, the C directories
     that the generated-C sections use, and the per-target builds."""
     cdirs = {("delta-mpc", t) for t in codegen.targets(quick)} | set(prove.runs(quick))
+    # (tasks() keeps only the shared tasks some part needs)
     out = [t for t in shared_design_tasks(quick, ("delta-mpc", "pd"))
            if not t.name.startswith("cdir:")
            or tuple(t.name.split(":")[1:]) in cdirs]

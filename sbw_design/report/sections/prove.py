@@ -137,6 +137,8 @@ def render(data: Mapping[str, Any]) -> list[Block]:
 
 
 def parts(quick: bool) -> tuple[Task, ...]:
-    """One part per proof."""
+    """One part per proof (without Frama-C the C directories are not generated for it)."""
+    have = not missing(("frama-c",))
     return tuple(Task(f"prove:{c}:{t}", partial(compute, controller=c, target=t),
-                      (f"cdir:{c}:{t}",), weight=WEIGHTS[c][t]) for c, t in runs(quick))
+                      (f"cdir:{c}:{t}",) if have else (), weight=WEIGHTS[c][t])
+                 for c, t in runs(quick))
