@@ -12,6 +12,7 @@ from sbw_design.report.sections import (
     mpc,
     plant,
     prove,
+    reliability,
     table5_3,
     theorems,
     wordlength,
@@ -35,6 +36,8 @@ def sections(quick: bool) -> list[SectionSpec]:
                         wordlength.render),
             SectionSpec(codegen.ID, codegen.TITLE, codegen.parts(quick), codegen.render),
             SectionSpec(prove.ID, prove.TITLE, prove.parts(quick), prove.render),
+            SectionSpec(reliability.ID, reliability.TITLE, reliability.PARTS,
+                        reliability.render),
             SectionSpec(errata.ID, errata.TITLE, errata.PARTS, errata.render)]
     return out
 

@@ -4,55 +4,12 @@ fuzz_summary.json under the pytest temporary directory."""
 
 from __future__ import annotations
 
-import json
 import warnings
 
-import numpy as np
 import pytest
 
+from sbw_design.cli import fuzz
 from sbw_design.cli.app import main
-
-BAD_NUMBERS = ("nan", "inf", "-inf", "-1", "0", "1e308", "-1e308", "1e-300", "1e300", "abc",
-               "", "99999999999999999999", "true")
-
-
-def _cases(work, gains):
-    missing, directory = str(work / "missing.json"), str(work)
-    paths = (missing, directory, str(work / "no" / "such" / "dir.png"))
-    base = {
-        "plant show": (["plant", "show", "sbw2"], ["--T"]),
-        "synth": (["synth", "--theorem", "5.2", "--T", "0.01"],
-                  ["--T", "--decay", "--theta", "--seed", "--sweep-T"]),
-        "mpc-step": (["mpc-step", "--plant", "sbw2", "--T", "0.01", "--x", "0,0", "--u-prev",
-                      "0", "--r", "0.05"],
-                     ["--T", "--Ny", "--Nu", "--lambda", "--umax", "--dumax", "--u-prev", "--r",
-                      "--iters", "--x"]),
-        "simulate": (["simulate", "--duration", "0.05"],
-                     ["--T", "--duration", "--Ny", "--Nu", "--lambda"]),
-        "simulate-gains": (["simulate", "--gains", gains, "--duration", "0.05"],
-                           ["--duration", "--T"]),
-        "step": (["step", "--gains", gains, "--target", "double", "--inputs",
-                  str(work / "rows.txt"), "-o", str(work / "u.txt")],
-                 ["--Ny", "--Nu", "--lambda", "--qp-iters", "--qp-restart"]),
-        "codegen": (["codegen", "--gains", gains, "--target", "c-float", "-o",
-                     str(work / "cdir"), "--force"],
-                    ["--Ny", "--vectors", "--qp-iters", "--seed"]),
-        "wordlength": (["wordlength", "--bits", "8", "--duration", "0.05"],
-                       ["--T", "--duration", "--bits", "--tol", "--qp-iters"]),
-    }
-    rng = np.random.default_rng(7)
-    out = []
-    for name, (argv, opts) in base.items():
-        for flag in opts:
-            for v in BAD_NUMBERS:
-                out.append((name, [*argv, flag, v]))
-        for flag in ("--gains", "--plant", "--plot", "-o"):
-            if name in ("simulate", "simulate-gains", "wordlength", "step", "codegen"):
-                out.append((name, [*argv, flag, str(rng.choice(paths))]))
-    for p in paths:
-        out += [("verify", ["verify", p]), ("certify", ["certify", p, "-o", str(work / "n.json")]),
-                ("plant show", ["plant", "show", p])]
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -70,28 +27,11 @@ def valid_files_cli(tmp_path_factory):
     return d
 
 
-def test_fuzz_no_traceback(work, capsys, tmp_path_factory):
-    cases = _cases(work, str(work / "g.json"))
-    counts = {"cases": 0, "refused": 0, "ok": 0, "internal_error": 0}
-    bad = []
-    for _name, argv in cases:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            rc = main(argv)
-        err = capsys.readouterr().err
-        counts["cases"] += 1
-        if rc == 1 or "Traceback" in err:
-            counts["internal_error"] += 1
-            bad.append((argv, err[-300:]))
-        elif rc == 0:
-            counts["ok"] += 1
-        else:
-            counts["refused"] += 1
-    out = tmp_path_factory.getbasetemp() / "fuzz_summary.json"
-    out.write_text(json.dumps(counts))
-    print(f"fuzz summary: {out} {counts}")
-    assert not bad, bad[:5]
-    assert counts["cases"] >= 300
+def test_fuzz_no_traceback(work):
+    counts = fuzz.run(fuzz.cases(work, str(work / "g.json")))
+    print(f"fuzz summary: {counts}")
+    assert counts["internal_error"] == 0, counts["failures"][:5]
+    assert counts["cases"] >= 300 and counts["refused"] > counts["ok"]
 
 
 @pytest.mark.parametrize("argv", [
