@@ -1,4 +1,4 @@
-"""Benchmarks against named peers, measured side by side in one run (issue #9).
+"""Benchmarks against named peers, measured side by side in one run.
 
 Usage::
 
@@ -194,7 +194,7 @@ def case_lmi(sz: Sizes) -> list[Result]:
     faster = t_cl < t_scs
     res = [Result(
         "lmi_theorem52", t_cl, "SCS (same CVXPY problem)", t_scs, "s", _ratio(t_scs, t_cl),
-        "faster than SCS with a tighter certificate (issue #9); < 0.2 s (issue #3)",
+        "faster than SCS with a tighter certificate; < 0.2 s",
         bool(faster and tighter and t_cl < 0.2),
         "sbw_design.design.synth.synthesize(sbw2, '5.2', 'repaired', T=0.01): "
         "both LMIs built in CVXPY, "
@@ -229,7 +229,7 @@ def case_lmi(sz: Sizes) -> list[Result]:
     res.append(Result(
         "lmi_theorem52_sweep", t_re, "rebuild CVXPY problem per T", t_rb, "s",
         _ratio(t_rb, t_re),
-        f"{sz.sweep_points}-point sweep < 3 s (issue #3, stated for 20 points) and faster "
+        f"{sz.sweep_points}-point sweep < 3 s (stated for 20 points) and faster "
         "than rebuilding",
         bool(t_re < 3.0 and t_re < t_rb and n_ok == len(Ts)),
         f"sbw_design.design.synth.sweep over {len(Ts)} log-spaced T in [1e-4, 0.1] s (Parameters "
@@ -525,7 +525,7 @@ def _instructions(ctrl: Ctrl, out: Path, steps: int) -> tuple[float, str]:
 def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
     ctrl = controller(sz)
     res = []
-    fig = "≤ 20 000 instructions per step (issue #7)"
+    fig = "≤ 20 000 instructions per step"
     if shutil.which("valgrind") is None:
         for t in ("c-double", "c-fixed16"):
             res.append(Result(f"controller_step_instructions/{t}", None, None, None,
@@ -629,7 +629,7 @@ def case_fixed(sz: Sizes) -> list[Result]:
     sp_ = _ratio(tp, to) if eq["equal"] else None
     return [Result(
         "fixed_point_eval", to, "fxpmath 0.4.10 (benchmarks/fxpmath_peer.py)", tp, "s/step", sp_,
-        "≥ 20× faster than fxpmath (issue #6/#9), raw integers equal",
+        "≥ 20× faster than fxpmath, raw integers equal",
         bool(eq["equal"] and sp_ is not None and sp_ >= 20),
         "one controller step (observer, FTC law, nominal model, expanded dual-FGM QP) of the "
         "same FixedPlan (FixedConfig(16): 16-bit coefficients, 32-bit signals/accumulators, "
@@ -733,7 +733,7 @@ def case_simulate(sz: Sizes) -> list[Result]:
     steps = int(round(dur / T))
     return [Result(
         f"simulate_{dur:g}s_T0.001", t_o, "same loop, QP via CVXPY (compiled once) + Clarabel",
-        t_p, "s", _ratio(t_p, t_o), "none stated (issue #9 asks for the wall time)", None,
+        t_p, "s", _ratio(t_p, t_o), "none stated (wall time only)", None,
         f"run_controller(sbw2, 'delta-mpc', scheme 5.4, scenario {scen}, T = 1 ms, {dur:g} s "
         f"= {steps} steps, gains designed beforehand): controller build + plant/vehicle "
         "integration + controller (DAQP via mpc_qp per step); peer: the same program, loop and "

@@ -1,6 +1,6 @@
 """Fixed-point core: fxpmath-compatible quantiser, Q formats and a bit-true integer evaluator.
 
-Quantiser (thesis §5.4 word-length protocol, ch5-thm52.md §5.4)
+Quantiser (thesis §5.4 word-length protocol)
 ----------------------------------------------------------------
 ``quantize(x, word, frac, signed, rounding, overflow)`` returns the represented values of
 x in two's complement Q(word, frac), with fxpmath's semantics (fxpmath 0.4.10
@@ -18,7 +18,7 @@ whole array as soon as one element has |x| ≥ 2^64; with ``wrap`` it mangles va
 
 ``QFormat.for_range(max_abs, word)`` is the per-matrix scaling of the protocol: integer bits
 I = ⌊log₂ max_abs⌋ + 1 + 1 (sign), at least ``min_int_bits`` (default 1: the sign), and
-frac = word − I.  This equals the spec's I = max(0, ⌈log₂ max|v|⌉) + 1 except at exact powers of
+frac = word − I.  This equals the protocol's I = max(0, ⌈log₂ max|v|⌉) + 1 except at exact powers of
 two, where one more integer bit is taken so that the extreme value is representable.
 
 Integer evaluator: the arithmetic contract (what the fixed-point C emitter must replicate)
@@ -340,7 +340,7 @@ class FixedConfig:
     ``state_word`` and ``acc_word`` default to min(2W, 62) (an MCU with double-width states and
     MAC accumulator); :meth:`all_at` puts everything at W.  ``quantize_groups``: op groups run in
     integers (None: all ops).  ``margin_bits``: headroom above the signal ranges.
-    ``min_int_bits``: for_range policy of the constants (1 = the spec's sign bit; 0 allows
+    ``min_int_bits``: for_range policy of the constants (1 = the protocol's sign bit; 0 allows
     frac = word for constants below 0.5).  ``io_word``: word of the program's inputs and
     outputs (None: ``signal_word``, ``state_word`` for an output that is a state).
     ``coef_scaling``: "matrix" (one format per coefficient matrix, the thesis protocol) or

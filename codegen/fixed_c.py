@@ -1,7 +1,7 @@
 """Integer-only C99 for a controller program, bit-exact with :class:`codegen.fixed.FixedController`.
 
 :func:`emit_fixed_c` writes a self-checking output directory (like
-:func:`codegen.build.emit_float_c`, atomically): ``sbw_ctrl.h`` (the stable API of issue 7),
+:func:`codegen.build.emit_float_c`, atomically): ``sbw_ctrl.h`` (the stable API),
 ``sbw_ctrl.c`` (init + step: integers only), ``sbw_io.c`` (``sbw_from_double`` /
 ``sbw_to_double``, the only floating point, kept out of the step's translation unit),
 ``sbw_golden.c/.h`` (integer inputs and the integer outputs of the Python evaluator on the
@@ -618,7 +618,7 @@ def _sources(plan: FixedPlan, target: str) -> dict[str, str]:
  * Integer-only realisation, bit-exact with codegen.fixed.FixedController on the same plan:
  *   word {cfg.word} (coefficients), signals {cfg.signal_word}, states {cfg.state_word},
  *   accumulators {cfg.acc_word} bits; rounding "{cfg.rounding}", overflow "{cfg.overflow}".
- * Stable API (issue 7), identical for every target:
+ * Stable API, identical for every target:
  *   sbw_ctrl_init(s)           reset to the declared initial states
  *   sbw_ctrl_step(s, y, r, u)  one controller step; returns 0
  *     y : SBW_NY = {n_y} measured output(s): y [rad] (front-wheel angle)

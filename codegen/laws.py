@@ -90,7 +90,7 @@ def prediction_matrices(qp: CondensedQP, A: np.ndarray, C: np.ndarray, columns: 
                         operator: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(W_op, K_op, K_e) with u_unc = K_op (W_op p) + K_e p = Ku_p p (first unconstrained move).
 
-    Sample domain (ch5-thm52.md §2.5): y − r = G_u U + C_c p, J = ‖G_u U + C_c p‖² +
+    Sample domain: y − r = G_u U + C_c p, J = ‖G_u U + C_c p‖² +
     λ‖D U + E_e p‖², so u = −e₀ᵀ H_s⁻¹ (G_uᵀ C_c p + λ Dᵀ E_e p), H_s = G_uᵀG_u + λDᵀD, and
     K_s = −e₀ᵀ H_s⁻¹ G_uᵀ acts on the free response. ``q``: W_q = C_c (output samples
     y(t_{k+j}) − r, entries C A_q^j = O(1)), K_q = K_s. ``delta``: the thesis's δ-derivative

@@ -6,7 +6,7 @@ optionally, the Lyapunov matrices at which the assembled LMI is re-evaluated.
 Error-dynamics contract (a gain file's gains substituted into these give the certified
 dynamics). A_δ, B_δ, C_δ, E_δ are the δ-model matrices at sampling period T (s):
 
-* Theorem 5.1, observer (5-3), corrected error system (spec ch5-thm51 §2.3)::
+* Theorem 5.1, observer (5-3), corrected error system::
 
       A_err = [[A_δ − L C_δ, E_δ], [Γ C_δ, θ I]]
 
@@ -184,7 +184,7 @@ def fault_estimate_dc_gain_51(Ad, Cd, Ed, L, Gamma, theta) -> float:
     """Steady-state f̂/f of the Theorem 5.1 observer (5-3) for a constant scalar fault.
 
     δe_x = (A_δ − L C) e_x + E (f − f̂), δf̂ = θ f̂ − Γ C e_x at rest gives
-    f̂/f = κ/(κ + θ), κ = −Γ C (A_δ − L C)⁻¹ E (spec ch5-thm51.md §2.3): with the leak θ < 0 the
+    f̂/f = κ/(κ + θ), κ = −Γ C (A_δ − L C)⁻¹ E: with the leak θ < 0 the
     estimate of a constant fault is biased unless |κ| ≫ |θ|. Dimensionless.
     """
     Ad, Cd, Ed = _c(Ad), _c(Cd), _c(Ed)

@@ -5,7 +5,7 @@ A_δ, B_δ) changes, which is what a T sweep needs (DPP: every parameter enters 
 product is parameter × variable):
 
 * :class:`StateFeedbackProblem`: K for A_δ − B_δK (dual form, X = P⁻¹ ≻ 0, Y = KX).
-  δ operator, balanced √T Schur form (spec ch5-thm51 §4.2/4.3: cond stays O(1) as T → 0)::
+  δ operator, balanced √T Schur form (cond stays O(1) as T → 0)::
 
       S = A X − B Y,   [[S + Sᵀ + αX, √T S], [√T Sᵀ, −X]] ≺ 0
       ⇔ (A−BK)X + X(A−BK)ᵀ + T(A−BK)X(A−BK)ᵀ ≺ −αX  ⇒  |1 + Tλ|² < 1 − αT.

@@ -4,7 +4,7 @@ Observer (5-3)::
 
     δx̂ = A_δx̂ + B_δu + E_δf̂ + L(y − ŷ),   δf̂ = θf̂ − Γ(y − ŷ)
 
-Error dynamics (corrected (5-4), spec ch5-thm51 §2.3), e = [e_x; e_f]::
+Error dynamics (corrected (5-4), docs/errata.md), e = [e_x; e_f]::
 
     δe = A_err e + [0; I]φ,   A_err = [[A_δ − LC_δ, E_δ], [ΓC_δ, θI]],   φ = δf − θf.
 
@@ -60,7 +60,7 @@ def printed(Ad, Bd, Cd, Ed, T, *, theta: float = THETA_THESIS,
     """Theorem 5.1 as printed, (5-5), with only the fixes needed to make it a symmetric matrix.
 
     Runs :func:`structural_check` first (raises :class:`InfeasibleByConstruction`). Otherwise
-    solves the printed 5×5 block LMI (spec ch5-thm51 §2.5, form (a) of §3.1) in (H ≻ 0, H̃, Γ)
+    solves the printed 5×5 block LMI of §3.1) in (H ≻ 0, H̃, Γ)
     with L = H⁻¹H̃. Fixes applied, because :func:`lmi.core.block_matrix` refuses the literal
     matrix: (1,1) uses HA_δ (the printed (A_δH − H̃C)ᵀ + (HA_δ − H̃C) is not symmetric); (1,3)
     and (1,5) are transposed to fit the upper triangle. Kept as printed: (1,2) = T(HA_δ − H̃C)
@@ -68,7 +68,7 @@ def printed(Ad, Bd, Cd, Ed, T, *, theta: float = THETA_THESIS,
     and with +T·E_δᵀH̃C, Σ(5,5) with every sign flipped. ``Bd`` is unused (observer only).
 
     The returned design carries the numpy certificate (δ-stability of A_err), which such points
-    often fail: the printed form is unsound (spec §3.3).
+    often fail: the printed form is unsound.
     Raises :class:`~lmi.exceptions.Infeasible` / :class:`~lmi.exceptions.SolverFailed`.
     """
     Ad, Cd, Ed = _arrays(Ad, Cd, Ed)
@@ -139,7 +139,7 @@ class Repaired51:
 def repaired(Ad, Bd, Cd, Ed, T, *, theta: float = THETA_THESIS, decay: float = 1.0,
              operator: str = "delta", solver: str = "clarabel", margin: float | None = None
              ) -> Design:
-    """Repaired Theorem 5.1 ("R2", spec ch5-thm51 §4.2): same observer (5-3), true LMI.
+    """Repaired Theorem 5.1 ("R2"): same observer (5-3), true LMI.
 
     Departures from the thesis: the Lyapunov function is a full V = eᵀP_oe on e = [e_x; e_f]
     instead of e_xᵀHe_x + e_fᵀe_f (whose fixed weight on e_f caps the certified decay near 2|θ|

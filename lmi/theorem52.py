@@ -41,7 +41,7 @@ def structural_check(T: float) -> None:
 
     Ω(3,3) = T·B_δᵀP₂B_δ ⪰ 0 (≻ 0 if B_δ ≠ 0) and Ω(4,4) = (T+2)P₄ + TP₂ ≻ 0 for every
     P₂, P₄ ≻ 0; Σ ≺ 0 needs every diagonal block ≺ 0, so (5-76) is infeasible for every T > 0
-    and every K (spec ch5-thm52 §3.5).
+    and every K.
     """
     if T > 0:
         raise InfeasibleByConstruction(
@@ -52,7 +52,7 @@ def structural_check(T: float) -> None:
 
 def printed(Ad, Bd, Cd, Ed, T, *, K=None, tau24: float = 1.0, check_structure: bool = True,
             solver: str = "clarabel", margin: float | None = None) -> Design:
-    """Theorem 5.2 as printed, (5-76), clean reconstruction of spec ch5-thm52 §3.4.
+    """Theorem 5.2 as printed, (5-76), as reconstructed in docs/errata.md.
 
     With ``check_structure`` (default) this raises :class:`InfeasibleByConstruction` (see
     :func:`structural_check`) without calling a solver. With ``check_structure=False`` it
@@ -163,7 +163,7 @@ class Repaired52:
 
 def repaired(Ad, Bd, Cd, Ed, T, *, decay: float = 1.0, operator: str = "delta",
              solver: str = "clarabel", margin: float | None = None) -> Design:
-    """Repaired Theorem 5.2 (spec ch5-thm52 §3.6, C1 + C2): two true LMIs, same structure.
+    """Repaired Theorem 5.2: two true LMIs, same structure.
 
     Departures from the thesis: (i) w is an exogenous input (the printed δw = w row makes the
     augmented system unstable for every gain), so the error state is [e_x; e_e; e_f];

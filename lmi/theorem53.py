@@ -30,7 +30,7 @@ def structural_check(T: float, G_delta: np.ndarray | None = None) -> None:
 
     Slot 3 of Σ(1,1) (the e_f diagonal) is exactly 0, because P = diag(P₁, P₂, P₃) is
     block-diagonal and Ā_δ(3,3) = 0; a matrix with a zero diagonal block is never ≺ 0. Also
-    slot 16 (the disturbance diagonal of Σ(5,5)) is +T·G_δᵀP₂G_δ ⪰ 0 (spec ch5-thm53 §3.5, F1/F2).
+    slot 16 (the disturbance diagonal of Σ(5,5)) is +T·G_δᵀP₂G_δ ⪰ 0.
     """
     extra = ""
     if G_delta is not None and np.any(np.asarray(G_delta) != 0):
@@ -49,7 +49,7 @@ def printed(Ad, Bd, Cd, Ed, T, *, K=None, uncertainty: Uncertainty | None = None
     With ``check_structure`` (default) raises :class:`InfeasibleByConstruction`
     (:func:`structural_check`). With ``check_structure=False`` it asks the solver for the
     principal sub-matrix of Σ on slots 2–6 of Σ(1,1) (e_s, e_f and the three −TX, −TP₂, −TP₃
-    Schur slots, derived entries of spec §3.4, K and ε₁…ε₃ fixed so it is an LMI in
+    Schur slots, derived entries of (5-97), K and ε₁…ε₃ fixed so it is an LMI in
     X, P₂, P₃, L̄, H̃): Σ ≺ 0 implies every principal sub-matrix ≺ 0, so infeasibility of this
     LMI proves infeasibility of (5-96). The solver minimises λ_max of that sub-matrix over
     bounded variables (:func:`lmi.core.solve_strict`); expected outcome
@@ -178,7 +178,7 @@ class Repaired53:
 def repaired(Ad, Bd, Cd, Ed, T, *, uncertainty: Uncertainty | None = None, decay: float = 1.0,
              solver: str = "clarabel", margin: float | None = None,
              rng: np.random.Generator | None = None, n_samples: int = 200) -> Design:
-    """Repaired Theorem 5.3 ("T5.3-R", spec ch5-thm53 §3.6): robust, true LMIs.
+    """Repaired Theorem 5.3 ("T5.3-R"): robust, true LMIs.
 
     Departures from the thesis: (i) K is designed first (removes the bilinear K·X of F5), from
     the δ state-feedback LMI made robust to ΔK = E1F1M1 by Lemma 5.4 with ε_K a decision

@@ -1,7 +1,7 @@
 """Norm-bounded gain uncertainty of Theorem 5.3 (non-fragile observer / FTC law).
 
 Theorem 5.3's own labelling (thesis (5-95) and every block of (5-96); (5-88)/(5-90) use another
-numbering, see spec ch5-thm53.md §1.6):
+numbering, see docs/errata.md):
 
     ΔK = E1 F1 M1,   E1 ∈ ℝ^{m×r1}, M1 ∈ ℝ^{r1×n}
     ΔL = E2 F2 M2,   E2 ∈ ℝ^{n×r2}, M2 ∈ ℝ^{r2×p}

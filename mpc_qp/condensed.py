@@ -1,6 +1,6 @@
 """Condensed δ-MPC, q-MPC and classic MPC as one parametric QP (thesis 5-19…5-36, 5-42…5-69).
 
-Problem (thesis conventions, ch5-thm51.md §5.2): with the input samples
+Problem (thesis conventions, §5.2): with the input samples
 U = [u(t_k) … u(t_{k+Nu})] (Nu+1 free samples, held constant after t_{k+Nu}, 5-30),
 
     J = Σ_{j=0..Ny} (y(t_{k+j}) − r)² + λ Σ_{j=0..Nu} Δu(t_{k+j})²                  (5-26, 5-68)
@@ -30,7 +30,7 @@ Decision vector z ("basis"):
 
 Numerics: the prediction is never formed from the δ-powers W, G, Γ⃗_yy⁻¹ of (5-19)/(5-34)
 (entries up to 1e54 at T = 1e-3).  It is built from the exact identities Γ_Ny W = Φ,
-Γ_Ny G̃ = Θ S Γ_Nu, Γ_Ny Q Γ⁻¹ = Θ_E (ch5-thm51.md §5.2): sample responses computed by the
+Γ_Ny G̃ = Θ S Γ_Nu, Γ_Ny Q Γ⁻¹ = Θ_E: sample responses computed by the
 δ-form recursion v ← v + T (A_δ v) (delta_mpc) or by powers of A_q (q_mpc), which are
 different floating-point paths to the same numbers.  ``thesis_delta_prediction`` builds the
 literal thesis matrices for comparison.
@@ -215,7 +215,7 @@ def binomial_matrix(N: int, T: float | None = None) -> np.ndarray:
 
 
 def _binomial_inverse(N: int, T: float) -> np.ndarray:
-    """Γ_N⁻¹ exactly: entries (−1)^{j−i} C(j,i) T^{−j} (ch5-thm51.md §5.1)."""
+    """Γ_N⁻¹ exactly: entries (−1)^{j−i} C(j,i) T^{−j}."""
     G = np.zeros((N + 1, N + 1))
     for j in range(N + 1):
         for i in range(j + 1):

@@ -1,4 +1,4 @@
-"""Minimax δ-MPC of thesis §5.5 (5-105…5-130) with a box-bounded disturbance (ch5-thm53.md §2.4).
+"""Minimax δ-MPC of thesis §5.5 (5-105…5-130) with a box-bounded disturbance.
 
 Model: the δ-model of ``delta_mpc`` plus a disturbance w through G_δ, δx = … + G_δ w, with
 |w(t_{k+j})| ≤ w_max sampled like the input (ZOH).  Over the horizon the output samples are
@@ -12,7 +12,7 @@ the exact maximisation needs 2^Ny vertices, 64 for Ny = 6, instead of the thesis
 
 - ``printed``: the thesis's QCQP (5-129)/(5-130) minimises over u **and** w jointly, i.e. the
   best case min_{U,w} J.  Kept, labelled as such (with the cost that follows from (5-126);
-  the printed A_g drops H_w and D, see the spec).
+  the printed A_g drops H_w and D, see docs/errata.md).
 - ``worst_case``: the true min_U max_{w∈box} J.  J is convex in w, so the max is at a vertex.
   ``method="vertex"``: epigraph over all 2^Ny vertices (Clarabel via CVXPY).
   ``method="cutting_plane"``: exact constraint generation -- solve the epigraph over a small

@@ -36,7 +36,7 @@ __all__ = ["FORMS", "BIAS_WARN", "DesignInfeasible", "DesignOptions", "default_d
            "gain_names"]
 
 FORMS = ("repaired", "printed")
-#: f̂_ss/f below which a Theorem 5.1 design is reported as biased (spec ch5-thm51.md §7)
+#: f̂_ss/f below which a Theorem 5.1 design is reported as biased
 BIAS_WARN = 0.9
 
 

@@ -1,6 +1,6 @@
 """The δ-operator discretisation: one place for c2δ, the shift twin, δ-stability, conditioning.
 
-Thesis §5.2 (and spec ch5-thm51.md): with the shift model x_{k+1} = A_q x_k + B_q u_k
+Thesis §5.2: with the shift model x_{k+1} = A_q x_k + B_q u_k
 (ZOH, (4-7)/(4-56)) the δ model is δx_k = (x_{k+1} − x_k)/T = A_δ x_k + B_δ u_k with
 
     A_δ = (e^{AT} − I)/T = A·Ψ,   B_δ = Ψ B,   Ψ = (1/T) ∫₀^T e^{Aη} dη,
@@ -212,7 +212,7 @@ def _bits(values: np.ndarray, reference_scale: float) -> float:
 
 
 def conditioning_report(plant: Any, Ts: list[float] | tuple[float, ...]) -> list[ConditioningRow]:
-    """δ vs q coefficient spread for each T in ``Ts`` (thesis §5.2, spec ch5-thm51.md)."""
+    """δ vs q coefficient spread for each T in ``Ts`` (thesis §5.2)."""
     rows = []
     for T in Ts:
         d = c2delta(plant, T)

@@ -12,7 +12,7 @@ with u the front-wheel motor command voltage [V], f an actuator fault in the inp
 Built-ins:
 
 * ``sbw2``: the identified model (3-10), x = [δ̇_f, δ_f], J = 2.55 kg·m², b = 12.80 N·m·s/rad,
-  H = 86 N·m/V, F_c = 2.8 N·m (spec ch2-3.md §1.3-1.4).
+  H = 86 N·m/V, F_c = 2.8 N·m.
 * ``sbw6``: our own 6-state actuation chain (motor, rack and road wheel on two compliances).
   The thesis gives no such model; every value is an assumption documented in
   :data:`SBW6_PARAMS`, chosen so that its low-frequency response equals sbw2's identified J, b, H.
@@ -323,7 +323,7 @@ SBW2_PARAMS: tuple[Param, ...] = (
 def sbw2() -> Plant:
     """Identified front-wheel model (3-10): J δ̈_f + b δ̇_f + τ_f + τ_a = H u, x = [δ̇_f, δ_f].
 
-    Matrices as reconstructed in spec ch2-3.md §1.4: A = [[-b/J, 0], [1, 0]], B = [[H/J], [0]],
+    Matrices as reconstructed from thesis §2.3: A = [[-b/J, 0], [1, 0]], B = [[H/J], [0]],
     C = [0, 1], E = B, Bt = [[-1/J], [0]] (τ = τ_a + τ_f in N·m).
     """
     J, b, H, Fc = (p.value for p in SBW2_PARAMS)

@@ -1,6 +1,6 @@
 """Fault, disturbance and parameter-variation scenarios of the thesis, plus user faults (TOML).
 
-Fault model (one for both chapters; spec ch2-3.md §3.3)::
+Fault model (one for both chapters)::
 
     u_applied(t) = ρ(t) · u(t) + f_add(t)          [V]
 

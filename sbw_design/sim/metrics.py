@@ -72,7 +72,7 @@ def sd(e: Any, ddof: int = 1) -> float:
 
 
 def mse(e: Any) -> float:
-    """Mean squared error (1/n) Σ e_i² (Ch. 4's "SD" columns look like this, spec ch4.md §6)."""
+    """Mean squared error (1/n) Σ e_i² (Ch. 4's "SD" columns look like this)."""
     a = _arr(e, "e")
     return float(np.mean(a * a))
 

@@ -1,4 +1,4 @@
-"""The thesis's controller comparisons (issue 5 item 7), as functions the report calls.
+"""The thesis's controller comparisons, as functions the report calls.
 
 * :func:`compare_operators` -- Fig 5-5 / 5-14: δ-MPC vs q-MPC vs classic MPC over sampling
   periods T (same gains for δ and q).
@@ -175,7 +175,7 @@ def fig5_12(plant: Any, *, T: float = 0.01, duration: float = 10.0,
 
     Every pair (Ny, Nu) of the grid with Nu ≤ Ny, one closed-loop run each (same gains, designed
     once on the nominal plant at T). ``ddof = 0``: the population SD printed for Fig 5-12
-    (spec ch5-thm52.md §4.4). ``base``: the other MPC settings (default λ = 1, thesis limits).
+   . ``base``: the other MPC settings (default λ = 1, thesis limits).
     Rows: Ny, Nu, sd, mae, rmse, u_max_abs, du_max_abs, qp_failures.
     """
     b = base or MPCSettings()

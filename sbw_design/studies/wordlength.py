@@ -1,7 +1,7 @@
 """Word-length study: the same controller in δ and q form, float64 and fixed point (Tables 5-1,
 5-2, 5-4; thesis §5.3.3, §5.4.4, §5.5.3; protocol in docs/wordlength.md).
 
-Protocol (spec ch5-thm52.md §5.4; choices where the thesis is silent are documented):
+Protocol (choices where the thesis is silent are documented):
 
 1. One controller, two realisations: :func:`build_pair` assembles the scheme's controller
    (``5.3``: Theorem 5.1 observer + δ-MPC; ``5.4``: Theorem 5.2 observer + FTC law (5-41) +
@@ -112,7 +112,7 @@ class StudyConfig:
 
     ``scenario``: fault name of the scheme's section (default f3, the gradual loss of
     effectiveness: the thesis does not say which fault its tables used). ``rounding``: the
-    fxpmath-named mode of every store and constant (default ``around``: the spec protocol's
+    fxpmath-named mode of every store and constant (default ``around``: the protocol's
     round(v·2^F)). ``law``: MPC move realisation, ``unconstrained`` (the thesis's closed-form
     optimal solution (5-36)/(5-69) with the constraints by saturation, :func:`unconstrained_law`)
     ``prediction`` (the same closed form evaluated the thesis's way, free response first:

@@ -201,9 +201,11 @@ def test_qp_export_short_o(work):
 
 # 9./10./11. help, timings, warnings -----------------------------------------------------------
 
-def test_reproduce_help_quick_duration():
+def test_reproduce_help_states_no_stale_duration():
+    """--quick's help says what it drops, not a wall time that goes stale with the machine."""
     r = run_cli("reproduce", "--help")
-    assert "about 1 minute" in " ".join(r.stdout.split())
+    text = " ".join(r.stdout.split())
+    assert "--quick" in text and "minute" not in text, text
 
 
 def test_wordlength_time_says_what_it_covers(work, umask022):

@@ -1,4 +1,4 @@
-"""CLI: ``mpc-step`` and ``qp export`` (issue 4)."""
+"""CLI: ``mpc-step`` and ``qp export``."""
 
 from __future__ import annotations
 

@@ -144,7 +144,7 @@ def test_qformat_for_range():
     assert QFormat.for_range(0.9, 16) == QFormat(16, 15)
     assert QFormat.for_range(1.0, 16) == QFormat(16, 14)  # exact power of two representable
     assert QFormat.for_range(3.2, 8) == QFormat(8, 5)
-    assert QFormat.for_range(0.001, 8) == QFormat(8, 7)  # spec: at least the sign bit
+    assert QFormat.for_range(0.001, 8) == QFormat(8, 7)  # protocol: at least the sign bit
     assert QFormat.for_range(0.001, 8, min_int_bits=0) == QFormat(8, 8)
     assert QFormat.for_range(0.0, 8) == QFormat(8, 7)
     assert QFormat.for_range(1e6, 8).frac == 8 - 21

@@ -1,7 +1,7 @@
 """benchmarks/run.py: the JSON schema of a smoke run and the fxpmath peer's integers.
 
 No timing assertions (performance numbers go to reports/benchmarks.md): the smoke run
-(``--quick --smoke``: 1 repeat, tiny sizes) checks that every case of issue #9 runs and reports
+(``--quick --smoke``: 1 repeat, tiny sizes) checks that every case runs and reports
 the documented fields, and that the fixed-point case found the fxpmath peer's raw integers equal
 to :class:`codegen.fixed.FixedController`'s. The peer itself is checked against the evaluator on
 a small controller under several rounding/overflow configurations, and the comparison is shown

@@ -1,10 +1,13 @@
 """The exact dual active-set solver (mpc_qp.active_set) against Clarabel and the KKT conditions.
 
 Tolerances:
-* |u_AS − u_Clarabel| ≤ 1e-6 V: Clarabel runs at tol 1e-10 (gap and feasibility); an
-  interior-point answer with duality gap g is ‖z − z*‖_H ≲ √g away from the optimum, and at
-  T = 0.001 H ≈ 2λDᵀD has a small eigenvalue, so its move is only good to ~1e-7 (measured
-  1.1e-7 over 300 random parameters); 1e-6 leaves a factor ~10.
+* |u_AS − u_DAQP| ≤ 1e-8 V: DAQP (a second, independent active-set solver) ends on the same
+  vertex, so both answers are exact up to rounding in cond(H) ≈ 1e6.
+* |u_AS − u_Clarabel| ≤ 1e-5 V: Clarabel runs at tol 1e-10 (gap and feasibility); an
+  interior-point answer with duality gap g is ‖z − z*‖_H ≲ √g away from the optimum, and with
+  a small eigenvalue of H (T = 0.001: H ≈ 2λDᵀD; T = 0.1: cond(H) ≈ 1e6) its move is only good
+  to a few 1e-6 (measured 2.5e-6 at T = 0.1 with an active Δu bound); 1e-5 leaves a factor 4.
+  The exact optimality of the active-set answer is what the KKT check below establishes.
 * the active-set answer is checked *exactly* through its own KKT certificate: stationarity
   ‖Hz + Fp + A_inᵀy‖∞ ≤ 1e-8·(1 + ‖Fp‖∞) (rounding in H, cond(H) ≈ 1e6 at T = 0.1:
   measured 1.6e-10), primal feasibility ≤ 1e-9 (the solver's tol_primal on scaled rows), y ≥ 0
@@ -77,7 +80,8 @@ def test_delta_mpc_matches_clarabel(T, p):
     res = active_set_solve(_data(qp), p)
     ref = solve(qp, p, "clarabel")
     assert res.status == "optimal"
-    assert abs(res.u - ref.u) <= 1e-6
+    assert abs(res.u - solve(qp, p, "daqp").u) <= 1e-8
+    assert abs(res.u - ref.u) <= 1e-5
     assert qp.cost(res.z, p) <= ref.cost + 1e-9 * (1.0 + abs(ref.cost))
     _check_kkt(qp, res, p)
 

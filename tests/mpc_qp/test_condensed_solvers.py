@@ -1,4 +1,4 @@
-"""Condensed δ-/q-/classic MPC QPs and their solvers (issue 4).
+"""Condensed δ-/q-/classic MPC QPs and their solvers.
 
 Independent references: the plant is discretised here with scipy's expm (not sbw_design.model.delta)
 and the MPC is re-posed in CVXPY over output samples by simulating the model forward.
@@ -176,7 +176,7 @@ def test_builders_match_independent_cvxpy(plants, T, builder):
 
 
 def test_thesis_scenarios_known_move():
-    """Scenario A at T = 0.01 (ch5-thm51.md §5.1: correct unconstrained move 0.165229)."""
+    """Scenario A at T = 0.01 (correct unconstrained move 0.165229)."""
     plant = builtin("sbw2")
     dm = c2delta(plant, 0.01)
     qp = delta_mpc(dm.A, dm.B, dm.C, dm.B, 0.01, SET)
@@ -318,7 +318,7 @@ def test_choose_iters_meets_bound():
 
 
 def test_identities_against_literal_thesis_matrices():
-    """Γ_Ny W = Φ and Γ_Ny G̃ Γ_Nu⁻¹ = Θ S at T = 0.1, float64, rel 1e-6 (ch5-thm51 §5.2)."""
+    """Γ_Ny W = Φ and Γ_Ny G̃ Γ_Nu⁻¹ = Θ S at T = 0.1, float64, rel 1e-6."""
     T = 0.1
     dm = c2delta(builtin("sbw2"), T)
     th = thesis_delta_prediction(dm.A, dm.B, dm.C, dm.E, T, NY, NU)

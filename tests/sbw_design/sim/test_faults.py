@@ -33,8 +33,8 @@ def _pulses(times, amp):
     return np.where(np.isin(k, [round(x / T) for x in times]), amp, 0.0)
 
 
-# formula of each printed scenario, written from the spec (ch4.md §5, ch5-thm51.md §6.1,
-# ch5-thm52.md §4.2, ch5-thm53.md §4.1): (additive f(t), effectiveness ρ(t))
+# formula of each printed scenario, written from the thesis (§4.3, §5.3–§5.5):
+# (additive f(t), effectiveness ρ(t))
 PRINTED = {
     ("4.3", "f1"): (0 * t, np.where(_on(3, 4), 0.5, 1.0)),
     ("4.3", "f2"): (0 * t, np.where(_on(3.7), 0.5, 1.0)),

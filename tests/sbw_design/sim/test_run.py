@@ -1,4 +1,4 @@
-"""Closed-loop runs of the assembled controllers (issue 5 acceptance checks)."""
+"""Closed-loop runs of the assembled controllers."""
 
 from __future__ import annotations
 

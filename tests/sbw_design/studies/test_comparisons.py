@@ -1,4 +1,4 @@
-"""Table 5-3 and Fig 5-12 comparisons (issue 5 item 7): the thesis's claims as tests.
+"""Table 5-3 and Fig 5-12 comparisons: the thesis's claims as tests.
 
 Where our run contradicts the thesis the test of that part is a strict xfail whose reason is
 the measured explanation (docs/simulation.md §8); the explanation itself is tested
@@ -75,7 +75,7 @@ def _closed_loop_radius(plant, T: float, Ny: int, Nu: int, lam: float = 1.0) -> 
 
 
 def test_thesis_numbers_beside_ours(rows_thesis) -> None:
-    # verbatim from spec ch5-thm53.md §5 (independent of thesis_data.py)
+    # verbatim from the thesis Table 5-3 (independent of thesis_data.py)
     printed = {("minimax", 0.05): (0.0015, 0.0033), ("minimax", 0.25): (0.0045, 0.0119),
                ("classic-mpc", 0.05): (0.0077, 0.0160), ("q-mpc", 0.25): (0.0061, 0.0126),
                ("pd", 0.05): (0.0247, 0.0307), ("pd", 0.25): (0.0210, 0.0359)}

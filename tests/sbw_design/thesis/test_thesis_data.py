@@ -60,8 +60,8 @@ _FORBIDDEN = re.compile(r"\.\./shared|\bspec/|\bspec\b|\bissues? #?\d+|#\d+\b|\b
 @pytest.mark.parametrize("path", [*sorted(DATA.glob("*.toml")), REPO / "docs" / "errata.md",
                                   REPO / "docs" / "assumptions.md"], ids=lambda p: p.name)
 def test_product_text_stands_alone(path):
-    """No data file or generated page points outside the product (the notes the data was
-    decoded with, tracker issues): the thesis itself is the only source cited."""
+    """No data file or generated page points outside the product: the thesis itself is the
+    only source cited."""
     text = path.read_text(encoding="utf-8")
     hits = [m.group(0) for m in _FORBIDDEN.finditer(text)]
     assert not hits, f"{path.name} mentions {hits[:5]}"
