@@ -26,3 +26,10 @@ def run_cli(*args: str, cwd: str | os.PathLike[str] | None = None,
 @pytest.fixture
 def cli():
     return run_cli
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Start the longest test (the README's two commands in a fresh clone, several minutes)
+    first, so that with ``-n`` workers it runs beside the rest instead of after it."""
+    items.sort(key=lambda it: 0 if it.nodeid.startswith("tests/e2e/test_readme.py::test_readme_"
+                                                        "commands") else 1)

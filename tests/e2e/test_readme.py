@@ -1,11 +1,14 @@
 """The README's two commands, exactly as written, in order, in a fresh clone with a fresh venv.
 
-The first command installs the tool and runs the main job; it must succeed, write its report
-where the README says, and leave the checkout clean (no tracked file changed, nothing
-untracked outside .gitignore). The second command is the test command CI runs on a clean
-clone; here it runs after the first one, exactly as written, with pytest's own
-``PYTEST_ADDOPTS`` narrowing the selection to the ``smoke`` tests (the full suite is what CI
-runs), so what the first command leaves behind cannot break it.
+The first command installs the tool and runs the main job; it must succeed, write a whole
+report where the README says (the same sections and claims as the committed copy in
+``reports/thesis-reproduction/``, which is therefore current), and leave the checkout clean (no
+tracked file changed, nothing untracked outside .gitignore). The install is a real one: from
+an unrelated directory the venv imports the installed copy, not the checkout, and the commands
+that read package data (thesis data, C templates) work there. The second command is the test
+command CI runs on a clean clone; here it runs after the first one, exactly as written, with
+pytest's own ``PYTEST_ADDOPTS`` narrowing the selection to the ``smoke`` tests (the full suite
+is what CI runs), so what the first command leaves behind cannot break it.
 """
 
 from __future__ import annotations
@@ -17,6 +20,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
+
+from tests.sbw_design.report.helpers import check_committed_is_current, check_report
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = [pytest.mark.slow,
@@ -48,6 +53,18 @@ def _run(cmd: str, cwd: Path, timeout: float, **env: str) -> subprocess.Complete
                           timeout=timeout)
 
 
+def _installed_copy_works_elsewhere(venv: Path, elsewhere: Path) -> None:
+    elsewhere.mkdir()
+    where = _run(f"{venv}/bin/python -c 'import sbw_design, codegen; print(sbw_design.__file__);"
+                 f" print(codegen.__file__)'", elsewhere, timeout=120)
+    assert where.returncode == 0 and all(str(venv) in w for w in where.stdout.split()), where
+    for cmd in ("plant show sbw2 --T 0.01", "synth --theorem 5.2 --T 0.01 -o k.json",
+                "codegen --gains k.json --target c-double -o c"):
+        r = _run(f"{venv}/bin/sbw-design {cmd}", elsewhere, timeout=300)
+        assert r.returncode == 0, (cmd, (r.stdout + r.stderr)[-2000:])
+    assert (elsewhere / "c" / "sbw_ctrl.c").is_file()
+
+
 def test_readme_commands_in_a_fresh_clone(tmp_path: Path) -> None:
     if shutil.which("git") is None:
         pytest.skip("git not installed")
@@ -56,9 +73,9 @@ def test_readme_commands_in_a_fresh_clone(tmp_path: Path) -> None:
     first, second = readme_commands()
     r = _run(first, clone, timeout=1500)
     assert r.returncode == 0, (r.stdout + r.stderr)[-4000:]
-    report = clone / "sbw-report"
-    for name in ("index.html", "report.md", "results.json"):
-        assert (report / name).is_file(), name
+    fresh = check_report(clone / "sbw-report", quick=False)
+    check_committed_is_current(fresh, clone / "reports" / "thesis-reproduction")
+    _installed_copy_works_elsewhere(clone / ".venv", tmp_path / "elsewhere")
     status = subprocess.run(["git", "status", "--porcelain"], cwd=clone, capture_output=True,
                             text=True, check=True).stdout
     assert status == "", f"the main job left the checkout dirty:\n{status}"

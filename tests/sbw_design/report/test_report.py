@@ -1,6 +1,8 @@
 """`sbw-design reproduce`: atomic build, --force, the results.json schema, rendering again from
-a saved results.json, SKIPPED checks on a machine without a tool, worker-count independence,
-and the committed report is not stale."""
+a saved results.json, SKIPPED checks on a machine without a tool, worker-count independence.
+
+The whole report (its files, its checks, that the committed copy is current) is checked on the
+report the README's first command writes, in ``tests/e2e/test_readme.py``."""
 
 from __future__ import annotations
 
@@ -16,14 +18,6 @@ from tests.sbw_design.report.helpers import path_without
 
 COMMITTED = Path(__file__).resolve().parents[3] / "reports" / "thesis-reproduction"
 CHEAP = ("plant", "thm51", "mpc", "errata")
-
-
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("rep") / "r"
-    r = run_cli("reproduce", "--quick", "-o", str(out), timeout=1200)
-    assert r.returncode == 0, r.stderr
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -108,34 +102,6 @@ def test_missing_cortex_m4_toolchain_gives_skipped_rows(tmp_path, monkeypatch) -
     assert all("gcc-arm-none-eabi" in c["install"] for c in mcu)
     host = [c for k, c in by.items() if "equals the Python reference" in k]
     assert len(host) == 2 and all(c["status"] == "PASS" for c in host), host
-
-
-@pytest.mark.slow
-def test_report_files_and_checks(quick_report) -> None:
-    for name in ("index.html", "report.md", "results.json", "plant_bode.png", "poles_thm51.png",
-                 "freq_thm52.png", "fig5_5.png", "wordlength_sweep.png"):
-        assert (quick_report / name).is_file(), name
-    res = json.loads((quick_report / "results.json").read_text())
-    assert res["schema"] == SCHEMA
-    html = (quick_report / "index.html").read_text()
-    # failed checks are shown as failed, never hidden
-    assert html.count('class="fail"') == res["summary"]["fail"]
-    assert "http://" not in html and "https://" not in html  # self-contained
-    assert markdown_of(res) == (quick_report / "report.md").read_text()
-
-
-@pytest.mark.slow
-def test_committed_report_is_current(quick_report) -> None:
-    """The committed results.json has the fresh --quick run's schema, sections and claims."""
-    committed = json.loads((COMMITTED / "results.json").read_text())
-    fresh = json.loads((quick_report / "results.json").read_text())
-    assert committed["schema"] == fresh["schema"]
-    assert list(committed["sections"]) == list(fresh["sections"])
-    assert committed["tool_version"] == fresh["tool_version"]
-    assert committed["quick"] is False
-    claims = {c["claim"] for c in committed["checks"]}
-    for c in fresh["checks"]:  # every quick-run claim appears in the committed (full) report
-        assert c["claim"] in claims, c["claim"]
 
 
 def test_existing_dir_that_is_not_a_report_needs_force(tmp_path) -> None:
