@@ -63,6 +63,12 @@ def _installed_copy_works_elsewhere(venv: Path, elsewhere: Path) -> None:
         r = _run(f"{venv}/bin/sbw-design {cmd}", elsewhere, timeout=300)
         assert r.returncode == 0, (cmd, (r.stdout + r.stderr)[-2000:])
     assert (elsewhere / "c" / "sbw_ctrl.c").is_file()
+    # the report's data-driven sections find their data in the installed package
+    code = ("from sbw_design.report.build import compute_results as c; "
+            "d = c(quick=True, workers=1, only=('plant', 'errata'))['sections']['errata']['data'];"
+            " assert d['n_assumptions'] > 0 and d['n_errata'] > 0, d")
+    r = _run(f'{venv}/bin/python -c "{code}"', elsewhere, timeout=300)
+    assert r.returncode == 0, (r.stdout + r.stderr)[-2000:]
 
 
 def test_readme_commands_in_a_fresh_clone(tmp_path: Path) -> None:
