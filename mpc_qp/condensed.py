@@ -7,21 +7,26 @@ U = [u(t_k) … u(t_{k+Nu})] (Nu+1 free samples, held constant after t_{k+Nu}, 5
 
 with Γ_y = Γ_Nyᵀ Γ_Ny (a cost on output *samples*), r and the fault estimate f̂ constant over
 the horizon (f̂ enters through E, the measured aligning torque τ_a through B_t, 5-44), and
-|u| ≤ u_max, |Δu| ≤ Δu_max on all Nu+1 moves (5-24, 5-49…5-53).  Every builder returns
+|u| ≤ u_max, |Δu| ≤ Δu_max on all Nu+1 moves (5-24, 5-49…5-53).  With m inputs and p outputs
+the squares are Euclidean norms, ‖y − r‖² and ‖Δu‖², and the limits hold per input (a vector
+of m limits, :meth:`MPCSettings.vector`).  Every builder returns
 
     min_z ½ zᵀ H z + (F p)ᵀ z + ½ pᵀ Y p      s.t.  A_in z ≤ b0 + S p
 
 whose objective value *equals* J (H = 2(…)), with the parameter vector
 
-    p = [x̂ (n) ; u_prev (1) ; r (1) ; f̂ (1) ; τ_a (1, only if B_t is given)]
+    p = [x̂ (n) ; u_prev (m) ; r (p) ; f̂ (n_f) ; τ_a (n_t, only if B_t is given)]
 
-(``CondensedQP.p_layout`` names the slices).  The applied move and the whole sample sequence
-are affine in (z, p): u(t_k) = u_z z + u_p p and U = U_z z + U_p p (``u_from_z``).
+with n_f the columns of E (m when E is not given) and n_t the columns of B_t
+(``CondensedQP.p_layout`` names the slices; SISO: 1 each).  The applied move and the whole
+sample sequence are affine in (z, p): u(t_k) = u_z z + u_p p and U = U_z z + U_p p
+(``first_move``, ``u_sequence``).  Every vector over the horizon is stacked sample-major:
+z = [z_0 (m); z_1 (m); …], U = [u(t_k); u(t_{k+1}); …], 𝒴 = [y(t_k) (p); …].
 
 Decision vector z ("basis"):
 - δ-MPC (``delta_mpc``): ``basis="scaled"`` (default) z_i = T^i δ^i u(t_k), i = 0..Nu, the
   thesis δ-transforms u_u = [δ⁰u … δ^{Nu}u] under the diagonal scaling diag(T^i); then
-  U = Γ̂ z with the integer binomial matrix Γ̂_{ji} = C(j,i) (well conditioned).
+  U = (Γ̂ ⊗ I_m) z with the integer binomial matrix Γ̂_{ji} = C(j,i) (well conditioned).
   ``basis="raw"`` is the thesis's own z = u_u (U = Γ_Nu z, Γ_Nu = Γ̂ diag(T^i), 5-21), kept for
   the word-length study; cond(H) grows like T^{-2Nu}.  ``basis="samples"``: z = U.
   In every δ basis u(t_k) = z[0] (δ⁰u).
@@ -67,14 +72,13 @@ __all__ = [
 
 @dataclass(frozen=True)
 class SamplePrediction:
-    """Sample-domain prediction y = G_u U + C_c p (+ r-offset removed), j = 0..Ny.
+    """Sample-domain prediction 𝒴 = G_u U + C_y p, j = 0..Ny (sample-major stacking).
 
-    ``Gu``: (Ny+1, Nu+1) map of the Nu+1 free input samples (hold included);
-    ``Cy``: (Ny+1, np) map of p to the predicted outputs (x̂, f̂, τ_a columns);
-    ``Cc``: same as Cy but with −1 in the r column, i.e. y − r;
-    ``Ee``: (Nu+1, np) map of p to e_u = [−u_prev; 0; …];
-    ``D``: (Nu+1, Nu+1) first-difference matrix (ΔU = D U + e_u).
-    ``impulse``: (Ny, n_dist) not used by the QP; response columns of a disturbance if asked.
+    ``Gu``: ((Ny+1)p, (Nu+1)m) map of the Nu+1 free input samples (hold included);
+    ``Cy``: ((Ny+1)p, np) map of p to the predicted outputs (x̂, f̂, τ_a columns);
+    ``Cc``: same as Cy but with −I_p in the r columns, i.e. 𝒴 − r;
+    ``Ee``: ((Nu+1)m, np) map of p to e_u = [−u_prev; 0; …];
+    ``D``: ((Nu+1)m, (Nu+1)m) first-difference matrix (ΔU = D U + e_u), D = D_1 ⊗ I_m.
     """
 
     Gu: np.ndarray
@@ -88,12 +92,13 @@ class SamplePrediction:
 class CondensedQP:
     """min ½zᵀHz + (F p)ᵀz + ½pᵀYp  s.t.  A_in z ≤ b0 + S p   (objective = J of 5-26).
 
-    Shapes: H (nz,nz), F (nz,np), Y (np,np), A_in (nc,nz), b0 (nc,1), S (nc,np);
-    u(t_k) = u_z z + u_p p with u_z (1,nz), u_p (1,np);
-    U = [u(t_k) … u(t_{k+Nu})] = U_z z + U_p p with U_z (Nu+1,nz), U_p (Nu+1,np);
+    Shapes (m inputs, nz = (Nu+1)m): H (nz,nz), F (nz,np), Y (np,np), A_in (nc,nz),
+    b0 (nc,1), S (nc,np); u(t_k) = u_z z + u_p p with u_z (m,nz), u_p (m,np);
+    U = [u(t_k) … u(t_{k+Nu})] = U_z z + U_p p with U_z ((Nu+1)m,nz), U_p ((Nu+1)m,np);
     ΔU = dU_z z + dU_p p.
     ``p_layout``: ((name, start, stop), …) for "x", "u_prev", "r", "f_hat" and maybe "tau_a".
-    ``row_labels``: one label per constraint row ("u_max[j]", "u_min[j]", "du_max[j]", …).
+    ``row_labels``: one label per constraint row ("u_max[j]", "u_min[j]", "du_max[j]", … for
+    m = 1; "u_max[j,i]" for sample j of input i when m > 1; outputs likewise).
     """
 
     H: np.ndarray
@@ -132,6 +137,17 @@ class CondensedQP:
     @property
     def nz(self) -> int:
         return self.H.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.u_z.shape[0]
+
+    @property
+    def n_out(self) -> int:
+        """Number of outputs p (the r slice)."""
+        sl = self.slice_of("r")
+        return sl.stop - sl.start
 
     @property
     def np_(self) -> int:
@@ -179,20 +195,26 @@ class CondensedQP:
         zc = np.asarray(z, dtype=float).reshape(-1, 1)
         return (0.5 * zc.T @ self.H @ zc + (self.F @ pc).T @ zc + 0.5 * pc.T @ self.Y @ pc).item()
 
-    def u_from_z(self, z: np.ndarray, p: np.ndarray) -> float:
-        """First move u(t_k) = u_z z + u_p p (δ: z[0]; q increments: z[0] + u_prev)."""
+    def first_move(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """First move u(t_k) = u_z z + u_p p as an (m,) array (input units)."""
         zc = np.asarray(z, dtype=float).reshape(-1, 1)
-        return (self.u_z @ zc + self.u_p @ self.check_p(p)).item()
+        return (self.u_z @ zc + self.u_p @ self.check_p(p))[:, 0]
+
+    def u_from_z(self, z: np.ndarray, p: np.ndarray) -> float | np.ndarray:
+        """First move u(t_k) (δ: z[0]; q increments: z[0] + u_prev): a float for m = 1,
+        the (m,) array of :meth:`first_move` otherwise."""
+        u = self.first_move(z, p)
+        return float(u[0]) if u.size == 1 else u
 
     def u_sequence(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Input samples U = [u(t_k) … u(t_{k+Nu})], (Nu+1,1)."""
+        """Input samples U = [u(t_k) … u(t_{k+Nu})], (Nu+1, m): row j is u(t_{k+j})."""
         zc = np.asarray(z, dtype=float).reshape(-1, 1)
-        return self.U_z @ zc + self.U_p @ self.check_p(p)
+        return (self.U_z @ zc + self.U_p @ self.check_p(p)).reshape(self.Nu + 1, self.m)
 
     def du_sequence(self, z: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Input increments ΔU = D U + e_u, (Nu+1,1)."""
+        """Input increments ΔU = D U + e_u, (Nu+1, m)."""
         zc = np.asarray(z, dtype=float).reshape(-1, 1)
-        return self.dU_z @ zc + self.dU_p @ self.check_p(p)
+        return (self.dU_z @ zc + self.dU_p @ self.check_p(p)).reshape(self.Nu + 1, self.m)
 
     def violation(self, z: np.ndarray, p: np.ndarray) -> float:
         """max(A_in z − b(p)), ≤ 0 when feasible."""
@@ -223,8 +245,9 @@ def _binomial_inverse(N: int, T: float) -> np.ndarray:
     return G
 
 
-def _diff_matrix(N1: int) -> np.ndarray:
-    return np.eye(N1) - np.eye(N1, k=-1)
+def _diff_matrix(N1: int, m: int = 1) -> np.ndarray:
+    """First differences of N1 stacked m-vectors: (D_1 ⊗ I_m)."""
+    return np.kron(np.eye(N1) - np.eye(N1, k=-1), np.eye(m))
 
 
 def _as2d(M: np.ndarray | None, rows: int | None = None) -> np.ndarray | None:
@@ -236,24 +259,38 @@ def _as2d(M: np.ndarray | None, rows: int | None = None) -> np.ndarray | None:
     return a
 
 
-def _layout(n: int, has_tau: bool) -> tuple[tuple[str, int, int], ...]:
-    lay = [("x", 0, n), ("u_prev", n, n + 1), ("r", n + 1, n + 2), ("f_hat", n + 2, n + 3)]
-    if has_tau:
-        lay.append(("tau_a", n + 3, n + 4))
+def _layout(n: int, m: int = 1, p: int = 1, nf: int = 1,
+            nt: int = 0) -> tuple[tuple[str, int, int], ...]:
+    """p = [x (n); u_prev (m); r (p); f_hat (nf); tau_a (nt, omitted when 0)]."""
+    sizes = [("x", n), ("u_prev", m), ("r", p), ("f_hat", nf)] + ([("tau_a", nt)] if nt else [])
+    lay, a = [], 0
+    for name, k in sizes:
+        lay.append((name, a, a + k))
+        a += k
     return tuple(lay)
 
 
-def pack_p(qp: CondensedQP, x, u_prev: float, r: float, f_hat: float = 0.0,
-           tau_a: float | None = None) -> np.ndarray:
-    """Assemble p = [x̂; u_prev; r; f̂; (τ_a)] for ``qp`` as an (np,1) column."""
-    xs = np.asarray(x, dtype=float).reshape(-1)
-    n = qp.slice_of("x").stop
-    if xs.size != n:
-        raise QPParameterError(f"x has {xs.size} entries, expected {n}")
-    parts = [xs, [u_prev], [r], [f_hat]]
-    if any(name == "tau_a" for name, _, _ in qp.p_layout):
-        parts.append([0.0 if tau_a is None else tau_a])
-    return qp.check_p(np.concatenate([np.asarray(a, dtype=float).reshape(-1) for a in parts]))
+def pack_p(qp: CondensedQP, x, u_prev, r, f_hat=0.0, tau_a=None) -> np.ndarray:
+    """Assemble p = [x̂; u_prev; r; f̂; (τ_a)] for ``qp`` as an (np,1) column.
+
+    Each argument is a number or a vector of its slice's size; a number is broadcast to every
+    entry of its slice (so ``f_hat=0.0`` is "no fault" on every channel), a vector of another
+    size is a QPParameterError.  ``tau_a`` None: zero.
+    """
+    parts = []
+    for name, value in (("x", x), ("u_prev", u_prev), ("r", r), ("f_hat", f_hat),
+                        ("tau_a", tau_a)):
+        if name == "tau_a" and not any(nm == "tau_a" for nm, _, _ in qp.p_layout):
+            continue
+        sl = qp.slice_of(name)
+        k = sl.stop - sl.start
+        v = np.asarray(0.0 if value is None else value, dtype=float).reshape(-1)
+        if v.size == 1 and k > 1 and name != "x":
+            v = np.full(k, v[0])
+        if v.size != k:
+            raise QPParameterError(f"{name} has {v.size} entries, expected {k}")
+        parts.append(v)
+    return qp.check_p(np.concatenate(parts))
 
 
 # --------------------------------------------------------------------------------------------
@@ -261,8 +298,9 @@ def pack_p(qp: CondensedQP, x, u_prev: float, r: float, f_hat: float = 0.0,
 # --------------------------------------------------------------------------------------------
 
 
-def _responses(step, C: np.ndarray, x_dim: int, cols: np.ndarray, Ny: int) -> np.ndarray:
-    """Outputs C v_k for k = 0..Ny−1 of the recursion v_{k+1} = step(v_k), v_0 = cols."""
+def _responses(step, C: np.ndarray, cols: np.ndarray, Ny: int) -> np.ndarray:
+    """Outputs C v_k for k = 0..Ny−1 of the recursion v_{k+1} = step(v_k), v_0 = cols:
+    (Ny, p, cols.shape[1])."""
     out = np.zeros((Ny, C.shape[0], cols.shape[1]))
     v = cols.copy()
     for k in range(Ny):
@@ -271,87 +309,113 @@ def _responses(step, C: np.ndarray, x_dim: int, cols: np.ndarray, Ny: int) -> np
     return out
 
 
+def _cumulative(step, C: np.ndarray, cols: np.ndarray, Ny: int) -> np.ndarray:
+    """Step responses of constant inputs through ``cols``: rows j = 0..Ny stacked,
+    ((Ny+1)p, cols.shape[1]); block j is Σ_{k<j} C A_q^k cols (zero at j = 0)."""
+    h = _responses(step, C, cols, Ny)
+    out = np.zeros((Ny + 1, C.shape[0], cols.shape[1]))
+    out[1:] = np.cumsum(h, axis=0)
+    return out.reshape(-1, cols.shape[1])
+
+
 def _sample_prediction(step, B1: np.ndarray, E1: np.ndarray | None, Bt1: np.ndarray | None,
-                       C: np.ndarray, Ny: int, Nu: int, has_tau: bool) -> SamplePrediction:
+                       C: np.ndarray, Ny: int, Nu: int, layout) -> SamplePrediction:
     """Build y(t_{k+j}) = Φ_j x + Σ_i h_{j−1−i} u_i + s^E_j f̂ + s^t_j τ_a (j = 0..Ny).
 
     ``step(V)`` advances a state matrix by one sample (x ↦ A_q x, realised either as
-    x + T(A_δ x) or A_q x); B1, E1, Bt1 are the one-sample input matrices T·B_δ (= B_q) etc.
+    x + T(A_δ x) or A_q x); B1 (n,m), E1 (n,n_f), Bt1 (n,n_t) are the one-sample input matrices
+    T·B_δ (= B_q) etc.; C (p,n).  Blocks h_k = C A_q^k B_q are (p,m).
     """
     n = C.shape[1]
-    if C.shape[0] != 1 or B1.shape[1] != 1:
-        raise QPParameterError("the condensed builders are SISO (m = p = 1)")
-    npar = n + 3 + (1 if has_tau else 0)
+    po, m = C.shape[0], B1.shape[1]
+    npar = layout[-1][2]
+    sl = {name: slice(a, b) for name, a, b in layout}
     # free response Φ_j = C A_q^j
-    Phi = np.zeros((Ny + 1, n))
+    Phi = np.zeros((Ny + 1, po, n))
     M = np.eye(n)
     for j in range(Ny + 1):
-        Phi[j] = (C @ M)[0]
+        Phi[j] = C @ M
         M = step(M)
-    h = _responses(step, C, n, B1, Ny)[:, 0, 0]  # h_k = C A_q^k B_q
-    Theta = np.zeros((Ny + 1, Ny))
+    h = _responses(step, C, B1, Ny)  # (Ny, p, m)
+    Theta = np.zeros((Ny + 1, po, Ny, m))
     for j in range(1, Ny + 1):
         for i in range(j):
-            Theta[j, i] = h[j - 1 - i]
+            Theta[j, :, i, :] = h[j - 1 - i]
+    Theta = Theta.reshape((Ny + 1) * po, Ny * m)
     Shold = np.zeros((Ny, Nu + 1))
     for i in range(Ny):
         Shold[i, min(i, Nu)] = 1.0
-    Gu = Theta @ Shold
-    Cy = np.zeros((Ny + 1, npar))
-    Cy[:, :n] = Phi
+    Gu = Theta @ np.kron(Shold, np.eye(m))
+    Cy = np.zeros(((Ny + 1) * po, npar))
+    Cy[:, sl["x"]] = Phi.reshape(-1, n)
     if E1 is not None:
-        hE = _responses(step, C, n, E1, Ny)[:, 0, 0]
-        Cy[1:, n + 2] = np.cumsum(hE)
-    if has_tau:
-        ht = _responses(step, C, n, Bt1, Ny)[:, 0, 0]
-        Cy[1:, n + 3] = np.cumsum(ht)
+        Cy[:, sl["f_hat"]] = _cumulative(step, C, E1, Ny)
+    if Bt1 is not None:
+        Cy[:, sl["tau_a"]] = _cumulative(step, C, Bt1, Ny)
     Cc = Cy.copy()
-    Cc[:, n + 1] = -1.0
-    Ee = np.zeros((Nu + 1, npar))
-    Ee[0, n] = -1.0
-    return SamplePrediction(Gu=Gu, Cy=Cy, Cc=Cc, Ee=Ee, D=_diff_matrix(Nu + 1))
+    Cc[:, sl["r"]] = -np.kron(np.ones((Ny + 1, 1)), np.eye(po))
+    Ee = np.zeros(((Nu + 1) * m, npar))
+    Ee[:m, sl["u_prev"]] = -np.eye(m)
+    return SamplePrediction(Gu=Gu, Cy=Cy, Cc=Cc, Ee=Ee, D=_diff_matrix(Nu + 1, m))
+
+
+def _labels(name: str, N1: int, k: int, first: int = 0) -> list[str]:
+    """Row labels name[j] (k = 1) or name[j,i] (sample j, channel i), j from ``first``."""
+    if k == 1:
+        return [f"{name}[{j}]" for j in range(first, first + N1)]
+    return [f"{name}[{j},{i}]" for j in range(first, first + N1) for i in range(k)]
+
+
+def _constraints(pr: SamplePrediction, s: MPCSettings, m: int, po: int, npar: int):
+    """Rows in the sample basis U: U ≤ u_max, −U ≤ −u_min, D U + e ≤ Δu_max,
+    −(D U + e) ≤ −Δu_min (5-49…5-53), then |𝒴_{1..Ny}| ≤ y_max if asked.  (A_U, b0, S_U, labels)."""
+    N1 = s.Nu + 1
+    D, Ee = pr.D, pr.Ee
+    I = np.eye(N1 * m)
+
+    def tile(name: str, sign: float) -> np.ndarray:
+        return sign * np.tile(s.vector(name, m), N1).reshape(-1, 1)
+
+    A_rows = [I, -I, D, -D]
+    b_rows = [tile("u_max", 1.0), tile("u_min", -1.0), tile("du_max", 1.0),
+              tile("du_min", -1.0)]
+    S_rows = [np.zeros((N1 * m, npar)), np.zeros((N1 * m, npar)), -Ee, Ee]
+    labels = sum((_labels(nm, N1, m) for nm in ("u_max", "u_min", "du_max", "du_min")), [])
+    if s.y_max is not None:
+        Ny = s.Ny
+        ym = np.tile(s.vector("y_max", po), Ny).reshape(-1, 1)
+        A_rows += [pr.Gu[po:], -pr.Gu[po:]]
+        b_rows += [ym, ym]
+        S_rows += [-pr.Cy[po:], pr.Cy[po:]]
+        labels += _labels("y_max", Ny, po, 1) + _labels("y_min", Ny, po, 1)
+    return np.vstack(A_rows), np.vstack(b_rows), np.vstack(S_rows), labels
 
 
 def _qp_from_prediction(pr: SamplePrediction, settings: MPCSettings, *, operator: str,
                         basis: str, T: float, output_weight: str, layout,
                         uses_fault: bool) -> CondensedQP:
     s = settings
-    Ny, Nu, lam, y_max = s.Ny, s.Nu, s.lam, s.y_max
-    u_min, u_max, du_min, du_max = s.u_min, s.u_max, s.du_min, s.du_max
+    Ny, Nu, lam = s.Ny, s.Nu, s.lam
     N1 = Nu + 1
     npar = pr.Cc.shape[1]
-    n = layout[0][2]
+    sl = {name: slice(a, b) for name, a, b in layout}
+    m = sl["u_prev"].stop - sl["u_prev"].start
+    po = sl["r"].stop - sl["r"].start
     Gu, Cc, Ee, D = pr.Gu, pr.Cc, pr.Ee, pr.D
     if output_weight == "samples":
-        Wy = np.eye(Ny + 1)
+        Wy = np.eye((Ny + 1) * po)
     elif output_weight == "delta":  # Γ_y = I on δ-transforms: Σ(δ^j y − δ^j r)², NOT equivalent
         Gi = _binomial_inverse(Ny, T)
-        Wy = Gi.T @ Gi
+        Wy = np.kron(Gi.T @ Gi, np.eye(po))
     else:
         raise QPParameterError(f"output_weight must be 'samples' or 'delta', got {output_weight!r}")
     # cost in the sample basis U
     HU = 2.0 * (Gu.T @ Wy @ Gu + lam * D.T @ D)
     FU = 2.0 * (Gu.T @ Wy @ Cc + lam * D.T @ Ee)
     Y0 = 2.0 * (Cc.T @ Wy @ Cc + lam * Ee.T @ Ee)
-    # constraints in U:  U ≤ u_max, −U ≤ −u_min, D U + e ≤ du_max, −(D U + e) ≤ −du_min
-    I = np.eye(N1)
-    A_rows = [I, -I, D, -D]
-    b_rows = [np.full((N1, 1), u_max), np.full((N1, 1), -u_min),
-              np.full((N1, 1), du_max), np.full((N1, 1), -du_min)]
-    S_rows = [np.zeros((N1, npar)), np.zeros((N1, npar)), -Ee, Ee]
-    labels = ([f"u_max[{j}]" for j in range(N1)] + [f"u_min[{j}]" for j in range(N1)]
-              + [f"du_max[{j}]" for j in range(N1)] + [f"du_min[{j}]" for j in range(N1)])
-    if y_max is not None:
-        A_rows += [Gu[1:], -Gu[1:]]
-        b_rows += [np.full((Ny, 1), y_max), np.full((Ny, 1), y_max)]
-        S_rows += [-pr.Cy[1:], pr.Cy[1:]]
-        labels += [f"y_max[{j}]" for j in range(1, Ny + 1)]
-        labels += [f"y_min[{j}]" for j in range(1, Ny + 1)]
-    AU = np.vstack(A_rows)
-    b0 = np.vstack(b_rows)
-    SU = np.vstack(S_rows)
+    AU, b0, SU, labels = _constraints(pr, s, m, po, npar)
     if not uses_fault:  # classic MPC: the fault estimate is ignored
-        fc = n + 2
+        fc = sl["f_hat"]
         FU = FU.copy()
         FU[:, fc] = 0.0
         Y0 = Y0.copy()
@@ -360,16 +424,17 @@ def _qp_from_prediction(pr: SamplePrediction, settings: MPCSettings, *, operator
         SU = SU.copy()
         SU[:, fc] = 0.0
     # change of basis U = Mz z + Mp p
-    Mp = np.zeros((N1, npar))
+    Mp = np.zeros((N1 * m, npar))
+    Im = np.eye(m)
     if basis == "samples":
-        Mz = I.copy()
+        Mz = np.eye(N1 * m)
     elif basis == "increments":
-        Mz = np.linalg.inv(D)  # lower all-ones
-        Mp[:, n] = 1.0
+        Mz = np.linalg.inv(D)  # lower all-ones ⊗ I_m
+        Mp[:, sl["u_prev"]] = np.kron(np.ones((N1, 1)), Im)
     elif basis == "scaled":
-        Mz = binomial_matrix(Nu)
+        Mz = np.kron(binomial_matrix(Nu), Im)
     elif basis == "raw":
-        Mz = binomial_matrix(Nu, T)
+        Mz = np.kron(binomial_matrix(Nu, T), Im)
     else:
         raise QPParameterError(f"unknown basis {basis!r}")
     H = Mz.T @ HU @ Mz
@@ -381,7 +446,7 @@ def _qp_from_prediction(pr: SamplePrediction, settings: MPCSettings, *, operator
     S = SU - AU @ Mp
     return CondensedQP(
         H=H, F=F, Y=Y, A_in=A_in, b0=b0, S=S,
-        u_z=Mz[:1].copy(), u_p=Mp[:1].copy(), U_z=Mz, U_p=Mp,
+        u_z=Mz[:m].copy(), u_p=Mp[:m].copy(), U_z=Mz, U_p=Mp,
         dU_z=D @ Mz, dU_p=D @ Mp + Ee,
         p_layout=tuple(layout), row_labels=tuple(labels), operator=operator, basis=basis,
         T=float(T), settings=s, output_weight=output_weight, uses_fault=uses_fault, pred=pr,
@@ -395,13 +460,29 @@ def _qp_from_prediction(pr: SamplePrediction, settings: MPCSettings, *, operator
 # --------------------------------------------------------------------------------------------
 
 
+def _plant_layout(A: np.ndarray, B: np.ndarray, C: np.ndarray, E: np.ndarray | None,
+                  Bt: np.ndarray | None) -> tuple[tuple[str, int, int], ...]:
+    """Check the model's shapes (A (n,n), B (n,m), C (p,n), E (n,n_f), B_t (n,n_t)) and return
+    the parameter layout sized from them (n_f = m without E)."""
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise QPParameterError(f"A must be square, got shape {A.shape}")
+    for name, M in (("B", B), ("E", E), ("B_t", Bt)):
+        if M is not None and M.shape[0] != n:
+            raise QPParameterError(f"{name} must have {n} rows, got shape {M.shape}")
+    if C.shape[1] != n:
+        raise QPParameterError(f"C must have {n} columns, got shape {C.shape}")
+    return _layout(n, B.shape[1], C.shape[0], B.shape[1] if E is None else E.shape[1],
+                   0 if Bt is None else Bt.shape[1])
+
+
 def delta_mpc(Ad, Bd, Cd, Ed, T: float, settings: MPCSettings | None = None, *, Bt=None,
               basis: str = "scaled", output_weight: str = "samples",
               use_fault: bool = True) -> CondensedQP:
     """Thesis δ-MPC (5-19…5-36; with aligning torque 5-42…5-69) as a CondensedQP.
 
-    Ad (n,n), Bd (n,1), Cd (1,n), Ed (n,1) or None: δ-model (5-2) at sample time T [s];
-    Bt (n,1): optional measured-torque input (τ_a, N·m), adds "tau_a" to p.  ``settings``:
+    Ad (n,n), Bd (n,m), Cd (p,n), Ed (n,n_f) or None: δ-model (5-2) at sample time T [s];
+    Bt (n,n_t): optional measured-torque input (τ_a, N·m), adds "tau_a" to p.  ``settings``:
     horizons, λ and limits (:class:`~mpc_qp.settings.MPCSettings`, thesis values by default;
     its ``y_max`` bounds y(t_{k+1..k+Ny}), not in the thesis QP).
     The prediction uses the δ-form one-sample update x ↦ x + T(A_δ x) (no A_q = I + TA_δ
@@ -423,11 +504,11 @@ def delta_mpc(Ad, Bd, Cd, Ed, T: float, settings: MPCSettings | None = None, *, 
     def step(V: np.ndarray) -> np.ndarray:
         return V + T * (Ad @ V)
 
+    lay = _plant_layout(Ad, Bd, Cd, Ed, Bt)
     pr = _sample_prediction(step, T * Bd, None if Ed is None else T * Ed,
-                            None if Bt is None else T * Bt, Cd, s.Ny, s.Nu, Bt is not None)
+                            None if Bt is None else T * Bt, Cd, s.Ny, s.Nu, lay)
     return _qp_from_prediction(pr, s, operator="delta", basis=basis, T=T,
-                               output_weight=output_weight, layout=_layout(n, Bt is not None),
-                               uses_fault=use_fault)
+                               output_weight=output_weight, layout=lay, uses_fault=use_fault)
 
 
 def q_mpc(Aq, Bq, Cq, Eq, settings: MPCSettings | None = None, *, T: float = float("nan"),
@@ -450,9 +531,10 @@ def q_mpc(Aq, Bq, Cq, Eq, settings: MPCSettings | None = None, *, T: float = flo
     def step(V: np.ndarray) -> np.ndarray:
         return Aq @ V
 
-    pr = _sample_prediction(step, Bq, Eq, Bt, Cq, s.Ny, s.Nu, Bt is not None)
+    lay = _plant_layout(Aq, Bq, Cq, Eq, Bt)
+    pr = _sample_prediction(step, Bq, Eq, Bt, Cq, s.Ny, s.Nu, lay)
     return _qp_from_prediction(pr, s, operator="q", basis=basis, T=T, output_weight="samples",
-                               layout=_layout(n, Bt is not None), uses_fault=use_fault)
+                               layout=lay, uses_fault=use_fault)
 
 
 def classic_mpc(Ad, Bd, Cd, T: float, settings: MPCSettings | None = None, **kw) -> CondensedQP:
@@ -482,12 +564,12 @@ def raw_delta(qp: CondensedQP) -> tuple[CondensedQP, np.ndarray]:
         raise QPParameterError("raw δ coordinates need the sample time T")
     if np.any(qp.U_p != 0):
         raise QPParameterError("raw_delta needs a basis with U_p = 0 (not increments)")
-    G = binomial_matrix(qp.Nu, qp.T)
+    G = np.kron(binomial_matrix(qp.Nu, qp.T), np.eye(qp.m))
     Mz = np.linalg.solve(qp.U_z, G)  # z_old = Mz z_raw  (U = U_z z_old = Γ z_raw)
     H = Mz.T @ qp.H @ Mz
     raw = replace(qp, H=0.5 * (H + H.T), F=Mz.T @ qp.F, A_in=qp.A_in @ Mz, u_z=qp.u_z @ Mz,
                   U_z=G, dU_z=qp.dU_z @ Mz, basis="raw")
-    scale = np.array([qp.T**i for i in range(qp.Nu + 1)])
+    scale = np.repeat([qp.T**i for i in range(qp.Nu + 1)], qp.m)
     return raw, scale
 
 
@@ -505,16 +587,16 @@ def conditioning(qp: CondensedQP) -> dict[str, float]:
     Note cond(H_raw) in float64 saturates near 1e16–1e17 (the smallest singular values are
     lost), so values above ~1e15 are lower bounds.
     """
-    N1 = qp.Nu + 1
+    N1, Im = qp.Nu + 1, np.eye(qp.m)
     HU = np.linalg.solve(qp.U_z.T, np.linalg.solve(qp.U_z.T, qp.H.T).T)  # U_z^{-T} H U_z^{-1}
     HU = 0.5 * (HU + HU.T)
     out = {"H": _cond(qp.H), "H_samples": _cond(HU)}
-    L = np.linalg.inv(_diff_matrix(N1))
+    L = np.linalg.inv(_diff_matrix(N1, qp.m))
     out["H_increments"] = _cond(L.T @ HU @ L)
-    Gs = binomial_matrix(qp.Nu)
+    Gs = np.kron(binomial_matrix(qp.Nu), Im)
     out["H_scaled_delta"] = _cond(Gs.T @ HU @ Gs)
     if np.isfinite(qp.T):
-        G = binomial_matrix(qp.Nu, qp.T)
+        G = np.kron(binomial_matrix(qp.Nu, qp.T), Im)
         Hraw = G.T @ HU @ G
         out["H_raw_delta"] = _cond(Hraw)
     return out

@@ -3,7 +3,10 @@
 Model: the δ-model of ``delta_mpc`` plus a disturbance w through G_δ, δx = … + G_δ w, with
 |w(t_{k+j})| ≤ w_max sampled like the input (ZOH).  Over the horizon the output samples are
 
-    𝒴 = G_u U + C_y p + H_w w,       w = [w(t_k) … w(t_{k+Ny−1})]   (Ny entries)
+    𝒴 = G_u U + C_y p + H_w w,       w = [w(t_k) … w(t_{k+Ny−1})]   (Ny·q entries)
+
+(q = columns of G_δ, every entry boxed by w_max; m inputs and p outputs as in ``delta_mpc``,
+all vectors stacked sample-major, J uses Euclidean norms)
 
 (the thesis counts Ny+1 disturbance samples; w(t_{k+Ny}) cannot affect y(t_k…t_{k+Ny}), so
 the exact maximisation needs 2^Ny vertices, 64 for Ny = 6, instead of the thesis's 128) and
@@ -54,7 +57,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class MinimaxProblem:
-    """Nominal δ-MPC QP (sample basis) plus the disturbance response H_w ((Ny+1)×Ny)."""
+    """Nominal δ-MPC QP (sample basis) plus the disturbance response H_w ((Ny+1)p × Ny q)."""
 
     qp: CondensedQP
     Hw: np.ndarray
@@ -63,10 +66,11 @@ class MinimaxProblem:
 
 @dataclass(frozen=True)
 class MinimaxSolution:
-    """u = u(t_k); U (Nu+1,1) input samples; cost = objective at the optimum; w the
-    maximising (worst_case) or minimising (printed) disturbance; n_vertices used."""
+    """u = u(t_k) (float for m = 1, (m,) array otherwise); U ((Nu+1)m, 1) input samples
+    stacked sample-major; cost = objective at the optimum; w the maximising (worst_case) or
+    minimising (printed) disturbance; n_vertices used."""
 
-    u: float
+    u: float | np.ndarray
     U: np.ndarray
     cost: float
     w: np.ndarray
@@ -77,26 +81,30 @@ class MinimaxSolution:
 
 def minimax_problem(Ad, Bd, Cd, Gd, T: float, settings: MPCSettings | None = None, *,
                     w_max: float, Ed=None, Bt=None) -> MinimaxProblem:
-    """Build the §5.5 problem: δ-model (Ad, Bd, Cd, Ed), disturbance input Gd (n,1), T [s];
-    ``settings`` default: the thesis's §5.5 horizons Ny = 6, Nu = 2 with the §5.3 limits."""
+    """Build the §5.5 problem: δ-model (Ad, Bd, Cd, Ed), disturbance input Gd (n,q), T [s];
+    ``settings`` default: the thesis's §5.5 horizons Ny = 6, Nu = 2 with the §5.3 limits
+    (per-input vectors allowed, :class:`MPCSettings`)."""
     if not w_max >= 0:
         raise QPParameterError("w_max must be >= 0")
     settings = settings or MPCSettings(Ny=6, Nu=2)
     Ny = settings.Ny
     qp = delta_mpc(Ad, Bd, Cd, Ed, T, settings, Bt=Bt, basis="samples")
     Ad = np.atleast_2d(np.asarray(Ad, float))
-    Gd = np.asarray(Gd, float).reshape(-1, 1)
+    n = Ad.shape[0]
+    Gd = np.asarray(Gd, float)
+    Gd = Gd.reshape(n, -1) if Gd.ndim < 2 or Gd.shape[0] == n else Gd.T
     Cd = np.atleast_2d(np.asarray(Cd, float))
-    h = np.zeros(Ny)
+    po, nq = Cd.shape[0], Gd.shape[1]
+    h = np.zeros((Ny, po, nq))  # h_k = C A_q^k (T G_δ), δ-form recursion
     v = T * Gd
     for k in range(Ny):
-        h[k] = (Cd @ v).item()
+        h[k] = Cd @ v
         v = v + T * (Ad @ v)
-    Hw = np.zeros((Ny + 1, Ny))
+    Hw = np.zeros((Ny + 1, po, Ny, nq))
     for j in range(1, Ny + 1):
         for i in range(j):
-            Hw[j, i] = h[j - 1 - i]
-    return MinimaxProblem(qp=qp, Hw=Hw, w_max=float(w_max))
+            Hw[j, :, i, :] = h[j - 1 - i]
+    return MinimaxProblem(qp=qp, Hw=Hw.reshape((Ny + 1) * po, Ny * nq), w_max=float(w_max))
 
 
 def _parts(mp: MinimaxProblem, p):
@@ -109,12 +117,21 @@ def _parts(mp: MinimaxProblem, p):
 
 
 def _u_cons(qp: CondensedQP, pc, U, mp: MinimaxProblem | None, robust: bool):
-    cons = [qp.A_in[: 4 * (qp.Nu + 1)] @ U <= qp.b(pc)[: 4 * (qp.Nu + 1), 0]]
+    nu_rows = 4 * (qp.Nu + 1) * qp.m
+    cons = [qp.A_in[:nu_rows] @ U <= qp.b(pc)[:nu_rows, 0]]
     if qp.y_max is not None:
-        yfree = qp.pred.Gu[1:] @ U + (qp.pred.Cy[1:] @ pc)[:, 0]
-        margin = mp.w_max * np.abs(mp.Hw[1:]).sum(axis=1) if (robust and mp) else 0.0
-        cons += [yfree <= qp.y_max - margin, -yfree <= qp.y_max - margin]
+        po = qp.n_out
+        yfree = qp.pred.Gu[po:] @ U + (qp.pred.Cy[po:] @ pc)[:, 0]
+        margin = mp.w_max * np.abs(mp.Hw[po:]).sum(axis=1) if (robust and mp) else 0.0
+        ym = np.tile(qp.settings.vector("y_max", po), qp.Ny)
+        cons += [yfree <= ym - margin, -yfree <= ym - margin]
     return cons
+
+
+def _move(qp: CondensedQP, U: np.ndarray) -> float | np.ndarray:
+    """u(t_k) from the stacked samples: float for m = 1, (m,) array otherwise."""
+    u = U[: qp.m, 0].copy()
+    return float(u[0]) if u.size == 1 else u
 
 
 def _solve(prob: cp.Problem, what: str) -> None:
@@ -159,12 +176,12 @@ def worst_cost(mp: MinimaxProblem, U, p, chunk_bits: int = 14) -> tuple[float, n
 def nominal(mp: MinimaxProblem, p) -> MinimaxSolution:
     """min_U J(U, 0) (the nominal MPC, w = 0)."""
     qp, pc, pr, c, e = _parts(mp, p)
-    U = cp.Variable(qp.Nu + 1)
+    U = cp.Variable((qp.Nu + 1) * qp.m)
     obj = cp.sum_squares(pr.Gu @ U + c) + qp.lam * cp.sum_squares(pr.D @ U + e)
     prob = cp.Problem(cp.Minimize(obj), _u_cons(qp, pc, U, mp, robust=False))
     _solve(prob, "nominal")
     Uv = U.value.reshape(-1, 1)
-    return MinimaxSolution(u=float(Uv[0, 0]), U=Uv, cost=float(prob.value),
+    return MinimaxSolution(u=_move(qp, Uv), U=Uv, cost=float(prob.value),
                            w=np.zeros((mp.Hw.shape[1], 1)), status=prob.status,
                            method="nominal", n_vertices=0)
 
@@ -172,7 +189,7 @@ def nominal(mp: MinimaxProblem, p) -> MinimaxSolution:
 def printed(mp: MinimaxProblem, p) -> MinimaxSolution:
     """The thesis's (5-129)/(5-130): min over U and w jointly -- the BEST case, not minimax."""
     qp, pc, pr, c, e = _parts(mp, p)
-    U = cp.Variable(qp.Nu + 1)
+    U = cp.Variable((qp.Nu + 1) * qp.m)
     w = cp.Variable(mp.Hw.shape[1])
     th = cp.Variable()
     J = cp.sum_squares(pr.Gu @ U + c + mp.Hw @ w) + qp.lam * cp.sum_squares(pr.D @ U + e)
@@ -180,14 +197,14 @@ def printed(mp: MinimaxProblem, p) -> MinimaxSolution:
     prob = cp.Problem(cp.Minimize(th), cons)  # epigraph form (5-129), η = [0 … 0 1] (5-130)
     _solve(prob, "printed")
     Uv = U.value.reshape(-1, 1)
-    return MinimaxSolution(u=float(Uv[0, 0]), U=Uv, cost=float(prob.value),
+    return MinimaxSolution(u=_move(qp, Uv), U=Uv, cost=float(prob.value),
                            w=w.value.reshape(-1, 1), status=prob.status,
                            method="printed (best case)", n_vertices=0)
 
 
 def _epigraph(mp, p, vertices, robust=True):
     qp, pc, pr, c, e = _parts(mp, p)
-    U = cp.Variable(qp.Nu + 1)
+    U = cp.Variable((qp.Nu + 1) * qp.m)
     t = cp.Variable()
     du = qp.lam * cp.sum_squares(pr.D @ U + e)
     cons = _u_cons(qp, pc, U, mp, robust=robust)
@@ -208,7 +225,7 @@ def worst_case(mp: MinimaxProblem, p, method: str = "cutting_plane", max_rounds:
         verts = [np.array(v) * mp.w_max for v in product([-1.0, 1.0], repeat=nw)]
         U, t, status = _epigraph(mp, p, verts)
         Jw, w = worst_cost(mp, U, p)
-        return MinimaxSolution(u=float(U[0, 0]), U=U, cost=t, w=w, status=status,
+        return MinimaxSolution(u=_move(mp.qp, U), U=U, cost=t, w=w, status=status,
                                method="vertex", n_vertices=len(verts))
     if method != "cutting_plane":
         raise QPParameterError(f"unknown method {method!r}")
@@ -219,7 +236,7 @@ def worst_case(mp: MinimaxProblem, p, method: str = "cutting_plane", max_rounds:
         U, t, status = _epigraph(mp, p, verts)
         Jw, w = worst_cost(mp, U, p)
         if Jw <= t + rtol * max(1.0, abs(t)):
-            return MinimaxSolution(u=float(U[0, 0]), U=U, cost=Jw, w=w, status=status,
+            return MinimaxSolution(u=_move(mp.qp, U), U=U, cost=Jw, w=w, status=status,
                                    method="cutting_plane", n_vertices=len(verts))
         verts.append(w[:, 0])
     raise QPSolverFailed(f"cutting plane did not converge in {max_rounds} rounds")
@@ -230,12 +247,10 @@ def tightened(mp: MinimaxProblem) -> CondensedQP:
     qp = mp.qp
     if qp.y_max is None:
         return qp
-    margin = mp.w_max * np.abs(mp.Hw[1:]).sum(axis=1)
+    margin = mp.w_max * np.abs(mp.Hw[qp.n_out:]).sum(axis=1)  # one per output row j = 1..Ny
     b0 = qp.b0.copy()
-    for k, lab in enumerate(qp.row_labels):
-        if lab.startswith(("y_max[", "y_min[")):
-            j = int(lab[6:-1])
-            b0[k, 0] -= margin[j - 1]
+    k = margin.size  # the y rows are the last 2·Ny·p rows: y_max block, then y_min block
+    b0[-2 * k:, 0] -= np.concatenate([margin, margin])
     return replace(qp, b0=b0)
 
 

@@ -70,10 +70,11 @@ SOLVERS = ("clarabel", "osqp", "daqp", "embedded")
 
 @dataclass(frozen=True)
 class QPSolution:
-    """Result of one solve.  z in the qp's basis; u = u(t_k); sequences (Nu+1,1)."""
+    """Result of one solve.  z in the qp's basis; u = u(t_k) (a float for one input, the (m,)
+    array for m inputs); sequences (Nu+1, m), row j the inputs at t_{k+j}."""
 
     z: np.ndarray
-    u: float
+    u: float | np.ndarray
     u_sequence: np.ndarray
     du_sequence: np.ndarray
     cost: float
@@ -298,6 +299,9 @@ def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS,
     """
     if iters < 1:
         raise QPParameterError("iters must be >= 1")
+    if qp.m != 1:
+        raise QPParameterError(f"the embedded dual FGM is single-input; this QP has {qp.m} "
+                               "inputs (use clarabel, osqp or daqp)")
     if restart is not None and (int(restart) != restart or restart < 1):
         raise QPParameterError(f"restart must be an integer >= 1 or None, got {restart!r}")
     Hinv = np.linalg.inv(qp.H)
