@@ -171,18 +171,18 @@ class FloatController:
 
         vals, qp, solver = self._vals, op.qp, self.qp_solver
         ps, w = self._slot[op.p], self._slot[op.out]
-        i_prev = qp.slice_of("u_prev").start
+        i_prev = qp.slice_of("u_prev")
         hs = self._slot[op.hold] if op.hold else None
 
         def f() -> None:
             p = vals[ps]
             try:
-                u = float(solve(qp, p, solver).u)
+                u = qp.first_move(solve(qp, p, solver).z, p).reshape(-1, 1)
             except QPError:
                 self.qp_failures += 1
-                u = float(vals[hs][0, 0]) if hs is not None else float(p[i_prev, 0])
-                u = u if np.isfinite(u) else 0.0
-            vals[w] = np.array([[u]])
+                u = np.array(vals[hs] if hs is not None else p[i_prev], dtype=float)
+                u = np.where(np.isfinite(u), u, 0.0).reshape(-1, 1)
+            vals[w] = u
         return f
 
     # ---- running ------------------------------------------------------------------------

@@ -214,9 +214,10 @@ class EmbeddedData:
     lo_j ≤ â_j z − ê_j p ≤ hi_j (a row and its negation with opposite p-shift form one pair;
     an unpaired row gets lo = −inf).  Gm (nr,nr), g0 (nr,1), Gp (nr,np): dual step
     t = Gm w − (g0 + Gp p), y⁺ = t − clamp(t, lo, hi); beta (iters,): momentum schedule;
-    Ku_p (1,np), Ku_y (1,nr): u = Ku_p p + Ku_y y; Zp (nz,np), Zy (nz,nr): z = Zp p + Zy y;
+    Ku_p (m,np), Ku_y (m,nr): u = Ku_p p + Ku_y y; Zp (nz,np), Zy (nz,nr): z = Zp p + Zy y;
     clamp: u clamped to [max(u_min, u_prev+du_min), min(u_max, u_prev+du_max)] with
-    u_prev = p[i_uprev]; L: Lipschitz constant of the scaled dual gradient; row_scale (nc,):
+    u_prev = p[i_uprev : i_uprev+m] (per input; the limits are floats for m = 1, (m,) arrays
+    otherwise); L: Lipschitz constant of the scaled dual gradient; row_scale (nc,):
     scale of every one-sided row (a pair shares it); rows (nr, 2): one-sided row indices of
     each two-sided row (upper, lower; −1 = none); restart: momentum restart period (None:
     plain FISTA, for which :func:`embedded_bound` holds).
@@ -231,10 +232,10 @@ class EmbeddedData:
     Zp: np.ndarray
     Zy: np.ndarray
     i_uprev: int
-    u_min: float
-    u_max: float
-    du_min: float
-    du_max: float
+    u_min: float | np.ndarray
+    u_max: float | np.ndarray
+    du_min: float | np.ndarray
+    du_max: float | np.ndarray
     L: float
     sigma_u: float
     row_scale: np.ndarray
@@ -243,6 +244,16 @@ class EmbeddedData:
     hi: np.ndarray
     rows: np.ndarray
     restart: int | None = None
+    m: int = 1
+
+
+def _limits(qp: CondensedQP) -> dict[str, float | np.ndarray]:
+    """u_min, u_max, du_min, du_max of ``qp``: floats for one input, (m,) arrays otherwise."""
+    out: dict[str, float | np.ndarray] = {}
+    for name in ("u_min", "u_max", "du_min", "du_max"):
+        v = qp.settings.vector(name, qp.m)
+        out[name] = float(v[0]) if qp.m == 1 else v
+    return out
 
 
 #: The embedded method's defaults, the one place they are set (codegen.program.expand_qp, the
@@ -299,9 +310,6 @@ def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS,
     """
     if iters < 1:
         raise QPParameterError("iters must be >= 1")
-    if qp.m != 1:
-        raise QPParameterError(f"the embedded dual FGM is single-input; this QP has {qp.m} "
-                               "inputs (use clarabel, osqp or daqp)")
     if restart is not None and (int(restart) != restart or restart < 1):
         raise QPParameterError(f"restart must be an integer >= 1 or None, got {restart!r}")
     Hinv = np.linalg.inv(qp.H)
@@ -326,7 +334,7 @@ def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS,
     Zy = -Hinv @ As.T  # z = Z0 p − H⁻¹Âᵀŷ
     Ku_p = qp.u_z @ Z0 + qp.u_p
     Ku_y = qp.u_z @ Zy
-    sigma_u = float(np.sqrt((qp.u_z @ Hinv @ qp.u_z.T).item()))
+    sigma_u = float(np.sqrt(np.max(np.linalg.eigvalsh(qp.u_z @ Hinv @ qp.u_z.T))))
     row_scale = np.empty(qp.nc)
     for k, (i, j) in enumerate(pairs):
         row_scale[i] = rs[k]
@@ -334,8 +342,8 @@ def embedded_matrices(qp: CondensedQP, iters: int = DEFAULT_ITERS,
             row_scale[j] = rs[k]
     return EmbeddedData(Gm=Gm, g0=g0, Gp=Gp, beta=_fista_betas(iters, restart), Ku_p=Ku_p,
                         Ku_y=Ku_y, Zp=Z0, Zy=Zy, i_uprev=qp.slice_of("u_prev").start,
-                        u_min=qp.u_min, u_max=qp.u_max, du_min=qp.du_min, du_max=qp.du_max,
-                        L=L, sigma_u=sigma_u, row_scale=row_scale, iters=iters, lo=lo, hi=hi,
+                        **_limits(qp), m=qp.m, L=L, sigma_u=sigma_u, row_scale=row_scale,
+                        iters=iters, lo=lo, hi=hi,
                         rows=np.array(pairs, dtype=int).reshape(-1, 2), restart=restart)
 
 
@@ -344,7 +352,8 @@ def embedded_solve(data: EmbeddedData, p: np.ndarray, return_all: bool = False):
 
     y is the FISTA iterate for the two-sided dual min_ŷ ½ŷᵀMŷ + ŷᵀc(p) + σ(ŷ) (σ: support
     function of [lo, hi]), an estimate of the multipliers ŷ = ŷ_upper − ŷ_lower of the
-    row-scaled constraints.  Returns u (float), or (u, z, y) with ``return_all`` (y as nc
+    row-scaled constraints.  Returns u (float; (m,) array for m inputs), or (u, z, y) with
+    ``return_all`` (y as nc
     one-sided multipliers ≥ 0 of the *unscaled* rows A_in z ≤ b).  NaN in p is *not* checked
     here (the wrapper ``solve`` does; a fixed-point target checks its inputs before the op).
     """
@@ -357,11 +366,12 @@ def embedded_solve(data: EmbeddedData, p: np.ndarray, return_all: bool = False):
         y_old = y
         t = data.Gm @ w - c
         y = t - np.minimum(np.maximum(t, data.lo), data.hi)
-    u = (data.Ku_p @ p + data.Ku_y @ y).item()
-    u_prev = float(p[data.i_uprev, 0])
-    lo = max(data.u_min, u_prev + data.du_min)
-    hi = min(data.u_max, u_prev + data.du_max)
-    u = min(max(u, lo), hi)
+    u = (data.Ku_p @ p + data.Ku_y @ y)[:, 0]
+    u_prev = p[data.i_uprev:data.i_uprev + data.m, 0]
+    lo = np.maximum(data.u_min, u_prev + data.du_min)
+    hi = np.minimum(data.u_max, u_prev + data.du_max)
+    u = np.minimum(np.maximum(u, lo), hi)
+    u = float(u[0]) if data.m == 1 else u
     if return_all:
         z = data.Zp @ p + data.Zy @ y
         dual = np.zeros((data.row_scale.shape[0], 1))

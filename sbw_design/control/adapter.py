@@ -1,6 +1,6 @@
 """Adapter from a controller program's evaluator to the closed-loop protocol
-``reset()``, ``step(y, r, tau_a) -> u`` [V], with ``fault_estimate`` and ``qp_failures``
-(:func:`sbw_design.sim.closedloop.simulate_loop`)."""
+``reset()``, ``step(y, r, tau_a) -> u`` [V] (vectors for a MIMO plant), with
+``fault_estimate`` and ``qp_failures`` (:func:`sbw_design.sim.closedloop.simulate_loop`)."""
 
 from __future__ import annotations
 
@@ -40,12 +40,15 @@ class LoopController:
         self.evaluator.reset()
         self.fault_estimate = 0.0 if self._has_f else None
 
-    def step(self, y: float, r: float, tau_a_meas: float = 0.0) -> float:
+    def step(self, y: Any, r: Any, tau_a_meas: Any = 0.0) -> float | np.ndarray:
+        """One sample: y, r (p numbers; floats for p = 1), τ_a [N·m] → u [V] (a float for
+        one input, the m-vector otherwise); the fault estimate likewise."""
         args = (y, r, tau_a_meas) if self._tau else (y, r)
-        u = float(np.asarray(self.evaluator.step(*args)).reshape(-1)[0])
+        u = np.asarray(self.evaluator.step(*args), dtype=float).reshape(-1)
         if self._has_f:
-            self.fault_estimate = float(np.asarray(self.evaluator.value("fh")).reshape(-1)[0])
-        return u
+            fh = np.asarray(self.evaluator.value("fh"), dtype=float).reshape(-1)
+            self.fault_estimate = float(fh[0]) if fh.size == 1 else fh.copy()
+        return float(u[0]) if u.size == 1 else u.copy()
 
 
 def ProgramController(program: Program, qp_solver: str = "daqp") -> LoopController:  # noqa: N802

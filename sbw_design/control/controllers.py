@@ -139,8 +139,11 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
                   pd: PDGains | None = None, name: str | None = None) -> Program:
     """The controller step as a Program (QP left declarative as a QPSolve op).
 
-    ``model``: the δ model at the controller's T; ``gains``: named gain matrices as in gain
-    files (δ-domain, the contract of lmi.certificate). Units: y, r in rad; u in V.
+    ``model``: the δ model at the controller's T, m inputs, p outputs, q fault columns (E);
+    ``gains``: named gain matrices as in gain files (δ-domain, the contract of
+    lmi.certificate; shapes from the theorem registry: L (n,p), Γ (q,p), θ (1,1) for 5.1;
+    K (m,n), L (n,p), G or H (m,p) for 5.2/5.3).  Program inputs y (p), r (p), τ_a (columns of
+    B_t); output u (m).  Units: y, r in rad; u in V.
     """
     from sbw_design.control.ch4.factory import CH4_CONTROLLERS
 
@@ -150,46 +153,93 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
                          f"programs and C exist for {', '.join(CONTROLLERS)}")
     check_names(controller, scheme)
     s = settings or MPCSettings()
-    pdg = pd or PDGains()
-    T, n = model.T, model.A.shape[0]
-    Ad, Bd, Cd, Ed = model.A, model.B, model.C, model.E
-    q = model.shift()
-    operator = "q" if controller == "q-mpc" else "delta"
-    inputs = (Input("y", 1, ANGLE_MAX), Input("r", 1, ANGLE_MAX), Input("tau", 1, TAU_MAX))
-    Bt = model.Bt
+    dims = theorems.Dims.of(model)
     meta = {"controller": controller, "scheme": scheme, "settings": s.to_dict()}
-    title = name or f"{controller}-{scheme}" if controller != "pd" else "pd"
-    eye1 = np.eye(1)
-
     if controller == "pd":
-        ops = [
-            Affine("e", ((eye1, "r"), (-eye1, "y")), group="ftc", label="e = r − y"),
-            Affine("u_raw", ((np.array([[pdg.kp + pdg.kd / T]]), "e"),
-                             (np.array([[-pdg.kd / T]]), "e_prev")), group="ftc",
-                   label="u = kp e + kd (e − e_prev)/T"),
-            Clamp("u", "u_raw", -s.u_max, s.u_max, group="ftc", label="|u| ≤ u_max"),
-            Assign("e_prev", "e", group="ftc"),
-        ]
-        states = (State("e_prev", np.zeros((1, 1)), 2 * ANGLE_MAX),)
-        meta["pd"] = {"kp": pdg.kp, "kd": pdg.kd}
-        return Program(inputs[:2], states, tuple(ops), ("u",), T, "delta", name="pd", meta=meta)
-
+        return _pd_program(model, s, pd or PDGains(), dims, meta)
+    title = name or f"{controller}-{scheme}"
     gains = dict(gains or {})
-    L = _gain(gains, "L", (n, 1))
-    e_op = Affine("e", ((eye1, "y"), (-Cd, "xh")), group="observer", label="e = y − C x̂")
-    fault_info = controller != "classic-mpc"
-    qp = condensed_qp(model, "q" if operator == "q" else "delta", s, with_tau=True,
-                      fault_info=fault_info)
-    n_p = qp.np_
-    ix, iu, ir, iff, it = (qp.slice_of(k).start for k in ("x", "u_prev", "r", "f_hat", "tau_a"))
-    tau_p = (_place(n_p, it, 1), "tau")
+    parts = _Parts.make(controller, model, s, dims, gains)
+    meta["gain_terms"] = {"L": (parts.xo, "e", parts.sc, 0.0)}
+    if scheme == "5.3" and controller != "minimax" or controller == "classic-mpc":
+        states, ops = _scheme53_ops(parts, gains, meta)
+    else:
+        states, ops = _scheme54_ops(parts, gains, meta)
+    return Program(parts.inputs, tuple(states), tuple(ops), ("u",), model.T, parts.operator,
+                   name=title, meta=meta)
 
-    def observer_ops(u_sig: str, fault_term: list[tuple[np.ndarray, str]],
-                     fault_rate: list[tuple[np.ndarray, str]] | None) -> list[Any]:
-        """x̂ (and f̂) update, δ form (Integrate) or q form (Affine) per ``operator``."""
-        if operator == "delta":
-            ops: list[Any] = [Affine("dxh", ((Ad, "xh"), (Bd, u_sig), (Bt, "tau"), *fault_term,
-                                             (L, "e")), group="observer",
+
+def _pd_program(model: DeltaModel, s: MPCSettings, pdg: PDGains, dims: theorems.Dims,
+                meta: dict[str, Any]) -> Program:
+    """PD comparator u = k_p e + k_d (e − e_prev)/T, e = r − y (Table 5-3), one loop per
+    output; needs as many inputs as outputs (m = p, input i driven by output i)."""
+    if dims.m != dims.p:
+        raise InputError("--controller", f"pd pairs input i with output i: it needs m = p, the "
+                         f"plant has m = {dims.m}, p = {dims.p}")
+    T, Ip = model.T, np.eye(dims.p)
+    u_max = s.vector("u_max", dims.m).reshape(-1, 1)
+    ops = [
+        Affine("e", ((Ip, "r"), (-Ip, "y")), group="ftc", label="e = r − y"),
+        Affine("u_raw", (((pdg.kp + pdg.kd / T) * Ip, "e"), (-pdg.kd / T * Ip, "e_prev")),
+               group="ftc", label="u = kp e + kd (e − e_prev)/T"),
+        Clamp("u", "u_raw", -u_max, u_max, group="ftc", label="|u| ≤ u_max"),
+        Assign("e_prev", "e", group="ftc"),
+    ]
+    states = (State("e_prev", np.zeros((dims.p, 1)), 2 * ANGLE_MAX),)
+    meta["pd"] = {"kp": pdg.kp, "kd": pdg.kd}
+    inputs = (Input("y", dims.p, ANGLE_MAX), Input("r", dims.p, ANGLE_MAX))
+    return Program(inputs, states, tuple(ops), ("u",), T, "delta", name="pd", meta=meta)
+
+
+@dataclass(frozen=True)
+class _Parts:
+    """What both MPC schemes share: the model, the QP and its parameter placement, the
+    observer output error op and the realisation (δ form or shift form)."""
+
+    model: DeltaModel
+    settings: MPCSettings
+    dims: theorems.Dims
+    operator: str
+    qp: CondensedQP
+    L: np.ndarray
+    inputs: tuple[Input, ...]
+    xo: str
+    fo: str
+    sc: float
+
+    @staticmethod
+    def make(controller: str, model: DeltaModel, s: MPCSettings, dims: theorems.Dims,
+             gains: dict[str, np.ndarray]) -> _Parts:
+        operator = "q" if controller == "q-mpc" else "delta"
+        qp = condensed_qp(model, operator, s, with_tau=True,
+                          fault_info=controller != "classic-mpc")
+        nt = model.Bt.shape[1]
+        inputs = (Input("y", dims.p, ANGLE_MAX), Input("r", dims.p, ANGLE_MAX),
+                  Input("tau", nt, TAU_MAX))
+        xo, fo, sc = ("xh", "fh_next", 1.0 / model.T) if operator == "q" else ("dxh", "dfh", 1.0)
+        return _Parts(model, s, dims, operator, qp, _gain(gains, "L", (dims.n, dims.p)),
+                      inputs, xo, fo, sc)
+
+    def place(self, name: str) -> np.ndarray:
+        """Selection matrix putting a signal into its slice of p."""
+        sl = self.qp.slice_of(name)
+        return _place(self.qp.np_, sl.start, sl.stop - sl.start)
+
+    def e_op(self) -> Affine:
+        return Affine("e", ((np.eye(self.dims.p), "y"), (-self.model.C, "xh")),
+                      group="observer", label="e = y − C x̂")
+
+    def u_max(self) -> float | None:
+        """Fixed-point range of a u signal: the largest input limit."""
+        return float(np.max(self.settings.vector("u_max", self.dims.m)))
+
+    def observer_ops(self, u_sig: str, fault_term: list[tuple[np.ndarray, str]],
+                     fault_rate: list[tuple[np.ndarray, str]] | None, nf: int) -> list[Any]:
+        """x̂ (and f̂, nf entries) update, δ form (Integrate) or q form (Affine)."""
+        md, T, L = self.model, self.model.T, self.L
+        if self.operator == "delta":
+            ops: list[Any] = [Affine("dxh", ((md.A, "xh"), (md.B, u_sig), (md.Bt, "tau"),
+                                             *fault_term, (L, "e")), group="observer",
                                      label="δx̂ = A x̂ + B u + B_t τ_a + E f̂ + L e")]
             if fault_rate is not None:
                 ops.append(Affine("dfh", tuple(fault_rate), group="observer", label="δf̂"))
@@ -197,10 +247,12 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
             if fault_rate is not None:
                 ops.append(Integrate("fh", "dfh", T, group="observer"))
             return ops
+        q = md.shift()
         qt = [(T * M, nm) for M, nm in fault_term]
         ops = []
         if fault_rate is not None:  # compute f̂⁺ from the old values first
-            ops.append(Affine("fh_next", ((eye1, "fh"), *[(T * M, nm) for M, nm in fault_rate]),
+            ops.append(Affine("fh_next", ((np.eye(nf), "fh"),
+                                          *[(T * M, nm) for M, nm in fault_rate]),
                               group="observer", label="f̂⁺ = f̂ + T δf̂"))
         ops.append(Affine("xh", ((q.A, "xh"), (q.B, u_sig), (q.Bt, "tau"), *qt, (T * L, "e")),
                           group="observer",
@@ -209,61 +261,72 @@ def build_program(controller: str, model: DeltaModel, gains: dict[str, np.ndarra
             ops.append(Assign("fh", "fh_next", group="observer"))
         return ops
 
-    # where each gain sits in the program (codegen.linearize.read_gains reads them back):
-    # gain = (coefficient of input ``inp`` in the op writing ``out`` − offset) · scale
-    xo, fo, sc = ("xh", "fh_next", 1.0 / T) if operator == "q" else ("dxh", "dfh", 1.0)
-    meta["gain_terms"] = {"L": (xo, "e", sc, 0.0)}
 
-    if scheme == "5.3" and controller != "minimax" or controller == "classic-mpc":
-        # Theorem 5.1 observer + MPC with fault estimate (§5.3); classic MPC: same without f̂
-        p_terms = [(_place(n_p, ix, n), "xh"), (_place(n_p, iu, 1), "u_prev"),
-                   (_place(n_p, ir, 1), "r"), tau_p]
-        states = [State("xh", np.zeros((n, 1))), State("u_prev", np.zeros((1, 1)), s.u_max)]
-        fterm: list[tuple[np.ndarray, str]] = []
-        frate = None
-        if fault_info:
-            Gam = _gain(gains, "Gamma", (1, 1))
-            th = _gain(gains, "theta", (1, 1))
-            p_terms.append((_place(n_p, iff, 1), "fh"))
-            states.append(State("fh", np.zeros((1, 1))))
-            fterm = [(Ed, "fh")]
-            frate = [(th, "fh"), (-Gam, "e")]
-            meta["gain_terms"].update(Gamma=(fo, "e", -sc, 0.0),
-                                      theta=(fo, "fh", sc, 1.0 if operator == "q" else 0.0))
-        ops = [e_op, Affine("p", tuple(p_terms), group="mpc", label="p = [x̂; u_prev; r; f̂]"),
-               QPSolve("u", "p", qp, hold="u_prev"), *observer_ops("u", fterm, frate),
-               Assign("u_prev", "u", group="mpc")]
-        return Program(inputs, tuple(states), tuple(ops), ("u",), T, operator, name=title,
-                       meta=meta)
+def _scheme53_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]):
+    """Theorem 5.1 observer (5-3) + MPC with the fault estimate (§5.3); classic MPC: the same
+    without f̂ (observer with L only)."""
+    d, E = pt.dims, pt.model.E
+    fault_info = meta["controller"] != "classic-mpc"
+    p_terms = [(pt.place("x"), "xh"), (pt.place("u_prev"), "u_prev"), (pt.place("r"), "r"),
+               (pt.place("tau_a"), "tau")]
+    states = [State("xh", np.zeros((d.n, 1))),
+              State("u_prev", np.zeros((d.m, 1)), pt.u_max())]
+    fterm: list[tuple[np.ndarray, str]] = []
+    frate = None
+    if fault_info:
+        Gam = _gain(gains, "Gamma", (d.q, d.p))
+        th = _gain(gains, "theta", (1, 1))
+        p_terms.append((pt.place("f_hat"), "fh"))
+        states.append(State("fh", np.zeros((d.q, 1))))
+        fterm = [(E, "fh")]
+        frate = [(float(th[0, 0]) * np.eye(d.q), "fh"), (-Gam, "e")]
+        meta["gain_terms"].update(Gamma=(pt.fo, "e", -pt.sc, 0.0),
+                                  theta=(pt.fo, "fh", pt.sc, 1.0 if pt.operator == "q" else 0.0))
+    ops = [pt.e_op(), Affine("p", tuple(p_terms), group="mpc", label="p = [x̂; u_prev; r; f̂]"),
+           QPSolve("u", "p", pt.qp, hold="u_prev"), *pt.observer_ops("u", fterm, frate, d.q),
+           Assign("u_prev", "u", group="mpc")]
+    return states, ops
 
-    # scheme 5.4 structure (also minimax): nominal MPC + FTC law + fault-estimation observer
-    K = _gain(gains, "K", (1, n))
-    fgain_name = "H" if controller == "minimax" else "G"
-    states = [State("xn", np.zeros((n, 1))), State("un_prev", np.zeros((1, 1)), s.u_max),
-              State("xh", np.zeros((n, 1))), State("u_prev", np.zeros((1, 1)), s.u_max)]
-    ops: list[Any] = [e_op,
-                      Affine("p", ((_place(n_p, ix, n), "xn"), (_place(n_p, iu, 1), "un_prev"),
-                                   (_place(n_p, ir, 1), "r"), tau_p), group="mpc",
-                             label="p = [x_nom; u_prev_nom; r; 0; τ_a]"),
-                      QPSolve("un", "p", qp, hold="un_prev")]
-    Gf = _gain(gains, fgain_name, (1, 1))
-    states.append(State("fh", np.zeros((1, 1))))
-    ops += [Affine("u_raw", ((K, "xn"), (-K, "xh"), (eye1, "un"), (-eye1, "fh")),
-                   group="ftc", label="u_f = K(x − x̂_f) + u − f̂ (5-41)")]
-    fterm, frate = [(Ed, "fh")], [(Gf, "e")]
-    meta["gain_terms"].update({"K": ("u_raw", "xh", -1.0, 0.0), fgain_name: (fo, "e", sc, 0.0)})
-    ops += [Affine("du", ((eye1, "u_raw"), (-eye1, "u_prev")), group="ftc"),
-            Clamp("du", "du", -s.du_max, s.du_max, group="ftc", label="|Δu| ≤ Δu_max"),
-            Affine("u", ((eye1, "u_prev"), (eye1, "du")), group="ftc"),
-            Clamp("u", "u", -s.u_max, s.u_max, group="ftc", label="|u| ≤ u_max")]
-    # nominal model (5-38) driven by the nominal MPC move
-    if operator == "delta":
-        ops += [Affine("dxn", ((Ad, "xn"), (Bd, "un"), (Bt, "tau")), group="mpc",
+
+def _scheme54_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]):
+    """Scheme 5.4 (also minimax): nominal MPC on the nominal model (5-38), the FTC law (5-41)
+    u_f = K(x − x̂_f) + u − f̂ with per-input saturation of u_f and Δu_f, and the
+    fault-estimation observer (5-40) with f̂ in the m input channels (E = B)."""
+    d, md, s = pt.dims, pt.model, pt.settings
+    n, m = d.n, d.m
+    if md.E.shape[1] != m:
+        raise InputError("plant.E", f"scheme 5.4 estimates one fault per input: E needs {m} "
+                         f"columns, has {md.E.shape[1]}")
+    K = _gain(gains, "K", (m, n))
+    fgain_name = "H" if meta["controller"] == "minimax" else "G"
+    Gf = _gain(gains, fgain_name, (m, d.p))
+    Im = np.eye(m)
+    um = pt.u_max()
+    states = [State("xn", np.zeros((n, 1))), State("un_prev", np.zeros((m, 1)), um),
+              State("xh", np.zeros((n, 1))), State("u_prev", np.zeros((m, 1)), um),
+              State("fh", np.zeros((m, 1)))]
+    ops: list[Any] = [pt.e_op(),
+                      Affine("p", ((pt.place("x"), "xn"), (pt.place("u_prev"), "un_prev"),
+                                   (pt.place("r"), "r"), (pt.place("tau_a"), "tau")),
+                             group="mpc", label="p = [x_nom; u_prev_nom; r; 0; τ_a]"),
+                      QPSolve("un", "p", pt.qp, hold="un_prev"),
+                      Affine("u_raw", ((K, "xn"), (-K, "xh"), (Im, "un"), (-Im, "fh")),
+                             group="ftc", label="u_f = K(x − x̂_f) + u − f̂ (5-41)")]
+    meta["gain_terms"].update({"K": ("u_raw", "xh", -1.0, 0.0),
+                               fgain_name: (pt.fo, "e", pt.sc, 0.0)})
+    du_hi, u_hi = (s.vector(k, m).reshape(-1, 1) for k in ("du_max", "u_max"))
+    ops += [Affine("du", ((Im, "u_raw"), (-Im, "u_prev")), group="ftc"),
+            Clamp("du", "du", -du_hi, du_hi, group="ftc", label="|Δu| ≤ Δu_max"),
+            Affine("u", ((Im, "u_prev"), (Im, "du")), group="ftc"),
+            Clamp("u", "u", -u_hi, u_hi, group="ftc", label="|u| ≤ u_max")]
+    if pt.operator == "delta":
+        ops += [Affine("dxn", ((md.A, "xn"), (md.B, "un"), (md.Bt, "tau")), group="mpc",
                        label="δx = A x + B u_nom + B_t τ_a"),
-                Integrate("xn", "dxn", T, group="mpc")]
+                Integrate("xn", "dxn", md.T, group="mpc")]
     else:
+        q = md.shift()
         ops += [Affine("xn", ((q.A, "xn"), (q.B, "un"), (q.Bt, "tau")), group="mpc",
                        label="x⁺ = A_q x + B_q u_nom + B_tq τ_a")]
-    ops += observer_ops("u", fterm, frate)
+    ops += pt.observer_ops("u", [(md.E, "fh")], [(Gf, "e")], m)
     ops += [Assign("un_prev", "un", group="mpc"), Assign("u_prev", "u", group="ftc")]
-    return Program(inputs, tuple(states), tuple(ops), ("u",), T, operator, name=title, meta=meta)
+    return states, ops

@@ -3,7 +3,13 @@
 Coupled state z = [x (plant, n); β; r] (vehicle part absent when ``vehicle=None``)::
 
     ẋ = A x + B·u_a + E·f + Bt·(τ_a + τ_f + τ_ext) + 1·w          (3-10), (4-1)
-    τ_a = −(t_p + t_m) C_αf (β + a r/V − δ_f),  δ_f = C x          (3-1)
+    τ_a = −(t_p + t_m) C_αf (β + a r/V − δ_f),  δ_f = C₁ x         (3-1)
+
+u_a (m inputs) and f (q = columns of E) are vectors; δ_f is the first output C₁ x (the
+steered angle), the other outputs are measured only.  The vehicle coupling, the aligning
+torque and Coulomb friction need the plant's load input B_t (τ acts there); a plant that
+declares none (B_t = 0) is simulated as its own linear model: no vehicle, no τ_a, and
+friction refused.
     [β̇, ṙ] = single-track model with Dugoff forces (sbw_design.model.vehicle)
     τ_f = F_c sgn(δ̇_f), δ̇_f = C A x (the rate functional; C B = 0)   (3-8), (3-9)
 
@@ -41,8 +47,10 @@ from sbw_design.model.vehicle import Vehicle, _dugoff_scalar, linear_bicycle
 
 __all__ = ["PlantSim", "SimState", "build_plantsim"]
 
-# columns of the held input vector w
-_U, _F, _TAU, _DFF, _DFR, _W = range(6)
+def _columns(m: int, q: int) -> tuple[slice, slice, int, int, int, int]:
+    """Columns of the held input vector: u (m), f (q), τ, ΔF_f, ΔF_r, w."""
+    k = m + q
+    return slice(0, m), slice(m, k), k, k + 1, k + 2, k + 3
 
 
 @dataclass(frozen=True)
@@ -75,6 +83,9 @@ class PlantSim:
     c_rate: np.ndarray
     rate_gain: float
     proj: np.ndarray
+    C: np.ndarray | None = None
+    m: int = 1
+    q: int = 1
 
     @property
     def n(self) -> int:
@@ -100,8 +111,14 @@ class PlantSim:
         return SimState(z=z, stuck=bool(self.friction > 0 and self.c_rate @ z == 0.0))
 
     def output(self, s: SimState) -> float:
-        """δ_f = C x [rad]."""
+        """δ_f = C₁ x [rad] (the first output)."""
         return float(self.c_out @ s.z)
+
+    def outputs(self, s: SimState) -> np.ndarray:
+        """All outputs y = C x, (p,)."""
+        if self.C is None:
+            return np.array([self.output(s)])
+        return self.C @ s.z[: self.n]
 
     def rate(self, s: SimState) -> float:
         """δ̇_f = C A x [rad/s]."""
@@ -151,9 +168,10 @@ class PlantSim:
             dtau = (veh.t_p + veh.t_m) * (ftyre + veh.C_f * af)
         return dff, dfr, dtau
 
-    def step(self, s: SimState, u: float, f: float = 0.0, w: float = 0.0,
+    def step(self, s: SimState, u: Any, f: Any = 0.0, w: float = 0.0,
              tau_ext: float = 0.0) -> tuple[SimState, float]:
-        """Advance one sample T with u, f [V], w [state unit/s] and τ_ext [N·m] held.
+        """Advance one sample T with u (m) and f (q) [V], w [state unit/s] and τ_ext [N·m]
+        held (a number for u or f is broadcast to every channel).
 
         Returns the new state and the mean friction torque over the sample [N·m].
         """
@@ -161,7 +179,9 @@ class PlantSim:
         stuck = s.stuck
         Fc = self.friction
         veh = self.vehicle is not None
-        wv = np.array([u, f, 0.0, 0.0, 0.0, w], dtype=float)
+        cu, cf, _TAU, _DFF, _DFR, _W = _columns(self.m, self.q)
+        wv = np.zeros(self.m + self.q + 4)
+        wv[cu], wv[cf], wv[_W] = u, f, w
         tf_sum = 0.0
         for _ in range(self.substeps):
             tau = tau_ext
@@ -190,8 +210,9 @@ class PlantSim:
             zp = self.Phi @ z + self.Gam @ wv
             if veh:  # ETD2 corrector: residual varying linearly over the substep
                 dff1, dfr1, dtau1 = self._residuals(zp)
-                dw = np.array([0.0, 0.0, dtau1 - (wv[_TAU] - tau_f - tau_ext),
-                               dff1 - wv[_DFF], dfr1 - wv[_DFR], 0.0])
+                dw = np.zeros_like(wv)
+                dw[_TAU] = dtau1 - (wv[_TAU] - tau_f - tau_ext)
+                dw[_DFF], dw[_DFR] = dff1 - wv[_DFF], dfr1 - wv[_DFR]
                 zp = zp + self.Gam1 @ dw
             z = zp
             if Fc > 0.0:
@@ -210,7 +231,9 @@ def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
     """Precompute the simulator of ``plant`` (sbw_design.model.plant.Plant) at period T [s].
 
     ``vehicle=None`` drops the vehicle and τ_a; ``friction=False`` drops τ_f; ``aligning=False``
-    keeps the vehicle but not τ_a. Substeps: ``substeps`` or ceil(T/h_max).
+    keeps the vehicle but not τ_a. Substeps: ``substeps`` or ceil(T/h_max).  Any m inputs,
+    p outputs, q fault columns; without a declared load input (B_t = 0) the vehicle is
+    dropped (the plant is not coupled to it).
     """
     T = check_T(T)
     A = np.asarray(plant.A, float)
@@ -219,14 +242,15 @@ def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
     Bt = np.asarray(plant.Bt, float)
     C = np.asarray(plant.C, float)
     n = A.shape[0]
-    for name, M in (("B", B), ("E", E), ("Bt", Bt)):
-        if M.shape != (n, 1):
-            raise InputError(f"plant.{name}", f"the simulator needs a single column, got {M.shape}")
-    if C.shape != (1, n):
-        raise InputError("plant.C", f"the simulator needs a single output δ_f, got {C.shape}")
+    if Bt.shape != (n, 1):
+        raise InputError("plant.Bt", f"the simulator needs one load-torque column, got {Bt.shape}")
+    mi, q = B.shape[1], E.shape[1]
+    load = bool(np.any(Bt))
+    if not load:
+        vehicle = None  # no declared load input: the plant is simulated as its own model
     c_out = C[0]
     c_rate = (C @ A)[0]
-    if abs(float((C @ B)[0, 0])) > 1e-12 or abs(float((C @ Bt)[0, 0])) > 1e-12:
+    if load and (np.any(np.abs(C[0] @ B) > 1e-12) or abs(float(C[0] @ Bt[:, 0])) > 1e-12):
         raise InputError("plant.C", "C·B and C·Bt must be 0 (δ̇_f = C A x is the wheel rate)")
     Fc = float(plant.friction) if friction else 0.0
     rate_gain = float(c_rate @ Bt[:, 0])
@@ -246,11 +270,13 @@ def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
         m = substeps
     nv = 2 if vehicle is not None else 0
     N = n + nv
+    nw = mi + q + 4
+    cu, cf, _TAU, _DFF, _DFR, _W = _columns(mi, q)
     Az = np.zeros((N, N))
-    Gz = np.zeros((N, 6))
+    Gz = np.zeros((N, nw))
     Az[:n, :n] = A
-    Gz[:n, _U] = B[:, 0]
-    Gz[:n, _F] = E[:, 0]
+    Gz[:n, cu] = B
+    Gz[:n, cf] = E
     Gz[:n, _TAU] = Bt[:, 0]
     Gz[:n, _W] = 1.0
     if vehicle is not None:
@@ -264,18 +290,18 @@ def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
         if aligning:
             # τ_a,lin = −k_a (β + l_f r/V − C x) enters through Bt
             ka = vehicle.k_align
-            Az[:n, :n] += Bt @ (ka * C)
+            Az[:n, :n] += Bt @ (ka * C[:1])
             Az[:n, n] += -ka * Bt[:, 0]
             Az[:n, n + 1] += -ka * vehicle.lf / vehicle.V * Bt[:, 0]
     h = T / m
     # one block exponential gives Φ = e^{A h}, Γ = ∫₀ʰ e^{A s} ds G and
     # Γ₁ = (1/h) ∫₀ʰ e^{A (h − s)} s ds G (the ETD2 correction for a linearly varying input)
-    M = np.zeros((N + 12, N + 12))
+    M = np.zeros((N + 2 * nw, N + 2 * nw))
     M[:N, :N] = Az * h
-    M[:N, N:N + 6] = Gz * h
-    M[N:N + 6, N + 6:] = np.eye(6) * h
+    M[:N, N:N + nw] = Gz * h
+    M[N:N + nw, N + nw:] = np.eye(nw) * h
     eM = expm(M)
-    Phi, Gam, Gam1 = eM[:N, :N], eM[:N, N:N + 6], eM[:N, N + 6:] / h
+    Phi, Gam, Gam1 = eM[:N, :N], eM[:N, N:N + nw], eM[:N, N + nw:] / h
     cz = np.zeros(N)
     cz[:n] = c_rate
     co = np.zeros(N)
@@ -283,4 +309,4 @@ def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
     proj = cz / float(cz @ cz) if np.any(cz) else cz
     return PlantSim(plant=plant, vehicle=vehicle, T=T, substeps=m, friction=Fc,
                     aligning=bool(aligning), Az=Az, Gz=Gz, Phi=Phi, Gam=Gam, Gam1=Gam1, c_out=co,
-                    c_rate=cz, rate_gain=rate_gain, proj=proj)
+                    c_rate=cz, rate_gain=rate_gain, proj=proj, C=C, m=mi, q=q)

@@ -16,6 +16,13 @@ Sampling: y_k is taken at t_k, u_k is applied (ZOH) on [t_k, t_{k+1}). The fault
 u_applied = ρ(t_k)·u_k + f_add(t_k) (sbw_design.sim.faults); the disturbance w(t_k)·ones(n, 1) is
 added to ẋ; A may be varied by the scenario (§5.5). A non-finite u is replaced by the last
 finite one and counted (``nonfinite_u``), so a run never crashes on it.
+
+Plants with m inputs and p outputs: the controller gets y = C x (p numbers, the noise added to
+each) and the reference r(t) on every output (p numbers), and returns m commands; the fault
+hits actuator ``scenario.fault.channel`` only (ρ scales that command, f_add enters E's column
+of that channel); ``fault_estimate`` may be a vector, the channel's entry is recorded.  The
+result's ``u``/``delta_f`` are the faulted channel's command and the first output; all inputs
+and outputs are in ``inputs``/``outputs``.  SISO plants run exactly as before.
 """
 
 from __future__ import annotations
@@ -80,6 +87,9 @@ class RunResult:
     u_limit: float = 2.5
     du_limit: float = 0.2
     settings: dict[str, Any] = field(default_factory=dict)
+    inputs: np.ndarray | None = None
+    outputs: np.ndarray | None = None
+    fault_channel: int = 0
 
     @property
     def error(self) -> np.ndarray:
@@ -129,36 +139,54 @@ def _exogenous(sc: Scenario, ref_src: Any, N: int, Ts: float, seed: int | None
                       else np.zeros(N))}
 
 
+def _as_move(u_raw: Any, m: int) -> np.ndarray:
+    """The controller's command as m floats (NaN when it is not m numbers)."""
+    try:
+        u = np.asarray(u_raw, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return np.full(m, math.nan)
+    return u[:m].copy() if u.size >= m else np.full(m, math.nan)
+
+
 def _step_loop(controller: Any, sim: Any, ex: dict[str, np.ndarray], x0: Any, saturate: bool,
-               ulim: float) -> tuple[dict[str, np.ndarray], int]:
+               ulim: float, channel: int = 0) -> tuple[dict[str, np.ndarray], int]:
     """The sample loop (see the module docstring): logs per sample and the count of non-finite
     commands replaced by the last finite one."""
     N = len(ex["t"])
+    m, q, po = sim.m, sim.q, (1 if sim.C is None else sim.C.shape[0])
+    siso = m == 1 and po == 1
     log = {k: np.empty(N) for k in ("y", "u", "fhat", "tau_a", "beta", "yaw", "tauf")}
+    log["Y"], log["U"] = np.empty((N, po)), np.empty((N, m))
     controller.reset()
     s = sim.initial(x0)
-    u_last, bad = 0.0, 0
+    u_last, bad = np.zeros(m), 0
     ref_l, noise_l, rho_l, fadd_l, w_l = (ex[k].tolist()
                                           for k in ("ref", "noise", "rho", "fadd", "w"))
+    fv = np.zeros(q)
     for k in range(N):
-        y, ta = sim.output(s), sim.aligning_torque(s)
-        log["y"][k], log["tau_a"][k] = y, ta
+        yv = np.array([sim.output(s)]) if siso else sim.outputs(s)
+        ta = sim.aligning_torque(s)
+        log["Y"][k], log["y"][k], log["tau_a"][k] = yv, yv[0], ta
         log["beta"][k], log["yaw"][k] = sim.vehicle_state(s)
-        u_raw = controller.step(y + noise_l[k], ref_l[k], ta)
-        try:
-            u = float(np.asarray(u_raw, dtype=float).reshape(-1)[0])
-        except (TypeError, ValueError, IndexError):
-            u = math.nan
-        if not math.isfinite(u):
+        if siso:
+            u_raw = controller.step(float(yv[0]) + noise_l[k], ref_l[k], ta)
+        else:
+            u_raw = controller.step(yv + noise_l[k], np.full(po, ref_l[k]), ta)
+        u = _as_move(u_raw, m)
+        if not np.all(np.isfinite(u)):
             bad += 1
-            u = u_last
-        u_last = log["u"][k] = u
+            u = u_last.copy()
+        u_last = log["U"][k] = u
+        log["u"][k] = u[channel]
         fe = getattr(controller, "fault_estimate", None)
-        log["fhat"][k] = math.nan if fe is None else float(np.asarray(fe, float).reshape(-1)[0])
-        ua = rho_l[k] * u
+        fe_v = None if fe is None else np.asarray(fe, float).reshape(-1)
+        log["fhat"][k] = math.nan if fe_v is None else float(fe_v[min(channel, fe_v.size - 1)])
+        ua = u.copy()
+        ua[channel] *= rho_l[k]
         if saturate:
-            ua = min(max(ua, -ulim), ulim)
-        s, log["tauf"][k] = sim.step(s, ua, fadd_l[k], w_l[k])
+            ua = np.clip(ua, -ulim, ulim)
+        fv[channel] = fadd_l[k]
+        s, log["tauf"][k] = sim.step(s, ua, fv, w_l[k])
     return log, bad
 
 
@@ -185,7 +213,11 @@ def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: floa
     true_plant = vary_A(plant, sc.a_variation, sc.a_variation_mode) if sc.a_variation else plant
     sim = build_plantsim(true_plant, Ts, veh, friction=friction, aligning=aligning, h_max=h_max)
     ex = _exogenous(sc, sc.reference if driver is None else driver, N, Ts, seed)
-    log, bad = _step_loop(controller, sim, ex, x0, saturate, sc.u_limit)
+    ch = sc.fault.channel
+    if ch >= min(sim.m, sim.q):
+        raise InputError("channel", f"the fault hits actuator {ch}, the plant has {sim.m} "
+                                    f"input(s) and {sim.q} fault column(s) (channels from 0)")
+    log, bad = _step_loop(controller, sim, ex, x0, saturate, sc.u_limit, ch)
     u_log = log["u"]
     settings = {"plant": plant.name, "T": Ts, "duration": dur, "samples": N,
                 "substeps": sim.substeps, "vehicle": veh.to_dict() if veh else None,
@@ -201,7 +233,8 @@ def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: floa
                      yaw_rate=log["yaw"], tau_f=log["tauf"],
                      qp_failures=int(getattr(controller, "qp_failures", 0) or 0),
                      nonfinite_u=bad, fault_onset=sc.fault.onset, u_limit=sc.u_limit,
-                     du_limit=sc.du_limit, settings=settings)
+                     du_limit=sc.du_limit, settings=settings, inputs=log["U"],
+                     outputs=log["Y"], fault_channel=ch)
 
 
 def _clean(x: float) -> float | None:
@@ -246,8 +279,15 @@ def csv_text(res: RunResult) -> str:
     """The run as CSV text (columns :data:`CSV_COLUMNS`, SI units; empty cell = NaN)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(CSV_COLUMNS)
     cols = [getattr(res, c) for c in CSV_COLUMNS]
+    names = list(CSV_COLUMNS)
+    mimo = res.inputs is not None and res.outputs is not None and \
+        (res.inputs.shape[1] > 1 or res.outputs.shape[1] > 1)
+    if mimo:  # every input and output: u1…um, y1…yp
+        names += [f"u{i + 1}" for i in range(res.inputs.shape[1])]
+        names += [f"y{i + 1}" for i in range(res.outputs.shape[1])]
+        cols += list(res.inputs.T) + list(res.outputs.T)
+    w.writerow(names)
     for row in zip(*cols, strict=True):
         w.writerow(["" if not math.isfinite(v) else repr(float(v)) for v in row])
     return buf.getvalue()

@@ -129,7 +129,9 @@ class Term:
 class Fault:
     """An actuator fault: additive terms f_add(t) [V] and effectiveness terms γ(t) (ρ = 1 + Σγ).
 
-    ρ is clipped to [0, ∞) (an actuator cannot deliver negative effectiveness).
+    ρ is clipped to [0, ∞) (an actuator cannot deliver negative effectiveness).  ``channel``:
+    the actuator (input column of B, and fault column of E, counted from 0) the fault hits;
+    the other actuators stay healthy.  Default 0, the first (the only one of a SISO plant).
     """
 
     name: str
@@ -138,6 +140,7 @@ class Fault:
     source: str = ""
     additive: tuple[Term, ...] = ()
     effectiveness: tuple[Term, ...] = ()
+    channel: int = 0
 
     @property
     def kind(self) -> str:
@@ -177,9 +180,12 @@ class Fault:
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML/JSON form (see :func:`fault_from_dict`)."""
-        return {"name": self.name, "description": self.description,
-                "additive": [t.to_dict() for t in self.additive],
-                "effectiveness": [t.to_dict() for t in self.effectiveness]}
+        out = {"name": self.name, "description": self.description,
+               "additive": [t.to_dict() for t in self.additive],
+               "effectiveness": [t.to_dict() for t in self.effectiveness]}
+        if self.channel:
+            out["channel"] = self.channel
+        return out
 
 
 @dataclass(frozen=True)
@@ -325,15 +331,21 @@ def disturbance(name: str) -> Disturbance:
 
 def scenario(name: str, section: str = "5.4", *, disturbance_name: str | None = None,
              a_variation: float | None = None, a_variation_mode: str = "dynamics",
-             driver_amplitude: float | None = None, V: float | None = None) -> Scenario:
+             driver_amplitude: float | None = None, V: float | None = None,
+             channel: int | None = None) -> Scenario:
     """The closed-loop scenario of a thesis section (defaults as printed, see docs).
 
     ``name``: a fault of :data:`CATALOGUE` [section] or a ``.toml`` fault file.
+    ``channel``: the actuator the fault hits (None: the fault's own, default the first).
     ``disturbance_name``: w1, w2, w1+w2, v. ``a_variation``: relative change of A
     (§5.5: 0.05, 0.15, 0.25). ``driver_amplitude``: Ch. 4 uses 6, 16, 22 N·m.
     """
     sec = _section(section)
     flt = fault(name, sec)
+    if channel is not None:
+        if isinstance(channel, bool) or not isinstance(channel, int) or channel < 0:
+            raise InputError("channel", f"must be an integer >= 0, got {channel!r}")
+        flt = replace(flt, channel=channel)
     speed = _SECTION_V[sec] if V is None else float(V)
     if not math.isfinite(speed) or speed <= 0:
         raise InputError("V", f"must be a finite speed > 0 m/s, got {V!r}")
@@ -440,12 +452,17 @@ def _term_from_dict(d: Any, where: str) -> Term:
 def fault_from_dict(data: Mapping[str, Any], source: str = "") -> Fault:
     """Build a user fault from a parsed TOML mapping (format: docs/simulation.md §5.3).
 
-    Keys: ``name`` (str, required), ``description`` (str), ``[[additive]]`` and
-    ``[[effectiveness]]`` arrays of terms, each with ``shape`` in :data:`SHAPES` and its numbers.
+    Keys: ``name`` (str, required), ``description`` (str), ``channel`` (int ≥ 0, the actuator
+    hit, default 0), ``[[additive]]`` and ``[[effectiveness]]`` arrays of terms, each with
+    ``shape`` in :data:`SHAPES` and its numbers.
     """
     if not isinstance(data, Mapping):
         raise InputError("fault", "must be a table")
-    check_keys(data, ("name", "description", "additive", "effectiveness"))
+    check_keys(data, ("name", "description", "channel", "additive", "effectiveness"))
+    channel = data.get("channel", 0)
+    if isinstance(channel, bool) or not isinstance(channel, int) or channel < 0:
+        raise InputError("channel", f"must be an integer >= 0 (0: the first actuator), got "
+                                    f"{channel!r}")
     name = data.get("name")
     if not isinstance(name, str) or not name.strip():
         raise InputError("name", "missing or not a non-empty string")
@@ -462,7 +479,8 @@ def fault_from_dict(data: Mapping[str, Any], source: str = "") -> Fault:
         raise InputError("additive", "a fault needs at least one [[additive]] or "
                                      "[[effectiveness]] term")
     return Fault(name=name, section="user", description=desc, source=source or "user file",
-                 additive=parts["additive"], effectiveness=parts["effectiveness"])
+                 additive=parts["additive"], effectiveness=parts["effectiveness"],
+                 channel=channel)
 
 
 def load_fault(path: str | Path) -> Fault:
