@@ -2,7 +2,10 @@
 
 ``--operator delta`` uses the δ-model (z = T-scaled δ-transforms of the input), ``--operator
 q`` the shift twin (z = input increments). Exit codes: 2 bad input, 3 infeasible QP at this
-parameter, 4 solver failure.
+parameter, 4 solver failure.  For a plant with m inputs and p outputs ``--u-prev`` and
+``--f-hat`` take m comma-separated numbers (one per input; ``--f-hat`` one per column of E),
+``--r`` p numbers, ``--umax``/``--dumax`` one number or m; the sequences print one row per
+sample with every input.
 """
 
 from __future__ import annotations
@@ -11,10 +14,11 @@ import json
 from enum import StrEnum
 from typing import Annotated
 
+import numpy as np
 import typer
 
 from mpc_qp.condensed import pack_p
-from mpc_qp.exceptions import QPInfeasible, QPParameterError, QPSolverFailed
+from mpc_qp.exceptions import QPInfeasible, QPParameterError, QPSolverFailed, SettingsError
 from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import DEFAULT_ITERS, SOLVERS, embedded_matrices, solve
 from sbw_design.cli import options as opt
@@ -46,16 +50,20 @@ def mpc_step(
     plant: opt.Plant,
     T: opt.SamplingT,
     x: Annotated[str, typer.Option("--x", help="State estimate x̂, comma-separated.")],
-    u_prev: Annotated[float, typer.Option("--u-prev", help="Previous input u(t_{k-1}) [V].")],
-    r: Annotated[float, typer.Option("--r", help="Reference, held over the horizon [rad].")],
+    u_prev: Annotated[str, typer.Option(
+        "--u-prev", help="Previous input u(t_{k-1}) [V], one per input, comma-separated.")],
+    r: Annotated[str, typer.Option(
+        "--r", help="Reference held over the horizon [rad], one per output, comma-separated.")],
     operator: Annotated[Operator, typer.Option("--operator")] = Operator.delta,
     Ny: opt.Ny = 20,
     Nu: opt.Nu = 4,
     lam: opt.Lam = 1.0,
-    umax: opt.Umax = 2.5,
-    dumax: opt.DUmax = 0.2,
+    umax: opt.UmaxList = "2.5",
+    dumax: opt.DUmaxList = "0.2",
     ymax: opt.Ymax = None,
-    f_hat: Annotated[float, typer.Option("--f-hat", help="Fault estimate f̂ (held) [V].")] = 0.0,
+    f_hat: Annotated[str, typer.Option(
+        "--f-hat", help="Fault estimate f̂ (held) [V], one per fault channel, comma-separated "
+                        "(one number: every channel).")] = "0",
     tau_a: Annotated[float | None, typer.Option("--tau-a", help="Measured τ_a [N·m].")] = None,
     solver: Annotated[str, typer.Option("--solver", help=f"One of {', '.join(SOLVERS)}.")]
     = "clarabel",
@@ -69,17 +77,25 @@ def mpc_step(
         raise InputError("--solver", f"unknown solver {solver!r}; choose {', '.join(SOLVERS)}")
     if iters < 1:
         raise InputError("--iters", f"must be >= 1, got {iters}")
-    u_prev, r, f_hat = (opt.finite(v, f) for v, f in ((u_prev, "--u-prev"), (r, "--r"),
-                                                       (f_hat, "--f-hat")))
     if tau_a is not None:
         tau_a = opt.finite(tau_a, "--tau-a")
-    settings = opt.mpc_settings(Ny, Nu, lam, umax, dumax, ymax)
+    lims = [opt.number_list(v, f) for v, f in ((umax, "--umax"), (dumax, "--dumax"))]
+    settings = opt.mpc_settings(Ny, Nu, lam, *lims, ymax)
     qp, pl = plant_qp(plant, T, operator.value, settings, tau_a is not None)
     xv = opt.vector(x, pl.n, "--x")
-    if abs(u_prev) > settings.u_max:
-        raise InputError("--u-prev", f"|u_prev| = {abs(u_prev):g} exceeds the input limit "
-                                     f"--umax = {settings.u_max:g}")
-    p = pack_p(qp, xv, u_prev, r, f_hat, tau_a)
+    nf = qp.slice_of("f_hat").stop - qp.slice_of("f_hat").start
+    up = opt.channels(u_prev, qp.m, "--u-prev")
+    rv = opt.channels(r, qp.n_out, "--r")
+    fv = opt.channels(f_hat, nf, "--f-hat", broadcast=True)
+    try:
+        umax_v = settings.vector("u_max", qp.m)
+    except SettingsError as exc:
+        raise InputError("--umax", exc.problem) from None
+    for i in np.flatnonzero(np.abs(up) > umax_v):
+        raise InputError("--u-prev", f"|u_prev| = {abs(up[i]):g} exceeds the input limit "
+                                     f"--umax = {umax_v[i]:g}"
+                                     + (f" of input {i + 1}" if qp.m > 1 else ""))
+    p = pack_p(qp, xv, up, rv, fv, tau_a)
     try:
         emb = embedded_matrices(qp, iters) if solver == "embedded" else None
         sol = solve(qp, p, solver, embedded=emb)
@@ -87,19 +103,33 @@ def mpc_step(
         raise QPFailed(f"infeasible: {exc}", 3) from None
     except QPSolverFailed as exc:
         raise QPFailed(f"solver failed: {exc}", 4) from None
+    useq, duseq = _columns(sol.u_sequence), _columns(sol.du_sequence)
     if as_json:
         typer.echo(json.dumps(jsonable({
-            "u": sol.u, "u_sequence": sol.u_sequence[:, 0], "du_sequence": sol.du_sequence[:, 0],
+            "u": sol.u, "u_sequence": useq, "du_sequence": duseq,
             "cost": sol.cost, "status": sol.status, "solver": sol.solver,
             "operator": operator.value, "basis": qp.basis,
             "qp": {"H": qp.H, "F": qp.F, "A_in": qp.A_in, "b": qp.b(p)[:, 0], "b0": qp.b0[:, 0],
                    "S": qp.S, "p": p[:, 0], "p_layout": [list(t) for t in qp.p_layout],
                    "z": sol.z[:, 0]}})))
         return
-    typer.echo(f"u = {sol.u:.9g}   ({operator.value}-MPC, solver {sol.solver}, {sol.status})")
-    typer.echo("u_sequence  = " + " ".join(f"{v:.6g}" for v in sol.u_sequence[:, 0]))
-    typer.echo("du_sequence = " + " ".join(f"{v:.6g}" for v in sol.du_sequence[:, 0]))
+    u = np.atleast_1d(sol.u)
+    typer.echo(f"u = {', '.join(f'{v:.9g}' for v in u)}   ({operator.value}-MPC, solver "
+               f"{sol.solver}, {sol.status})")
+    if qp.m == 1:
+        typer.echo("u_sequence  = " + " ".join(f"{v:.6g}" for v in useq))
+        typer.echo("du_sequence = " + " ".join(f"{v:.6g}" for v in duseq))
+    else:  # one row per sample t_k … t_{k+Nu}, every input
+        for label, seq in (("u_sequence", useq), ("du_sequence", duseq)):
+            typer.echo(f"{label} (rows: samples, columns: inputs)")
+            for row in seq:
+                typer.echo("  " + " ".join(f"{v:.6g}" for v in row))
     typer.echo(f"cost J = {sol.cost:.9g}")
+
+
+def _columns(seq: np.ndarray) -> np.ndarray:
+    """A (Nu+1, m) sequence as printed: a flat list for one input, rows otherwise."""
+    return seq[:, 0] if seq.shape[1] == 1 else seq
 
 
 def register(app: typer.Typer) -> None:

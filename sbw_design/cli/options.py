@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -39,6 +39,12 @@ Nu = Annotated[int, typer.Option("--Nu", help="Control horizon (Nu+1 free input 
 Lam = Annotated[float, typer.Option("--lambda", help="Weight λ on Δu² (≥ 0).")]
 Umax = Annotated[float, typer.Option("--umax", help="Input limit |u| ≤ umax [V].")]
 DUmax = Annotated[float, typer.Option("--dumax", help="Increment limit |Δu| ≤ dumax [V].")]
+UmaxList = Annotated[str, typer.Option(
+    "--umax", help="Input limit |u| ≤ umax [V]: one number, or one per input (comma "
+                   "separated).")]
+DUmaxList = Annotated[str, typer.Option(
+    "--dumax", help="Increment limit |Δu| ≤ dumax [V]: one number, or one per input (comma "
+                    "separated).")]
 Ymax = Annotated[float | None, typer.Option(
     "--ymax", help="Optional output limit |y| ≤ ymax [rad] on the prediction.")]
 GainsIn = Annotated[Path, typer.Option("--gains", help="Gain file (must verify).")]
@@ -47,13 +53,32 @@ AsJson = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
 Seed = Annotated[int, typer.Option("--seed", help="Seed of the random draws (≥ 0).")]
 
 
-def mpc_settings(Ny: int = 20, Nu: int = 4, lam: float = 1.0, u_max: float = 2.5,
-                 du_max: float = 0.2, y_max: float | None = None) -> MPCSettings:
-    """:class:`MPCSettings` from option values; a bad value names its flag (exit 2)."""
+def mpc_settings(Ny: int = 20, Nu: int = 4, lam: float = 1.0, u_max: Any = 2.5,
+                 du_max: Any = 0.2, y_max: float | None = None) -> MPCSettings:
+    """:class:`MPCSettings` from option values (limits: a number or one per input); a bad
+    value names its flag (exit 2)."""
     try:
         return MPCSettings(Ny=Ny, Nu=Nu, lam=lam, u_max=u_max, du_max=du_max, y_max=y_max)
     except SettingsError as exc:
-        raise InputError(MPC_FLAGS.get(exc.field, exc.field), exc.problem) from None
+        field = exc.field.split("[")[0]
+        raise InputError(MPC_FLAGS.get(field, exc.field), exc.problem) from None
+
+
+def channels(text: str, n: int, flag: str, *, broadcast: bool = False) -> np.ndarray:
+    """One number per channel (``n`` comma-separated finite numbers); with ``broadcast`` a
+    single number is also accepted and applies to every channel."""
+    try:
+        vals = [float(t) for t in str(text).split(",") if t.strip() != ""]
+    except ValueError:
+        raise InputError(flag, f"expected {n} comma-separated number(s), got {text!r}") from None
+    if broadcast and len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise InputError(flag, f"expected {n} comma-separated number(s) (one per "
+                               f"{'channel'}), got {len(vals)}")
+    if not all(math.isfinite(v) for v in vals):
+        raise InputError(flag, "entries must be finite")
+    return np.array(vals)
 
 
 def output_file(path: Path | None, flag: str, suffixes: tuple[str, ...] | None = None

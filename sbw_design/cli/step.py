@@ -2,8 +2,9 @@
 
 Runs the same program with the same expanded QP (float targets: the float64 evaluator; fixed
 targets: the bit-true integer evaluator on the C back end's plan) from the initial state over
-the rows of IN ("y r" or "y r tau", rad and N·m) and writes one u [V] per line (``%.17g``), the
-format the generated harness prints.
+the rows of IN ("y r" or "y r tau", rad and N·m; a plant with p outputs: y_1 … y_p r_1 … r_p
+[τ]) and writes one line per row with every input u_1 … u_m [V] (``%.17g``), the format the
+generated harness prints.
 """
 
 from __future__ import annotations
@@ -18,15 +19,17 @@ from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART
 from sbw_design.cli import options as opt
 from sbw_design.cli.codegen import ControllerOpt, PlantCheck, QPIters, QPRestart, SchemeOpt
 from sbw_design.control.assemble import controller_program
-from sbw_design.control.twin import STEP_TARGETS, read_rows, reference, run_rows
+from sbw_design.control.twin import STEP_TARGETS, input_sizes, read_rows, reference, run_rows
 from sbw_design.errors import InputError
 
 
 def step(
     gains: opt.GainsIn,
     target: Annotated[str, typer.Option("--target", help=", ".join(STEP_TARGETS))],
-    inputs: Annotated[Path, typer.Option("--inputs", help="Rows 'y r [tau]'.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="One u [V] per line.")],
+    inputs: Annotated[Path, typer.Option(
+        "--inputs", help="Rows 'y r [tau]' (p outputs: y_1…y_p r_1…r_p [tau]).")],
+    output: Annotated[Path, typer.Option(
+        "-o", "--output", help="One line per row: u [V] (every input).")],
     controller: ControllerOpt = None,
     scheme: SchemeOpt = None,
     plant: PlantCheck = None,
@@ -43,10 +46,10 @@ def step(
     opt.output_file(output, "--output")
     if output.resolve() == inputs.resolve():
         raise InputError("--output", "is the --inputs file; write the outputs elsewhere")
-    rows = read_rows(inputs)
     prog, tr = controller_program(gains, controller, scheme, plant,
                                   opt.mpc_settings(Ny, Nu, lam), qp_iters, qp_restart,
                                   nothing="no output written")
+    rows = read_rows(inputs, sizes=input_sizes(prog))
     lines = run_rows(reference(prog, target, qp_iters), prog, rows)
     write_text(output, "\n".join(lines) + "\n")
     for note in tr.verification.notes:

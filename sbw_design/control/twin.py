@@ -14,16 +14,26 @@ from codegen.program import Program
 from sbw_design.errors import InputError
 from sbw_design.io import read_input_bytes
 
-__all__ = ["STEP_TARGETS", "read_rows", "reference", "run_rows"]
+__all__ = ["STEP_TARGETS", "input_sizes", "read_rows", "reference", "run_rows"]
 
 STEP_TARGETS = ("double", "float", "fixed16", "fixed32")
 #: input rows at most (one controller step each)
 MAX_ROWS = 1_000_000
 
 
-def read_rows(path: Path, flag: str = "--inputs") -> np.ndarray:
-    """Rows "y r [tau]" (rad, rad, N·m; whitespace or comma separated, ``#`` comments) → (N, 3)
-    array with τ = 0 where absent; InputError names the line."""
+def input_sizes(program: Program) -> tuple[int, int, int]:
+    """(p, p, n_t): entries of y, r and τ a row of ``program`` carries (τ: 0 if no input)."""
+    sz = program.sizes
+    return sz["y"], sz["r"], sz.get("tau", 0) if "tau" in program.input_names else 0
+
+
+def read_rows(path: Path, flag: str = "--inputs",
+              sizes: tuple[int, int, int] = (1, 1, 1)) -> np.ndarray:
+    """Rows "y r [tau]" (rad, rad, N·m; whitespace or comma separated, ``#`` comments) → (N,
+    p + p + n_t) array with τ = 0 where absent; InputError names the line.  ``sizes`` = (p, p,
+    n_t): for a plant with p outputs a row is y_1 … y_p r_1 … r_p [τ …]."""
+    py, pr, pt = sizes
+    full = py + pr + max(pt, 1)
     text = read_input_bytes(path, flag, "input file").decode("utf-8", errors="replace")
     rows = []
     for i, line in enumerate(text.splitlines(), 1):
@@ -35,14 +45,16 @@ def read_rows(path: Path, flag: str = "--inputs") -> np.ndarray:
             vals = [float(t) for t in parts]
         except ValueError:
             raise InputError(flag, f"line {i}: numbers expected, got {s!r}") from None
-        if len(vals) not in (2, 3):
-            raise InputError(flag, f"line {i}: expected 'y r' or 'y r tau', "
-                             f"got {len(vals)} numbers")
+        if len(vals) not in (py + pr, full):
+            what = ("'y r' or 'y r tau'" if (py, pr) == (1, 1) else
+                    f"{py} outputs y, {pr} references r and optionally {max(pt, 1)} τ "
+                    f"({py + pr} or {full} numbers)")
+            raise InputError(flag, f"line {i}: expected {what}, got {len(vals)} numbers")
         if not all(math.isfinite(v) for v in vals):
             raise InputError(flag, f"line {i}: non-finite number")
         if len(rows) >= MAX_ROWS:
             raise InputError(flag, f"more than {MAX_ROWS} rows")
-        rows.append(vals + [0.0] * (3 - len(vals)))
+        rows.append(vals + [0.0] * (full - len(vals)))
     if not rows:
         raise InputError(flag, "no rows")
     return np.array(rows)
@@ -67,11 +79,12 @@ def reference(program: Program, target: str, qp_iters: int) -> Any:
 def run_rows(controller: Any, program: Program, rows: np.ndarray) -> list[str]:
     """One output line (every output entry, ``%.17g``) per input row, from the initial state."""
     names = program.input_names
+    py, pr, _ = input_sizes(program)
     lines = []
     for i, row in enumerate(rows, 1):
-        vals = dict(zip(("y", "r", "tau"), row, strict=True))
+        vals = {"y": row[:py], "r": row[py:py + pr], "tau": row[py + pr:]}
         with np.errstate(all="ignore"):
-            u = controller.step(**{n: vals.get(n, 0.0) for n in names})
+            u = controller.step(**{n: vals[n] for n in names})
         u = u if isinstance(u, tuple) else (u,)
         flat = [float(v) for o in u for v in np.ravel(o)]
         if not all(math.isfinite(v) for v in flat):
