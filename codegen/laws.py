@@ -6,7 +6,9 @@ realisations of the MPC move; thesis (5-36)/(5-69)).
   W p (δ-derivatives (5-19)/(5-44) in δ form, output samples in q form), plus saturation.
 
 Both leave every other op untouched and are exact in real arithmetic when no QP constraint is
-active; in fixed point they differ in the ranges of their intermediate signals.
+active; in fixed point they differ in the ranges of their intermediate signals.  With m inputs
+and p outputs the move, the clamps (per-input limits) and u_prev have m entries and the free
+response stacks p outputs per sample.
 """
 
 from __future__ import annotations
@@ -23,6 +25,20 @@ from .exceptions import ProgramError
 from .program import Affine, Clamp, Program, QPSolve
 
 __all__ = ["unconstrained_law", "prediction_matrices", "prediction_law"]
+
+
+def _uprev(qp: CondensedQP) -> np.ndarray:
+    """(m, np) selection of u_prev in p."""
+    sl = qp.slice_of("u_prev")
+    e = np.zeros((qp.m, qp.np_))
+    e[:, sl] = np.eye(qp.m)
+    return e
+
+
+def _limits(qp: CondensedQP) -> tuple[np.ndarray, ...]:
+    """(u_min, u_max, du_min, du_max) as (m,1) columns."""
+    return tuple(qp.settings.vector(k, qp.m).reshape(-1, 1)
+                 for k in ("u_min", "u_max", "du_min", "du_max"))
 
 
 def _split_terms(M: np.ndarray, p_terms: Sequence[tuple[np.ndarray, str]] | None, p: str
@@ -57,16 +73,16 @@ def unconstrained_law(program: Program, split_p: bool = False) -> Program:
         for n in f.op.reads:
             readers[n] = readers.get(n, 0) + 1
     ops: list[Any] = []
-    eye1 = np.eye(1)
     drop: set[str] = set()
     for k, op in enumerate(program.ops):
         if not isinstance(op, QPSolve):
             ops.append(op)
             continue
         d = embedded_matrices(op.qp, 1)
-        Ku = np.asarray(d.Ku_p, dtype=float).reshape(1, -1)
-        e = np.zeros((1, Ku.shape[1]))
-        e[0, int(d.i_uprev)] = 1.0
+        Ku = np.asarray(d.Ku_p, dtype=float).reshape(op.qp.m, -1)
+        e = _uprev(op.qp)
+        eye1 = np.eye(op.qp.m)
+        u_lo, u_hi, du_lo, du_hi = _limits(op.qp)
         src = None
         if split_p and op.p in builders and builders[op.p].bias is None:
             src = builders[op.p].terms
@@ -75,10 +91,10 @@ def unconstrained_law(program: Program, split_p: bool = False) -> Program:
         u1, dd, g = f"qp{k}_u1", f"qp{k}_d", op.group
         ops += [Affine(u1, _split_terms(Ku, src, op.p), group=g,
                        label="mpc: u = Ku_p p (unconstrained)"),
-                Clamp(u1, u1, d.u_min, d.u_max, group=g, label="mpc: u in [u_min, u_max]"),
+                Clamp(u1, u1, u_lo, u_hi, group=g, label="mpc: u in [u_min, u_max]"),
                 Affine(dd, ((eye1, u1), *_split_terms(-e, src, op.p)), group=g,
                        label="mpc: du = u − u_prev"),
-                Clamp(dd, dd, d.du_min, d.du_max, group=g, label="mpc: du in [du_min, du_max]"),
+                Clamp(dd, dd, du_lo, du_hi, group=g, label="mpc: du in [du_min, du_max]"),
                 Affine(op.out, (*_split_terms(e, src, op.p), (eye1, dd)), group=g,
                        label="mpc: u = u_prev + du")]
     ops = [op for op in ops if not (isinstance(op, Affine) and op.out in drop)]
@@ -106,8 +122,9 @@ def prediction_matrices(qp: CondensedQP, A: np.ndarray, C: np.ndarray, columns: 
         raise ProgramError("the QP carries no sample prediction (prediction law n/a)")
     Gu, Cc, Ee, D, lam = pr.Gu, pr.Cc, pr.Ee, pr.D, qp.lam
     Hs = Gu.T @ Gu + lam * D.T @ D
-    e0 = np.zeros((1, Hs.shape[0]))
-    e0[0, 0] = 1.0
+    m, po = qp.m, qp.n_out
+    e0 = np.zeros((m, Hs.shape[0]))
+    e0[:, :m] = np.eye(m)
     Ks = -e0 @ np.linalg.solve(Hs, Gu.T)
     Ke = -e0 @ np.linalg.solve(Hs, lam * D.T @ Ee)
     if operator == "q":
@@ -119,14 +136,15 @@ def prediction_matrices(qp: CondensedQP, A: np.ndarray, C: np.ndarray, columns: 
     cols = dict(columns)
     Ap = np.eye(Ad.shape[0])
     for j in range(Ny + 1):
-        Wd[j, sl["x"]] = (Cd @ Ap)[0]
+        rows = slice(j * po, (j + 1) * po)
+        Wd[rows, sl["x"]] = Cd @ Ap
         if j >= 1:
             for name, Bm in cols.items():
                 if name in sl:
-                    Wd[j, sl[name]] = (Cd @ np.linalg.matrix_power(Ad, j - 1) @ Bm)[0]
+                    Wd[rows, sl[name]] = Cd @ np.linalg.matrix_power(Ad, j - 1) @ Bm
         Ap = Ap @ Ad
-    Wd[0, sl["r"]] = -1.0
-    return Wd, Ks @ binomial_matrix(Ny, qp.T), Ke
+    Wd[:po, sl["r"]] = -np.eye(po)
+    return Wd, Ks @ np.kron(binomial_matrix(Ny, qp.T), np.eye(po)), Ke
 
 
 def prediction_law(program: Program, A: np.ndarray, C: np.ndarray,
@@ -141,7 +159,6 @@ def prediction_law(program: Program, A: np.ndarray, C: np.ndarray,
     if not any(isinstance(op, QPSolve) for op in program.ops):
         return program
     ops: list[Any] = []
-    eye1 = np.eye(1)
     what = "δ-derivatives" if program.operator == "delta" else "samples"
     for k, op in enumerate(program.ops):
         if not isinstance(op, QPSolve):
@@ -149,13 +166,14 @@ def prediction_law(program: Program, A: np.ndarray, C: np.ndarray,
             continue
         qp = op.qp
         Wm, Km, Ke = prediction_matrices(qp, A, C, columns, program.operator)
-        e = np.zeros((1, Wm.shape[1]))
-        e[0, qp.slice_of("u_prev").start] = 1.0
+        e = _uprev(qp)
+        eye1 = np.eye(qp.m)
+        u_lo, u_hi, du_lo, du_hi = _limits(qp)
         w, u1, dd, g = f"qp{k}_w", f"qp{k}_u1", f"qp{k}_d", op.group
         ops += [Affine(w, ((Wm, op.p),), group=g, label=f"mpc: free response w = W p ({what})"),
                 Affine(u1, ((Km, w), (Ke, op.p)), group=g, label="mpc: u = K w + K_e p"),
-                Clamp(u1, u1, qp.u_min, qp.u_max, group=g, label="mpc: u in [u_min, u_max]"),
+                Clamp(u1, u1, u_lo, u_hi, group=g, label="mpc: u in [u_min, u_max]"),
                 Affine(dd, ((eye1, u1), (-e, op.p)), group=g, label="mpc: du = u − u_prev"),
-                Clamp(dd, dd, qp.du_min, qp.du_max, group=g, label="mpc: du in [du_min, du_max]"),
+                Clamp(dd, dd, du_lo, du_hi, group=g, label="mpc: du in [du_min, du_max]"),
                 Affine(op.out, ((e, op.p), (eye1, dd)), group=g, label="mpc: u = u_prev + du")]
     return replace(program, ops=tuple(ops), meta={**program.meta, "qp_law": "prediction"})

@@ -164,9 +164,11 @@ def closed_loop_matrix(program: Program, Aq: np.ndarray, Bq: np.ndarray, C: np.n
     None); r and τ_a are exogenous and left out. State order [x; controller states]."""
     S, U, names = controller_jacobian(program, plan)
     ns = sum(program.sizes[s.name] for s in program.states)
-    iy = ns + list(program.input_names).index("y")
-    Ss, Sy = S[:, :ns], S[:, iy:iy + 1]
-    Us, Uy = U[:, :ns], U[:, iy:iy + 1]
+    names = list(program.input_names)
+    iy = ns + sum(program.sizes[n] for n in names[:names.index("y")])
+    py = program.sizes["y"]
+    Ss, Sy = S[:, :ns], S[:, iy:iy + py]
+    Us, Uy = U[:, :ns], U[:, iy:iy + py]
     return np.block([[Aq + Bq @ Uy @ C, Bq @ Us], [Sy @ C, Ss]])
 
 
@@ -214,7 +216,15 @@ def read_gains(program: Program, plan: FixedPlan | None = None) -> dict[str, np.
     """The gains the (quantised) program realises: for every entry (name → (out, inp, scale,
     offset)) of ``program.meta["gain_terms"]``, (coefficient(out, inp) − offset)·scale. With
     floor rounding Q(−K) ≠ −Q(K), so a gain applied twice with opposite signs may read back
-    one LSB apart from its twin; the entry names the term that is read."""
-    terms: dict[str, GainTerm] = dict(program.meta.get("gain_terms") or {})
-    return {name: (coefficient(program, plan, out, inp) - offset) * scale
-            for name, (out, inp, scale, offset) in terms.items()}
+    one LSB apart from its twin; the entry names the term that is read.  The offset is a
+    multiple of the identity for a square coefficient (θ of the q form: I + Tθ); an entry with
+    a fifth element "scalar" is a scalar gain applied as a multiple of the identity (θ I_q)
+    and reads back as its (1,1) entry."""
+    terms: dict[str, tuple[Any, ...]] = dict(program.meta.get("gain_terms") or {})
+    out: dict[str, np.ndarray] = {}
+    for name, (op_out, inp, scale, offset, *rest) in terms.items():
+        c = coefficient(program, plan, op_out, inp)
+        c = c - offset * (np.eye(c.shape[0]) if c.ndim == 2 and c.shape[0] == c.shape[1] else 1.0)
+        c = c * scale
+        out[name] = c[:1, :1] if rest and rest[0] == "scalar" else c
+    return out

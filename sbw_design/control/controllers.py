@@ -280,8 +280,9 @@ def _scheme53_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]
         states.append(State("fh", np.zeros((d.q, 1))))
         fterm = [(E, "fh")]
         frate = [(float(th[0, 0]) * np.eye(d.q), "fh"), (-Gam, "e")]
+        theta_term: tuple[Any, ...] = (pt.fo, "fh", pt.sc, 1.0 if pt.operator == "q" else 0.0)
         meta["gain_terms"].update(Gamma=(pt.fo, "e", -pt.sc, 0.0),
-                                  theta=(pt.fo, "fh", pt.sc, 1.0 if pt.operator == "q" else 0.0))
+                                  theta=theta_term + (("scalar",) if d.q > 1 else ()))
     ops = [pt.e_op(), Affine("p", tuple(p_terms), group="mpc", label="p = [x̂; u_prev; r; f̂]"),
            QPSolve("u", "p", pt.qp, hold="u_prev"), *pt.observer_ops("u", fterm, frate, d.q),
            Assign("u_prev", "u", group="mpc")]
