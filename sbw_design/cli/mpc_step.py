@@ -42,6 +42,8 @@ def plant_qp(plant: str, T: float, operator: str, settings: MPCSettings,
     model = c2delta(p, check_T(T, "--T"))
     try:
         return condensed_qp(model, operator, settings, with_tau=with_tau), p
+    except SettingsError as exc:  # a per-input limit that does not fit the plant
+        raise InputError(opt.MPC_FLAGS.get(exc.field, exc.field), exc.problem) from None
     except QPParameterError as exc:
         raise InputError("--plant", str(exc)) from None
 

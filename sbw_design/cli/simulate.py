@@ -15,10 +15,13 @@ from sbw_design.cli import options as opt
 from sbw_design.control.assemble import check_fits, default_controller, trusted_gainfile
 from sbw_design.control.ch4.factory import CH4_CONTROLLERS
 from sbw_design.control.controllers import check_names, required_theorem
+from sbw_design.errors import InputError
 from sbw_design.io import figure_bytes, jsonable
 from sbw_design.model.delta import check_T
 from sbw_design.model.plant import load_plant
 from sbw_design.sim.closedloop import csv_text, run_figure
+from sbw_design.sim.faults import Scenario
+from sbw_design.sim.faults import scenario as make_scenario
 from sbw_design.sim.run import run_controller
 
 
@@ -33,6 +36,9 @@ def simulate(
                              "(section 4.4).")] = None,
     scenario: Annotated[str, typer.Option(
         "--scenario", help="Fault name of the section (none, f1, …) or a fault .toml.")] = "f1",
+    fault_channel: Annotated[int | None, typer.Option(
+        "--fault-channel", help="Actuator the fault hits, counted from 0 (default: the fault "
+                                "file's 'channel', else 0, the first).")] = None,
     section: Annotated[str | None, typer.Option(
         "--section", help="Thesis section of the scenario: 4.3|4.4|5.3|5.4|5.5 (default 5.4, a "
                           "Chapter 4 controller's own section).")] = None,
@@ -87,7 +93,15 @@ def simulate(
     controller, scheme = controller or "delta-mpc", scheme or "5.4"
     section = section or CH4_CONTROLLERS.get(controller, "5.4")
     opt.samples(duration, Tv)
-    run = run_controller(p, controller, scenario, T=Tv, duration=duration, section=section,
+    sc: Scenario | str = scenario
+    if fault_channel is not None:
+        if fault_channel < 0:
+            raise InputError("--fault-channel", f"must be >= 0, got {fault_channel}")
+        if fault_channel >= p.B.shape[1]:
+            raise InputError("--fault-channel", f"the plant has {p.B.shape[1]} input(s) "
+                                                f"(channels 0…{p.B.shape[1] - 1})")
+        sc = make_scenario(scenario, section, channel=fault_channel)
+    run = run_controller(p, controller, sc, T=Tv, duration=duration, section=section,
                          scheme=scheme, gains=g, settings=settings, seed=opt.seed(seed))
     with Outputs() as out:
         if out_csv is not None:

@@ -42,12 +42,13 @@ class Run:
     T: float
 
 
-def run_controller(plant: Any, controller: str, scenario: str, *, T: float, duration: float,
+def run_controller(plant: Any, controller: str, scenario: Any, *, T: float, duration: float,
                    section: str = "5.4", scheme: str = "5.4",
                    gains: dict[str, np.ndarray] | None = None,
                    settings: MPCSettings | None = None, qp_solver: str = "daqp",
                    seed: int = 0, **loop_kw: Any) -> Run:
-    """Build ``controller`` (gains designed if not given) and run ``scenario`` of ``section``;
+    """Build ``controller`` (gains designed if not given) and run ``scenario`` (a name of
+    ``section``, a fault .toml or a :class:`~sbw_design.sim.faults.Scenario`);
     a Chapter 4 controller (:data:`~sbw_design.control.ch4.factory.CH4_CONTROLLERS`) is built
     by its factory (``seed``: its swarm's generator)."""
     from sbw_design.control.ch4.factory import CH4_CONTROLLERS, chapter4_controller
