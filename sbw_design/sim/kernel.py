@@ -302,6 +302,10 @@ def simulate_kernel(plant: Any, loop: CompiledLoop, scenario: Scenario | str,
         raise InputError("T", f"the compiled controller runs at T = {loop.program.T} s, "
                               f"the loop at {li.T} s")
     sim, sc, N = li.sim, li.scenario, li.N
+    if sim.m != 1 or (sim.C is not None and sim.C.shape[0] != 1):
+        raise InputError("plant", f"the compiled loop kernel is single-input single-output; "
+                                  f"{plant.name} has {sim.m} inputs: run it with "
+                                  "simulate_loop (the Python engine)")
     s0 = sim.initial(x0)
     z = _c(s0.z.copy())
     logs = [np.empty(N) for _ in range(7)]
