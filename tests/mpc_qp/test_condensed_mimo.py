@@ -195,3 +195,23 @@ def test_mimo_minimax_against_simulated_vertices():
     assert np.all(np.abs(Us) <= np.array(s.u_max) + 1e-7)
     assert np.all(np.abs(np.diff(np.vstack([u_prev, Us]), axis=0))
                   <= np.array(s.du_max) + 1e-7)
+
+
+def test_embedded_method_clamps_per_input_and_converges(model):
+    """The embedded dual fast gradient method on the 2×2 QP: its move lies inside each input's
+    own limits and converges to the reference solution (many iterations)."""
+    from mpc_qp.solvers import embedded_matrices, embedded_solve
+
+    _, _, _, qps = model
+    qp = qps["delta"]
+    data = embedded_matrices(qp, 3000)
+    assert data.m == 2 and data.Ku_p.shape == (2, qp.np_)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        x0, u_prev, r, f, tau = _params(rng, True)
+        p = pack_p(qp, x0, u_prev, r, f, tau)
+        u = embedded_solve(data, p)
+        ref = solve(qp, p, "clarabel").u
+        assert u.shape == (2,)
+        np.testing.assert_allclose(u, ref, atol=1e-4)
+        assert np.all(np.abs(u - u_prev) <= np.array(SET.du_max) + 1e-12)

@@ -129,3 +129,20 @@ def test_pd_needs_square_plant(plant):
     p3 = Plant.create("wide", plant.A, np.hstack([plant.B, plant.B[:, :1]]), plant.C)
     with pytest.raises(InputError, match="m = p"):
         build_program("pd", c2delta(p3, T), None)
+
+
+@pytest.mark.parametrize("scheme,theorem", [("5.3", "5.1"), ("5.4", "5.2")])
+def test_delta_and_shift_realisations_agree(plant, gains, scheme, theorem):
+    """δ-MPC and q-MPC programs are the same controller in exact arithmetic: over 40 steps
+    of the same inputs their moves agree to rounding."""
+    model = c2delta(plant, T)
+    progs = [build_program(c, model, gains[theorem], scheme=scheme, settings=SET)
+             for c in ("delta-mpc", "q-mpc")]
+    ctrls = [ProgramController(p, qp_solver="clarabel") for p in progs]
+    rng = np.random.default_rng(2)
+    for c in ctrls:
+        c.reset()
+    for k in range(40):
+        y = 0.05 * np.sin(0.2 * k) + rng.normal(0, 1e-3, 2)
+        u = [c.step(y, np.array([0.1, 0.1]), 3.0) for c in ctrls]
+        np.testing.assert_allclose(u[0], u[1], atol=1e-6)
