@@ -12,7 +12,7 @@
  *
  * Host build only (SBW_HOST_IO): `test_main FILE` (or `-` for stdin) reads rows "y r [tau]"
  * (SBW_NY + SBW_NR doubles in sbw_ctrl.h channel order, separated by whitespace or commas;
- * blank lines and lines starting with '#' skipped; a row of two numbers has the remaining
+ * blank lines and lines starting with '#' skipped; a row of 2*SBW_NY numbers has the remaining
  * inputs, e.g. tau, = 0), converts each with sbw_in_from_double(channel, v), steps from
  * sbw_ctrl_init and prints, per row, the SBW_NU raw outputs, their
  * sbw_out_to_double values and the raw inputs the step received ("u_raw... u... y_raw... r_raw..."). */
@@ -119,8 +119,9 @@ static int sbw_rows(FILE *f)
             p = end;
         }
         while (*p == ' ' || *p == '\t' || *p == ',' || *p == '\n' || *p == '\r') ++p;
-        if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2)) {
-            fprintf(stderr, "row %d: expected 2 or %d numbers\n", row, SBW_NY + SBW_NR);
+        if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2 * SBW_NY)) {
+            fprintf(stderr, "row %d: expected %d or %d numbers\n", row, 2 * SBW_NY,
+                    SBW_NY + SBW_NR);
             return 2;
         }
         for (i = n; i < SBW_NY + SBW_NR; ++i) v[i] = 0.0;

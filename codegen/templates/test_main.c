@@ -9,8 +9,8 @@
  * instructions (codegen.measure.qemu_instructions).  On hardware the ticks are core cycles.
  * Host builds (SBW_HOST_IO): `test_main FILE|-` instead replays rows "y r [tau]" (doubles
  * separated by whitespace or commas; blank lines and lines starting with '#' skipped; a row
- * of two numbers has tau = 0) from sbw_ctrl_init and prints one u per line (%.17g), like
- * `sbw-design step`. */
+ * of 2*SBW_NY numbers, y and r, has tau = 0) from sbw_ctrl_init and prints one line per row
+ * with every u (%.17g), like `sbw-design step`. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -71,8 +71,9 @@ static int sbw_rows(FILE *f)
             p = end;
         }
         while (*p == ' ' || *p == '\t' || *p == ',' || *p == '\n' || *p == '\r') ++p;
-        if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2)) {
-            fprintf(stderr, "row %d: expected 2 or %d numbers\n", row, SBW_NY + SBW_NR);
+        if (*p != '\0' || (n != SBW_NY + SBW_NR && n != 2 * SBW_NY)) {
+            fprintf(stderr, "row %d: expected %d or %d numbers\n", row, 2 * SBW_NY,
+                    SBW_NY + SBW_NR);
             return 2;
         }
         for (i = n; i < SBW_NY + SBW_NR; ++i) v[i] = 0.0;

@@ -137,9 +137,7 @@ def test_double_c_equals_step_and_golden(work, gains):
     d, py = _codegen_and_step(work, gains, "double")
     assert "#define SBW_NY 2" in (d / "sbw_ctrl.h").read_text()
     assert "#define SBW_NU 2" in (d / "sbw_ctrl.h").read_text()
-    full = work / "rows_full.txt"  # the harness wants every channel on a row
-    full.write_text(ROWS.replace("0.01 0.0 0.1 0.1\n", "0.01 0.0 0.1 0.1 0\n"))
-    c = _harness(d, full)
+    c = _harness(d, work / "rows.txt")  # the last row has no τ: 0
     assert py.shape == c.shape == (31, 2)
     assert np.max(np.abs(py)) > 0.05
     np.testing.assert_allclose(c, py, rtol=0, atol=1e-9)
@@ -152,9 +150,7 @@ def test_double_c_equals_step_and_golden(work, gains):
 @pytest.mark.parametrize("target", ["fixed16", "fixed32"])
 def test_fixed_c_bit_exact_with_step(work, target):
     d, py = _codegen_and_step(work, "g5.2", target)
-    full = work / "rows_full.txt"
-    full.write_text(ROWS.replace("0.01 0.0 0.1 0.1\n", "0.01 0.0 0.1 0.1 0\n"))
-    c = _harness(d, full)  # per row: raw u1 u2, u1 u2 as doubles, raw inputs
+    c = _harness(d, work / "rows.txt")  # per row: raw u1 u2, u1 u2 as doubles, raw inputs
     np.testing.assert_array_equal(c[:, 2:4], py)
     m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
                        timeout=300)
