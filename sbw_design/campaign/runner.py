@@ -34,15 +34,13 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from codegen.fixed import FixedConfig, FixedController, plan_fixed
 from codegen.floateval import FloatController
 from codegen.program import Program, expand_qp
 from mpc_qp.settings import MPCSettings
 from sbw_design.campaign.case import CaseDef, Draws, draws, perturb_plant, perturb_scenario
 from sbw_design.campaign.designs import Design, load_case_plant, verified_gains
-from sbw_design.control.adapter import ProgramController
+from sbw_design.control.adapter import LoopController, ProgramController
 from sbw_design.control.controllers import build_program
 from sbw_design.design.gainfile import tool_version
 from sbw_design.errors import SbwError
@@ -93,32 +91,10 @@ def _memo(kind: str, key: str, build: Any) -> Any:
         return _MEMO.setdefault((kind, key), value)
 
 
-class EvaluatorController:
-    """A float or fixed-point program evaluator as a closed-loop controller
-    (``reset()``, ``step(y, r, tau_a) -> u`` [V], ``fault_estimate`` [V])."""
-
-    def __init__(self, evaluator: FloatController | FixedController) -> None:
-        self.evaluator = evaluator
-        prog = evaluator.program
-        self._has_f = "fh" in prog.state_names
-        self._tau = "tau" in prog.input_names
-        self.fault_estimate: float | None = 0.0 if self._has_f else None
-
-    @property
-    def qp_failures(self) -> int:
-        """QP solves the evaluator survived (0 for evaluators without a QP)."""
-        return int(getattr(self.evaluator, "qp_failures", 0))
-
-    def reset(self) -> None:
-        self.evaluator.reset()
-        self.fault_estimate = 0.0 if self._has_f else None
-
-    def step(self, y: float, r: float, tau_a_meas: float = 0.0) -> float:
-        args = (y, r, tau_a_meas) if self._tau else (y, r)
-        u = float(np.asarray(self.evaluator.step(*args)).reshape(-1)[0])
-        if self._has_f:
-            self.fault_estimate = float(np.asarray(self.evaluator.value("fh")).reshape(-1)[0])
-        return u
+#: A float or fixed-point program evaluator as a closed-loop controller: the one adapter of
+#: :mod:`sbw_design.control.adapter` (any number of inputs and outputs), under the campaign's
+#: historical name.
+EvaluatorController = LoopController
 
 
 def _program(case: CaseDef, res: CellResources) -> Program:
