@@ -215,3 +215,29 @@ def test_embedded_method_clamps_per_input_and_converges(model):
         assert u.shape == (2,)
         np.testing.assert_allclose(u, ref, atol=1e-4)
         assert np.all(np.abs(u - u_prev) <= np.array(SET.du_max) + 1e-12)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_plants_delta_and_q_equal_cvxpy(seed):
+    """Random 3-state 2-input 2-output plants (stable or not, seeded): δ-MPC (scaled basis)
+    and q-MPC (increments) both equal the CVXPY forward simulation, one limit per input."""
+    rng = np.random.default_rng(100 + seed)
+    n = 3
+    A = rng.normal(size=(n, n)) * 3.0
+    B = rng.normal(size=(n, 2)) * 5.0
+    C = rng.normal(size=(2, n))
+    E = rng.normal(size=(n, 1))  # one fault column: f̂ has one entry
+    Aq, G = _zoh(A, np.hstack([B, E]), T)
+    Ad, Bd, Ed = (Aq - np.eye(n)) / T, G[:, :2] / T, G[:, 2:] / T
+    s = MPCSettings(Ny=10, Nu=2, lam=0.3, u_max=(1.0, 0.5), du_max=(0.1, 0.3))
+    qd = delta_mpc(Ad, Bd, C, Ed, T, s)
+    qq = q_mpc(Aq, G[:, :2], C, G[:, 2:], s, T=T)
+    assert qd.slice_of("f_hat").stop - qd.slice_of("f_hat").start == 1
+    x0, u_prev = rng.normal(size=n) * 0.3, rng.uniform(-0.3, 0.3, size=2)
+    r, f = rng.uniform(-1, 1, size=2), rng.uniform(-0.2, 0.2, size=1)
+    u0, Jref, Uref = _cvx(Aq, G[:, :2], G[:, 2:], np.zeros((n, 1)), C, s, x0, u_prev, r, f,
+                          np.zeros(1))
+    for qp in (qd, qq):
+        sol = solve(qp, pack_p(qp, x0, u_prev, r, f), "clarabel")
+        np.testing.assert_allclose(sol.u_sequence, Uref, atol=5e-5)
+        assert sol.cost == pytest.approx(Jref, rel=1e-5, abs=1e-8)
