@@ -146,3 +146,27 @@ def test_delta_and_shift_realisations_agree(plant, gains, scheme, theorem):
         y = 0.05 * np.sin(0.2 * k) + rng.normal(0, 1e-3, 2)
         u = [c.step(y, np.array([0.1, 0.1]), 3.0) for c in ctrls]
         np.testing.assert_allclose(u[0], u[1], atol=1e-6)
+
+
+def test_fault_file_names_its_channel(tmp_path):
+    from sbw_design.sim.faults import fault_from_dict, load_fault
+
+    p = tmp_path / "f.toml"
+    p.write_text('name = "m2"\nchannel = 1\n[[additive]]\nshape = "step"\namplitude = 0.1\n')
+    f = load_fault(p)
+    assert f.channel == 1 and f.to_dict()["channel"] == 1
+    step = [{"shape": "step", "amplitude": 0.1}]
+    assert fault_from_dict({"name": "a", "additive": step}).channel == 0
+    for bad in (-1, 1.5, True, "1"):
+        with pytest.raises(InputError, match="channel"):
+            fault_from_dict({"name": "a", "channel": bad, "additive": step})
+
+
+def test_per_input_settings_round_trip():
+    s = MPCSettings(u_max=(2.5, 2.0), du_max=0.2, u_min=(-1.0, -2.0))
+    d = s.to_dict()
+    assert d["u_max"] == [2.5, 2.0] and d["du_min"] == -0.2
+    assert MPCSettings.from_dict(d) == s
+    np.testing.assert_array_equal(s.vector("du_max", 2), [0.2, 0.2])
+    with pytest.raises(Exception, match="u_min"):
+        MPCSettings(u_max=(1.0, 2.0), u_min=(0.0, 3.0))
