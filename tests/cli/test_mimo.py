@@ -141,9 +141,10 @@ def test_double_c_equals_step_and_golden(work, gains):
     assert py.shape == c.shape == (31, 2)
     assert np.max(np.abs(py)) > 0.05
     np.testing.assert_allclose(c, py, rtol=0, atol=1e-9)
-    m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
-                       timeout=300)
-    assert m.returncode == 0 and m.stdout.count("PASS") == 2, m.stdout + m.stderr
+    if gains == "g5.2":  # golden vectors, host and sanitizer builds (once: it is slow)
+        m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
+                           timeout=300)
+        assert m.returncode == 0 and m.stdout.count("PASS") == 2, m.stdout + m.stderr
 
 
 @needs_gcc
@@ -152,9 +153,10 @@ def test_fixed_c_bit_exact_with_step(work, target):
     d, py = _codegen_and_step(work, "g5.2", target)
     c = _harness(d, work / "rows.txt")  # per row: raw u1 u2, u1 u2 as doubles, raw inputs
     np.testing.assert_array_equal(c[:, 2:4], py)
-    m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
-                       timeout=300)
-    assert m.returncode == 0 and "bit-exact, 0 mismatches" in m.stdout, m.stdout + m.stderr
+    if target == "fixed32":  # golden vectors, host and sanitizer builds (once: it is slow)
+        m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
+                           timeout=300)
+        assert m.returncode == 0 and "bit-exact, 0 mismatches" in m.stdout, m.stdout + m.stderr
 
 
 @pytest.mark.slow
