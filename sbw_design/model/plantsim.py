@@ -225,6 +225,27 @@ class PlantSim:
         return SimState(z=z, stuck=stuck), tf_sum / self.substeps
 
 
+def _couple_vehicle(Az: np.ndarray, Gz: np.ndarray, vehicle: Vehicle, Bt: np.ndarray,
+                    c_out: np.ndarray, aligning: bool, cols: tuple[int, int]) -> None:
+    """Write the linear bicycle (β, r) and its coupling to the steered angle δ_f = c_out·x
+    into Az, Gz in place (thesis (3-1)): the axle-force residual columns ``cols`` drive β̇, ṙ;
+    with ``aligning`` the linear τ_a = −k_a (β + l_f r/V − δ_f) enters through B_t."""
+    n = Bt.shape[0]
+    dff, dfr = cols
+    Av, Bv = linear_bicycle(vehicle)
+    Az[n:, n:] = Av
+    Az[n:, :n] = np.outer(Bv[:, 0], c_out)
+    mV = vehicle.m * vehicle.V
+    Gz[n, dff] = Gz[n, dfr] = 1.0 / mV
+    Gz[n + 1, dff] = vehicle.lf / vehicle.Iz
+    Gz[n + 1, dfr] = -vehicle.lr / vehicle.Iz
+    if aligning:
+        ka = vehicle.k_align
+        Az[:n, :n] += Bt @ (ka * c_out.reshape(1, -1))
+        Az[:n, n] += -ka * Bt[:, 0]
+        Az[:n, n + 1] += -ka * vehicle.lf / vehicle.V * Bt[:, 0]
+
+
 def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
                    friction: bool = True, aligning: bool = True, h_max: float = 1e-3,
                    substeps: int | None = None) -> PlantSim:
@@ -280,19 +301,7 @@ def build_plantsim(plant: Any, T: float, vehicle: Vehicle | None = None, *,
     Gz[:n, _TAU] = Bt[:, 0]
     Gz[:n, _W] = 1.0
     if vehicle is not None:
-        Av, Bv = linear_bicycle(vehicle)
-        Az[n:, n:] = Av
-        Az[n:, :n] = np.outer(Bv[:, 0], c_out)
-        mV = vehicle.m * vehicle.V
-        Gz[n, _DFF] = Gz[n, _DFR] = 1.0 / mV
-        Gz[n + 1, _DFF] = vehicle.lf / vehicle.Iz
-        Gz[n + 1, _DFR] = -vehicle.lr / vehicle.Iz
-        if aligning:
-            # τ_a,lin = −k_a (β + l_f r/V − C x) enters through Bt
-            ka = vehicle.k_align
-            Az[:n, :n] += Bt @ (ka * C[:1])
-            Az[:n, n] += -ka * Bt[:, 0]
-            Az[:n, n + 1] += -ka * vehicle.lf / vehicle.V * Bt[:, 0]
+        _couple_vehicle(Az, Gz, vehicle, Bt, c_out, aligning, (_DFF, _DFR))
     h = T / m
     # one block exponential gives Φ = e^{A h}, Γ = ∫₀ʰ e^{A s} ds G and
     # Γ₁ = (1/h) ∫₀ʰ e^{A (h − s)} s ds G (the ETD2 correction for a linearly varying input)
