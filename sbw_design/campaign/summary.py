@@ -62,10 +62,9 @@ def labels(df: pd.DataFrame, keys: Sequence[str]) -> pd.Series:
     keys = list(keys)
     if not keys or df.empty:
         return pd.Series("all", index=df.index, dtype=object)
-    combos = df[keys].drop_duplicates()
-    lab = {tuple(r[k] for k in keys): cell_label(r, keys) for _, r in combos.iterrows()}
-    return pd.Series([lab[t] for t in df[keys].itertuples(index=False, name=None)],
-                     index=df.index, dtype=object)
+    rows = list(df[keys].itertuples(index=False, name=None))  # one row type for key and lookup
+    lab = {t: cell_label(dict(zip(keys, t, strict=True)), keys) for t in dict.fromkeys(rows)}
+    return pd.Series([lab[t] for t in rows], index=df.index, dtype=object)
 
 
 def _stats_table(df: pd.DataFrame, metric: str, keys: list[str]) -> Block:
