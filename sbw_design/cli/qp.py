@@ -11,7 +11,7 @@ import numpy as np
 import typer
 
 from codegen.atomic import Outputs
-from mpc_qp.condensed import raw_delta
+from mpc_qp.coordinates import raw_delta
 from mpc_qp.export import embedded_arrays, qp_arrays, qp_header
 from mpc_qp.solvers import embedded_matrices
 from sbw_design.cli import options as opt

@@ -15,15 +15,8 @@ import scipy.linalg as sl
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mpc_qp.condensed import (
-    classic_mpc,
-    conditioning,
-    delta_mpc,
-    pack_p,
-    q_mpc,
-    raw_delta,
-    thesis_delta_prediction,
-)
+from mpc_qp.condensed import classic_mpc, delta_mpc, pack_p, q_mpc
+from mpc_qp.coordinates import conditioning, raw_delta, thesis_delta_prediction
 from mpc_qp.exceptions import QPError, QPInfeasible, QPParameterError
 from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import (

@@ -21,7 +21,8 @@ def _g(x: float) -> str:
 
 def _agreement(rng: Any) -> tuple[dict[str, Any], list[Check]]:
     """δ-MPC and q-MPC moves at 20 random states per T, and cond(H) per decision basis."""
-    from mpc_qp.condensed import conditioning, delta_mpc, pack_p, q_mpc
+    from mpc_qp.condensed import delta_mpc, pack_p, q_mpc
+    from mpc_qp.coordinates import conditioning
     from mpc_qp.settings import MPCSettings
     from mpc_qp.solvers import solve
     from sbw_design.model.delta import c2delta
