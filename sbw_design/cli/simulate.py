@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -18,7 +19,7 @@ from sbw_design.control.controllers import check_names, required_theorem
 from sbw_design.errors import InputError
 from sbw_design.io import figure_bytes, jsonable
 from sbw_design.model.delta import check_T
-from sbw_design.model.plant import load_plant
+from sbw_design.model.plant import Plant, load_plant
 from sbw_design.sim.closedloop import csv_text, run_figure
 from sbw_design.sim.faults import Scenario
 from sbw_design.sim.faults import scenario as make_scenario
@@ -76,31 +77,10 @@ def simulate(
     Tv = check_T(T, "--T") if T is not None else None
     opt.finite(duration, "--duration", positive=True)
     settings = opt.mpc_settings(Ny, Nu, lam)
-    g = None
-    if gains is not None:
-        tr = trusted_gainfile(gains, plant=plant, controller=controller, scheme=scheme, T=Tv,
-                              nothing="nothing run")
-        p, g, Tv = tr.plant, dict(tr.gainfile.gains), tr.gainfile.T
-        if controller is None:
-            controller, dflt = default_controller(tr.gainfile.theorem)
-            scheme = scheme or dflt
-        check_fits(tr.gainfile, required_theorem(controller, scheme or "5.4"),
-                   f"{controller} (scheme {scheme or '5.4'})")
-        for note in tr.verification.notes:
-            typer.echo(f"note: {note}", err=True)
-    else:
-        p, Tv = load_plant(plant or "sbw2"), Tv or 0.01
-    controller, scheme = controller or "delta-mpc", scheme or "5.4"
+    p, g, Tv, controller, scheme = _plant_and_gains(gains, plant, controller, scheme, Tv)
     section = section or CH4_CONTROLLERS.get(controller, "5.4")
     opt.samples(duration, Tv)
-    sc: Scenario | str = scenario
-    if fault_channel is not None:
-        if fault_channel < 0:
-            raise InputError("--fault-channel", f"must be >= 0, got {fault_channel}")
-        if fault_channel >= p.B.shape[1]:
-            raise InputError("--fault-channel", f"the plant has {p.B.shape[1]} input(s) "
-                                                f"(channels 0…{p.B.shape[1] - 1})")
-        sc = make_scenario(scenario, section, channel=fault_channel)
+    sc = _scenario(scenario, section, fault_channel, p.B.shape[1])
     run = run_controller(p, controller, sc, T=Tv, duration=duration, section=section,
                          scheme=scheme, gains=g, settings=settings, seed=opt.seed(seed))
     with Outputs() as out:
@@ -110,12 +90,47 @@ def simulate(
             fig = run_figure(run.result, f"{controller} ({scheme}) on {p.name}, {scenario}, "
                                          f"T = {Tv:g} s")
             out.data(plot, figure_bytes(fig, plot.suffix))
-    s = run.summary
+    _print_summary(run.summary, as_json, f"{controller} (scheme {scheme}) on {p.name}: "
+                   f"{scenario} (section {section}), T = {Tv:g} s")
+
+
+def _plant_and_gains(gains: Path | None, plant: str | None, controller: str | None,
+                     scheme: str | None, T: float | None
+                     ) -> tuple[Plant, dict[str, np.ndarray] | None, float, str, str]:
+    """(plant, gains or None, T, controller, scheme): from a verified gain file, or the named
+    plant with the defaults (sbw2, T = 0.01 s, delta-mpc, scheme 5.4)."""
+    if gains is None:
+        return (load_plant(plant or "sbw2"), None, T or 0.01, controller or "delta-mpc",
+                scheme or "5.4")
+    tr = trusted_gainfile(gains, plant=plant, controller=controller, scheme=scheme, T=T,
+                          nothing="nothing run")
+    if controller is None:
+        controller, dflt = default_controller(tr.gainfile.theorem)
+        scheme = scheme or dflt
+    scheme = scheme or "5.4"
+    check_fits(tr.gainfile, required_theorem(controller, scheme), f"{controller} (scheme "
+                                                                  f"{scheme})")
+    for note in tr.verification.notes:
+        typer.echo(f"note: {note}", err=True)
+    return tr.plant, dict(tr.gainfile.gains), tr.gainfile.T, controller, scheme
+
+
+def _scenario(name: str, section: str, channel: int | None, m: int) -> Scenario | str:
+    """The scenario name, or the scenario built on actuator ``channel`` (0 … m−1)."""
+    if channel is None:
+        return name
+    if channel < 0:
+        raise InputError("--fault-channel", f"must be >= 0, got {channel}")
+    if channel >= m:
+        raise InputError("--fault-channel", f"the plant has {m} input(s) (channels 0…{m - 1})")
+    return make_scenario(name, section, channel=channel)
+
+
+def _print_summary(s: dict, as_json: bool, title: str) -> None:
     if as_json:
         typer.echo(json.dumps(jsonable(s)))
         return
-    tab = Table(title=f"{controller} (scheme {scheme}) on {p.name}: {scenario} "
-                      f"(section {section}), T = {Tv:g} s")
+    tab = Table(title=title)
     tab.add_column("metric")
     tab.add_column("value", justify="right")
     for k, v in (*s["metrics"].items(), *s["fault_estimation"].items(),
