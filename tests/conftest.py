@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import stat
 import subprocess
 import sys
 
@@ -26,6 +27,21 @@ def run_cli(*args: str, cwd: str | os.PathLike[str] | None = None,
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture
+def umask022():
+    """Run the test under umask 022 (what a user's shell usually has)."""
+    old = os.umask(0o022)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
+def file_mode(p: os.PathLike[str]) -> int:
+    """The permission bits of ``p``."""
+    return stat.S_IMODE(os.stat(p).st_mode)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:

@@ -112,8 +112,8 @@ def c2delta_arrays(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, 
 
 
 @dataclass(frozen=True)
-class ShiftModel:
-    """Shift-operator (q) model x_{k+1} = A x_k + B u_k + E f_k + Bt τ_k, y_k = C x_k."""
+class _Sampled:
+    """The matrices of a sampled model (A, B, C, E, Bt) at period T [s]."""
 
     T: float
     A: np.ndarray
@@ -121,6 +121,11 @@ class ShiftModel:
     C: np.ndarray
     E: np.ndarray
     Bt: np.ndarray
+
+
+@dataclass(frozen=True)
+class ShiftModel(_Sampled):
+    """Shift-operator (q) model x_{k+1} = A x_k + B u_k + E f_k + Bt τ_k, y_k = C x_k."""
 
     def delta(self) -> DeltaModel:
         """The δ twin A_δ = (A_q − I)/T, B_δ = B_q/T (inverse of :meth:`DeltaModel.shift`)."""
@@ -129,15 +134,8 @@ class ShiftModel:
 
 
 @dataclass(frozen=True)
-class DeltaModel:
+class DeltaModel(_Sampled):
     """δ-operator model δx_k = A x_k + B u_k + E f_k + Bt τ_k, y_k = C x_k, period T [s]."""
-
-    T: float
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    E: np.ndarray
-    Bt: np.ndarray
 
     def shift(self) -> ShiftModel:
         """The q twin A_q = I + T A_δ, B_q = T B_δ (also E, Bt)."""

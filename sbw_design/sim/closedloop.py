@@ -53,7 +53,8 @@ from sbw_design.sim.metrics import (
     tracking_error,
 )
 
-__all__ = ["RunResult", "simulate_loop", "summarize", "csv_text", "run_figure", "CSV_COLUMNS"]
+__all__ = ["RunResult", "simulate_loop", "summarize", "csv_text", "run_figure", "CSV_COLUMNS",
+           "resolve_run"]
 
 CSV_COLUMNS = ("t", "reference", "delta_f", "u", "du", "fault", "fault_estimate", "tau_a",
                "effectiveness", "additive_fault", "disturbance", "beta", "yaw_rate", "tau_f")
@@ -104,10 +105,11 @@ class RunResult:
 
 
 
-def _resolve(scenario: Scenario | str, section: str, T: float | None,
+def resolve_run(scenario: Scenario | str, section: str, T: float | None,
              duration: float | None, seed: Any, vehicle: Vehicle | None | str
              ) -> tuple[Scenario, float, float, int, Vehicle | None]:
-    """The scenario, T [s], duration [s], sample count and vehicle of a run (validated)."""
+    """The scenario, T [s], duration [s], sample count and vehicle of a run (validated; the
+    one validation of a run's settings, also used by the compiled kernel)."""
     sc = make_scenario(scenario, section) if isinstance(scenario, str) else scenario
     if not isinstance(sc, Scenario):
         raise InputError("scenario", f"must be a Scenario or a scenario name, got {scenario!r}")
@@ -209,7 +211,7 @@ def simulate_loop(plant: Any, controller: Any, scenario: Scenario | str, T: floa
     """
     if not (hasattr(controller, "step") and hasattr(controller, "reset")):
         raise InputError("controller", "must provide step(y, r, tau_a_meas) -> u and reset()")
-    sc, Ts, dur, N, veh = _resolve(scenario, section, T, duration, seed, vehicle)
+    sc, Ts, dur, N, veh = resolve_run(scenario, section, T, duration, seed, vehicle)
     true_plant = vary_A(plant, sc.a_variation, sc.a_variation_mode) if sc.a_variation else plant
     sim = build_plantsim(true_plant, Ts, veh, friction=friction, aligning=aligning, h_max=h_max)
     ex = _exogenous(sc, sc.reference if driver is None else driver, N, Ts, seed)

@@ -50,14 +50,12 @@ import numpy as np
 
 from codegen.program import Program, QPSolve, expand_qp
 from sbw_design.errors import InputError, SbwError
-from sbw_design.model.delta import check_T
 from sbw_design.model.driver import ConstantReference, Driver
 from sbw_design.model.plantsim import PlantSim, build_plantsim
-from sbw_design.model.vehicle import Vehicle, passenger_car
+from sbw_design.model.vehicle import Vehicle
 from sbw_design.sim import kernel_c as kc
-from sbw_design.sim.closedloop import RunResult
+from sbw_design.sim.closedloop import RunResult, resolve_run
 from sbw_design.sim.faults import Scenario, vary_A
-from sbw_design.sim.faults import scenario as make_scenario
 
 __all__ = ["CFLAGS", "KernelError", "CompiledLoop", "compile_loop", "simulate_kernel",
            "kernel_cache_dir", "LoopInputs", "loop_inputs"]
@@ -230,23 +228,7 @@ def loop_inputs(plant: Any, scenario: Scenario | str, T: float | None = None,
                 h_max: float = 1e-3) -> LoopInputs:
     """The sequences and the plant simulator of a run, exactly as ``simulate_loop`` builds
     them (same validation, same numpy calls, same noise generator)."""
-    sc = make_scenario(scenario, section) if isinstance(scenario, str) else scenario
-    if not isinstance(sc, Scenario):
-        raise InputError("scenario", f"must be a Scenario or a scenario name, got {scenario!r}")
-    Ts = check_T(sc.T if T is None else T)
-    dur = check_T(sc.duration if duration is None else duration, "duration", "duration")
-    N = int(round(dur / Ts))
-    if N < 1 or abs(N * Ts - dur) > 1e-9 * max(1.0, dur):
-        raise InputError("T", f"{Ts} s does not divide the duration {dur} s into whole samples")
-    if seed is not None and not isinstance(seed, int | np.integer):
-        raise InputError("seed", f"must be an integer, got {seed!r}")
-    veh: Vehicle | None
-    if isinstance(vehicle, str):
-        if vehicle != "default":
-            raise InputError("vehicle", f"must be a Vehicle, None or 'default', got {vehicle!r}")
-        veh = passenger_car(sc.V) if sc.use_vehicle else None
-    else:
-        veh = vehicle
+    sc, Ts, dur, N, veh = resolve_run(scenario, section, T, duration, seed, vehicle)
     ref_src = sc.reference if driver is None else driver
     true_plant = vary_A(plant, sc.a_variation, sc.a_variation_mode) if sc.a_variation else plant
     sim = build_plantsim(true_plant, Ts, veh, friction=friction, aligning=aligning, h_max=h_max)

@@ -10,28 +10,18 @@ from __future__ import annotations
 
 import json
 import os
-import stat
 import tomllib
 from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_cli
+from tests.conftest import file_mode, run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def umask022():
-    old = os.umask(0o022)
-    try:
-        yield
-    finally:
-        os.umask(old)
-
-
 def _mode(p: Path) -> int:
-    return stat.S_IMODE(p.stat().st_mode)
+    return file_mode(p)
 
 
 def _bad(r, *needles: str) -> None:

@@ -5,26 +5,17 @@ from __future__ import annotations
 
 import json
 import os
-import stat
 from pathlib import Path
 
 import pytest
 
 from codegen.atomic import Outputs, staged_directory, write_bytes, write_directory, write_text
 from codegen.exceptions import OutputError
-
-
-@pytest.fixture
-def umask022():
-    old = os.umask(0o022)
-    try:
-        yield
-    finally:
-        os.umask(old)
+from tests.conftest import file_mode
 
 
 def _mode(p: Path) -> int:
-    return stat.S_IMODE(p.stat().st_mode)
+    return file_mode(p)
 
 
 def _tree(root: Path) -> dict[str, bytes]:
