@@ -14,7 +14,10 @@ Three rules are enforced here so that no theorem module can get them wrong:
    otherwise a "feasible" point is not a certificate.
 3. **Honest statuses.** Only ``optimal`` is success. ``optimal_inaccurate`` /
    ``infeasible_inaccurate`` raise :class:`~lmi.exceptions.SolverFailed`; ``infeasible``
-   raises :class:`~lmi.exceptions.Infeasible`.
+   raises :class:`~lmi.exceptions.ProvenInfeasible` when the solver's dual certificate checks
+   out in numpy (:mod:`lmi.farkas`), else plain :class:`~lmi.exceptions.Infeasible` (a claim,
+   not a proof). A bound on the decision variables that is active at the optimum is reported
+   as :class:`~lmi.exceptions.SolverFailed` (status ``"bound_active"``), never as infeasibility.
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from lmi.exceptions import Infeasible, SolverFailed, StructureError
+from lmi.exceptions import Infeasible, ProvenInfeasible, SolverFailed, StructureError
+from lmi.farkas import check_certificate
 
 #: Marker for a lower-triangular block that is the transpose of its mirror (the thesis's "∗").
 SYM = "*"
@@ -299,7 +303,11 @@ def solve(problem: cp.Problem, solver: str, what: str, margin: float) -> SolverI
     if status == cp.OPTIMAL:
         return info
     if status == cp.INFEASIBLE:
-        raise Infeasible(what, status, spec.name)
+        cert = check_certificate(problem)
+        if cert is not None and cert.proven:
+            raise ProvenInfeasible(what, status, spec.name, cert)
+        raise Infeasible(what, status, spec.name, "not proven: " + (
+            cert.meaning() if cert is not None else "no dual certificate to check"))
     raise SolverFailed(what, status, spec.name)
 
 
@@ -313,21 +321,48 @@ def solve_strict(M: cp.Expression, constraints: Sequence[cp.Constraint], box: Se
     ``M ⪯ sI``, ``constraints`` and ``‖V‖ ≤ bound`` for every V in ``box`` (spectral norm for
     symmetric V, Frobenius otherwise; makes the minimum attained). If s* ≥ −margin no point
     (in the box) satisfies the strict LMI: :class:`Infeasible` (status ``"min_lambda_max"``).
-    Otherwise the variables hold a point with M ⪯ s*I ≺ −margin·I.
+    Otherwise the variables hold a point with M ⪯ s*I ≺ −margin·I. When s* ≥ −margin but the
+    box is active (its duals are not zero, :func:`bound_price`), the outcome is
+    :class:`SolverFailed` (status ``"bound_active"``): a bound is never a proof.
     """
     sv = cp.Variable(name="lambda_max")
     cons = [M << sv * np.eye(M.shape[0]), *constraints]
+    bounds = []
     for V in box:
         if V.is_symmetric():
-            cons.append(V << bound * np.eye(V.shape[0]))
+            bounds.append(V << bound * np.eye(V.shape[0]))
         else:
-            cons.append(cp.norm(V, "fro") <= bound)
-    info = solve(cp.Problem(cp.Minimize(sv), cons), solver, what, margin)
+            bounds.append(cp.norm(V, "fro") <= bound)
+    info = solve(cp.Problem(cp.Minimize(sv), cons + bounds), solver, what, margin)
     s_opt = float(sv.value)
     if s_opt >= -margin:
+        price = bound_price(bounds, bound)
+        if not price < BOUND_PRICE_TOL * max(1.0, abs(s_opt)):
+            raise SolverFailed(what, "bound_active", info.solver,
+                               f"min λ_max = {s_opt:.3g} ≥ −margin {margin:g} only inside the "
+                               f"box |V| ≤ {bound:g}, whose multipliers are not zero (bound·Σ"
+                               f"|dual| = {price:.3g}): not a proof of infeasibility")
         raise Infeasible(f"{what}: min λ_max = {s_opt:.3g} ≥ −margin {margin:g} (variables "
-                         f"bounded by {bound:g})", "min_lambda_max", info.solver)
+                         f"bounded by {bound:g}, bound inactive: price {price:.2g})",
+                         "min_lambda_max", info.solver)
     return info
+
+
+#: bound·Σ|dual of the box| below this (relative to |min λ_max|) counts as an inactive bound
+BOUND_PRICE_TOL = 1e-6
+
+
+def bound_price(bounds: Sequence[cp.Constraint], bound: float) -> float:
+    """bound · Σ (trace or value of the bound constraints' duals): how much the optimum of
+    :func:`solve_strict` could fall if the box |V| ≤ bound were removed (first order; exactly 0
+    when the box is inactive, by complementary slackness)."""
+    total = 0.0
+    for c in bounds:
+        d = c.dual_value
+        if d is None:
+            return float("inf")
+        total += float(np.trace(np.atleast_2d(d))) if np.ndim(d) == 2 else float(np.sum(d))
+    return bound * abs(total)
 
 
 # --------------------------------------------------------------------------- numpy helpers

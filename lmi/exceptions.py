@@ -4,7 +4,8 @@ Hierarchy::
 
     LMIError
     ├── InfeasibleByConstruction   the printed inequality cannot hold (structural proof, no solver)
-    ├── Infeasible                 the solver returned an infeasibility certificate
+    ├── Infeasible                 the solver *claims* infeasibility (not a proof by itself)
+    │   └── ProvenInfeasible       ... and its dual certificate checked in numpy (lmi.farkas)
     ├── SolverFailed               the solver did not return a usable point (inaccurate, error, ...)
     └── StructureError             an assembled block matrix is not symmetric / badly sized
 """
@@ -37,13 +38,32 @@ class InfeasibleByConstruction(LMIError):
 
 
 class Infeasible(LMIError):
-    """The SDP solver reported (primal) infeasibility of the assembled LMI."""
+    """The SDP solver reported (primal) infeasibility of the assembled LMI.
 
-    def __init__(self, what: str, status: str, solver: str) -> None:
+    A solver's status is not a proof: only :class:`ProvenInfeasible` (certificate checked in
+    numpy) and :class:`InfeasibleByConstruction` are. ``detail`` says why the claim could not be
+    confirmed (e.g. the certificate check, or an active bound on the decision variables).
+    """
+
+    def __init__(self, what: str, status: str, solver: str, detail: str = "") -> None:
         self.what = what
         self.status = status
         self.solver = solver
-        super().__init__(f"infeasible: {what} (solver {solver} status {status!r})")
+        self.detail = detail
+        msg = f"infeasible: {what} (solver {solver} status {status!r})"
+        super().__init__(msg + (f": {detail}" if detail else ""))
+
+
+class ProvenInfeasible(Infeasible):
+    """Infeasibility proven by a dual (Farkas-type) certificate checked in numpy.
+
+    ``certificate`` is the :class:`lmi.farkas.FarkasCertificate`; its ``meaning()`` is part of
+    the message.
+    """
+
+    def __init__(self, what: str, status: str, solver: str, certificate: object) -> None:
+        self.certificate = certificate
+        super().__init__(what, status, solver, certificate.meaning())  # type: ignore[attr-defined]
 
 
 class SolverFailed(LMIError):

@@ -55,6 +55,8 @@ import numpy as np
 import scipy.linalg
 
 from lmi.core import SYM, SolverInfo, block_matrix, solve, strict_margin
+from lmi.exceptions import Infeasible, ProvenInfeasible, SolverFailed
+from lmi.placement import place
 
 OPERATORS = ("delta", "shift")
 
@@ -131,6 +133,29 @@ def _negdef_scaled(M: cp.Expression, margin: float, t: cp.Variable) -> cp.Constr
     return M << -margin * t * np.eye(M.shape[0])
 
 
+def with_placement_fallback(solve_in, coords, place_coords):
+    """``solve_in(coords)``; if that fails with ``coords=None`` (SolverFailed, or an
+    "infeasible" whose certificate did not check out), ``solve_in(W)`` once more in the
+    coordinates W = ``place_coords()`` where a pole-placement Lyapunov matrix is the identity
+    (:mod:`lmi.placement`; a congruence, so the same feasible gains). A proven infeasibility,
+    or a failure of the retry, raises the first error (the retry's if it is a proof).
+    """
+    try:
+        return solve_in(coords)
+    except (SolverFailed, Infeasible) as first:
+        if coords is not None or isinstance(first, ProvenInfeasible):
+            raise
+        W = place_coords()
+        if W is None:
+            raise
+        try:
+            return solve_in(W)
+        except ProvenInfeasible:
+            raise
+        except (SolverFailed, Infeasible):
+            raise first from None
+
+
 def time_scale(A_bal: np.ndarray) -> float:
     """ω = ‖Ã‖₂ (1/s), the time scale the δ LMIs are normalised by (floor 1e-6)."""
     return float(max(np.linalg.norm(np.asarray(A_bal, dtype=float), 2), 1e-6))
@@ -197,8 +222,22 @@ class StateFeedbackProblem:
         """Solve for the δ-model (A, B) at T; returns K, {"X", ["eps_K"]}, SolverInfo.
 
         ``coords`` (n×n, invertible) solves in the coordinates x = W x̃ instead of balanced ones; see
-        :func:`dual_coords`. The returned K, X are in the original coordinates.
+        :func:`dual_coords`. The returned K, X are in the original coordinates. Without
+        ``coords``, a solve that ends inaccurate or with an unconfirmed "infeasible" is
+        repeated once in pole-placement coordinates (:func:`with_placement_fallback`).
         """
+        def place_coords() -> np.ndarray | None:
+            if self.operator != "delta":
+                return None
+            pl = place(A, B, T, self.decay, "dual")
+            return None if pl is None or pl.lyapunov is None else dual_coords(pl.lyapunov)
+
+        return with_placement_fallback(
+            lambda W: self._solve(A, B, T, robust_D=robust_D, coords=W), coords, place_coords)
+
+    def _solve(self, A: np.ndarray, B: np.ndarray, T: float,
+               robust_D: np.ndarray | None = None, coords: np.ndarray | None = None
+               ) -> tuple[np.ndarray, dict, SolverInfo]:
         _check_decay(self.decay, T)
         W, Wi = _coords(coords, self.n)
         A = Wi @ np.asarray(A, dtype=float) @ W
@@ -327,8 +366,21 @@ class ObserverProblem:
         """Solve for A_o at T; returns the δ-domain gain L_a, {"P_o", ["eps_o"]}, SolverInfo.
 
         ``coords`` (k×k, invertible) solves in the coordinates e = W ẽ instead of balanced ones; see
-        :func:`primal_coords`. The returned L_a, P_o are in the original coordinates.
+        :func:`primal_coords`. The returned L_a, P_o are in the original coordinates. Without
+        ``coords``, a failed solve is repeated once in pole-placement coordinates
+        (:func:`with_placement_fallback`).
         """
+        def place_coords() -> np.ndarray | None:
+            if self.operator != "delta":
+                return None
+            pl = place(np.asarray(A_o, dtype=float).T, self.Co.T, T, self.decay, "primal")
+            return None if pl is None or pl.lyapunov is None else primal_coords(pl.lyapunov)
+
+        return with_placement_fallback(lambda W: self._solve(A_o, T, coords=W), coords,
+                                       place_coords)
+
+    def _solve(self, A_o: np.ndarray, T: float, coords: np.ndarray | None = None
+               ) -> tuple[np.ndarray, dict, SolverInfo]:
         _check_decay(self.decay, T)
         W, Wi = _coords(coords, self.k)
         A_o = Wi @ np.asarray(A_o, dtype=float) @ W

@@ -123,11 +123,17 @@ def test_printed_numeric_block_really_psd():
 @pytest.mark.parametrize("plant", ["sbw2", "sbw6"])
 @pytest.mark.parametrize("T", (0.1, 0.01, 0.001))
 def test_printed_infeasible_by_solver(plant, T):
-    """Clarabel: min λ_max of printed (5-76) / (5-96) slots 2-6 is ≥ 0 > −margin (optimal)."""
+    """Clarabel: min λ_max of printed (5-76) / (5-96) slots 2-6 is ≥ 0 > −margin (optimal).
+
+    Over the solver's box |V| ≤ 1e3 the minimum may sit on the box; then the outcome is a
+    solver failure "bound_active" (a bound is no proof), else "infeasible". Either way the
+    number is ≥ 0, as the structural proof says."""
     dm = c2delta(builtin(plant), T)
     for mod in (theorem52, theorem53):
-        with pytest.raises(Infeasible, match="min λ_max") as ei:
+        with pytest.raises((Infeasible, SolverFailed), match="min λ_max") as ei:
             mod.printed(dm.A, dm.B, dm.C, dm.E, T, check_structure=False)
+        if isinstance(ei.value, SolverFailed):
+            assert ei.value.status == "bound_active"
         s_min = float(str(ei.value).split("min λ_max = ")[1].split(" ")[0])
         assert s_min >= 0  # a zero (5.3) / ⪰ 0 (5.2) diagonal block: λ_max ≥ 0 for every point
 
@@ -135,8 +141,9 @@ def test_printed_infeasible_by_solver(plant, T):
 def test_printed_infeasible_second_solver():
     dm = c2delta(builtin("sbw2"), 0.1)
     for mod in (theorem52, theorem53):
-        with pytest.raises(Infeasible):
+        with pytest.raises((Infeasible, SolverFailed), match="min λ_max"):
             mod.printed(dm.A, dm.B, dm.C, dm.E, 0.1, check_structure=False, solver="scs")
+        # (an active box would be SolverFailed "bound_active", never "infeasible")
 
 
 def test_thesis_53_gains_fail_certificate():
