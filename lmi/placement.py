@@ -16,9 +16,11 @@ Lyapunov matrix is the identity (a congruence: same feasible set of gains); (2) 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 from lmi.certificate import achieved_decay, lyapunov_matrix
@@ -80,6 +82,8 @@ def place(A: np.ndarray, B: np.ndarray, T: float, decay: float, kind: str = "dua
     if not np.all(np.isfinite(Acl)):
         return None
     reached = achieved_decay(Acl, T)
-    lyap = lyapunov_matrix(Acl if kind == "dual" else Acl.T, T, decay,
-                           "dual" if kind == "dual" else "primal") if reached > decay else None
+    with warnings.catch_warnings():  # an ill-conditioned placed loop: its P is checked below
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lyap = lyapunov_matrix(Acl if kind == "dual" else Acl.T, T, decay,
+                               "dual" if kind == "dual" else "primal") if reached > decay else None
     return Placement(K, float(reached), lyap)

@@ -103,3 +103,25 @@ def unit_free(A, B, C, E, *, fault_is_input: bool = False) -> Scaling:
     xi = -np.linalg.lstsq(G, w, rcond=None)[0]
     d = np.exp(xi)
     return Scaling(d[ix], d[iu], d[iy], d[i_f])
+
+
+#: the plant-aware decay target is min(TARGET_PER_T / T, TARGET_PER_OMEGA · ω)
+TARGET_PER_T = 0.5
+TARGET_PER_OMEGA = 10.0
+
+
+def time_scale(A, B, C, E, *, fault_is_input: bool = False) -> float:
+    """ω [1/s]: spectral norm of the unit-free A (≥ the fastest mode magnitude max|λ(A)|, and
+    > 0 for a chain of integrators); independent of the plant's units."""
+    s = unit_free(A, B, C, E, fault_is_input=fault_is_input)
+    At = s.plant(*(np.atleast_2d(np.asarray(x, dtype=float)) for x in (A, B, C, E)))[0]
+    lam = float(np.max(np.abs(np.linalg.eigvals(At)), initial=0.0))
+    return float(max(np.linalg.norm(At, 2), lam, 1e-9))
+
+
+def decay_target(A, B, C, E, T: float, *, fault_is_input: bool = False) -> float:
+    """Largest decay α [1/s] the plant-aware default asks for: min(0.5/T, 10·ω) (the decay
+    search never goes above it; 0.5/T keeps αT ≤ 0.5, 10·ω ties it to the plant's own time
+    scale, :func:`time_scale`)."""
+    return float(min(TARGET_PER_T / T,
+                     TARGET_PER_OMEGA * time_scale(A, B, C, E, fault_is_input=fault_is_input)))

@@ -96,3 +96,31 @@ class Uncertainty:
             F = G * (r / nrm) if nrm > 0 else G
             out.append(E @ F @ M)
         return out[0], out[1], out[2]
+
+
+def relative(K: np.ndarray, L: np.ndarray, H: np.ndarray, sigma: float = DEFAULT_SIGMA
+             ) -> Uncertainty:
+    """Multiplicative gain excursions relative to nominal gains (K, L, H), thesis (5-95) form:
+
+        ΔK = σ·F1·K   (E1 = σI_m, M1 = K):   u = (I + σF1)K(x − x̂), a σ error of every input
+        ΔL = σ·L·F2   (E2 = σL,  M2 = I_p),  ΔH = σ·H·F3 (E3 = σH, M3 = I_p): a σ error of
+                                             every output channel of the innovation,
+
+    so ‖ΔK‖ ≤ σ‖K‖ etc. and the perturbation follows the gain's own directions (an
+    additive ball of radius σ‖L‖ would hit a stiff plant's small gain entries with the size of
+    its largest). A gain with ‖G‖₂ < 1e-12 (a plant that needs none) gets the additive default
+    pair of :meth:`Uncertainty.default` with σ, meant for unit-free coordinates
+    (:mod:`lmi.scaling`), so no block is zero.
+    """
+    K, L, H = (np.atleast_2d(np.asarray(G, dtype=float)) for G in (K, L, H))
+    m, n = K.shape
+    p = L.shape[1]
+
+    def tiny(G: np.ndarray) -> bool:
+        return float(np.linalg.norm(G, 2)) < 1e-12
+
+    d = Uncertainty.default(n, m, p, sigma)
+    E1, M1 = (d.E1, d.M1) if tiny(K) else (sigma * np.eye(m), K)
+    E2, M2 = (d.E2, d.M2) if tiny(L) else (sigma * L, np.eye(p))
+    E3, M3 = (d.E3, d.M3) if tiny(H) else (sigma * H, np.eye(p))
+    return Uncertainty(E1, M1, E2, M2, E3, M3)

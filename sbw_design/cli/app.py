@@ -3,7 +3,8 @@ to a one-line message and an exit code.
 
 Exit codes: 0 ok; 1 unexpected internal error (one line; ``--debug`` shows the traceback);
 2 bad input (the message names the field or flag); 3 design proven infeasible, or an MPC QP
-infeasible; 4 verification failed (or a QP solver failure); 130 interrupted.
+infeasible; 4 verification failed (or a QP solver failure); 5 design undecided (no certified
+design and no proof of infeasibility; the message has a diagnosis); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ app = typer.Typer(
     name="sbw-design",
     help="Fault-tolerant steer-by-wire control design in the delta-operator domain: "
     "LMI gains (Theorems 5.1-5.3), condensed MPC QPs, closed-loop simulation, fixed-point "
-    "word-length study, C code generation and verification reports.",
+    "word-length study, C code generation and verification reports. Exit codes: 0 ok, "
+    "2 bad input, 3 proven infeasible, 4 verification failed, 5 design undecided.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts carry units like "[s]"; rich markup would eat them

@@ -1,7 +1,10 @@
 """``sbw-design synth``: LMI gains (Theorems 5.1–5.3) into a certified gain file, or a T sweep.
 
-Exit codes: 0 certified; 2 bad input; 3 infeasible design / solver failure (no file written);
-4 the solution fails the numpy re-check (no file written).
+Exit codes: 0 certified; 2 bad input; 3 proven infeasible (a structural proof of the printed
+form, or the solver's dual certificate checked in numpy; no file written); 4 the solution fails
+the numpy re-check (no file written); 5 undecided: no certified design and no proof (solver
+failure, inaccurate end, an unconfirmed "infeasible", an active bound), printed with a
+diagnosis and what to try (no file written).
 """
 
 from __future__ import annotations
@@ -48,17 +51,30 @@ def synth(
         "--sweep-T", help="Comma-separated T list [s], e.g. 0.1,0.01.")] = None,
     solver: Annotated[str, typer.Option("--solver", help="clarabel or scs.")] = "clarabel",
     decay: Annotated[float | None, typer.Option(
-        "--decay", help="Decay rate α [1/s] (default min(30, 0.5/T)).")] = None,
+        "--decay", help="Decay rate α [1/s] (default: the largest certified decay up to "
+        "min(0.5/T, 10·ω), ω the plant's own time scale; with --thesis-defaults "
+        "min(30, 0.5/T)).")] = None,
     theta: Annotated[float, typer.Option("--theta", help="θ of Theorem 5.1 [1/s].")] = -1.1,
     operator: Annotated[str, typer.Option("--operator", help="delta or shift.")] = "delta",
     seed: opt.Seed = 0,
+    thesis_defaults: Annotated[bool, typer.Option(
+        "--thesis-defaults", help="Thesis setting: decay min(30, 0.5/T), balanced "
+        "coordinates, absolute Theorem 5.3 uncertainty 0.01 (as the report).")] = False,
     output: Annotated[Path | None, typer.Option("-o", "--output", help="Gain file.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Sweep table as JSON.")] = False,
 ) -> None:
-    """Synthesise gains with an LMI and write a certified gain file (or sweep T)."""
+    """Synthesise gains with an LMI and write a certified gain file (or sweep T).
+
+    Exit codes: 0 certified; 2 bad input; 3 proven infeasible (structural proof, or a dual
+    certificate checked in numpy); 4 the numpy re-check fails; 5 undecided (solver failure,
+    inaccurate, unconfirmed infeasibility or an active bound: a diagnosis and what to try are
+    printed). By default the design is plant-aware: unit-free coordinates, the largest
+    certified decay up to min(0.5/T, 10·ω), Theorem 5.3 uncertainty relative to the nominal
+    gains.
+    """
     opt.output_file(output, "--output")
     opts = DesignOptions(solver=solver, decay=decay, theta=theta, operator=operator,
-                         seed=opt.seed(seed))
+                         seed=opt.seed(seed), auto=not thesis_defaults)
     if decay is not None:
         opt.finite(decay, "--decay")
     opt.finite(theta, "--theta")
@@ -76,13 +92,18 @@ def synth(
             _print_sweep(rows, f"Theorem {theorem} ({form}, {operator}) on {p.name}, "
                                f"solver {solver}")
         if not all(r["holds"] for r in rows):
-            raise typer.Exit(3 if any("message" in r for r in rows) else 4)
+            status = {r["status"] for r in rows}
+            raise typer.Exit(3 if "infeasible" in status else 5 if "undecided" in status else 4)
         return
     gf, ver = design_verified(p, theorem, form, T, opts)
     cert = gf.certificate
     typer.echo(f"Theorem {theorem} ({form}) on {p.name} at T = {gf.T:g} s: "
                f"{'certified' if cert['holds'] else 'NOT certified'}; "
                f"rho(I + T A_err) = {cert['spectral_radius']:.10f}")
+    search = gf.design.get("decay_search")
+    typer.echo(f"  decay {gf.design['decay']:g} 1/s ({gf.design['decay_rule']}"
+               + (f"; target {search['target']:g}, {len(search['tried'])} trials)" if search
+                  else ")"))
     for k, v in cert["margins"].items():
         typer.echo(f"  margin {k}: {v:.4e}")
     for k, v in gf.gains.items():

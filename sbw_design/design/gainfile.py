@@ -8,7 +8,8 @@ Layout (every field in docs/formats.md)::
                friction, params, continuous {A, B, C, E, Bt}, uncertainty},
      "delta": {A, B, C, E, Bt},             derived: c2δ(plant, T), checked on read
      "gains": {name: matrix},
-     "design": {decay, decay_rule, theta, operator, solver, margin, seed, n_samples},
+     "design": {decay, decay_rule, theta, operator, solver, margin, seed, n_samples,
+                [decay_search], [scaling], [uncertainty]},
      "claims": {spectral_radius, decay_achieved, [fault_estimate_dc_gain], [robust]},
      "certificate": {...},                  the solver's record: reported, never trusted
      "provenance": {tool_version, created, command, inputs_sha256, [certified_from],
@@ -53,6 +54,9 @@ TOP_KEYS = ("schema", "theorem", "form", "T", "plant", "delta", "gains", "design
 DELTA_KEYS = ("A", "B", "C", "E", "Bt")
 DESIGN_KEYS = ("decay", "decay_rule", "theta", "operator", "solver", "margin", "seed",
                "n_samples")
+#: optional design fields of a plant-aware design (sbw_design.design.plant_aware): the decay
+#: search (target, omega, trials), the unit-free scalings and the Theorem 5.3 uncertainty used
+DESIGN_OPTIONAL_KEYS = ("decay_search", "scaling", "uncertainty")
 CLAIM_KEYS = ("spectral_radius", "decay_achieved", "fault_estimate_dc_gain", "robust")
 ROBUST_KEYS = ("delta_stable_for_all_F", "worst_sampled_radius")
 CERT_KEYS = ("theorem", "holds", "spectral_radius", "margins", "lmi_max_eig", "robust",
@@ -218,7 +222,7 @@ def _obj(value: Any, where: str, keys: tuple[str, ...]) -> Mapping[str, Any]:
 
 
 def _design(raw: Any) -> dict[str, Any]:
-    d = _obj(raw, "design", DESIGN_KEYS)
+    d = _obj(raw, "design", DESIGN_KEYS + DESIGN_OPTIONAL_KEYS)
     for key in DESIGN_KEYS:
         if key not in d:
             raise GainFileError(f"design.{key}", "missing")
@@ -231,6 +235,11 @@ def _design(raw: Any) -> dict[str, Any]:
         if not isinstance(d[key], str) or not d[key]:
             raise GainFileError(f"design.{key}", f"must be a non-empty string, got {d[key]!r}")
         out[key] = d[key]
+    for key in DESIGN_OPTIONAL_KEYS:
+        if key in d:
+            if not isinstance(d[key], Mapping):
+                raise GainFileError(f"design.{key}", "must be an object")
+            out[key] = dict(d[key])
     if out["seed"] < 0:
         raise GainFileError("design.seed", f"must be >= 0, got {out['seed']}")
     if not 0 <= out["n_samples"] <= 100_000:

@@ -17,9 +17,11 @@ from typing import Any
 import numpy as np
 
 from lmi import theorem51
+from lmi.certificate import augmented_observer
 from lmi.core import Design
-from lmi.exceptions import InfeasibleByConstruction, LMIError
-from sbw_design.design import theorems
+from lmi.diagnosis import diagnose
+from lmi.exceptions import InfeasibleByConstruction, LMIError, ProvenInfeasible
+from sbw_design.design import plant_aware, theorems
 from sbw_design.design.gainfile import GainFile, inputs_sha256
 from sbw_design.design.verify import (
     Verification,
@@ -30,7 +32,8 @@ from sbw_design.design.verify import (
 from sbw_design.errors import InputError, SbwError
 from sbw_design.model.delta import DeltaModel, c2delta, check_T
 
-__all__ = ["FORMS", "BIAS_WARN", "DesignInfeasible", "DesignOptions", "default_decay",
+__all__ = ["FORMS", "BIAS_WARN", "DesignInfeasible", "DesignUndecided", "DesignOptions",
+           "default_decay",
            "synthesize", "design", "design_verified", "verify_gainfile", "sweep",
            "plant_uncertainty", "printed_obstruction", "certificate_record", "resolved",
            "gain_names"]
@@ -46,7 +49,9 @@ def gain_names(theorem: str) -> tuple[str, ...]:
 
 
 def default_decay(T: float) -> float:
-    """Default decay rate α [1/s] of the repaired LMIs: min(30, 0.5/T).
+    """Thesis-setting decay rate α [1/s] of the repaired LMIs: min(30, 0.5/T) (the default of
+    ``DesignOptions(auto=False)``, used by the report and the thesis runs; ``sbw-design synth``
+    defaults to the plant-aware search of :mod:`sbw_design.design.plant_aware`).
 
     The repaired forms certify |1 + Tλ|² ≤ 1 − αT for every error eigenvalue. α = 1 gives gains
     too slow to track (the observer barely corrects); α = min(30, 0.5/T) is an error-decay time
@@ -56,9 +61,19 @@ def default_decay(T: float) -> float:
 
 
 class DesignInfeasible(SbwError):
-    """No certified design: infeasible (by construction or solver) or solver failure (exit 3)."""
+    """No certified design, *proven*: a structural proof or a numpy-checked dual certificate
+    (exit 3). :class:`DesignUndecided` (exit 5) is the subclass for "no design found, nothing
+    proven"."""
 
     exit_code = 3
+
+
+class DesignUndecided(DesignInfeasible):
+    """No certified design and no proof of infeasibility: the solver failed, ended inaccurate,
+    claimed infeasibility without a certificate that checks out, or a bound on the decision
+    variables was active (exit 5). The message carries a diagnosis and what to try."""
+
+    exit_code = 5
 
 
 @dataclass(frozen=True)
@@ -69,7 +84,9 @@ class DesignOptions:
     :func:`default_decay` of the design's T); theta: θ of
     Theorem 5.1 (thesis −1.1); operator: "delta" | "shift" (5.1/5.2 repaired only); margin:
     strictness margin (None = solver default); seed: seed of the Theorem 5.3 F-sampling;
-    n_samples: number of F draws.
+    n_samples: number of F draws; auto: plant-aware defaults for the repaired forms
+    (:mod:`sbw_design.design.plant_aware`: unit-free coordinates, ``decay=None`` = the largest
+    certified decay up to min(0.5/T, 10·ω), relative Theorem 5.3 uncertainty).
     """
 
     solver: str = "clarabel"
@@ -79,6 +96,7 @@ class DesignOptions:
     margin: float | None = None
     seed: int = 0
     n_samples: int = 200
+    auto: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -112,7 +130,7 @@ def _validate(theorem: str, form: str, T: float, opts: DesignOptions
 def resolved(opts: DesignOptions, T: float) -> DesignOptions:
     """``opts`` with ``decay=None`` replaced by :func:`default_decay` at T (bad T left to
     validation)."""
-    if opts.decay is not None:
+    if opts.decay is not None or opts.auto:
         return opts
     try:
         return replace(opts, decay=default_decay(float(T)))
@@ -120,11 +138,33 @@ def resolved(opts: DesignOptions, T: float) -> DesignOptions:
         return replace(opts, decay=1.0)
 
 
-def _raise_design_error(exc: LMIError, theorem: str, form: str) -> None:
+def _raise_design_error(exc: LMIError, theorem: str, form: str, dm: Any = None,
+                        decay: float | None = None) -> None:
+    """Map an LMI error to exit 3 (proven: structure or checked certificate) or exit 5."""
     if isinstance(exc, InfeasibleByConstruction):
         raise DesignInfeasible(
             f"Theorem {theorem} ({form}) is {exc}") from exc
-    raise DesignInfeasible(f"Theorem {theorem} ({form}): {exc}") from exc
+    if isinstance(exc, ProvenInfeasible):
+        raise DesignInfeasible(f"Theorem {theorem} ({form}) proven {exc}") from exc
+    diag = ""
+    if dm is not None:
+        try:
+            diag = " Diagnosis: " + diagnosis(theorem, dm, float(decay or 0.0)).text()
+        except (ValueError, np.linalg.LinAlgError):  # pragma: no cover - diagnosis is best effort
+            diag = ""
+    raise DesignUndecided(f"Theorem {theorem} ({form}) undecided (no certified design, "
+                          f"nothing proven): {exc}.{diag}") from exc
+
+
+def diagnosis(theorem: str, dm: Any, decay: float, theta: float = theorem51.THETA_THESIS
+              ) -> Any:
+    """:class:`lmi.diagnosis.Diagnosis` of a theorem's controller/observer pairs at ``decay``."""
+    spec = theorems.get(theorem)
+    if spec.has_theta:
+        Ao, Co = augmented_observer(dm.A, dm.E, dm.C, theta)
+        return diagnose(dm.A, None, Ao, Co, dm.T, decay)
+    Ao, Co = augmented_observer(dm.A, dm.B, dm.C)
+    return diagnose(dm.A, dm.B, Ao, Co, dm.T, decay)
 
 
 def _args(spec: theorems.TheoremSpec, plant: Any, opts: DesignOptions) -> theorems.SynthArgs:
@@ -143,12 +183,37 @@ def _synthesize(plant: Any, theorem: str, form: str, T: float, opts: DesignOptio
     if spec.fault_through_B and not np.allclose(dm.E, dm.B):
         raise InputError("E", f"Theorem {theorem} models the fault through B (E must equal B)")
     args = _args(spec, plant, opts)
+    if opts.auto and form == "repaired":
+        return _synthesize_auto(plant, spec, T, opts, dm, args), dm
     try:
         fn = spec.synth_printed if form == "printed" else spec.synth_repaired
         return fn(dm, T, args), dm
     except LMIError as exc:
-        _raise_design_error(exc, theorem, form)
+        _raise_design_error(exc, theorem, form, dm, opts.decay)
         raise  # pragma: no cover
+
+
+def _synthesize_auto(plant: Any, spec: theorems.TheoremSpec, T: float, opts: DesignOptions,
+                     dm: DeltaModel, args: theorems.SynthArgs) -> Design:
+    """The plant-aware repaired design (:mod:`sbw_design.design.plant_aware`)."""
+    s = plant_aware.scaling_of(spec, plant)
+    table = plant_uncertainty(plant) if spec.robust and getattr(plant, "uncertainty", None) \
+        else None
+    target, omega = plant_aware.target_of(spec, plant, T)
+
+    def run(alpha: float, strict: bool = True) -> Design:
+        return plant_aware.trial(spec, dm, T, s, replace(args, decay=alpha), table, strict)
+
+    try:
+        if opts.decay is not None:  # a failing certificate is refused by the caller (exit 4)
+            return run(float(opts.decay), strict=False)
+        d, tried = plant_aware.search(run, target)
+    except LMIError as exc:
+        _raise_design_error(exc, spec.key, "repaired", dm,
+                            opts.decay if opts.decay is not None else 0.0)
+        raise  # pragma: no cover
+    search = {"target": target, "omega": omega, "tried": tried}
+    return replace(d, settings={**d.settings, "decay_search": search})
 
 
 def synthesize(plant: Any, theorem: str, form: str, T: float,
@@ -181,6 +246,8 @@ def certificate_record(d: Design) -> dict[str, Any]:
 def _decay_rule(options: DesignOptions | None) -> str:
     if options is not None and options.decay is not None:
         return "given"
+    if options is not None and options.auto:
+        return plant_aware.RULE_AUTO
     return "default min(30, 0.5/T)"
 
 
@@ -200,6 +267,10 @@ def design_verified(plant: Any, theorem: str, form: str, T: float,
                        "operator": d.operator, "solver": opts.solver.lower(),
                        "margin": d.settings.get("margin", opts.margin), "seed": opts.seed,
                        "n_samples": opts.n_samples}
+    if "scaling" in d.settings:  # a plant-aware design records how it was made
+        for key in ("decay_search", "scaling", "uncertainty"):
+            if key in d.settings:
+                design_settings[key] = d.settings[key]
     cont = {k: getattr(plant, k) for k in ("A", "B", "C", "E", "Bt")}
     gf = GainFile(
         theorem=theorem, form=form, T=d.T, plant=plant,
@@ -239,7 +310,7 @@ def sweep(plant: Any, theorem: str, form: str, Ts: Sequence[float],
     cache: dict[float, Any] = {}  # one compiled problem per decay rate
 
     def compiled_for(decay: float) -> Any:
-        if form != "repaired" or spec.compile_repaired is None:
+        if form != "repaired" or spec.compile_repaired is None or opts.auto:
             return None
         if decay not in cache:
             cache[decay] = spec.compile_repaired(plant,
@@ -258,9 +329,9 @@ def sweep(plant: Any, theorem: str, form: str, Ts: Sequence[float],
                     d = spec.design_compiled(compiled, c2delta(plant, T), T,
                                              _args(spec, plant, ropts))
                 except LMIError as exc:
-                    _raise_design_error(exc, theorem, form)
+                    _raise_design_error(exc, theorem, form, c2delta(plant, T), ropts.decay)
             row.update({
-                "decay": ropts.decay,
+                "decay": float(d.settings.get("decay", ropts.decay or 0.0)),
                 "status": "certified" if d.certificate.holds else "not certified",
                 "holds": d.certificate.holds,
                 "spectral_radius": d.certificate.spectral_radius,
@@ -268,7 +339,9 @@ def sweep(plant: Any, theorem: str, form: str, Ts: Sequence[float],
                 "gain_norms": {k: float(np.linalg.norm(v)) for k, v in d.gains.items()},
                 "time": d.solve_time,
             })
+        except DesignUndecided as exc:
+            row.update({"status": "undecided", "holds": False, "message": str(exc)})
         except DesignInfeasible as exc:
-            row.update({"status": "infeasible/failed", "holds": False, "message": str(exc)})
+            row.update({"status": "infeasible", "holds": False, "message": str(exc)})
         rows.append(row)
     return rows

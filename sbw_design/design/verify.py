@@ -49,7 +49,8 @@ CLAIM_RTOL = 1e-7
 #: design.solver values (v1 conversions may not know theirs)
 SOLVERS = ("clarabel", "scs", "unknown")
 #: how design.decay was chosen
-DECAY_RULES = ("given", "default min(30, 0.5/T)", "from the v1 certificate")
+DECAY_RULES = ("given", "default min(30, 0.5/T)", "from the v1 certificate",
+               "plant: largest certified decay up to min(0.5/T, 10*omega)")
 #: stored δ-model entries must equal c2δ(plant, T) to rtol 1e-9 (scaled by the matrix norm)
 DELTA_RTOL = 1e-9
 
@@ -98,6 +99,39 @@ def plant_uncertainty(plant: Any) -> Uncertainty:
         raise InputError(name, problem) from exc
 
 
+def design_uncertainty(gf: GainFile) -> Uncertainty:
+    """The uncertainty a robust design was made for: ``design.uncertainty`` (plant-aware
+    designs record theirs) or the plant's (:func:`plant_uncertainty`)."""
+    table = gf.design.get("uncertainty")
+    if not table:
+        return plant_uncertainty(gf.plant)
+    n, m, p = gf.plant.A.shape[0], gf.plant.B.shape[1], gf.plant.C.shape[0]
+    try:
+        u = Uncertainty.from_mapping(table, n, m, p)
+    except (ValueError, TypeError) as exc:
+        name, _, problem = str(exc).partition(": ")
+        raise GainFileError(f"design.{name}", problem or "malformed") from exc
+    for key, val in u.to_dict().items():
+        if not np.all(np.isfinite(np.asarray(val, dtype=float))):
+            raise GainFileError(f"design.uncertainty.{key}", "must hold finite numbers")
+    return u
+
+
+def _check_auto_decay(gf: GainFile, spec: theorems.TheoremSpec, decay: float, T: float) -> None:
+    """A plant-aware decay must not exceed the target recomputed from the plant."""
+    from lmi.scaling import decay_target
+
+    p = gf.plant
+    target = decay_target(p.A, p.B, p.C, p.E, T, fault_is_input=spec.fault_through_B)
+    if decay > target * (1 + 1e-9):
+        raise GainFileError("design.decay", f"decay_rule {DECAY_RULES[3]!r} allows at most "
+                                            f"{target:g} at T = {T:g}, got {decay!r}")
+    rec = gf.design.get("decay_search") or {}
+    if rec and not math.isclose(float(rec.get("target", -1.0)), target, rel_tol=1e-9):
+        raise GainFileError("design.decay_search.target", f"must be {target:g} (recomputed "
+                                                          "from the plant)")
+
+
 def check_settings(spec: theorems.TheoremSpec, gf: GainFile) -> float:
     """Refuse meaningless settings (GainFileError naming the field); returns T."""
     T = check_T(gf.T, "T")
@@ -119,6 +153,8 @@ def check_settings(spec: theorems.TheoremSpec, gf: GainFile) -> float:
     if d.get("decay_rule") == DECAY_RULES[1] and abs(decay - min(30.0, 0.5 / T)) > 1e-12 * decay:
         raise GainFileError("design.decay", f"decay_rule {DECAY_RULES[1]!r} gives "
                                             f"{min(30.0, 0.5 / T):g} at T = {T:g}, got {decay!r}")
+    if d.get("decay_rule") == DECAY_RULES[3]:
+        _check_auto_decay(gf, spec, float(decay), T)
     if d.get("operator") not in spec.operators:
         raise GainFileError("design.operator", f"must be one of {', '.join(spec.operators)} "
                                                f"for Theorem {spec.key}, got {d.get('operator')!r}")
@@ -133,7 +169,7 @@ def check_settings(spec: theorems.TheoremSpec, gf: GainFile) -> float:
     elif d.get("theta") is not None:
         raise GainFileError("design.theta", f"Theorem {spec.key} has no θ; must be null")
     if spec.robust:
-        u = plant_uncertainty(gf.plant)
+        u = design_uncertainty(gf)
         if not any(np.any(E @ M) for E, M in ((u.E1, u.M1), (u.E2, u.M2), (u.E3, u.M3))):
             raise GainFileError("plant.uncertainty", "is zero (every E_i M_i = 0): a Theorem "
                                 f"{spec.key} file cannot present a zero uncertainty as robust")
@@ -245,7 +281,7 @@ def _robust(spec: theorems.TheoremSpec, gf: GainFile, model: DeltaModel, g: Mapp
             margins: dict[str, float], reasons: list[str]) -> dict[str, Any]:
     """The robustness claim: deterministic at decay α_L if possible, else at decay 0 (robust
     δ-stability, the claim itself); then the seeded sample."""
-    unc = plant_uncertainty(gf.plant)
+    unc = design_uncertainty(gf)
     n = int(gf.design.get("n_samples", 200))
     seed = int(gf.design.get("seed", 0))
     proven, rc, lyap = None, None, None

@@ -220,8 +220,10 @@ def test_wordlength_time_says_what_it_covers(work, umask022):
 
 
 def test_infeasible_synth_no_solver_warning():
-    r = run_cli("synth", "--theorem", "5.2", "--T", "10")
-    assert r.returncode == 3, r.stdout + r.stderr
+    # decay·T = 0.9999: the solver claims infeasibility, unproven: undecided (exit 5)
+    r = run_cli("synth", "--theorem", "5.2", "--T", "0.01", "--decay", "99.99")
+    assert r.returncode == 5, r.stdout + r.stderr
+    assert "undecided" in r.stderr and "Diagnosis" in r.stderr
     assert "Warning" not in r.stderr and ".py:" not in r.stderr, r.stderr
     assert r.stderr.strip().startswith("error:")
 

@@ -190,6 +190,14 @@ def test_synth_exit4_no_file_when_recheck_fails(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setattr(t52, "check_theorem52", bad_point)
     out = tmp_path / "never.json"
-    assert main(["synth", "--theorem", "5.2", "--T", "0.01", "-o", str(out)]) == 4
+    assert main(["synth", "--theorem", "5.2", "--T", "0.01", "--thesis-defaults", "-o",
+                 str(out)]) == 4
     assert "certificate does not hold" in capsys.readouterr().err
+    assert not out.exists()
+    # the plant-aware path re-certifies in the user's coordinates with lmi.certificate
+    import lmi.certificate as lc
+
+    monkeypatch.setattr(lc, "check_theorem52", bad_point)
+    assert main(["synth", "--theorem", "5.2", "--T", "0.01", "--decay", "30", "-o",
+                 str(out)]) == 4
     assert not out.exists()
