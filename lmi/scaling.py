@@ -50,6 +50,11 @@ class Scaling:
         d = {"x": self.dx, "u": self.du, "y": self.dy, "f": self.df}
         return np.atleast_2d(G) / d[to][:, None] * d[frm][None, :]
 
+    def gain_to(self, G: np.ndarray, to: str, frm: str) -> np.ndarray:
+        """The inverse of :meth:`gain_back`: G̃ = Dₐ G D_b⁻¹."""
+        d = {"x": self.dx, "u": self.du, "y": self.dy, "f": self.df}
+        return np.atleast_2d(G) * d[to][:, None] / d[frm][None, :]
+
     def primal_back(self, P: np.ndarray, blocks: str) -> np.ndarray:
         """A primal Lyapunov matrix (V = ẽᵀP̃ẽ) on the stacked signals ``blocks`` (e.g. "xf"):
         P = D P̃ D with D = diag of the blocks' scalings."""

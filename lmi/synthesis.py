@@ -298,13 +298,20 @@ class StateFeedbackProblem:
 class ObserverProblem:
     """Compiled δ (or shift) augmented-observer LMI for A_o (k×k), C_o (p×k).
 
-    ``robust=(D_o, E_o)`` (k×r, r×k, constant) enables the Lemma-5.4 robust term.
+    ``robust=(D_o, E_o)`` (k×r, r×k, constant) enables the Lemma-5.4 robust term. Its
+    multiplier is capped to keep the optimum attained: ``eps_cap="absolute"`` ε_o ≤ t (the
+    original form), ``"scaled"`` ε̂_o ≤ t on the multiplier of the norm-balanced factors
+    (:func:`_split`), which is O(t) whatever ‖D_o‖/‖E_o‖ is (the absolute cap cuts off every
+    solution once ‖D_o‖ ≫ ‖E_o‖, e.g. an uncertainty relative to large gains).
     """
 
     def __init__(self, k: int, p: int, C_o: np.ndarray, *, decay: float = 1.0,
                  operator: str = "delta", robust: tuple[np.ndarray, np.ndarray] | None = None,
-                 solver: str = "clarabel", margin: float | None = None) -> None:
+                 solver: str = "clarabel", margin: float | None = None,
+                 eps_cap: str = "absolute") -> None:
         _check_operator(operator)
+        if eps_cap not in ("absolute", "scaled"):
+            raise ValueError(f"eps_cap must be 'absolute' or 'scaled', got {eps_cap!r}")
         self.k, self.p, self.decay, self.operator = k, p, float(decay), operator
         self.solver = solver
         self.margin = strict_margin(solver, margin)
@@ -343,7 +350,8 @@ class ObserverProblem:
                     [SYM, SYM, -self.eps * np.eye(r)],
                 ], name="observer LMI (robust)")
                 # ε_o ≤ t keeps the multiplier on the scale of P (attained optimum)
-                extra_cons.append(self.p_w * self.eps <= t)
+                extra_cons.append((self.p_w * self.eps if eps_cap == "absolute" else self.eps)
+                                  <= t)
             else:
                 M = block_matrix([[d11, sS.T], [SYM, -P]], name="observer LMI")
             # (‖Z‖_F + μt)/ω with Z = ωẐ: same minimiser

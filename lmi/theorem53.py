@@ -16,7 +16,7 @@ import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem53
 from lmi.core import SYM, Design, block_matrix, posdef, solve_strict, strict_margin
-from lmi.exceptions import InfeasibleByConstruction, SolverFailed
+from lmi.exceptions import Infeasible, InfeasibleByConstruction, ProvenInfeasible, SolverFailed
 from lmi.synthesis import ObserverProblem, StateFeedbackProblem, dual_coords, primal_coords
 from lmi.theorem52 import _arrays
 from lmi.uncertainty import Uncertainty
@@ -151,6 +151,30 @@ class Repaired53:
         self.obs = ObserverProblem(self.n + m, self.p, Co, decay=decay,
                                    robust=_observer_uncertainty(self.u, self.n, m, Co),
                                    solver=solver, margin=margin)
+        self._obs_scaled_args = (self.n + m, self.p, Co, decay,
+                                 _observer_uncertainty(self.u, self.n, m, Co), solver, margin)
+        self.obs_scaled: ObserverProblem | None = None
+
+    def _robust_observer(self, Ao: np.ndarray, T: float, P0: np.ndarray):
+        """The robust observer stage; if it fails, once more with the multiplier cap on the
+        balanced factors (``eps_cap="scaled"``, compiled on first use)."""
+        try:
+            return _iterate(lambda W: self.obs.solve(Ao, T, coords=W), self.obs, primal_coords,
+                            P0)
+        except (SolverFailed, Infeasible) as first:
+            if isinstance(first, ProvenInfeasible):
+                raise
+            if self.obs_scaled is None:
+                k, p, Co, decay, rob, solver, margin = self._obs_scaled_args
+                self.obs_scaled = ObserverProblem(k, p, Co, decay=decay, robust=rob,
+                                                  solver=solver, margin=margin,
+                                                  eps_cap="scaled")
+            ob = self.obs_scaled
+            ob.decay = self.obs.decay
+            try:
+                return _iterate(lambda W: ob.solve(Ao, T, coords=W), ob, primal_coords, P0)
+            except (SolverFailed, Infeasible):
+                raise first from None
 
     def design(self, Ad, Bd, Cd, T: float, *, rng: np.random.Generator | None = None,
                n_samples: int = 200) -> Design:
@@ -161,8 +185,7 @@ class Repaired53:
             self.sf, dual_coords, lyK0["X"])
         Ao, _ = augmented_observer(Ad, Bd, Cd)
         _, lyO0, infoO0 = self.obs0.solve(Ao, T)
-        (La, lyO, infoO), itO = _iterate(lambda W: self.obs.solve(Ao, T, coords=W), self.obs,
-                                         primal_coords, lyO0["P_o"])
+        (La, lyO, infoO), itO = self._robust_observer(Ao, T, lyO0["P_o"])
         L, H = La[: self.n], La[self.n:]
         lyap = {**lyK, **lyO}
         rng = rng if rng is not None else np.random.default_rng(DEFAULT_SEED)

@@ -77,6 +77,19 @@ def _unc_map(u: Uncertainty, s: Scaling, back: bool) -> Uncertainty:
                        r(s.df, u.E3), c(s.dy, u.M3))
 
 
+def unit_free_view(spec: theorems.TheoremSpec, plant: Any, dm: Any, gains: dict[str, Any],
+                   unc: Uncertainty | None) -> tuple[Model, dict[str, np.ndarray],
+                                                     Uncertainty | None]:
+    """The δ-model, gains and uncertainty in the unit-free coordinates recomputed from the
+    plant (every LMI of the design is a congruence of its form in these coordinates)."""
+    s = scaling_of(spec, plant)
+    A, B, C, E = s.plant(*(np.atleast_2d(np.asarray(getattr(dm, k), dtype=float))
+                           for k in "ABCE"))
+    g = {k: (s.gain_to(v, *GAIN_SIGNALS[k]) if k in GAIN_SIGNALS else np.atleast_2d(v))
+         for k, v in gains.items()}
+    return Model(A, B, C, E, dm.T), g, None if unc is None else _unc_map(unc, s, back=False)
+
+
 def _back(s: Scaling, gains: dict[str, Any], lyap: dict[str, Any]
           ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     g = {k: (s.gain_back(v, *GAIN_SIGNALS[k]) if k in GAIN_SIGNALS else np.atleast_2d(v))
@@ -121,12 +134,28 @@ def trial(spec: theorems.TheoremSpec, dm: Any, T: float, s: Scaling, a: theorems
     if strict and not cert.holds:
         raise SolverFailed(f"Theorem {spec.key} design", "certificate_failed", "numpy",
                            "; ".join(cert.reasons))
+    if strict and u is not None and not _verifier_proves_robustness(spec, ms, s, gains, u):
+        raise SolverFailed(f"Theorem {spec.key} design", "robustness_not_reproducible", "numpy",
+                           "the verifier's Riccati-based Lyapunov matrices do not prove the "
+                           "robustness of these gains (a gain file would not verify)")
     settings = {**d.settings, "decay": float(a.decay), "scaling": s.to_dict()}
     if u is not None:
         settings["uncertainty"] = u.to_dict()
         settings["uncertainty_rule"] = ("plant table" if table is not None else
                                         "relative: 0.01 x the nominal gains (multiplicative)")
     return replace(d, gains=gains, lyapunov=lyap, certificate=cert, settings=settings)
+
+
+def _verifier_proves_robustness(spec: theorems.TheoremSpec, ms: Model, s: Scaling,
+                                gains: dict[str, Any], u: Uncertainty) -> bool:
+    """The gain-file verifier's deterministic robustness proof (decay 0, in the unit-free
+    coordinates ``ms`` of scaling ``s``) succeeds for these gains: only such designs are
+    offered, so every written file verifies."""
+    from sbw_design.design.verify import _robust_lyapunov
+
+    g = {k: (s.gain_to(v, *GAIN_SIGNALS[k]) if k in GAIN_SIGNALS else np.atleast_2d(v))
+         for k, v in gains.items()}
+    return _robust_lyapunov(spec, ms, g, _unc_map(u, s, back=False), 0.0) is not None
 
 
 def search(run: Callable[[float], Design], target: float

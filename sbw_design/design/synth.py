@@ -71,9 +71,11 @@ class DesignInfeasible(SbwError):
 class DesignUndecided(DesignInfeasible):
     """No certified design and no proof of infeasibility: the solver failed, ended inaccurate,
     claimed infeasibility without a certificate that checks out, or a bound on the decision
-    variables was active (exit 5). The message carries a diagnosis and what to try."""
+    variables was active (exit 5). The message carries a diagnosis and what to try;
+    ``diagnosis`` holds it as :class:`lmi.diagnosis.Diagnosis` (None if unavailable)."""
 
     exit_code = 5
+    diagnosis: Any = None
 
 
 @dataclass(frozen=True)
@@ -146,14 +148,17 @@ def _raise_design_error(exc: LMIError, theorem: str, form: str, dm: Any = None,
             f"Theorem {theorem} ({form}) is {exc}") from exc
     if isinstance(exc, ProvenInfeasible):
         raise DesignInfeasible(f"Theorem {theorem} ({form}) proven {exc}") from exc
-    diag = ""
+    diag, d = "", None
     if dm is not None:
         try:
-            diag = " Diagnosis: " + diagnosis(theorem, dm, float(decay or 0.0)).text()
+            d = diagnosis(theorem, dm, float(decay or 0.0))
+            diag = " Diagnosis: " + d.text()
         except (ValueError, np.linalg.LinAlgError):  # pragma: no cover - diagnosis is best effort
             diag = ""
-    raise DesignUndecided(f"Theorem {theorem} ({form}) undecided (no certified design, "
-                          f"nothing proven): {exc}.{diag}") from exc
+    err = DesignUndecided(f"Theorem {theorem} ({form}) undecided (no certified design, "
+                          f"nothing proven): {exc}.{diag}")
+    err.diagnosis = d
+    raise err from exc
 
 
 def diagnosis(theorem: str, dm: Any, decay: float, theta: float = theorem51.THETA_THESIS

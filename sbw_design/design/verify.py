@@ -280,10 +280,17 @@ def _plant_reasons(gf: GainFile) -> list[str]:
 def _robust(spec: theorems.TheoremSpec, gf: GainFile, model: DeltaModel, g: Mapping[str, Any],
             margins: dict[str, float], reasons: list[str]) -> dict[str, Any]:
     """The robustness claim: deterministic at decay α_L if possible, else at decay 0 (robust
-    δ-stability, the claim itself); then the seeded sample."""
+    δ-stability, the claim itself); then the seeded sample. A plant-aware file (one with
+    ``design.scaling``) is checked in the unit-free coordinates recomputed from its plant
+    (:func:`sbw_design.design.plant_aware.unit_free_view`; a congruence, same claim), where the
+    Riccati equations behind the recomputed Lyapunov matrices are well conditioned."""
     unc = design_uncertainty(gf)
     n = int(gf.design.get("n_samples", 200))
     seed = int(gf.design.get("seed", 0))
+    if "scaling" in gf.design:
+        from sbw_design.design.plant_aware import unit_free_view
+
+        model, g, unc = unit_free_view(spec, gf.plant, model, dict(g), unc)
     proven, rc, lyap = None, None, None
     for decay in ((1.0 - DECAY_RTOL) * float(gf.design["decay"]), 0.0):
         lyap = _robust_lyapunov(spec, model, g, unc, decay)
