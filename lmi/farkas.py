@@ -19,15 +19,22 @@ The check (:func:`check_certificate`) never trusts the solver's numbers:
    0), then shifted by τI, τ = 64·k·ε_mach·‖Zⱼ‖₂ (k the size): by Weyl's inequality the
    rounding of the eigen-decomposition moves eigenvalues by less than τ, so Zⱼ ⪰ 0 holds for
    the matrix actually used, not only for its computed eigenvalues.
-3. c₀ and a are recomputed with those Zⱼ. Entries of a that belong to nonneg variables and are
-   ≤ 0 only strengthen the contradiction and are dropped; the rest, a⁺, is the residual.
+   Before that, the multipliers are refined: a least-squares correction in the range of the
+   adjoint map drives a to 0, followed by the cone projection again (three rounds).
+3. c₀ and a are recomputed with the final, cone-projected Zⱼ (no normalisation after it).
+   Entries of a that belong to nonneg variables and are ≤ 0 only strengthen the
+   contradiction and are dropped; the rest, a⁺, is the residual.
 
 Tolerance argument: any feasible x satisfies ‖a⁺‖₂‖x‖₂ ≥ a⁺ᵀx ≥ aᵀx ≥ |c₀|, so no feasible
 point exists in the ball ‖x‖₂ < R = |c₀|/‖a⁺‖₂. The certificate is accepted as a proof when R
-exceeds :data:`MIN_RADIUS` in the solver's unit-free coordinates (the repaired LMIs normalise
-I ⪯ P ⪯ tI, so a solution, if one existed, has entries of order t and ‖L‖; 1e10 is far beyond
-anything a design would use and far beyond the solver's own 1e3 box of the printed forms). A
-solver's false "infeasible" cannot pass: a feasible x* gives R ≤ ‖x*‖₂.
+exceeds :data:`MIN_RADIUS` = 1e12 in the solver's unit-free, time-normalised coordinates. The
+repaired LMIs normalise λ_min(P) ≥ 1 and t ≥ λ_max(P), so a solution outside the ball needs
+cond(P) or the gain's size ≳ 1e12/√N there: a point whose LMI margins a float64 re-check could
+not resolve (round-off ~1e-16·cond) and no implementable gain. The radius is stated in the
+message: it is the whole tolerance argument. A solver's false "infeasible" cannot pass with a
+moderate solution: a feasible x* gives R ≤ ‖x*‖₂ (measured: a stiff actuator's false claim
+gives R ≈ 5e10, a truly unobservable unstable mode R ≈ 1e13). The caller also retries in other
+coordinates (:func:`lmi.synthesis.with_placement_fallback`); a solution found there wins.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ import cvxpy as cp
 import numpy as np
 
 #: radius (unit-free solver coordinates) a checked certificate must exclude to count as a proof
-MIN_RADIUS = 1e10
+MIN_RADIUS = 1e12
 
 
 @dataclass(frozen=True)
@@ -65,7 +72,8 @@ class FarkasCertificate:
                     f"excludes solutions with |x| < {self.radius:.3g})")
         return (f"dual certificate checked in numpy: PSD multipliers Z with sum <Z, g(x)> = "
                 f"{self.c0:.3g} + a'x, |a| = {self.residual:.2g}, so no point with |x| < "
-                f"{self.radius:.3g} (unit-free solver coordinates) satisfies the LMIs")
+                f"{self.radius:.3g} (unit-free solver coordinates, lambda_min(P) = 1) satisfies "
+                "the LMIs: any design would need gains or cond(P) beyond float64 resolution")
 
 
 def _constraint_maps(con: cp.Constraint) -> tuple[str, cp.Expression] | None:
@@ -111,45 +119,23 @@ def _psd_part(Z: np.ndarray) -> np.ndarray:
     return Zp + tau * np.eye(Z.shape[0])
 
 
-def check_certificate(problem: cp.Problem) -> FarkasCertificate | None:
-    """Check the duals CVXPY left on ``problem`` after an "infeasible" end (module docstring).
-
-    Returns None when no certificate is available (no duals, or a cone other than PSD /
-    linear inequality, e.g. the second-order cone of a norm bound).
-    """
-    terms = []
-    for con in problem.constraints:
-        m = _constraint_maps(con)
-        if m is None or con.dual_value is None:
-            return None
-        terms.append((m[0], m[1], np.atleast_2d(np.asarray(con.dual_value, dtype=float))))
-    mults, min_eig = [], np.inf
-    for kind, _, Z in terms:
-        if kind == "psd":
-            min_eig = min(min_eig, float(np.linalg.eigvalsh(0.5 * (Z + Z.T)).min()))
-            mults.append(_psd_part(Z))
-        else:
-            min_eig = min(min_eig, float(Z.min()))
-            mults.append(np.maximum(Z, 0.0))
-    total = sum(float(np.trace(Z)) if k == "psd" else float(Z.sum())
-                for (k, _, _), Z in zip(terms, mults, strict=True))
-    if not total > 0:
-        return None
-    mults = [Z / total for Z in mults]
+def _maps(problem: cp.Problem, terms) -> tuple[list[np.ndarray], list[list[np.ndarray]],
+                                                list[bool]]:
+    """G_j0 and G_ji (re-evaluated from the expressions) and which x_i are nonneg."""
     variables = problem.variables()
     saved = [v.value for v in variables]
+    G0: list[np.ndarray] = []
+    Gi: list[list[np.ndarray]] = []
+    nonneg: list[bool] = []
     try:
         for v in variables:
             v.value = np.zeros(v.shape) if v.shape else 0.0
-        c0 = sum(float(np.sum(Z * _value(g))) for (_, g, _), Z in zip(terms, mults, strict=True))
-        a_pos = []
+        G0 = [_value(g) for _, g, _ in terms]
         for v in variables:
-            nonneg = bool(v.attributes.get("nonneg"))
             for E in _basis(v):
                 v.value = E
-                ai = sum(float(np.sum(Z * _value(g)))
-                         for (_, g, _), Z in zip(terms, mults, strict=True)) - c0
-                a_pos.append(max(ai, 0.0) if nonneg else ai)
+                Gi.append([_value(g) - g0 for (_, g, _), g0 in zip(terms, G0, strict=True)])
+                nonneg.append(bool(v.attributes.get("nonneg")))
             v.value = np.zeros(v.shape) if v.shape else 0.0
     finally:
         for v, val in zip(variables, saved, strict=True):
@@ -157,8 +143,70 @@ def check_certificate(problem: cp.Problem) -> FarkasCertificate | None:
                 v.value = val
             except ValueError:  # pragma: no cover - a None value cannot always be restored
                 pass
-    a = np.asarray(a_pos)
+    return G0, Gi, nonneg
+
+
+def _cone(kinds, mults):
+    """Projection onto the cones (+τI for PSD blocks, see the module docstring)."""
+    return [_psd_part(Z) if k == "psd" else np.maximum(Z, 0.0) for k, Z in zip(kinds, mults,
+                                                                             strict=True)]
+
+
+def _residual(mults, Gi, nonneg) -> np.ndarray:
+    a = np.array([sum(float(np.sum(Z * G)) for Z, G in zip(mults, gs, strict=True))
+                  for gs in Gi])
+    return np.where(np.asarray(nonneg, dtype=bool), np.maximum(a, 0.0), a) if a.size else a
+
+
+def _refine(mults, kinds, Gi, nonneg, steps: int = 3):
+    """Least-squares correction of the multipliers onto {a = 0} (range of the adjoint), then
+    back onto the cones; repeated ``steps`` times (each step shrinks the residual)."""
+    if not Gi:
+        return mults
+    for _ in range(steps):
+        a = _residual(mults, Gi, nonneg)
+        if not np.any(a):
+            break
+        gram = np.array([[sum(float(np.sum(Gp * Gq)) for Gp, Gq in zip(gi, gj, strict=True))
+                          for gj in Gi] for gi in Gi])
+        y = np.linalg.lstsq(gram, -a, rcond=None)[0]
+        new = []
+        for j, Z in enumerate(mults):
+            dZ = sum(yi * gs[j] for yi, gs in zip(y, Gi, strict=True))
+            dZ = 0.5 * (dZ + dZ.T) if kinds[j] == "psd" else dZ
+            new.append(Z + dZ)
+        mults = _cone(kinds, new)
+    return mults
+
+
+def check_certificate(problem: cp.Problem) -> FarkasCertificate | None:
+    """Check the duals CVXPY left on ``problem`` after an "infeasible" end (module docstring).
+
+    The multipliers are first refined in numpy (:func:`_refine`: least-squares projection onto
+    the equations a = 0, then back onto the cones); only the refined, cone-projected
+    multipliers enter the argument. Returns None when no certificate is available (no duals,
+    or a cone other than PSD / linear inequality, e.g. the second-order cone of a norm bound).
+    """
+    terms = []
+    for con in problem.constraints:
+        m = _constraint_maps(con)
+        if m is None or con.dual_value is None:
+            return None
+        terms.append((m[0], m[1], np.atleast_2d(np.asarray(con.dual_value, dtype=float))))
+    kinds = [k for k, _, _ in terms]
+    min_eig = min(float(np.linalg.eigvalsh(0.5 * (Z + Z.T)).min()) if k == "psd"
+                  else float(Z.min()) for k, _, Z in terms)
+    mults = _cone(kinds, [Z for _, _, Z in terms])
+    total = sum(float(np.trace(Z)) if k == "psd" else float(Z.sum())
+                for k, Z in zip(kinds, mults, strict=True))
+    if not total > 0:
+        return None
+    mults = [Z / total for Z in mults]
+    G0, Gi, nonneg = _maps(problem, terms)
+    mults = _refine(mults, kinds, Gi, nonneg)
+    c0 = sum(float(np.sum(Z * g0)) for Z, g0 in zip(mults, G0, strict=True))
+    a = _residual(mults, Gi, nonneg)
     res = float(np.linalg.norm(a))
-    radius = float("inf") if res == 0 else (abs(c0) / res if c0 < 0 else 0.0)
+    radius = float("inf") if res == 0 and c0 < 0 else (abs(c0) / res if c0 < 0 else 0.0)
     return FarkasCertificate(c0=float(c0), residual=res, radius=radius, min_eig=float(min_eig),
                              n_vars=int(a.size), proven=bool(c0 < 0 and radius >= MIN_RADIUS))

@@ -137,13 +137,15 @@ def with_placement_fallback(solve_in, coords, place_coords):
     """``solve_in(coords)``; if that fails with ``coords=None`` (SolverFailed, or an
     "infeasible" whose certificate did not check out), ``solve_in(W)`` once more in the
     coordinates W = ``place_coords()`` where a pole-placement Lyapunov matrix is the identity
-    (:mod:`lmi.placement`; a congruence, so the same feasible gains). A proven infeasibility,
-    or a failure of the retry, raises the first error (the retry's if it is a proof).
+    (:mod:`lmi.placement`; a congruence, so the same feasible gains). Also after a checked
+    certificate: its radius argument (:mod:`lmi.farkas`) is coordinate-bound, and a solution
+    found in the other coordinates wins. A failure of the retry raises the first error (the
+    retry's if it is a proof).
     """
     try:
         return solve_in(coords)
     except (SolverFailed, Infeasible) as first:
-        if coords is not None or isinstance(first, ProvenInfeasible):
+        if coords is not None:
             raise
         W = place_coords()
         if W is None:
