@@ -73,7 +73,8 @@ def place(A: np.ndarray, B: np.ndarray, T: float, decay: float, kind: str = "dua
     B = np.atleast_2d(np.asarray(B, dtype=float))
     try:
         poles = target_poles(A, T, decay)
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "tolerance not reached": the result is checked
             res = scipy.signal.place_poles(A, B, poles, method="YT", maxiter=50)
     except (ValueError, np.linalg.LinAlgError):
         return None

@@ -313,3 +313,13 @@ def test_random_plants_certify_or_are_honestly_undecided(case):
 @given(CASES)
 def test_random_plants_many(case):
     _one_random(*case)
+
+
+def test_plant_class_table_is_plain_data():
+    from sbw_design.design.plant_classes import markdown, summary, table
+
+    rows = table(classes=("dc-motor",), theorems=("5.2",), periods=(0.01,))
+    assert rows[0]["outcome"] == "certified" and rows[0]["decay"] == pytest.approx(50.0)
+    assert json.loads(json.dumps(rows)) == rows  # plain data
+    assert summary(rows)["certified_percent"] == 100.0
+    assert "| dc-motor | 5.2 | 0.01 | certified |" in markdown(rows)
