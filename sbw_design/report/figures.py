@@ -125,7 +125,14 @@ def _wordlength_sweep(d: Mapping[str, Any]) -> Any:
     return sweep_figure(d["rows"], thesis=thesis, title=d["title"])
 
 
+def _chapter4_ch5(d: Mapping[str, Any]) -> Any:
+    from sbw_design.report.sections.chapter4_render import plot_ch5
+
+    return plot_ch5(d)
+
+
 DRAW: dict[str, Callable[[Mapping[str, Any]], Any]] = {
+    "chapter4_ch5": _chapter4_ch5,
     "bode": _bode, "poles": _poles, "frequency": _frequency, "rmse_vs_T": _rmse_vs_T,
     "run": _run, "wordlength_sweep": _wordlength_sweep}
 

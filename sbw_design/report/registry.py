@@ -6,6 +6,7 @@ from functools import partial
 
 from sbw_design.report.compute import SectionSpec, Task
 from sbw_design.report.sections import (
+    chapter4,
     closed_loop,
     codegen,
     errata,
@@ -32,6 +33,7 @@ def sections(quick: bool) -> list[SectionSpec]:
             SectionSpec(closed_loop.ID, closed_loop.TITLE, closed_loop.PARTS,
                         closed_loop.render),
             SectionSpec(table5_3.ID, table5_3.TITLE, table5_3.PARTS, table5_3.render),
+            SectionSpec(chapter4.ID, chapter4.TITLE, chapter4.parts(quick), chapter4.render),
             SectionSpec(wordlength.ID, wordlength.TITLE, wordlength.parts(quick),
                         wordlength.render),
             SectionSpec(codegen.ID, codegen.TITLE, codegen.parts(quick), codegen.render),
@@ -50,7 +52,7 @@ def _shared(quick: bool) -> list[Task]:
     out = [t for t in shared_design_tasks(quick, ("delta-mpc", "pd"))
            if not t.name.startswith("cdir:")
            or tuple(t.name.split(":")[1:]) in cdirs]
-    return out + codegen.shared_tasks(quick)
+    return out + codegen.shared_tasks(quick) + chapter4.shared_tasks(quick)
 
 
 def tasks(quick: bool, only: tuple[str, ...] | None = None) -> tuple[list[SectionSpec],

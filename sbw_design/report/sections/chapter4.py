@@ -157,7 +157,8 @@ def _figure(rows: Mapping[str, list[dict[str, Any]]], ch5: list[dict[str, Any]]
     at16 = [r for v in rows.values() for r in v if r["amplitude"] == 16.0]
     runs = [{"method": r["controller"], "fault": r["fault"], "mae": r["mae"],
              **({"t": r["t"], "e": r["e"]} if "e" in r else {})} for r in at16 + ch5]
-    return {"kind": "chapter4_ch5", "runs": runs, "signal_fault": "f2"}
+    onset = next(r["onset"] for r in at16 if r["fault"] == "f2")
+    return {"kind": "chapter4_ch5", "runs": runs, "signal_fault": "f2", "onset": onset}
 
 
 def compute_44(ctx: Context, inputs: Mapping[str, Any]) -> Computed:
@@ -189,7 +190,8 @@ def compute_46_47(ctx: Context, inputs: Mapping[str, Any]) -> Computed:
 
     pl, p = plan(ctx.quick), _plant()
     Np, Nc, n0 = NOMINAL
-    t46 = [smpc_row(p, smpc_settings("cpso", particles=n), seed=0, duration=pl.duration_44)
+    t46 = [smpc_row(p, smpc_settings("cpso", particles=n, compare_qp=True), seed=0,
+                    duration=pl.duration_44)
            for n in pl.particles if n != n0]
     t46 = sorted(t46 + [_nominal_cpso(inputs)], key=lambda r: r["particles"])
     mpc = [run_row(p, c, "4.4", "f1", duration=pl.duration_44) for c in ("atskf-mpc", "ch4-mpc")]
