@@ -177,7 +177,7 @@ def checks_45(rows: list[dict[str, Any]]) -> list[Check]:
         return d[key]["mae"]
 
     def qp_detail(keys: list[tuple[int, int]]) -> str:
-        return "exact QP: " + ", ".join(f"{k}: {_g(mae(qp, k))}" for k in keys)
+        return "exact QP: " + ", ".join(f"{k}: {_g(mae(qp, k))}" for k in keys if k in qp)
 
     short, long_ = (nps[0], Nc0), (nps[-1], Nc0)
     others = [(n, Nc0) for n in nps[1:]]

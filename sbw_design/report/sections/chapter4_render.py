@@ -173,7 +173,9 @@ def _t44(data: Mapping[str, Any]) -> Table:
     return Table(("optimiser", "MAE ours (per seed)", "SD ours", "MAE / SD thesis (D = 20)",
                   "median rel. cost gap", "95th pct rel. gap", "ms per sample"), tuple(rows),
                  caption="Table 4-4: the swarms at Np = 20, Nc = 4, 10 particles (median-MAE run "
-                         "over the seeds; cost gap = (J_swarm − J_QP)/J_QP per sample)")
+                         "over the seeds; cost gap = (J_swarm − J_QP)/J_QP per sample; ms: "
+                         "median wall time per sample in this run, machine load included; "
+                         "benchmarks/chapter4.py measures it uncontended)")
 
 
 def _t45(data: Mapping[str, Any]) -> Table:
@@ -224,15 +226,26 @@ def _t47(data: Mapping[str, Any]) -> Table:
 
 
 def _sd_note(runs: list[dict[str, Any]]) -> str:
-    """Which swarms the thesis gives a lower SD than its MAE-best one, though a higher MAE."""
+    """Why the thesis's lowest-SD swarm is not ours: its SD column ranks against its MAE
+    column, and ours is not resolved by the seeds (computed from the runs)."""
+    from sbw_design.report.sections.chapter4 import SWARMS
+    from sbw_design.studies.chapter4 import median_by_mae
+
     th = chk.thesis_swarms()
     best = min(th, key=lambda k: th[k]["MAE"])
     odd = [k for k in th if th[k]["SD"] < th[best]["SD"] and th[k]["MAE"] > th[best]["MAE"]]
+    by = {lab: [r for r in runs if r["optimizer"] == o] for lab, o in SWARMS.items()}
+    sds = {lab: median_by_mae(rs)["sd"] for lab, rs in by.items()}
+    spread = max(sds.values()) / min(sds.values())
+    seed = max(max(r["sd"] for r in rs) / min(r["sd"] for r in rs) for rs in by.values())
     return (f"the thesis's SD column ranks the swarms against its MAE column ({', '.join(odd)} "
-            f"have a lower SD than {best} there but a higher MAE), which no run of ours shows: "
-            "here SD follows MAE, because every swarm solves the same 4-variable problem each "
-            "sample and its error is the same tracking error plus the swarm's own "
-            "suboptimality.")
+            f"have a lower SD than {best} there but a higher MAE, by factors of up to "
+            f"{max(th[k]['SD'] for k in th) / min(th[k]['SD'] for k in th):.0f} in SD). Here "
+            f"the swarms' SDs lie within a factor of {spread:.2g} of each other, and one "
+            f"swarm's SD varies by up to a factor of {seed:.2g} over the seeds, so which "
+            "swarm has the lowest SD is not resolved by these runs; every swarm solves the "
+            "same 4-variable problem each sample, and its error is the same tracking error "
+            "plus the swarm's own suboptimality.")
 
 
 def _swaps(rows: list[dict[str, Any]]) -> str:
