@@ -59,7 +59,7 @@ class Plan:
 
 def plan(quick: bool) -> Plan:
     """The full plan: every printed row, 15 s runs (§4.4.4 Case III), 3 seeds. ``--quick``:
-    16 sin t only, 10 s §4.4 runs (the Case III fault is over at 7 s), one seed, the extreme
+    16 sin t only, 8 s §4.4 runs (the Case III fault is over at 7 s), one seed, the extreme
     and nominal horizons and 2/6/10 particles."""
     from sbw_design.studies.chapter4 import amplitude_of
     from sbw_design.thesis.load import table
@@ -72,7 +72,7 @@ def plan(quick: bool) -> Plan:
     nps = [np_ for np_, nc, _ in hz if nc == NOMINAL[1]]
     keep = {(min(nps), NOMINAL[1]), (max(nps), NOMINAL[1]), NOMINAL[:2],
             (NOMINAL[0], min(nc for _, nc, _ in hz))}
-    return Plan((16.0,), 15.0, 10.0, (0,), tuple(h for h in hz if h[:2] in keep),
+    return Plan((16.0,), 15.0, 8.0, (0,), tuple(h for h in hz if h[:2] in keep),
                 tuple(p for p in parts if p <= NOMINAL[2]))
 
 

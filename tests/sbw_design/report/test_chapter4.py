@@ -77,8 +77,10 @@ TINY = c4.Plan(amplitudes=(16.0,), duration_43=6.0, duration_44=4.0, seeds=(0,),
 
 
 @pytest.fixture(scope="module")
-def tiny() -> dict:
-    """Every part of the section on a short plan, in this process (designs: Theorem 5.2)."""
+def tiny():
+    """Every part of the section on a short plan and three of the swarms, in this process
+    (designs: Theorem 5.2); the plan and swarms stay patched while the module's tests
+    render."""
     from types import SimpleNamespace
 
     from sbw_design.model.plant import builtin
@@ -86,18 +88,18 @@ def tiny() -> dict:
 
     mp = pytest.MonkeyPatch()
     mp.setattr(c4, "plan", lambda quick: TINY)
+    mp.setattr(c4, "SWARMS", {k: c4.SWARMS[k] for k in ("SMPC-PSO", "SMPC-CPSO", "SMPC-HCLPSO")})
     try:
         ctx = Context(quick=True)
         g = design_gains("5.2", builtin("sbw2"), 0.01)
         inputs: dict = {"designs:5.2": {"sbw2@0.01": SimpleNamespace(gains=g)}}
         for t in c4.shared_tasks(True):
             inputs[t.name] = t.fn(ctx, inputs)
-        parts = [p.fn(ctx, inputs) for p in c4.parts(True)]
+        m = merge([p.fn(ctx, inputs) for p in c4.parts(True)])
+        yield json.loads(json.dumps(jsonable({"data": m.data, "figures": m.figures,
+                                              "checks": [c.to_dict(c4.ID) for c in m.checks]})))
     finally:
         mp.undo()
-    m = merge(parts)
-    return json.loads(json.dumps(jsonable({"data": m.data, "figures": m.figures,
-                                           "checks": [c.to_dict(c4.ID) for c in m.checks]})))
 
 
 def test_section_computes_and_renders(tiny, tmp_path: Path) -> None:
