@@ -226,26 +226,23 @@ def _t47(data: Mapping[str, Any]) -> Table:
 
 
 def _sd_note(runs: list[dict[str, Any]]) -> str:
-    """Why the thesis's lowest-SD swarm is not ours: its SD column ranks against its MAE
-    column, and ours is not resolved by the seeds (computed from the runs)."""
-    from sbw_design.report.sections.chapter4 import SWARMS
-    from sbw_design.studies.chapter4 import median_by_mae
+    """Why the thesis's lowest-SD swarm is not ours, computed from the thesis data and the
+    runs: the thesis's low-SD rows have SD < MAE (an almost constant error), ours never."""
+    from sbw_design.thesis.load import table
 
     th = chk.thesis_swarms()
     best = min(th, key=lambda k: th[k]["MAE"])
     odd = [k for k in th if th[k]["SD"] < th[best]["SD"] and th[k]["MAE"] > th[best]["MAE"]]
-    by = {lab: [r for r in runs if r["optimizer"] == o] for lab, o in SWARMS.items()}
-    sds = {lab: median_by_mae(rs)["sd"] for lab, rs in by.items()}
-    spread = max(sds.values()) / min(sds.values())
-    seed = max(max(r["sd"] for r in rs) / min(r["sd"] for r in rs) for rs in by.values())
+    below = [k for k in odd if th[k]["SD"] < th[k]["MAE"]]
+    ratio = min(r["sd"] / r["mae"] for r in runs)
+    flag = "; ".join(f"{u.what}: {u.reason}" for u in table("4-4").uncertain)
     return (f"the thesis's SD column ranks the swarms against its MAE column ({', '.join(odd)} "
-            f"have a lower SD than {best} there but a higher MAE, by factors of up to "
-            f"{max(th[k]['SD'] for k in th) / min(th[k]['SD'] for k in th):.0f} in SD). Here "
-            f"the swarms' SDs lie within a factor of {spread:.2g} of each other, and one "
-            f"swarm's SD varies by up to a factor of {seed:.2g} over the seeds, so which "
-            "swarm has the lowest SD is not resolved by these runs; every swarm solves the "
-            "same 4-variable problem each sample, and its error is the same tracking error "
-            "plus the swarm's own suboptimality.")
+            f"have a lower SD than {best} there but a higher MAE). In "
+            f"{', '.join(below) or 'none of them'} the printed SD is below the printed MAE, "
+            "so that error is mostly a constant offset (mean² = RMS² − SD² ≥ MAE² − SD²). "
+            f"No run of ours has that shape (SD/MAE ≥ {ratio:.3g} in every swarm run). The "
+            "data file flags the table ({flag}), so "
+            "the thesis's SD rows may be misassigned; we cannot tell which.")
 
 
 def _swaps(rows: list[dict[str, Any]]) -> str:
