@@ -241,7 +241,7 @@ def _sd_note(runs: list[dict[str, Any]]) -> str:
             f"{', '.join(below) or 'none of them'} the printed SD is below the printed MAE, "
             "so that error is mostly a constant offset (mean² = RMS² − SD² ≥ MAE² − SD²). "
             f"No run of ours has that shape (SD/MAE ≥ {ratio:.3g} in every swarm run). The "
-            "data file flags the table ({flag}), so "
+            f"data file flags the table ({flag}), so "
             "the thesis's SD rows may be misassigned; we cannot tell which.")
 
 
