@@ -134,6 +134,17 @@ def _why_43(data: Mapping[str, Any]) -> list[Block]:
             out.append(Para(f"FAIL explained — {c.claim}: {c.detail}. Our hypothesis test uses "
                             "L = 20 samples and ε = 5 (the thesis prints neither), so its "
                             "delay is ours, not the thesis's."))
+        elif "DPP" in c.claim:
+            out.append(Para(f"FAIL explained — {c.claim}: {c.detail}. DPP compares amplitudes "
+                            "only (RMS of δ_f against RMS of r), so a loop that lags the "
+                            "reference but keeps its amplitude scores as high as one that "
+                            "tracks; the MAE and SD checks are the tracking comparison."))
+        elif "false alarm" in c.claim:
+            out.append(Para(f"FAIL explained — {c.claim}: {c.detail}. Without a fault the "
+                            "hypothesis statistic can still cross ε when the wheel sticks in "
+                            "Coulomb friction, which looks like lost effectiveness (the "
+                            "known-torque input of docs/chapter4.md §2 is meant to prevent "
+                            "that)."))
         else:
             out.append(Para(f"FAIL — {c.claim}: {c.detail}. Not explained: this failure is new "
                             "in this version; see the tables."))
@@ -286,6 +297,10 @@ def _why_44_47(data: Mapping[str, Any]) -> list[Block]:
                 "effect; the exact-QP column of the table shows the horizon trend alone.",
         "Np = ": "the swarm's own suboptimality is of the size of the horizon effect; the "
                  "exact-QP column (detail) shows the horizon trend alone.",
+        "tracks better than every swarm": "the SMPC cost (4-68) weighs the sliding surface s "
+                "and the move increments, not the tracking error, so the per-sample optimum is "
+                "not the closed-loop optimum and a suboptimal swarm move can track better; the "
+                "cost check above shows the QP is still the cheaper move at every sample.",
         "particles": "below the thesis's 10 particles the swarm's cost gap grows (table); the "
                      "order of the small swarms is decided by a few samples of the fault "
                      "transient.",

@@ -113,8 +113,9 @@ def test_section_computes_and_renders(tiny, tmp_path: Path) -> None:
     assert "Chapter 5 δ-FTC" in md and "chapter4_ch5.png" in md
     # every failed check is explained where it fails
     for c in tiny["checks"]:
-        if c["status"] == "FAIL" and "limits" not in c["claim"]:
-            assert f"{c['claim']}" in md, c["claim"]
+        if c["status"] == "FAIL":
+            assert f"FAIL explained — {c['claim']}" in md, c["claim"]
+    assert "not explained" not in md.lower()
     # thesis values come from the data file: Table 4-2's FDI MAE at 16 sin t is printed
     t42 = table("4-2")
     assert t42.cell(t42.row_names()[1], t42.col_names()[0]) in md
