@@ -148,6 +148,7 @@ def compute_43(ctx: Context, inputs: Mapping[str, Any]) -> Computed:
     data = {"t43": rows, "t43_free": free, "ch5_43": ch5, "plan": pl.__dict__}
     checks = chk.checks_43(rows, free) + chk.constraint_check(
         "§4.3 runs", [r for v in rows.values() for r in v] + free)
+    checks += chk.delta_limits_check("§4.3 scenarios", ch5)
     return Computed(data, tuple(checks), {"chapter4_ch5.png": _figure(rows, ch5)})
 
 
@@ -201,6 +202,7 @@ def compute_46_47(ctx: Context, inputs: Mapping[str, Any]) -> Computed:
                    gains=gains_of(inputs, "5.2", 0.01))]
     checks: list[Check] = chk.checks_46(t46) + chk.checks_47(t47)
     checks += chk.constraint_check("Table 4-6 and 4-7 runs", t46 + mpc)
+    checks += chk.delta_limits_check("§4.4 Case III scenario", ch5)
     return Computed({"t46": t46, "t47": t47, "ch5_44": ch5}, tuple(checks))
 
 

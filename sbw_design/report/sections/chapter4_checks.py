@@ -13,7 +13,8 @@ from typing import Any
 from sbw_design.report.checks import Check, outcome
 
 __all__ = ["DETECT_TOL", "checks_43", "checks_44", "checks_45", "checks_46", "checks_47",
-           "constraint_check", "thesis_43", "thesis_swarms", "thesis_sweep", "thesis_47",
+           "constraint_check", "delta_limits_check", "thesis_43", "thesis_swarms",
+           "thesis_sweep", "thesis_47",
            "FDI", "CONV"]
 
 WHERE = "#chapter4"
@@ -247,3 +248,17 @@ def constraint_check(what: str, rows: Sequence[Mapping[str, Any]]) -> list[Check
                     f"max |u| ≤ {s.u_max:g} V, max |Δu| ≤ {s.du_max:g} V per sample, no QP "
                     "failure", ok, WHERE,
                     f"{len(rows)} runs: {umax:.3g} V, {dumax:.3g} V, {fails} failures")]
+
+
+def delta_limits_check(where: str, rows: Sequence[Mapping[str, Any]]) -> list[Check]:
+    """The Chapter 5 δ-FTC runs on Chapter 4 scenarios within its own limits (MPCSettings)."""
+    from mpc_qp.settings import MPCSettings
+
+    s = MPCSettings()
+    d = [r for r in rows if r["controller"] == "delta-mpc"]
+    umax, dumax = max(r["u_max_abs"] for r in d), max(r["du_max_abs"] for r in d)
+    fails = sum(r["qp_failures"] + r["nonfinite_u"] for r in d)
+    return [outcome(f"Chapter 5 δ-FTC stays within its limits on the {where}",
+                    f"max |u| ≤ {s.u_max:g} V, max |Δu| ≤ {s.du_max:g} V per sample, no QP "
+                    "failure", umax <= s.u_max + 1e-9 and dumax <= s.du_max + 1e-9 and fails == 0,
+                    WHERE, f"{len(d)} runs: {umax:.3g} V, {dumax:.3g} V, {fails} failures")]
