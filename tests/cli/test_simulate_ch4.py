@@ -4,7 +4,11 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
+import pytest
+
+from sbw_design.control.ch4.factory import CH4_CONTROLLERS
 from tests.conftest import run_cli
 
 
@@ -31,10 +35,19 @@ def test_smpc_cpso_is_reproducible_by_seed() -> None:
     assert a["settings"]["section"] == "4.4"
 
 
-def test_codegen_refuses_a_chapter4_controller(tmp_path) -> None:
-    g = tmp_path / "k52.json"
+@pytest.fixture(scope="module")
+def gains(tmp_path_factory) -> Path:
+    g = tmp_path_factory.mktemp("gains") / "k52.json"
     assert run_cli("synth", "--theorem", "5.2", "--T", "0.01", "-o", str(g)).returncode == 0
-    r = run_cli("codegen", "--gains", str(g), "--target", "c-double", "--controller",
-                "atskf-mpc", "-o", str(tmp_path / "c"))
-    assert r.returncode == 2 and "Chapter 4" in r.stderr and "Traceback" not in r.stderr
+    return g
+
+
+@pytest.mark.parametrize("controller", sorted(CH4_CONTROLLERS))
+def test_codegen_refuses_a_chapter4_controller(controller, gains, tmp_path) -> None:
+    """Chapter 4 controllers run in Python only: codegen says so and writes nothing."""
+    r = run_cli("codegen", "--gains", str(gains), "--target", "c-double", "--controller",
+                controller, "-o", str(tmp_path / "c"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"{controller} is a Chapter 4 closed-loop object, not a controller program" in r.stderr
+    assert "sbw-design simulate" in r.stderr
     assert not (tmp_path / "c").exists()
