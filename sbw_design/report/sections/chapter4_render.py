@@ -34,12 +34,14 @@ def _pair(ours: float, thesis: Any) -> str:
 
 
 def _protocol(plan: Mapping[str, Any]) -> Para:
+    from sbw_design.sim.faults import fault
+
     amps = ", ".join(f"{a:g}" for a in plan["amplitudes"])
     return Para(
         "Protocol: sbw2 (shift model, ZOH) at T = 0.01 s with the project's vehicle, "
         "steering-wheel and driver models and Coulomb friction; §4.3 runs "
-        f"{plan['duration_43']:g} s at driver torques {amps} sin t N·m, §4.4 runs (Case III: "
-        f"F = 0.6 on 3 ≤ t ≤ 7 s, 16 sin t N·m) {plan['duration_44']:g} s; swarm seeds "
+        f"{plan['duration_43']:g} s at driver torques {amps} sin t N·m, §4.4 runs "
+        f"({fault('f1', '4.4').description}; 16 sin t N·m) {plan['duration_44']:g} s; swarm seeds "
         f"{', '.join(str(s) for s in plan['seeds'])}. Settings, readings and assumptions are "
         "those of docs/chapter4.md (thesis unit weights, λ = 1; Chapter 5's Np = 20, Nc = 4 "
         "for §4.3, which prints none). MAE and SD (population, 1/n) of e = r − δ_f [rad]; "
