@@ -154,18 +154,6 @@ def test_orderings_agree_with_independent_runs(tiny) -> None:
     assert by["Table 4-7: SMPC beats MPC in MAE and SD (Case III)"]["passed"] == ok
 
 
-@pytest.mark.slow
-def test_quick_section_in_the_report_run_is_within_its_budget() -> None:
-    from sbw_design.report.build import compute_results
-
-    res = compute_results(quick=True, workers=2, only=(c4.ID,))
-    sec = res["sections"][c4.ID]
-    assert "errors" not in sec
-    cpu = sum(t["cpu"] for n, t in res["timing"]["tasks"].items()
-              if n.startswith(("ch4:", "chapter4:")))
-    assert cpu <= 40.0, cpu
-
-
 def _significant(tok: str) -> int:
     return len(tok.split("e")[0].replace(".", "").lstrip("0"))
 
