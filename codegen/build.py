@@ -125,7 +125,7 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
                            f"got {target!r}")
     if int(n_vectors) != n_vectors or n_vectors < 1:
         raise ProgramError(f"emit_float_c: n_vectors must be an integer ≥ 1, got {n_vectors!r}")
-    if any(isinstance(op, QPSolve) for op in program.ops):
+    if any(isinstance(op, QPSolve) and op.solver is None for op in program.ops):
         program = expand_qp(program, iters=qp_iters)
     em = emit_c(program, target)
     seq = golden_inputs(program, int(n_vectors), seed)
@@ -137,6 +137,7 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     for name in _TEMPLATES:
         files[name] = template(name)
     tflags = "-fsingle-precision-constant" if target == "c-float" else ""
+    qpsrc = " ".join(sorted(n for n in em.files if n.startswith("sbw_qp") and n.endswith(".c")))
     files["Makefile"] = template("Makefile.in").replace("@TARGET@", target).replace(
-        "@TFLAGS@", tflags)
+        "@TFLAGS@", tflags).replace("@QPSRC@", qpsrc)
     return write_directory(files, out_dir, replace=True)

@@ -54,6 +54,7 @@ import numpy as np
 
 from .exceptions import ProgramError
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
+from .qp_call_c import is_call, qp_call, qp_files, qp_includes, qp_state_fields
 
 __all__ = ["TARGETS", "Layout", "Segment", "layout_of", "segments_of", "step_function",
            "emit_c", "CEmission"]
@@ -142,9 +143,14 @@ def segments_of(program: Program) -> list[Segment]:
             run.clear()
 
     for op in program.ops:
+        if isinstance(op, QPSolve) and op.solver is not None:  # a generated-solver call
+            flush()
+            raw.append(((op,), None))
+            continue
         if isinstance(op, QPSolve):
             raise ProgramError("casadi_c: the program still has a QPSolve op; "
-                               "call codegen.program.expand_qp first")
+                               "call codegen.program.expand_qp or codegen.qp_embed.embed_qp "
+                               "first")
         if isinstance(op, Loop):
             flush()
             for b in op.body:
@@ -243,6 +249,9 @@ def step_function(program: Program, sym: type = ca.MX) -> ca.Function:
         env_parts.append(given.get(name, sym.zeros(lay.sizes[name], 1)))
     env = ca.vertcat(*env_parts)
     for k, seg in enumerate(segs):
+        if is_call(seg.ops):
+            raise ProgramError("casadi_c: a generated QP call has no CasADi form "
+                               "(step_function needs an expanded QP)")
         f = segment_function(seg, lay, f"seg{k}", ca.SX)
         if seg.iters is None:
             packed = f(env)
@@ -318,23 +327,27 @@ def emit_c(program: Program, target: str = "c-double") -> CEmission:
         raise ProgramError("casadi_c: the program needs an input named 'y'")
     segs = segments_of(program)
     lay = layout_of(program, segs)
-    funcs = [segment_function(s, lay, f"sbw_seg{k}") for k, s in enumerate(segs)]
+    funcs = [None if is_call(s.ops) else segment_function(s, lay, f"sbw_seg{k}")
+             for k, s in enumerate(segs)]
+    cfs = [f for f in funcs if f is not None]
+    calls = [s.ops[0] for s in segs if is_call(s.ops)]
     cg = ca.CodeGenerator("sbw_casadi.c", {"with_header": True, "casadi_real": real,
                                            "casadi_int": "int", "prefix": "sbw_cs_"})
-    for f in funcs:
+    for f in cfs:
         cg.add(f)
     code = _lean(cg.dump())
-    header = "".join(_header_decls(funcs, real))
-    sz_w = max(1, *(int(f.sz_w()) for f in funcs))
-    sz_iw = max(1, *(int(f.sz_iw()) for f in funcs))
-    sz_arg = max(int(f.sz_arg()) for f in funcs)
-    sz_res = max(int(f.sz_res()) for f in funcs)
+    header = "".join(_header_decls(cfs, real))
+    sz_w = max(1, *(int(f.sz_w()) for f in cfs))
+    sz_iw = max(1, *(int(f.sz_iw()) for f in cfs))
+    sz_arg = max(int(f.sz_arg()) for f in cfs)
+    sz_res = max(int(f.sz_res()) for f in cfs)
     n_tmp = max(1, *(sum(lay.sizes[w] for w in s.writes) for s in segs))
     files = {
         "sbw_casadi.c": code,
         "sbw_casadi.h": header,
-        "sbw_ctrl.h": _ctrl_h(program, lay, real, sz_w, sz_iw, n_tmp, target),
+        "sbw_ctrl.h": _ctrl_h(program, lay, real, sz_w, sz_iw, n_tmp, target, calls),
         "sbw_ctrl.c": _ctrl_c(program, lay, segs, funcs, real, sz_arg, sz_res),
+        **qp_files(calls, real),
     }
     return CEmission(files, real, lay.n_env, sz_w, sz_iw, n_tmp, lay)
 
@@ -396,7 +409,7 @@ def _io_split(program: Program) -> tuple[list[str], list[str]]:
 
 
 def _ctrl_h(program: Program, lay: Layout, real: str, sz_w: int, sz_iw: int, n_tmp: int,
-            target: str) -> str:
+            target: str, calls: list[QPSolve] | None = None) -> str:
     ys, rs = _io_split(program)
     n_y = sum(program.sizes[n] for n in ys)
     n_r = sum(program.sizes[n] for n in rs)
@@ -426,7 +439,7 @@ extern "C" {{
 #endif
 
 typedef {real} sbw_real;
-
+{qp_includes(calls or [])}
 #define SBW_NY {n_y}
 #define SBW_NR {n_r}
 #define SBW_NU {n_u}
@@ -440,7 +453,7 @@ typedef struct {{
     sbw_real tmp[SBW_N_TMP]; /* packed results of one segment call */
     sbw_real w[SBW_SZ_W];    /* CasADi real work array */
     int iw[SBW_SZ_IW];       /* CasADi integer work array */
-}} sbw_ctrl_state;
+{qp_state_fields(calls or [])}}} sbw_ctrl_state;
 
 void     sbw_ctrl_init(sbw_ctrl_state *s);
 int      sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_real *u);
@@ -536,7 +549,13 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
                      f"s->env[{lay.offsets[n]} + i] = r[{pos} + i];\n")
         pos += program.sizes[n]
     parts.append("    arg[0] = s->env;\n    res[0] = s->tmp;\n")
+    n_call = 0
     for k, (seg, f) in enumerate(zip(segs, funcs, strict=True)):
+        if f is None:  # a generated QP call
+            op = seg.ops[0]
+            parts.append(qp_call(n_call, op, lay.offsets[op.p], lay.offsets[op.out]))
+            n_call += 1
+            continue
         copies = "".join(
             f"{{ind}}memcpy(&s->env[{d}], &s->tmp[{src}], {n} * sizeof(sbw_real));\n"
             for src, d, n in _runs(seg, lay))

@@ -108,6 +108,9 @@ class FloatController:
         self.program = program
         self.qp_solver = qp_solver
         self.qp_failures = 0
+        self.qp_status = 0
+        self.qp_iters = 0
+        self._twins: list[Any] = []
         self._names = list(program.signals)
         self._slot = {n: i for i, n in enumerate(self._names)}
         self._vals: list[Any] = [None] * len(self._names)
@@ -173,6 +176,17 @@ class FloatController:
         ps, w = self._slot[op.p], self._slot[op.out]
         i_prev = qp.slice_of("u_prev").start
         hs = self._slot[op.hold] if op.hold else None
+        if op.solver is not None:  # the generated solver: run its Python twin
+            from .qp_embed import QPTwin
+
+            twin = QPTwin(op.solver)
+            self._twins.append(twin)
+
+            def g() -> None:
+                r = twin.solve(vals[ps])
+                self.qp_status, self.qp_iters = r.status, r.iterations
+                vals[w] = np.array([[r.u]])
+            return g
 
         def f() -> None:
             p = vals[ps]
@@ -187,8 +201,10 @@ class FloatController:
 
     # ---- running ------------------------------------------------------------------------
     def reset(self) -> None:
-        """Restore the initial states (temporaries are cleared)."""
+        """Restore the initial states (temporaries are cleared, QP twins cold-started)."""
         self.qp_failures = 0
+        for t in self._twins:
+            t.reset()
         for i in range(len(self._vals)):
             self._vals[i] = None
         for s in self.program.states:

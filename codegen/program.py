@@ -279,6 +279,10 @@ class QPSolve:
     ends that need primitive ops
     (fixed point, C) call :func:`expand_qp`, which replaces it by the embedded fixed-iteration
     method (:func:`qp_ops`). One controller definition serves both.
+
+    ``solver``: None, or the generated exact solver of the op
+    (:class:`codegen.qp_embed.EmbeddedQP`, set by :func:`codegen.qp_embed.embed_qp`): the
+    float evaluator then runs its Python twin and the CasADi C back end emits a call to it.
     """
 
     out: str
@@ -287,6 +291,7 @@ class QPSolve:
     hold: str = ""
     group: str = "mpc"
     label: str = "qp: solve condensed QP"
+    solver: Any = None
 
     def __post_init__(self) -> None:
         _check_name(self.out, "QPSolve.out")

@@ -1,9 +1,13 @@
 """``sbw-design codegen``: C for a microcontroller from a verified gain file.
 
 The gain file is verified first (exit 4 and nothing written when its certificate fails); the
-controller program is built on the file's plant at the file's T, its QP expanded into the
-embedded dual fast-gradient method (``--qp-iters``, ``--qp-restart``; defaults in
-``mpc_qp.solvers``), and the C directory written atomically: ``sbw_ctrl.c/.h``, golden vectors,
+controller program is built on the file's plant at the file's T, its QP realised as
+``--qp``: ``active-set`` (the exact dual active-set solver generated for this QP, called from
+the step with a warm start; the default of the float targets), ``explicit`` (the explicit law
+over ``--qp-box``, falling back to the online solver outside it) or ``fgm`` (the
+fixed-iteration dual fast gradient, ``--qp-iters``, ``--qp-restart``; defaults in
+``mpc_qp.solvers``; the only realisation of the fixed-point targets so far), and the C
+directory written atomically: ``sbw_ctrl.c/.h``, golden vectors,
 harness and Makefile (``make test`` host + sanitizers, ``make mcu-test`` Cortex-M4 under qemu,
 ``make size``). An existing DIR is replaced only with ``--force`` and untouched on failure.
 """
@@ -32,6 +36,14 @@ PlantCheck = Annotated[str | None, typer.Option(
                     "carries its whole plant).")]
 ControllerOpt = Annotated[str | None, typer.Option(
     "--controller", help="Controller (default: the first one using the file's theorem).")]
+QPMethod = Annotated[str | None, typer.Option(
+    "--qp", help="QP realisation: active-set | explicit | fgm (default: active-set for "
+                 "c-double/c-float, fgm for the fixed-point targets).")]
+QPBox = Annotated[str | None, typer.Option(
+    "--qp-box", help="Explicit law: parameter box lo:hi,lo:hi,... in p order "
+                     "[x; u_prev; r; f_hat; tau_a] (default: declared ranges, where known).")]
+QPCap = Annotated[int | None, typer.Option(
+    "--qp-cap", help="Active-set iteration cap (default 2 x the constraint rows).")]
 SchemeOpt = Annotated[str | None, typer.Option(
     "--scheme", help="5.3 or 5.4 (default: the controller's scheme for the file's theorem).")]
 
@@ -48,6 +60,9 @@ def codegen(
     lam: opt.Lam = 1.0,
     qp_iters: QPIters = DEFAULT_ITERS,
     qp_restart: QPRestart = DEFAULT_RESTART,
+    qp: QPMethod = None,
+    qp_box: QPBox = None,
+    qp_cap: QPCap = None,
     vectors: Annotated[int, typer.Option("--vectors", help="Golden vectors (steps).")] = 200,
     seed: opt.Seed = 0,
     force: opt.Force = False,
@@ -57,9 +72,13 @@ def codegen(
         raise InputError("--target", f"must be one of {', '.join(C_TARGETS)}, got {target!r}")
     if not 1 <= vectors <= MAX_VECTORS:
         raise InputError("--vectors", f"must lie in 1…{MAX_VECTORS}, got {vectors}")
+    method = _qp_method(target, qp, qp_cap)
     out = opt.output_dir(output, "--output", force)
     prog, tr = controller_program(gains, controller, scheme, plant,
-                                  opt.mpc_settings(Ny, Nu, lam), qp_iters, qp_restart)
+                                  opt.mpc_settings(Ny, Nu, lam), qp_iters, qp_restart,
+                                  expand=method == "fgm")
+    if method != "fgm":
+        prog = _embed(prog, method, target, qp_box, qp_cap)
     if target.startswith("c-fixed"):
         from codegen.fixed_c import emit_fixed_c
 
@@ -69,12 +88,52 @@ def codegen(
         from codegen.build import emit_float_c
 
         d = emit_float_c(prog, out, target, n_vectors=vectors, seed=opt.seed(seed))
-    qp = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
-          if prog.meta.get("qp_expanded") else "")
+    qpd = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
+           if prog.meta.get("qp_expanded") else "")
+    if method != "fgm":
+        qpd = f", exact QP ({method})"
+        for info in prog.meta.get("qp_explicit", []):
+            typer.echo(f"explicit law: {info['regions']} regions, {info['laws']} laws, "
+                       f"{info['nodes']} tree nodes, depth {info['depth']}, "
+                       f"{info['offline_s']:.1f} s offline")
     for note in tr.verification.notes:
         typer.echo(f"note: {note}")
-    typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s{qp}); "
+    typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s{qpd}); "
                f"run `make -C {d} test`")
+
+
+def _qp_method(target: str, qp: str | None, cap: int | None) -> str:
+    """The QP realisation for ``target`` (see the module docstring); refuses what a target
+    cannot run."""
+    from codegen.qp_embed import QP_METHODS
+
+    if qp is not None and qp not in QP_METHODS:
+        raise InputError("--qp", f"must be one of {', '.join(QP_METHODS)}, got {qp!r}")
+    if cap is not None and not 1 <= cap <= 10_000:
+        raise InputError("--qp-cap", f"must lie in 1…10000, got {cap}")
+    if target.startswith("c-fixed"):
+        if qp not in (None, "fgm"):
+            raise InputError("--qp", f"{target} runs the fixed-iteration QP (fgm) only: the "
+                                     "fixed-point explicit law is not implemented")
+        if qp is None:
+            typer.echo(f"note: {target}: QP realised as the fixed-iteration dual fast "
+                       "gradient (fgm); the fixed-point explicit law is not implemented")
+        return "fgm"
+    return qp or "active-set"
+
+
+def _embed(prog, method: str, target: str, box: str | None, cap: int | None):  # noqa: ANN001, ANN202
+    """``prog`` with its QP realised by the generated exact solver (InputError on a bad box)."""
+    from codegen.exceptions import ProgramError
+    from codegen.qp_embed import embed_qp, parse_box
+
+    real = "float" if target == "c-float" else "double"
+    qps = [op.qp for op in prog.ops if type(op).__name__ == "QPSolve"]
+    try:
+        b = parse_box(box, qps[0].np_) if (box is not None and qps) else None
+        return embed_qp(prog, method, real, box=b, cap=cap)
+    except ProgramError as exc:
+        raise InputError("--qp-box" if method == "explicit" else "--qp", str(exc)) from None
 
 
 def register(app: typer.Typer) -> None:

@@ -1,9 +1,10 @@
 """``sbw-design step``: the Python reference of exactly the controller ``codegen`` emits.
 
-Runs the same program with the same expanded QP (float targets: the float64 evaluator; fixed
-targets: the bit-true integer evaluator on the C back end's plan) from the initial state over
-the rows of IN ("y r" or "y r tau", rad and N·m) and writes one u [V] per line (``%.17g``), the
-format the generated harness prints.
+Runs the same program with the same QP realisation (``--qp``, as ``codegen``: the exact
+active-set solver's Python twin by default for double/float); float targets: the float64
+evaluator; fixed targets: the bit-true integer evaluator on the C back end's plan, from the
+initial state over the rows of IN ("y r" or "y r tau", rad and N·m); writes one u [V] per
+line (``%.17g``), the format the generated harness prints.
 """
 
 from __future__ import annotations
@@ -16,7 +17,18 @@ import typer
 from codegen.atomic import write_text
 from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART
 from sbw_design.cli import options as opt
-from sbw_design.cli.codegen import ControllerOpt, PlantCheck, QPIters, QPRestart, SchemeOpt
+from sbw_design.cli.codegen import (
+    ControllerOpt,
+    PlantCheck,
+    QPBox,
+    QPCap,
+    QPIters,
+    QPMethod,
+    QPRestart,
+    SchemeOpt,
+    _embed,
+    _qp_method,
+)
 from sbw_design.control.assemble import controller_program
 from sbw_design.control.twin import STEP_TARGETS, read_rows, reference, run_rows
 from sbw_design.errors import InputError
@@ -35,6 +47,9 @@ def step(
     lam: opt.Lam = 1.0,
     qp_iters: QPIters = DEFAULT_ITERS,
     qp_restart: QPRestart = DEFAULT_RESTART,
+    qp: QPMethod = None,
+    qp_box: QPBox = None,
+    qp_cap: QPCap = None,
 ) -> None:
     """Run the Python reference of the controller ``codegen`` emits over rows of IN."""
     if target not in STEP_TARGETS:
@@ -44,9 +59,12 @@ def step(
     if output.resolve() == inputs.resolve():
         raise InputError("--output", "is the --inputs file; write the outputs elsewhere")
     rows = read_rows(inputs)
+    method = _qp_method(f"c-{target}", qp, qp_cap)
     prog, tr = controller_program(gains, controller, scheme, plant,
                                   opt.mpc_settings(Ny, Nu, lam), qp_iters, qp_restart,
-                                  nothing="no output written")
+                                  nothing="no output written", expand=method == "fgm")
+    if method != "fgm":
+        prog = _embed(prog, method, f"c-{target}", qp_box, qp_cap)
     lines = run_rows(reference(prog, target, qp_iters), prog, rows)
     write_text(output, "\n".join(lines) + "\n")
     for note in tr.verification.notes:

@@ -92,9 +92,10 @@ def qp_options(iters: int, restart: int) -> tuple[int, int | None]:
 
 def controller_program(gains: Any, controller: str | None, scheme: str | None,
                        plant: str | None, settings: MPCSettings, qp_iters: int,
-                       qp_restart: int, *, nothing: str = "no code emitted"
-                       ) -> tuple[Program, Trusted]:
-    """Verified gain file → controller Program (QP expanded into the embedded method), built
+                       qp_restart: int, *, nothing: str = "no code emitted",
+                       expand: bool = True) -> tuple[Program, Trusted]:
+    """Verified gain file → controller Program (QP expanded into the embedded method, unless
+    ``expand`` is False: then the QPSolve op is kept for ``codegen.qp_embed.embed_qp``), built
     on the verifier's δ-model; ``controller``/``scheme`` None: the theorem's default."""
     iters, restart = qp_options(qp_iters, qp_restart)
     if controller is not None:
@@ -109,4 +110,4 @@ def controller_program(gains: Any, controller: str | None, scheme: str | None,
                f"{controller} (scheme {scheme})")
     prog = build_program(controller, tr.verification.model, dict(tr.gainfile.gains),
                          scheme=scheme, settings=settings)
-    return expand_qp(prog, iters=iters, restart=restart), tr
+    return (expand_qp(prog, iters=iters, restart=restart) if expand else prog), tr
