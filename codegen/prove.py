@@ -275,6 +275,7 @@ def driver_source(meta: dict[str, Any]) -> tuple[str, dict[str, Any]]:
 def _sources(directory: Path, target: str) -> list[str]:
     """The controller's C files to analyse (checked to exist with header and metadata)."""
     names = ["sbw_ctrl.c"] + (["sbw_casadi.c"] if target in _FLOAT else [])
+    names += sorted(p.name for p in directory.glob("sbw_qp*_qp.c"))  # generated exact QP
     missing = [n for n in names + ["sbw_ctrl.h", META_FILE] if not (directory / n).exists()]
     if missing:
         raise ProgramError(f"prove: {directory} lacks {', '.join(missing)}")

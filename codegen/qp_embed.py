@@ -142,11 +142,12 @@ def parse_box(text: str, n_p: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def embed_qp(program: Program, method: str, real: str, *, box: Sequence[Any] | None = None,
-             cap: int | None = None) -> Program:
+             cap: int | None = None, tree: Any = None) -> Program:
     """``program`` with each QPSolve carrying its generated solver (or expanded, "fgm").
 
     ``method``: one of :data:`QP_METHODS`; ``real``: "double" | "float"; ``box``: (p_min,
-    p_max) of the explicit law (default :func:`default_box`); ``cap``: active-set cap.
+    p_max) of the explicit law (default :func:`default_box`); ``cap``: active-set cap;
+    ``tree``: a prebuilt :class:`mpc_qp.explicit.ExplicitTree` of the (single) QP op instead.
     """
     from .program import expand_qp
 
@@ -161,18 +162,25 @@ def embed_qp(program: Program, method: str, real: str, *, box: Sequence[Any] | N
             ops.append(op)
             continue
         data = solver_data(op.qp, real, cap)
-        tree = None
+        t = None
         if method == "explicit":
-            from mpc_qp.explicit import explicit_mpc
-
-            lo, hi = box if box is not None else default_box(op.qp, program)
-            tree = explicit_mpc(op.qp, lo, hi, data=active_set_matrices(op.qp))
-            info.append({"regions": len(tree.regions), "laws": tree.n_laws,
-                         "nodes": tree.n_nodes, "depth": tree.depth,
-                         "unresolved": tree.n_unresolved, "offline_s": tree.offline_s})
-        ops.append(replace(op, solver=EmbeddedQP(method, data, tree, real)))
+            t = tree if tree is not None else _build_tree(op.qp, program, box)
+            if t.p_min.shape[0] != op.qp.np_:
+                raise ProgramError("explicit QP: the tree's box does not match the QP")
+            info.append({"regions": len(t.regions), "laws": t.n_laws, "nodes": t.n_nodes,
+                         "depth": t.depth, "unresolved": t.n_unresolved,
+                         "offline_s": t.offline_s})
+        ops.append(replace(op, solver=EmbeddedQP(method, data, t, real)))
     meta = {**program.meta, "qp_method": method, "qp_cap": cap, "qp_explicit": info}
     return replace(program, ops=tuple(ops), meta=meta)
+
+
+def _build_tree(qp: Any, program: Program, box: Sequence[Any] | None) -> Any:
+    """The explicit law of ``qp`` over ``box`` (default :func:`default_box`)."""
+    from mpc_qp.explicit import explicit_mpc
+
+    lo, hi = box if box is not None else default_box(qp, program)
+    return explicit_mpc(qp, lo, hi, data=active_set_matrices(qp))
 
 
 class QPTwin:
@@ -204,3 +212,41 @@ class QPTwin:
                             False)
         self._prev = r if r.status == "optimal" else None
         return TwinStep(r.u, STATUS_CODES[r.status], r.iterations, False)
+
+
+def embedded_solution(qp: Any, p: Any, method: str = "active-set", real: str = "double", *,
+                      box: Sequence[Any] | None = None, cap: int | None = None,
+                      fgm_iters: int | None = None) -> Any:
+    """One cold-start call of what the generated C runs at p, as a ``QPSolution``.
+
+    ``method`` "fgm": the fixed-iteration fast gradient (``fgm_iters``); "active-set": the
+    twin of the C solver of type ``real``; "explicit": the twin of the explicit law over
+    ``box`` (its move), with z from the online solver (equal inside the box).  ``status``
+    names the path ("optimal", "cap", "infeasible"; "explicit" when the law served it) and
+    ``iterations`` the active-set iterations.  Raises QPParameterError on a bad p.
+    """
+    from mpc_qp.solvers import QPSolution, embedded_matrices, solve
+
+    if method == "fgm":
+        return solve(qp, p, "embedded", embedded=embedded_matrices(qp, fgm_iters)
+                     if fgm_iters is not None else None)
+    if method not in QP_METHODS:
+        raise ProgramError(f"qp: method must be one of {', '.join(QP_METHODS)}, got {method!r}")
+    pc = qp.check_p(p)
+    data = solver_data(qp, real, cap)
+    r = active_set_solve(data, pc)
+    u, status = r.u, r.status
+    if method == "explicit":
+        from mpc_qp.explicit import explicit_eval, explicit_mpc
+
+        if box is None:
+            raise ProgramError("explicit QP: give the parameter box")
+        tree = explicit_mpc(qp, box[0], box[1], data=active_set_matrices(qp))
+        ue, st = explicit_eval(tree, pc)
+        if st == "ok":
+            u, status = ue, "explicit"
+    z = r.z.reshape(-1, 1)
+    return QPSolution(z=z, u=float(u), u_sequence=qp.u_sequence(z, pc),
+                      du_sequence=qp.du_sequence(z, pc), cost=qp.cost(z, pc), status=status,
+                      solver=f"embedded {method} ({real})", iterations=r.iterations,
+                      dual=r.dual)

@@ -1,7 +1,11 @@
 """``sbw-design mpc-step``: one condensed-MPC move (thesis (5-19)…(5-36)) for a plant at T.
 
 ``--operator delta`` uses the δ-model (z = T-scaled δ-transforms of the input), ``--operator
-q`` the shift twin (z = input increments). Exit codes: 2 bad input, 3 infeasible QP at this
+q`` the shift twin (z = input increments). ``--solver embedded`` runs the Python twin of what
+the generated C runs: ``--qp active-set`` (default; the exact dual active-set solver, cold
+start, with the tolerances of the ``--real`` type), ``--qp explicit`` (the explicit law over
+``--qp-box``, built offline first) or ``--qp fgm`` (the fixed-iteration fast gradient,
+``--iters``). Exit codes: 2 bad input, 3 infeasible QP at this
 parameter, 4 solver failure.
 """
 
@@ -62,6 +66,12 @@ def mpc_step(
     iters: Annotated[int, typer.Option(
         "--iters", help="Embedded solver iterations (momentum restart every 10).")
     ] = DEFAULT_ITERS,
+    qp_method: Annotated[str, typer.Option(
+        "--qp", help="With --solver embedded: active-set | explicit | fgm.")] = "active-set",
+    qp_box: Annotated[str | None, typer.Option(
+        "--qp-box", help="--qp explicit: parameter box lo:hi,... in p order.")] = None,
+    real: Annotated[str, typer.Option(
+        "--real", help="With --solver embedded: C real type double | float.")] = "double",
     as_json: opt.AsJson = False,
 ) -> None:
     """Solve one condensed MPC step and print the first move (and the QP)."""
@@ -81,8 +91,10 @@ def mpc_step(
                                      f"--umax = {settings.u_max:g}")
     p = pack_p(qp, xv, u_prev, r, f_hat, tau_a)
     try:
-        emb = embedded_matrices(qp, iters) if solver == "embedded" else None
-        sol = solve(qp, p, solver, embedded=emb)
+        if solver == "embedded":
+            sol = _embedded(qp, p, qp_method, real, qp_box, iters)
+        else:
+            sol = solve(qp, p, solver)
     except QPInfeasible as exc:
         raise QPFailed(f"infeasible: {exc}", 3) from None
     except QPSolverFailed as exc:
@@ -91,15 +103,40 @@ def mpc_step(
         typer.echo(json.dumps(jsonable({
             "u": sol.u, "u_sequence": sol.u_sequence[:, 0], "du_sequence": sol.du_sequence[:, 0],
             "cost": sol.cost, "status": sol.status, "solver": sol.solver,
+            "iterations": sol.iterations,
             "operator": operator.value, "basis": qp.basis,
             "qp": {"H": qp.H, "F": qp.F, "A_in": qp.A_in, "b": qp.b(p)[:, 0], "b0": qp.b0[:, 0],
                    "S": qp.S, "p": p[:, 0], "p_layout": [list(t) for t in qp.p_layout],
                    "z": sol.z[:, 0]}})))
         return
-    typer.echo(f"u = {sol.u:.9g}   ({operator.value}-MPC, solver {sol.solver}, {sol.status})")
+    typer.echo(f"u = {sol.u:.9g}   ({operator.value}-MPC, solver {sol.solver}, {sol.status}, "
+               f"{sol.iterations} iterations)")
     typer.echo("u_sequence  = " + " ".join(f"{v:.6g}" for v in sol.u_sequence[:, 0]))
     typer.echo("du_sequence = " + " ".join(f"{v:.6g}" for v in sol.du_sequence[:, 0]))
     typer.echo(f"cost J = {sol.cost:.9g}")
+
+
+def _embedded(qp, p, method: str, real: str, box: str | None, iters: int):  # noqa: ANN001, ANN202
+    """The twin of the generated C's QP call (InputError on a bad option)."""
+    from codegen.exceptions import ProgramError
+    from codegen.qp_embed import QP_METHODS, embedded_solution, parse_box
+
+    if method not in QP_METHODS:
+        raise InputError("--qp", f"must be one of {', '.join(QP_METHODS)}, got {method!r}")
+    if real not in ("double", "float"):
+        raise InputError("--real", f"must be double or float, got {real!r}")
+    try:
+        b = parse_box(box, qp.np_) if box is not None else None
+        if method == "explicit" and b is None:
+            raise InputError("--qp-box", "--qp explicit needs the parameter box")
+        if method == "fgm":
+            return solve(qp, p, "embedded", embedded=embedded_matrices(qp, iters))
+        sol = embedded_solution(qp, p, method, real, box=b)
+    except ProgramError as exc:
+        raise InputError("--qp-box", str(exc)) from None
+    if sol.status == "infeasible":
+        raise QPInfeasible("the embedded solver found no feasible move at this parameter")
+    return sol
 
 
 def register(app: typer.Typer) -> None:
