@@ -40,6 +40,25 @@ def test_mpc_step_json(capsys, operator, solver):
         assert np.all(A @ z <= b + 1e-6)
 
 
+@pytest.mark.parametrize("T", [0.1, 0.01, 0.001])
+@pytest.mark.parametrize("real,tol", [("double", 1e-6), ("float", 1e-5)])
+def test_mpc_step_embedded_is_the_exact_c_solver_twin(capsys, T, real, tol):
+    """--solver embedded (default --qp active-set) is exact: DAQP's move to 1e-6 V."""
+    args = ["mpc-step", "--plant", "sbw2", "--T", str(T), "--x", "0.5,0.05", "--u-prev",
+            "2.45", "--r", "1.5", "--f-hat", "0.05", "--solver", "embedded", "--real", real,
+            "--json"]
+    rc, out, _ = _run(capsys, args)
+    assert rc == 0
+    d = json.loads(out)
+    assert d["status"] == "optimal" and 1 <= d["iterations"] <= 40
+    dm = c2delta(builtin("sbw2"), T)
+    qp = delta_mpc(dm.A, dm.B, dm.C, dm.E, T)
+    ref = solve(qp, pack_p(qp, [0.5, 0.05], 2.45, 1.5, 0.05), "daqp")
+    assert abs(d["u"] - ref.u) <= tol
+    rc, out, _ = _run(capsys, args[:-1] + ["--qp", "fgm", "--json"])  # the old method
+    assert rc == 0 and json.loads(out)["status"].startswith("fixed 40 iterations")
+
+
 @pytest.mark.parametrize("args,field", [
     (["--x", "0,nan"], "--x"), (["--x", "1,2,3"], "--x"), (["--T", "0"], "--T"),
     (["--Nu", "30"], "--Nu"), (["--solver", "foo"], "--solver"), (["--umax", "-1"], "--umax"),
