@@ -45,7 +45,10 @@ def qp_files(calls: list[QPSolve], real: str) -> dict[str, str]:
 
 def qp_includes(calls: list[QPSolve]) -> str:
     """``#include`` lines of the solver headers (for ``sbw_ctrl.h``)."""
-    return "".join(f'#include "{qp_prefix(k)}qp.h"\n' for k in range(len(calls)))
+    if not calls:
+        return ""
+    return (f"#define SBW_QP_CALLS {len(calls)} /* generated exact-QP calls in the step */\n"
+            + "".join(f'#include "{qp_prefix(k)}qp.h"\n' for k in range(len(calls))))
 
 
 def qp_state_fields(calls: list[QPSolve]) -> str:

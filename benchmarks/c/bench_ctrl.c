@@ -1,0 +1,69 @@
+/* bench_ctrl.c -- the whole generated controller step, each step timed on its own.
+ *
+ * Built by benchmarks/qp_peers.py in a `sbw-design codegen` directory (c-float / c-double):
+ * replays the golden inputs (sbw_golden.c) through sbw_ctrl_step.  Host: callgrind counts
+ * each sbw_ctrl_step (--toggle-collect, --dump-after).  Cortex-M4 (-DBENCH_M4): SysTick
+ * around each step and a calibration loop of known length (qemu -icount shift=0).
+ * Prints "calib ticks instructions" (M4), then per step: qp_status qp_iters u ticks.
+ */
+#include <stdio.h>
+#include "sbw_ctrl.h"
+#include "sbw_golden.h"
+
+#ifdef BENCH_M4
+#define CSR (*(volatile unsigned long *)0xE000E010u)
+#define RVR (*(volatile unsigned long *)0xE000E014u)
+#define CVR (*(volatile unsigned long *)0xE000E018u)
+static unsigned long el(unsigned long t0, unsigned long t1) { return (t0 - t1) & 0xFFFFFFul; }
+static unsigned long bticks[SBW_GOLDEN_N];
+#endif
+
+static sbw_ctrl_state bs;
+static sbw_real bu_out[SBW_GOLDEN_N];
+static int bst_out[SBW_GOLDEN_N];
+static int bit_out[SBW_GOLDEN_N];
+
+int main(void)
+{
+    int k, i;
+    sbw_real y[SBW_NY], r[SBW_NR > 0 ? SBW_NR : 1], u[SBW_NU];
+#ifdef BENCH_M4
+    unsigned long t0, t1, n = 100000ul;
+    RVR = 0xFFFFFFul;
+    CVR = 0ul;
+    CSR = 5ul;
+    t0 = CVR;
+    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
+    t1 = CVR;
+    printf("calib %lu %lu\n", el(t0, t1), 200000ul);
+#endif
+    sbw_ctrl_init(&bs);
+    for (k = 0; k < SBW_GOLDEN_N; ++k) {
+        for (i = 0; i < SBW_NY; ++i) { y[i] = sbw_from_double(sbw_golden_y[k * SBW_NY + i]); }
+        for (i = 0; i < SBW_NR; ++i) { r[i] = sbw_from_double(sbw_golden_r[k * SBW_NR + i]); }
+#ifdef BENCH_M4
+        t0 = CVR;
+        (void)sbw_ctrl_step(&bs, y, r, u);
+        t1 = CVR;
+        bticks[k] = el(t0, t1);
+#else
+        (void)sbw_ctrl_step(&bs, y, r, u);
+#endif
+        bu_out[k] = u[0];
+#ifdef SBW_QP_CALLS
+        bst_out[k] = bs.qp_status;
+        bit_out[k] = bs.qp_iters;
+#else
+        bst_out[k] = 0;
+        bit_out[k] = 0;
+#endif
+    }
+    for (k = 0; k < SBW_GOLDEN_N; ++k) {
+#ifdef BENCH_M4
+        printf("%d %d %.9g %lu\n", bst_out[k], bit_out[k], (double)bu_out[k], bticks[k]);
+#else
+        printf("%d %d %.17g 0\n", bst_out[k], bit_out[k], (double)bu_out[k]);
+#endif
+    }
+    return 0;
+}
