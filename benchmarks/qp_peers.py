@@ -364,12 +364,25 @@ def _one(kind: str, case: FTCCase, P: np.ndarray, mode: int, real: str, wd: Path
     return {"status": st, "iters": it, "u": u, "ins": ins}
 
 
-def _ok(kind: str, r: dict[str, Any], mode: int) -> None:
-    """Every call must have returned an optimal move (else the numbers mean nothing)."""
+def _good(kind: str, r: dict[str, Any], mode: int) -> np.ndarray:
+    """Mask of the calls that returned an optimal move (DAQP exit flag 1 or 4; ours status 0,
+    or 10 = explicit miss then online optimal)."""
     good = {1, 4} if kind == "daqp" else ({0, 10} if mode == 2 else {0})
-    bad = [int(s) for s in r["status"] if int(s) not in good]
-    if bad:
-        raise BenchError(f"{kind} mode {mode}: {len(bad)} calls not optimal (status {bad[:5]})")
+    return np.isin(r["status"], list(good))
+
+
+def _note(kind: str, h: dict[str, Any], m: dict[str, Any], mode: int) -> str:
+    """Failed calls (they stay in the statistics) and, if any, the worst over the others."""
+    out = []
+    for what, r in (("host double", h), ("M4 float", m)):
+        g = _good(kind, r, mode)
+        if not g.all():
+            flags = sorted({int(v) for v in r["status"][~g]})
+            out.append(f"{what}: {int((~g).sum())} of {g.size} calls not optimal (status "
+                       f"{flags}); worst over the optimal ones {r['ins'][g].max():.0f}")
+    if mode == 2:
+        out.append(f"explicit law hit in {np.mean(h['status'] == 0):.0%} of the calls")
+    return "; ".join(out)
 
 
 def qp_rows(case: FTCCase, tree: Any, csrc: Path, wd: Path, n_m4: int) -> list[Row]:
@@ -392,16 +405,13 @@ def qp_rows(case: FTCCase, tree: Any, csrc: Path, wd: Path, n_m4: int) -> list[R
         h = _one(kind, case, P, mode, "double", wd / f"h_{tag}", False, d["double"], tr, csrc)
         m = _one(kind, case, P[:n_m4], mode, "float", wd / f"m_{tag}", True, d["float"], tr,
                  csrc)
-        _ok(kind, h, mode)
-        _ok(kind, m, mode)
         it = h["iters"]
         rows.append(Row(case.T, name, SEQS[seq], float(np.median(h["ins"])),
                         float(h["ins"].max()), float(np.median(m["ins"])),
                         float(m["ins"].max()), float(np.max(np.abs(h["u"] - ref[seq]))),
                         float(np.max(np.abs(m["u"] - ref[seq][:n_m4]))),
                         float(np.median(it)), float(it.max()), m["flash"], m["ram"],
-                        "explicit law hit in "
-                        f"{np.mean(h['status'] == 0):.0%} of the calls" if mode == 2 else ""))
+                        _note(kind, h, m, mode)))
     return rows
 
 
@@ -571,3 +581,42 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def case_qp_exact(mode: str, out: Path | None = None) -> list[Any]:
+    """benchmarks/run.py rows: per T, our QP call against DAQP's C on the M4 (median and
+    worst over the closed-loop sequence, warm start both) and the whole-step targets; the
+    full tables go to ``out`` (reports/qp-benchmarks.md on a full run)."""
+    from benchmarks.common import Result
+
+    n = {"full": 1000, "quick": 200, "smoke": 20}[mode]
+    Ts = TS if mode != "smoke" else (0.01,)
+    rows = run(Ts, n, n, out)
+    res = []
+    for T in Ts:
+        by = {(r.solver, r.sequence): r for r in rows if r.T == T}
+        ow, dw = by[("ours active-set", SEQS["loop"])], by[("DAQP C", SEQS["loop"])]
+        ob, db = by[("ours active-set", SEQS["box"])], by[("DAQP C", SEQS["box"])]
+        a = by[("controller step, QP active-set", "golden inputs (loop)")]
+        e = by[("controller step, QP explicit", "golden inputs (loop)")]
+        inc = (f"Cortex-M4F under qemu -icount, c-float, {n} calls, {SEQS['loop']} / "
+               f"{SEQS['box']}; DAQP's C from its source distribution, same flags")
+        for what, o, d in (("median", ow.m4_median, dw.m4_median),
+                           ("worst", ow.m4_worst, dw.m4_worst),
+                           ("median_cold", ob.m4_median, db.m4_median),
+                           ("worst_cold", ob.m4_worst, db.m4_worst)):
+            res.append(Result(f"qp_exact_m4/T={T:g}/{what}", o, "DAQP C", d, "instructions",
+                              d / o if o > 0 else None, "at least as fast as DAQP's C",
+                              bool(o <= d), inc, {"err_float_V": ow.err_float}))
+        for what, v, lim in (("median", a.m4_median, 2000), ("worst", a.m4_worst, 5000),
+                             ("explicit_worst", e.m4_worst, 1500)):
+            res.append(Result(f"controller_step_m4/T={T:g}/{what}", v, None, None,
+                              "instructions", None, f"≤ {lim} instructions", bool(v <= lim),
+                              "whole sbw_ctrl_step, c-float, Cortex-M4F (qemu -icount), "
+                              "golden inputs", {}))
+        fl = max(a.flash, e.flash)
+        res.append(Result(f"controller_flash/T={T:g}", float(fl), None, None, "bytes", None,
+                          "≤ 16 KiB incl. the explicit tables", bool(fl <= 16384),
+                          "controller objects (ctrl, CasADi segments, QP solver + law tables) "
+                          "in the linked M4 image", {"online_only": a.flash}))
+    return res

@@ -503,7 +503,7 @@ _EXPLICIT = Template("""\
 ${TABLES}
 int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
 {
-    int k, d, code, law;
+    int k, d, code, law, q;
     ${P}real acc;
     if (p == 0 || u_out == 0) { return ${P}EX_OUTSIDE; }
     *u_out = ${P}ZERO;
@@ -513,9 +513,10 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
     code = ${P}EX_ROOT;
     for (d = 0; d < ${P}EX_DEPTH; ++d) {
         if (code < 0 || code >= ${P}EX_NN) { break; }
+        q = ${P}NODE_PLANE[code];
         acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}NODE_H[code][k] * p[k]; }
-        code = ${P}NODE_NEXT[code][(acc <= ${P}NODE_C[code]) ? 0 : 1];
+        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}PLANE_H[q][k] * p[k]; }
+        code = ${P}NODE_NEXT[code][(acc <= ${P}PLANE_C[q]) ? 0 : 1];
     }
     if (code >= 0) { return ${P}EX_NO_REGION; }
     law = -code - 1;
@@ -538,14 +539,17 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int) -> dict[s
     H = tree.node_h if nn else np.zeros((1, npar))
     c = tree.node_c if nn else np.zeros(1)
     nxt = tree.node_next if nn else np.full((1, 2), -1)
-    itype = "short" if max(nn, tree.n_laws + 1) < 32000 else "int"
+    itype = "short" if max(nn, tree.n_laws + 1) < 32000 else "int"  # nodes ≥ planes
     K = tree.law_K if tree.n_laws else np.zeros((1, npar))
     k0 = tree.law_k if tree.n_laws else np.zeros(1)
+    # the node hyperplanes, each distinct (h, c) stored once (nodes share region facets)
+    planes, which = np.unique(np.hstack([H, c.reshape(-1, 1)]), axis=0, return_inverse=True)
     tabs = "".join([
         _table(f"{P}PMIN", tree.p_min, f"{P}real", real),
         _table(f"{P}PMAX", tree.p_max, f"{P}real", real),
-        _table(f"{P}NODE_H", H, f"{P}real", real),
-        _table(f"{P}NODE_C", c, f"{P}real", real),
+        _table(f"{P}PLANE_H", planes[:, :-1], f"{P}real", real),
+        _table(f"{P}PLANE_C", planes[:, -1], f"{P}real", real),
+        _table(f"{P}NODE_PLANE", np.asarray(which).reshape(-1), itype, real),
         _table(f"{P}NODE_NEXT", nxt, itype, real),
         _table(f"{P}LAW_K", K, f"{P}real", real),
         _table(f"{P}LAW_K0", k0, f"{P}real", real),

@@ -107,11 +107,19 @@ class ExplicitTree:
     def n_nodes(self) -> int:
         return int(self.node_h.shape[0])
 
+    @property
+    def n_planes(self) -> int:
+        """Distinct node hyperplanes (h, c): the emitted C stores each once."""
+        if not self.n_nodes:
+            return 0
+        return int(np.unique(np.hstack([self.node_h, self.node_c.reshape(-1, 1)]),
+                             axis=0).shape[0])
+
     def table_bytes(self, real_bytes: int = 8, int_bytes: int = 2) -> int:
-        """Size of the C tables: box, node planes and children, laws."""
+        """Size of the C tables: box, distinct planes, node plane index and children, laws."""
         npar = self.p_min.shape[0]
-        reals = 2 * npar + self.n_nodes * (npar + 1) + self.n_laws * (npar + 1)
-        return reals * real_bytes + 2 * self.n_nodes * int_bytes
+        reals = 2 * npar + self.n_planes * (npar + 1) + self.n_laws * (npar + 1)
+        return reals * real_bytes + 3 * self.n_nodes * int_bytes
 
 
 # --------------------------------------------------------------------------------------------
