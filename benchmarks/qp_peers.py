@@ -7,8 +7,10 @@ Usage::
 For T = 0.1, 0.01, 0.001 s the δ-MPC FTC controller of §5.4 (sbw2, Theorem 5.2 gains of
 ``sbw_design.sim.run.design_gains``, Ny = 20, Nu = 4, λ = 1, |u| ≤ 2.5 V, |Δu| ≤ 0.2 V) is run
 by its Python twin on seeded random input staircases (``codegen.build.golden_inputs``); the
-parameters p of its QP along that run are the closed-loop sequence, uniform samples of the
-sequence's bounding box (widened by 20 %) the box sequence.  On both sequences, with the same
+parameters p of its QP along that run are the closed-loop sequence; the box sequence samples
+the sequence's bounding box widened by 20 % (the explicit law's box), with u_prev uniform over
+the whole input range (so that the rate limits bind; outside the law's box the explicit call
+falls back to the online solver).  On both sequences, with the same
 compiler flags (host ``gcc -O2 -std=c99``; Cortex-M4F ``arm-none-eabi-gcc -O2 -mcpu=cortex-m4
 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16``):
 
@@ -130,7 +132,11 @@ def ftc_case(T: float, n: int, seed: int = 11) -> FTCCase:
     lo, hi = c - h, c + h
     lo[iu], hi[iu] = max(lo[iu], qp.u_min), min(hi[iu], qp.u_max)
     rng = np.random.default_rng(seed + 1)
-    return FTCCase(T, prog, qp, P_loop, rng.uniform(lo, hi, size=P_loop.shape), (lo, hi))
+    P_box = rng.uniform(lo, hi, size=P_loop.shape)
+    # u_prev over the whole input range: the rate limits then bind (the law's box above keeps
+    # the closed loop's u_prev range; outside it the explicit call falls back to the online)
+    P_box[:, iu] = rng.uniform(qp.u_min, qp.u_max, size=len(P_box))
+    return FTCCase(T, prog, qp, P_loop, P_box, (lo, hi))
 
 
 # ----------------------------------------------------------------------------- DAQP source
@@ -458,14 +464,16 @@ def controller_rows(case: FTCCase, tree: Any, wd: Path, n: int, n_m4: int) -> li
         st_m, _, u_m, ins_m, _ = _parse(qemu_run(elf, m4d), n)
         objs = [f"m4_{s.stem}.o" for s in srcs[1:-1]]
         flash, ram = map_sizes(mp, objs)
+        note = "c-float; |u − u*| against the exact-QP controller in double"
         if name != "fgm" and (np.any(st != 0) or np.any(st_m != 0)):
-            raise BenchError(f"controller {name}: QP status not optimal in some step")
+            note += (f"; QP status not optimal in {int(np.sum(st != 0))} host and "
+                     f"{int(np.sum(st_m != 0))} M4 steps (statuses "
+                     f"{sorted({int(v) for v in np.concatenate([st, st_m]) if v})})")
         rows.append(Row(case.T, f"controller step, QP {name}", "golden inputs (loop)",
                         float(np.median(ins_h)), float(ins_h.max()),
                         float(np.median(ins_m[:n_m4])), float(ins_m[:n_m4].max()),
                         float("nan"), float(np.max(np.abs(u_m - u_ref))),
-                        float(np.median(it)), float(it.max()), flash, ram,
-                        "c-float; |u − u*| against the exact-QP controller in double"))
+                        float(np.median(it)), float(it.max()), flash, ram, note))
     return rows
 
 

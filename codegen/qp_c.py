@@ -40,8 +40,11 @@ from .exceptions import ProgramError
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
 #: (tol_primal, eps_dep, tol_ratio) of a float build: float32 slacks carry ~1e-7 relative
-#: rounding, the double defaults (1e-9, 1e-10, 1e-12) would chase rounding noise
-FLOAT_TOLERANCES = (1e-6, 1e-5, 1e-6)
+#: rounding, the double defaults (1e-9, 1e-10, 1e-12) would chase rounding noise.  tol_primal
+#: 1e-6 let the float C cycle to the cap on 2 of 1000 closed-loop steps of the δ-MPC FTC at
+#: T = 0.1 (a row re-added for a rounding-level violation, its multiplier then rounding below
+#: 0); 1e-5 showed no cap hit over 3000 steps at T = 0.1 and 0.01 (benchmarks/qp_peers.py)
+FLOAT_TOLERANCES = (1e-5, 1e-5, 1e-6)
 
 
 @dataclass(frozen=True)
