@@ -171,3 +171,28 @@ def test_existing_dir_needs_force(work):
                 "-o", str(out), "--vectors", "5")
     assert r.returncode == 2 and "--force" in r.stderr
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+
+
+@needs_gcc
+def test_codegen_qp_realisations(work):
+    """--qp: the exact solver by default (its file, its call, its status in the state),
+    --qp fgm the fixed-iteration method (no solver file); fixed targets refuse --qp explicit;
+    'step' with the same --qp is the reference of that C (rows replayed, 1e-9 V)."""
+    r = _codegen(work, "c-double", "qp_default")
+    assert r.returncode == 0 and "exact QP (active-set)" in r.stdout, r.stdout + r.stderr
+    d = work / "qp_default"
+    assert (d / "sbw_qp0_qp.c").exists() and "qp_status" in (d / "sbw_ctrl.h").read_text()
+    r = _codegen(work, "c-double", "qp_fgm", "--qp", "fgm")
+    assert r.returncode == 0 and "QP 40 iterations" in r.stdout, r.stdout + r.stderr
+    assert not list((work / "qp_fgm").glob("sbw_qp*"))
+    c_u = _harness(work / "qp_fgm", work / "rows.txt")[:, 0]
+    s = run_cli("step", "--gains", str(work / "gains.json"), "--target", "double", "--inputs",
+                str(work / "rows.txt"), "-o", str(work / "u_fgm.txt"), "--qp", "fgm")
+    assert s.returncode == 0, s.stderr
+    np.testing.assert_allclose(c_u, np.loadtxt(work / "u_fgm.txt", ndmin=1), rtol=0,
+                               atol=1e-9)
+    r = run_cli("codegen", "--gains", str(work / "gains.json"), "--target", "c-fixed16",
+                "-o", str(work / "qp_fx"), "--qp", "explicit")
+    assert r.returncode == 2 and "--qp" in r.stderr and not (work / "qp_fx").exists()
+    r = _codegen(work, "c-double", "qp_bad", "--qp", "simplex")
+    assert r.returncode == 2 and "--qp" in r.stderr
