@@ -246,7 +246,7 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int j, i, rb = -1, sb = 0;
+    int i, rb = -1, sb = 0;
     ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
@@ -254,16 +254,8 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
     for (i = 0; i < n; ++i) {
         yi = (w->wsd[i] > 0) ? w->mu[i] : -w->mu[i];
         g = ${P}G[w->wr[i]];
-        for (j = 0; j < ${P}NR; ++j) { a[j] = a[j] + yi * g[j]; }
-    }
-    for (j = 0; j < ${P}NR; ++j) {
-        if (w->inw[j]) { continue; }
-        vhi = -a[j] - dhi[j];
-        vlo = dlo[j] + a[j];
-        if (vhi > best) { best = vhi; rb = j; sb = 1; }
-        if (vlo > best) { best = vlo; rb = j; sb = -1; }
-    }
-    *brow = rb;
+${ACC_A}    }
+${SCAN}    *brow = rb;
     *bside = sb;
 }
 
@@ -419,22 +411,19 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     ${P}real dhi[${P}NR];
     ${P}real dlo[${P}NR];
     ${P}real acc, up, a, b, lo1, hi1, uunc;
-    int j, k, i, n0, status, reuse;
+    int j, i, n0, status, reuse;
     int iters = 0;
     if (p == 0 || ws == 0 || u_out == 0 || iters_out == 0) { return ${P}BAD_INPUT; }
     *iters_out = 0;
-    for (k = 0; k < ${P}NP; ++k) {
-        if (!(p[k] >= -${P}PLIM && p[k] <= ${P}PLIM)) {
-            ws->n = 0;
-            ws->key = 0;
-            *u_out = ${P}clamp(${P}ZERO, ${P}UMIN, ${P}UMAX);
-            return ${P}BAD_INPUT;
-        }
+    if (!(${PCHECK})) {
+        ws->n = 0;
+        ws->key = 0;
+        *u_out = ${P}clamp(${P}ZERO, ${P}UMIN, ${P}UMAX);
+        return ${P}BAD_INPUT;
     }
     for (j = 0; j < ${P}NR; ++j) {
         acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}E[j][k] * p[k]; }
-        dhi[j] = ${P}DHI0[j] + acc;
+${EP}        dhi[j] = ${P}DHI0[j] + acc;
         dlo[j] = ${P}DLO0[j] + acc;
     }
     up = p[${P}IUP];
@@ -443,8 +432,7 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     lo1 = (${P}UMIN > a) ? ${P}UMIN : a;
     hi1 = (${P}UMAX < b) ? ${P}UMAX : b;
     acc = ${P}ZERO;
-    for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}KUP[k] * p[k]; }
-    uunc = acc;
+${KUPS}    uunc = acc;
     if (!(lo1 <= hi1)) {
         ws->n = 0;
         ws->key = 0;
@@ -532,6 +520,31 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
 """)
 
 
+def _unrolled(P: str, npar: int) -> dict[str, str]:
+    """The fixed-length sums over p written out (same operation order as the loops of the
+    Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1), and the range test."""
+    ep = "".join(f"        acc = acc + {P}E[j][{k}] * p[{k}];\n" for k in range(npar))
+    kup = "".join(f"    acc = acc + {P}KUP[{k}] * p[{k}];\n" for k in range(npar))
+    chk = " && ".join(f"p[{k}] >= -{P}PLIM && p[{k}] <= {P}PLIM" for k in range(npar))
+    return {"EP": ep, "KUPS": kup, "PCHECK": chk}
+
+
+def _acc_a(P: str, nr: int) -> str:
+    """a += y_i Ĝ[r_i, :] written out over the nr rows (one statement per row, as the loop)."""
+    return "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
+
+
+def _scan(nr: int) -> str:
+    """The most-violated scan over the rows j = 0 … nr−1 written out (same tests, same order:
+    the upper side before the lower side, a strictly larger violation wins)."""
+    return "".join(
+        f"    if (!w->inw[{j}]) {{\n        vhi = -a[{j}] - dhi[{j}];\n"
+        f"        vlo = dlo[{j}] + a[{j}];\n"
+        f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = 1; }}\n"
+        f"        if (vlo > best) {{ best = vlo; rb = {j}; sb = -1; }}\n    }}\n"
+        for j in range(nr))
+
+
 def _check_prefix(prefix: str) -> None:
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix):
         raise ProgramError(f"qp_c: prefix {prefix!r} is not a C identifier start")
@@ -589,11 +602,12 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                     _table(f"{P}KUP", data.ku_p, rt, real), _table(f"{P}KU", data.ku, rt, real),
                     _table(f"{P}FIRST_KIND", data.first_kind, "int", real)])
     num = lambda v: _num(v, real)  # noqa: E731
-    src = _SOLVER.substitute(P=P, TABLES=tabs, UMIN=num(data.u_min), UMAX=num(data.u_max),
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
+                             UMIN=num(data.u_min), UMAX=num(data.u_max),
                              DUMIN=num(data.du_min), DUMAX=num(data.du_max),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev))
-    src += "\n" + _SOLVE.substitute(P=P)
+    src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_))
     decl = ""
     if tree is not None:
         src += _EXPLICIT.substitute(**_explicit_tables(tree, P, real, data.np_))
