@@ -2,6 +2,7 @@
  *
  * Built by benchmarks/qp_peers.py against one solver:
  *   -DBENCH_OURS      the generated solver (prefix b_), BENCH_MODE 0 cold / 1 warm / 2 explicit
+ *   -DBENCH_STDIN     (host, ours) the parameter sequence is read from stdin instead
  *   -DBENCH_DAQP      DAQP's C (csrc/ of its source distribution, fetched at benchmark time):
  *                     setup once, then per call f = F p, bounds = b0 + S p, daqp_update_ldp,
  *                     daqp_solve, u = u_z x + u_p p (BENCH_MODE 0: working set cleared first)
@@ -33,6 +34,10 @@ void *__real_malloc(size_t n);
 void *__real_calloc(size_t n, size_t m);
 void *__wrap_malloc(size_t n) { bheap += n; return __real_malloc(n); }
 void *__wrap_calloc(size_t n, size_t m) { bheap += n * m; return __real_calloc(n, m); }
+#endif
+
+#ifdef BENCH_STDIN
+static breal bench_P[BN][BNP]; /* read from stdin: BN rows of BNP numbers */
 #endif
 
 static breal bu_out[BN];
@@ -134,6 +139,18 @@ int main(void)
     __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
     t1 = CVR;
     printf("calib %lu %lu\n", el(t0, t1), 200000ul);
+#endif
+#ifdef BENCH_STDIN
+    {
+        int k;
+        double v;
+        for (i = 0; i < BN; ++i) {
+            for (k = 0; k < BNP; ++k) {
+                if (scanf("%lf", &v) != 1) { return 2; }
+                bench_P[i][k] = (breal)v;
+            }
+        }
+    }
 #endif
 #ifdef BENCH_DAQP
     bench_setup();
