@@ -28,9 +28,10 @@ compiler flags (host ``gcc -O2 -std=c99``; Cortex-M4F ``arm-none-eabi-gcc -O2 -m
 Instructions per call: host x86-64 by ``valgrind --tool=callgrind`` (one dump per call);
 Cortex-M4F under ``qemu-system-arm -M mps2-an386 -icount shift=0``, SysTick ticks around each
 call converted with a calibration loop of known length (resolution ≈ 40 instructions).
-Median and worst over each sequence; |u − u*| against Clarabel (tolerance 1e-10) on the same
-parameters; flash (text + rodata + data) and static RAM (data + bss; DAQP: + heap bytes) of
-the solver objects in the linked M4 image.  Every measuring step that fails raises: nothing is
+Median and worst over each sequence; |u − u*| against DAQP's Python API in double (and,
+in the note, Clarabel with tolerance 1e-10) on the same parameters; flash (text + rodata +
+data) and static RAM (data + bss; DAQP: + heap bytes) of the solver objects in the linked M4
+image.  Every measuring step that fails raises: nothing is
 replaced by a fallback.
 """
 
@@ -401,7 +402,10 @@ def qp_rows(case: FTCCase, tree: Any, csrc: Path, wd: Path, n_m4: int) -> list[R
     from mpc_qp.solvers import solve
 
     seqs = {"loop": case.P_loop, "box": case.P_box}
-    ref = {k: np.array([solve(case.qp, p, "clarabel", tol=1e-10).u for p in P])
+    # references: DAQP through its Python API in double (an active-set solver: exact to
+    # rounding) and Clarabel (interior point, tol 1e-10; ~1e-4 V off at T = 0.1, cond(H) ≫ 1)
+    ref = {k: np.array([solve(case.qp, p, "daqp").u for p in P]) for k, P in seqs.items()}
+    cla = {k: np.array([solve(case.qp, p, "clarabel", tol=1e-10).u for p in P])
            for k, P in seqs.items()}
     plans = [("ours active-set", "ours", 1, "loop"), ("ours active-set", "ours", 0, "box"),
              ("ours explicit", "ours", 2, "loop"), ("ours explicit", "ours", 2, "box"),
@@ -421,7 +425,9 @@ def qp_rows(case: FTCCase, tree: Any, csrc: Path, wd: Path, n_m4: int) -> list[R
                         float(m["ins"].max()), float(np.max(np.abs(h["u"] - ref[seq]))),
                         float(np.max(np.abs(m["u"] - ref[seq][:n_m4]))),
                         float(np.median(it)), float(it.max()), m["flash"], m["ram"],
-                        _note(kind, h, m, mode)))
+                        "; ".join(x for x in (f"host double vs Clarabel "
+                                              f"{np.max(np.abs(h['u'] - cla[seq])):.1e}",
+                                              _note(kind, h, m, mode)) if x)))
     return rows
 
 
@@ -542,7 +548,8 @@ def markdown(rows: list[Row], trees: dict[float, Any], probes: dict[float, Any],
            f" Host x86-64 callgrind over {n} calls per sequence, Cortex-M4F under qemu "
            f"-icount over the first {n_m4}; DAQP {daqp_ver} built from its source "
            "distribution with the same flags. Instructions per call (median / worst); "
-           "errors |u − u*| in V against Clarabel (host double build / M4 float build); "
+           "errors |u − u*| in V against DAQP's Python API in double (host double build / M4 "
+           "float build; the gap to Clarabel in the note); "
            "flash and RAM of the solver objects in the M4 image (DAQP RAM includes its heap).",
            ""]
     for T in sorted({r.T for r in rows}, reverse=True):

@@ -90,7 +90,8 @@ def codegen(
         d = emit_float_c(prog, out, target, n_vectors=vectors, seed=opt.seed(seed))
     qpd = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
            if prog.meta.get("qp_expanded") else "")
-    if method != "fgm":
+    if method != "fgm" and prog.meta.get("qp_method") and any(
+            type(op).__name__ == "QPSolve" for op in prog.ops):
         qpd = f", exact QP ({method})"
         for info in prog.meta.get("qp_explicit", []):
             typer.echo(f"explicit law: {info['regions']} regions, {info['laws']} laws, "

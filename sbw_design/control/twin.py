@@ -74,6 +74,11 @@ def run_rows(controller: Any, program: Program, rows: np.ndarray) -> list[str]:
             u = controller.step(**{n: vals.get(n, 0.0) for n in names})
         u = u if isinstance(u, tuple) else (u,)
         flat = [float(v) for o in u for v in np.ravel(o)]
+        if getattr(controller, "qp_status", 0) == 3:  # the exact QP's "bad input"
+            raise InputError("--inputs", f"row {i} ({' '.join(f'{x:g}' for x in row)}): the "
+                                         "QP parameter is not finite or exceeds 1e15 (input "
+                                         "far outside the controller's range); nothing "
+                                         "written")
         if not all(math.isfinite(v) for v in flat):
             raise InputError("--inputs", f"row {i} ({' '.join(f'{x:g}' for x in row)}): the "
                                          "controller output is not finite (input far outside "
