@@ -135,7 +135,10 @@ def main(argv: list[str] | None = None) -> int:
         if a.qp_iters < 1:
             ap.error("--qp-iters must be ≥ 1")
         sz = replace(sz, qp_iters=a.qp_iters)
-    only = set(CASES) if a.only is None else {c.strip() for c in a.only.split(",") if c.strip()}
+    # the smoke run (the e2e test) leaves out qp_exact: it downloads DAQP's source and counts
+    # instructions on three T (minutes); ask for it with --only
+    default = set(CASES) - ({"qp_exact"} if sz.mode == "smoke" else set())
+    only = default if a.only is None else {c.strip() for c in a.only.split(",") if c.strip()}
     unknown = only - set(CASES)
     if unknown:
         ap.error(f"unknown case(s) {', '.join(sorted(unknown))}; choose from {', '.join(CASES)}")

@@ -27,7 +27,8 @@ def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.mark.parametrize("target", ["c-fixed16", "c-float"])
 def test_cli_delta_mpc(tmp_path: Path, gains: Path, target: str) -> None:
     d = tmp_path / target
-    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d))
+    qp = ["--qp", "fgm"] if target == "c-float" else []  # the fast-gradient QP
+    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), *qp)
     assert r.returncode == 0, r.stderr
     res = prove(d)
     assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
@@ -55,3 +56,16 @@ def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
     r = run_cli("prove", str(tmp_path))
     assert r.returncode == 2 and "not a directory written by sbw-design codegen" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_cli_exact_qp_alarms_are_float_range_only(tmp_path: Path, gains: Path) -> None:
+    """The default c-float directory (exact active-set QP): EVA reaches every statement of
+    the step and reports no memory, division or conversion alarm; what it cannot show is that
+    the floats of the active-set iteration stay finite (alarms in the solver file only)."""
+    d = tmp_path / "exact"
+    assert run_cli("codegen", "--gains", str(gains), "--target", "c-float", "-o",
+                   str(d)).returncode == 0
+    res = prove(d)
+    assert res.verdict.startswith("not proven")
+    assert res.alarms, "the active-set floats were expected to be out of EVA's reach"
+    assert {(a.file, a.kind) for a in res.alarms} == {("sbw_qp0_qp.c", "is_nan_or_infinite")}
