@@ -679,9 +679,11 @@ def case_qp_exact(mode: str, out: Path | None = None) -> list[Any]:
                            ("worst", ow.m4_worst, dw.m4_worst),
                            ("median_cold", ob.m4_median, db.m4_median),
                            ("worst_cold", ob.m4_worst, db.m4_worst)):
+            dn = (dw if "cold" not in what else db).note
             res.append(Result(f"qp_exact_m4/T={T:g}/{what}", o, "DAQP C", d, "instructions",
                               d / o if o > 0 else None, "at least as fast as DAQP's C",
-                              bool(o <= d), inc, {"err_float_V": ow.err_float}))
+                              bool(o <= d), inc + (f"; DAQP: {dn}" if dn else ""),
+                              {"err_float_V": ow.err_float}))
         for what, v, lim in (("median", a.m4_median, 2000), ("worst", a.m4_worst, 5000),
                              ("explicit_worst", e.m4_worst, 1500)):
             res.append(Result(f"controller_step_m4/T={T:g}/{what}", v, None, None,

@@ -36,6 +36,7 @@ from mpc_qp.active_set import P_LIMIT, ActiveSetData
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
+from .qp_c_explicit import explicit_source
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -484,42 +485,6 @@ void ${P}qp_reset(void)
 }
 """)
 
-_EXPLICIT = Template("""\
-
-/* explicit law: box test, search tree, affine law (twin of mpc_qp.explicit.explicit_eval) */
-#define ${P}EX_NN ${NN}
-#define ${P}EX_NL ${NL}
-#define ${P}EX_DEPTH ${DEPTH}
-#define ${P}EX_ROOT ${ROOT}
-${TABLES}
-int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
-{
-    int k, d, code, law, q;
-    ${P}real acc;
-    if (p == 0 || u_out == 0) { return ${P}EX_OUTSIDE; }
-    *u_out = ${P}ZERO;
-    for (k = 0; k < ${P}NP; ++k) {
-        if (!(p[k] >= ${P}PMIN[k] && p[k] <= ${P}PMAX[k])) { return ${P}EX_OUTSIDE; }
-    }
-    code = ${P}EX_ROOT;
-    for (d = 0; d < ${P}EX_DEPTH; ++d) {
-        if (code < 0 || code >= ${P}EX_NN) { break; }
-        q = ${P}NODE_PLANE[code];
-        acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}PLANE_H[q][k] * p[k]; }
-        code = ${P}NODE_NEXT[code][(acc <= ${P}PLANE_C[q]) ? 0 : 1];
-    }
-    if (code >= 0) { return ${P}EX_NO_REGION; }
-    law = -code - 1;
-    if (law >= ${P}EX_NL) { return ${P}EX_NO_REGION; }
-    acc = ${P}ZERO;
-    for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}LAW_K[law][k] * p[k]; }
-    *u_out = acc + ${P}LAW_K0[law];
-    return ${P}EX_OK;
-}
-""")
-
-
 def _unrolled(P: str, npar: int) -> dict[str, str]:
     """The fixed-length sums over p written out (same operation order as the loops of the
     Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1), and the range test."""
@@ -548,30 +513,6 @@ def _scan(nr: int) -> str:
 def _check_prefix(prefix: str) -> None:
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix):
         raise ProgramError(f"qp_c: prefix {prefix!r} is not a C identifier start")
-
-
-def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int) -> dict[str, str]:
-    nn = tree.n_nodes
-    H = tree.node_h if nn else np.zeros((1, npar))
-    c = tree.node_c if nn else np.zeros(1)
-    nxt = tree.node_next if nn else np.full((1, 2), -1)
-    itype = "short" if max(nn, tree.n_laws + 1) < 32000 else "int"  # nodes ≥ planes
-    K = tree.law_K if tree.n_laws else np.zeros((1, npar))
-    k0 = tree.law_k if tree.n_laws else np.zeros(1)
-    # the node hyperplanes, each distinct (h, c) stored once (nodes share region facets)
-    planes, which = np.unique(np.hstack([H, c.reshape(-1, 1)]), axis=0, return_inverse=True)
-    tabs = "".join([
-        _table(f"{P}PMIN", tree.p_min, f"{P}real", real),
-        _table(f"{P}PMAX", tree.p_max, f"{P}real", real),
-        _table(f"{P}PLANE_H", planes[:, :-1], f"{P}real", real),
-        _table(f"{P}PLANE_C", planes[:, -1], f"{P}real", real),
-        _table(f"{P}NODE_PLANE", np.asarray(which).reshape(-1), itype, real),
-        _table(f"{P}NODE_NEXT", nxt, itype, real),
-        _table(f"{P}LAW_K", K, f"{P}real", real),
-        _table(f"{P}LAW_K0", k0, f"{P}real", real),
-    ])
-    return {"P": P, "NN": str(max(nn, 1) if nn else 0), "NL": str(tree.n_laws),
-            "DEPTH": str(tree.depth), "ROOT": str(int(tree.root)), "TABLES": tabs}
 
 
 def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: str = "qp_",
@@ -610,7 +551,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_))
     decl = ""
     if tree is not None:
-        src += _EXPLICIT.substitute(**_explicit_tables(tree, P, real, data.np_))
+        src += explicit_source(tree, P, real, data.np_, _table)
         decl = (f"#define {P}HAS_EXPLICIT 1\n"
                 f"int {P}explicit_eval(const {P}real *p, {P}real *u_out);\n")
     hdr = _HEADER.substitute(P=P, GUARD=f"{P.upper()}QP_H", NZ=data.nz, NR=data.nr,
