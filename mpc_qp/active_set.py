@@ -180,7 +180,10 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
     Needs positive definite H, rows paired as in ``solvers._pair_rows`` (unpaired rows get
     dlo0 = −NO_BOUND), and u_min < u_max, du_min ≤ 0 ≤ du_max for the cap guarantee.
     """
-    if not (qp.du_min <= 0.0 <= qp.du_max):
+    if qp.m != 1:
+        raise QPParameterError(f"active set: generated for one input; this QP has {qp.m} "
+                               "(use the fixed-iteration method, fgm)")
+    if not (np.all(np.asarray(qp.du_min) <= 0.0) and np.all(0.0 <= np.asarray(qp.du_max))):
         raise QPParameterError("active set: need du_min <= 0 <= du_max (held move feasible)")
     try:
         cf = sl.cho_factor(qp.H, lower=True)

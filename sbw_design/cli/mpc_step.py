@@ -1,11 +1,15 @@
 """``sbw-design mpc-step``: one condensed-MPC move (thesis (5-19)…(5-36)) for a plant at T.
 
 ``--operator delta`` uses the δ-model (z = T-scaled δ-transforms of the input), ``--operator
-q`` the shift twin (z = input increments). Exit codes: 2 bad input, 3 infeasible QP at this
-parameter, 4 solver failure.  For a plant with m inputs and p outputs ``--u-prev`` and
-``--f-hat`` take m comma-separated numbers (one per input; ``--f-hat`` one per column of E),
-``--r`` p numbers, ``--umax``/``--dumax`` one number or m; the sequences print one row per
-sample with every input.
+q`` the shift twin (z = input increments). ``--solver embedded`` runs the Python twin of what
+the generated C runs: ``--qp active-set`` (default; the exact dual active-set solver, cold
+start, with the tolerances of the ``--real`` type), ``--qp explicit`` (the explicit law over
+``--qp-box``, built offline first) or ``--qp fgm`` (the fixed-iteration fast gradient,
+``--iters``). Exit codes: 2 bad input, 3 infeasible QP at this parameter, 4 solver failure.
+For a plant with m inputs and p outputs ``--u-prev`` and ``--f-hat`` take m comma-separated
+numbers (one per input; ``--f-hat`` one per column of E), ``--r`` p numbers,
+``--umax``/``--dumax`` one number or m; the sequences print one row per sample with every
+input.
 """
 
 from __future__ import annotations
@@ -72,6 +76,12 @@ def mpc_step(
     iters: Annotated[int, typer.Option(
         "--iters", help="Embedded solver iterations (momentum restart every 10).")
     ] = DEFAULT_ITERS,
+    qp_method: Annotated[str, typer.Option(
+        "--qp", help="With --solver embedded: active-set | explicit | fgm.")] = "active-set",
+    qp_box: Annotated[str | None, typer.Option(
+        "--qp-box", help="--qp explicit: parameter box lo:hi,... in p order.")] = None,
+    real: Annotated[str, typer.Option(
+        "--real", help="With --solver embedded: C real type double | float.")] = "double",
     as_json: opt.AsJson = False,
 ) -> None:
     """Solve one condensed MPC step and print the first move (and the QP)."""
@@ -99,8 +109,10 @@ def mpc_step(
                                      + (f" of input {i + 1}" if qp.m > 1 else ""))
     p = pack_p(qp, xv, up, rv, fv, tau_a)
     try:
-        emb = embedded_matrices(qp, iters) if solver == "embedded" else None
-        sol = solve(qp, p, solver, embedded=emb)
+        if solver == "embedded":
+            sol = _embedded(qp, p, qp_method, real, qp_box, iters)
+        else:
+            sol = solve(qp, p, solver)
     except QPInfeasible as exc:
         raise QPFailed(f"infeasible: {exc}", 3) from None
     except QPSolverFailed as exc:
@@ -110,6 +122,7 @@ def mpc_step(
         typer.echo(json.dumps(jsonable({
             "u": sol.u, "u_sequence": useq, "du_sequence": duseq,
             "cost": sol.cost, "status": sol.status, "solver": sol.solver,
+            "iterations": sol.iterations,
             "operator": operator.value, "basis": qp.basis,
             "qp": {"H": qp.H, "F": qp.F, "A_in": qp.A_in, "b": qp.b(p)[:, 0], "b0": qp.b0[:, 0],
                    "S": qp.S, "p": p[:, 0], "p_layout": [list(t) for t in qp.p_layout],
@@ -117,7 +130,8 @@ def mpc_step(
         return
     u = np.atleast_1d(sol.u)
     typer.echo(f"u = {', '.join(f'{v:.9g}' for v in u)}   ({operator.value}-MPC, solver "
-               f"{sol.solver}, {sol.status})")
+               f"{sol.solver}, {sol.status}"
+               + ("" if "iterations" in sol.status else f", {sol.iterations} iterations") + ")")
     if qp.m == 1:
         typer.echo("u_sequence  = " + " ".join(f"{v:.6g}" for v in useq))
         typer.echo("du_sequence = " + " ".join(f"{v:.6g}" for v in duseq))
@@ -132,6 +146,32 @@ def mpc_step(
 def _columns(seq: np.ndarray) -> np.ndarray:
     """A (Nu+1, m) sequence as printed: a flat list for one input, rows otherwise."""
     return seq[:, 0] if seq.shape[1] == 1 else seq
+
+
+def _embedded(qp, p, method: str, real: str, box: str | None, iters: int):  # noqa: ANN001, ANN202
+    """The twin of the generated C's QP call (InputError on a bad option)."""
+    from codegen.exceptions import ProgramError
+    from codegen.qp_embed import QP_METHODS, embedded_solution, parse_box
+
+    if method not in QP_METHODS:
+        raise InputError("--qp", f"must be one of {', '.join(QP_METHODS)}, got {method!r}")
+    if real not in ("double", "float"):
+        raise InputError("--real", f"must be double or float, got {real!r}")
+    if qp.m > 1 and method != "fgm":
+        raise InputError("--qp", f"the exact embedded QP ({method}) is generated for one input; "
+                                 f"this plant has {qp.m}: use --qp fgm")
+    try:
+        b = parse_box(box, qp.np_) if box is not None else None
+        if method == "explicit" and b is None:
+            raise InputError("--qp-box", "--qp explicit needs the parameter box")
+        if method == "fgm":
+            return solve(qp, p, "embedded", embedded=embedded_matrices(qp, iters))
+        sol = embedded_solution(qp, p, method, real, box=b)
+    except ProgramError as exc:
+        raise InputError("--qp-box", str(exc)) from None
+    if sol.status == "infeasible":
+        raise QPInfeasible("the embedded solver found no feasible move at this parameter")
+    return sol
 
 
 def register(app: typer.Typer) -> None:
