@@ -174,8 +174,11 @@ def render(data: Mapping[str, Any]) -> list[Block]:
                   _dash(v.get("ram_bytes"), ",")) for t, v in res.items())
     out: list[Block] = [
         Para("The δ-MPC FTC of §5.4 (sbw2, T = 0.01 s, Ny = 20, Nu = 4, repaired Theorem 5.2 "
-             "gains, embedded dual fast-gradient QP with the CLI default of 40 iterations and a "
-             "momentum restart every 10). Commands run (in a temporary directory):"),
+             "gains) with the QP as `sbw-design codegen` realises it by default: c-double and "
+             "c-float call the generated exact dual active-set solver (warm-started from the "
+             "previous step's working set, iteration cap 40 with a feasible fallback move); "
+             "c-fixed16/32 run the fixed-iteration dual fast gradient (40 iterations, momentum "
+             "restart every 10). Commands run (in a temporary directory):"),
         Code("\n".join(data["commands"])),
         Table(("target", "make test (host + asan/ubsan)", "make mcu-test (qemu M4)",
                "max |C − step| [V]", "instr/step host (callgrind -O2)", "instr/step M4 (qemu)",
@@ -194,9 +197,12 @@ def render(data: Mapping[str, Any]) -> list[Block]:
               "controller needs the bits."))
     out.append(Para(
         "c-double on the Cortex-M4F runs double arithmetic in software (the FPU is single "
-        "precision), so its M4 count is large; c-float is the MCU target. At T = 0.1 s the "
-        "40-iteration QP is not accurate when the Δu limits bind (reports/codegen-figures.md "
-        "has the per-T figures): raise --qp-iters there."))
+        "precision), so its M4 count is large; c-float is the MCU target. The exact QP's "
+        "instruction counts per T (median and worst over closed-loop and box samples), the "
+        "explicit law and DAQP's own C on the same QP are measured by "
+        "`python benchmarks/run.py` (reports/qp-benchmarks.md). The fixed-iteration QP of the "
+        "fixed-point targets is not exact when the Δu limits bind at T = 0.1 s (up to 5 V off "
+        "the exact move there): raise --qp-iters for those targets."))
     return out
 
 
