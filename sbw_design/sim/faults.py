@@ -59,6 +59,15 @@ def _tol(t: np.ndarray) -> np.ndarray:
     return 1e-9 * np.maximum(1.0, np.abs(t))
 
 
+def _sum_of(terms: Any, t: Any, T: float | None) -> np.ndarray:
+    """Σ term(t, T) over ``terms`` (zeros shaped like t when there are none)."""
+    t = np.asarray(t, dtype=float)
+    out = np.zeros_like(t)
+    for term in terms:
+        out = out + term(t, T)
+    return out
+
+
 @dataclass(frozen=True)
 class Term:
     """One time profile; the sum of a fault's terms is its signal.
@@ -153,11 +162,7 @@ class Fault:
 
     def additive_fault(self, t: Any, T: float | None = None) -> np.ndarray:
         """f_add(t) [V] (the E-channel fault)."""
-        t = np.asarray(t, dtype=float)
-        out = np.zeros_like(t)
-        for term in self.additive:
-            out = out + term(t, T)
-        return out
+        return _sum_of(self.additive, t, T)
 
     def effectiveness_factor(self, t: Any, T: float | None = None) -> np.ndarray:
         """ρ(t) = max(0, 1 + Σ γ-terms) [-] (1 = healthy)."""
@@ -202,11 +207,7 @@ class Disturbance:
 
     def __call__(self, t: Any, T: float | None = None) -> np.ndarray:
         """Scalar profile of every state component at t [state unit / s]."""
-        t = np.asarray(t, dtype=float)
-        out = np.zeros_like(t)
-        for term in self.terms:
-            out = out + term(t, T)
-        return out
+        return _sum_of(self.terms, t, T)
 
 
 @dataclass(frozen=True)
