@@ -22,6 +22,8 @@ and reports the median; ``speedup`` = peer / ours for times (> 1: ours is faster
   against DAQP's own C on the same QP, Cortex-M4F instructions per call and per whole
   controller step at T = 0.1, 0.01, 0.001 (benchmarks/qp_peers.py; its full tables go to
   reports/qp-benchmarks.md).
+* ``prove_time/<controller>/<target>``: Frama-C EVA analysis time of the generated C
+  (benchmarks/prove_times.py).
 * ``simulate_10s_T0.001``: ``sbw_design.sim.run.run_controller`` (delta-mpc, DAQP per step) vs
   the same closed loop with the QP through a compiled, parametrised CVXPY problem + Clarabel.
 
@@ -53,7 +55,7 @@ from benchmarks.fixed_case import case_fixed, fixed_equal  # noqa: E402, F401
 from benchmarks.lmi_sim import case_lmi, case_simulate  # noqa: E402
 
 CASES = ("lmi_theorem52", "qp_step", "controller_step_instructions", "fixed_point_eval",
-         "simulate", "qp_exact")
+         "simulate", "qp_exact", "prove_time")
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -160,6 +162,10 @@ def main(argv: list[str] | None = None) -> int:
 
             results += case_qp_exact(sz.mode, ROOT / "reports" / "qp-benchmarks.md"
                                      if sz.mode == "full" else None)
+        if "prove_time" in only:
+            from benchmarks.prove_times import case_prove
+
+            results += case_prove(sz.mode, tmp)
     mach = machine()
     out = a.output if a.output is not None else (
         None if sz.mode != "full" else str(ROOT / "reports" / "benchmarks.md"))
