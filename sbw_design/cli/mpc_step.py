@@ -21,10 +21,10 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from mpc_qp.condensed import pack_p
+from mpc_qp.condensed import CondensedQP, pack_p
 from mpc_qp.exceptions import QPInfeasible, QPParameterError, QPSolverFailed, SettingsError
 from mpc_qp.settings import MPCSettings
-from mpc_qp.solvers import DEFAULT_ITERS, SOLVERS, embedded_matrices, solve
+from mpc_qp.solvers import DEFAULT_ITERS, SOLVERS, QPSolution, embedded_matrices, solve
 from sbw_design.cli import options as opt
 from sbw_design.control.controllers import condensed_qp
 from sbw_design.errors import InputError, QPFailed
@@ -94,7 +94,23 @@ def mpc_step(
     lims = [opt.number_list(v, f) for v, f in ((umax, "--umax"), (dumax, "--dumax"))]
     settings = opt.mpc_settings(Ny, Nu, lam, *lims, ymax)
     qp, pl = plant_qp(plant, T, operator.value, settings, tau_a is not None)
-    xv = opt.vector(x, pl.n, "--x")
+    p = _parameters(qp, settings, x, u_prev, r, f_hat, tau_a, pl.n)
+    try:
+        if solver == "embedded":
+            sol = _embedded(qp, p, qp_method, real, qp_box, iters)
+        else:
+            sol = solve(qp, p, solver)
+    except QPInfeasible as exc:
+        raise QPFailed(f"infeasible: {exc}", 3) from None
+    except QPSolverFailed as exc:
+        raise QPFailed(f"solver failed: {exc}", 4) from None
+    _print(sol, qp, p, operator.value, as_json)
+
+
+def _parameters(qp: CondensedQP, settings: MPCSettings, x: str, u_prev: str, r: str,
+                f_hat: str, tau_a: float | None, n: int) -> np.ndarray:
+    """The QP parameter p from the option strings (each refused naming its flag)."""
+    xv = opt.vector(x, n, "--x")
     nf = qp.slice_of("f_hat").stop - qp.slice_of("f_hat").start
     up = opt.channels(u_prev, qp.m, "--u-prev")
     rv = opt.channels(r, qp.n_out, "--r")
@@ -107,29 +123,25 @@ def mpc_step(
         raise InputError("--u-prev", f"|u_prev| = {abs(up[i]):g} exceeds the input limit "
                                      f"--umax = {umax_v[i]:g}"
                                      + (f" of input {i + 1}" if qp.m > 1 else ""))
-    p = pack_p(qp, xv, up, rv, fv, tau_a)
-    try:
-        if solver == "embedded":
-            sol = _embedded(qp, p, qp_method, real, qp_box, iters)
-        else:
-            sol = solve(qp, p, solver)
-    except QPInfeasible as exc:
-        raise QPFailed(f"infeasible: {exc}", 3) from None
-    except QPSolverFailed as exc:
-        raise QPFailed(f"solver failed: {exc}", 4) from None
+    return pack_p(qp, xv, up, rv, fv, tau_a)
+
+
+def _print(sol: QPSolution, qp: CondensedQP, p: np.ndarray, operator: str,
+           as_json: bool) -> None:
+    """The move, the sequences and the cost (or one JSON object with the QP)."""
     useq, duseq = _columns(sol.u_sequence), _columns(sol.du_sequence)
     if as_json:
         typer.echo(json.dumps(jsonable({
             "u": sol.u, "u_sequence": useq, "du_sequence": duseq,
             "cost": sol.cost, "status": sol.status, "solver": sol.solver,
             "iterations": sol.iterations,
-            "operator": operator.value, "basis": qp.basis,
+            "operator": operator, "basis": qp.basis,
             "qp": {"H": qp.H, "F": qp.F, "A_in": qp.A_in, "b": qp.b(p)[:, 0], "b0": qp.b0[:, 0],
                    "S": qp.S, "p": p[:, 0], "p_layout": [list(t) for t in qp.p_layout],
                    "z": sol.z[:, 0]}})))
         return
     u = np.atleast_1d(sol.u)
-    typer.echo(f"u = {', '.join(f'{v:.9g}' for v in u)}   ({operator.value}-MPC, solver "
+    typer.echo(f"u = {', '.join(f'{v:.9g}' for v in u)}   ({operator}-MPC, solver "
                f"{sol.solver}, {sol.status}"
                + ("" if "iterations" in sol.status else f", {sol.iterations} iterations") + ")")
     if qp.m == 1:
