@@ -17,11 +17,11 @@ import numpy as np
 import typer
 
 from sbw_design.cli import options as opt
-from sbw_design.design.gainfile import write_gainfile
+from sbw_design.design.gainfile import GainFile, write_gainfile
 from sbw_design.design.synth import BIAS_WARN, DesignOptions, design_verified, sweep
 from sbw_design.errors import InputError, VerificationFailed
 from sbw_design.io import jsonable
-from sbw_design.model.plant import load_plant
+from sbw_design.model.plant import Plant, load_plant
 
 #: sampling periods per sweep at most
 MAX_SWEEP = 1000
@@ -40,6 +40,48 @@ def _print_sweep(rows: list[dict[str, Any]], header: str) -> None:
         typer.echo(f"{r['T']:>10g} {r['status']:>18} {r['spectral_radius']:>12.8f} "
                    f"{r['margins']['stability']:>10.3e} "
                    f"{(min(lm) if lm else float('nan')):>15.3e} {norms:<40} {r['time']:>8.3f}")
+
+
+def _sweep(p: Plant, theorem: str, form: str, sweep_T: str, opts: DesignOptions,
+           as_json: bool) -> None:
+    """``--sweep-T``: the table over T; exit 3/5/4 when some T is not certified."""
+    Ts = opt.number_list(sweep_T, "--sweep-T")
+    if len(Ts) > MAX_SWEEP:
+        raise InputError("--sweep-T", f"at most {MAX_SWEEP} periods, got {len(Ts)}")
+    rows = sweep(p, theorem, form, Ts, opts)
+    if as_json:
+        typer.echo(json.dumps(jsonable(rows)))
+    else:
+        _print_sweep(rows, f"Theorem {theorem} ({form}, {opts.operator}) on {p.name}, "
+                           f"solver {opts.solver}")
+    if not all(r["holds"] for r in rows):
+        status = {r["status"] for r in rows}
+        raise typer.Exit(3 if "infeasible" in status else 5 if "undecided" in status else 4)
+
+
+def _print_design(gf: GainFile, theorem: str, form: str, plant: str) -> None:
+    """Verdict, decay and how it was chosen, margins, gains and the θ-bias warning."""
+    cert = gf.certificate
+    typer.echo(f"Theorem {theorem} ({form}) on {plant} at T = {gf.T:g} s: "
+               f"{'certified' if cert['holds'] else 'NOT certified'}; "
+               f"rho(I + T A_err) = {cert['spectral_radius']:.10f}")
+    search = gf.design.get("decay_search")
+    typer.echo(f"  decay {gf.design['decay']:g} 1/s ({gf.design['decay_rule']}"
+               + (f"; target {search['target']:g}, {len(search['tried'])} trials)" if search
+                  else ")"))
+    for k, v in cert["margins"].items():
+        typer.echo(f"  margin {k}: {v:.4e}")
+    for k, v in gf.gains.items():
+        typer.echo(f"  {k} = {np.array2string(np.asarray(v).ravel(), precision=6)}")
+    bias = cert.get("fault_estimate_dc_gain")
+    if bias is not None:
+        typer.echo(f"  fault estimate of a constant fault: f_hat/f = {bias:.4f}")
+        if bias < BIAS_WARN:
+            typer.echo(f"warning: the Theorem 5.1 estimate of a constant fault is biased "
+                       f"(f_hat/f = {bias:.3f} < {BIAS_WARN}): the leak theta = "
+                       f"{float(np.ravel(gf.gains['theta'])[0]):g} is not small against the "
+                       "estimator gain; a larger --decay or a theta closer to 0 reduces it",
+                       err=True)
 
 
 def synth(
@@ -82,41 +124,10 @@ def synth(
         raise InputError("--T", "give exactly one of --T and --sweep-T")
     p = load_plant(plant)
     if sweep_T is not None:
-        Ts = opt.number_list(sweep_T, "--sweep-T")
-        if len(Ts) > MAX_SWEEP:
-            raise InputError("--sweep-T", f"at most {MAX_SWEEP} periods, got {len(Ts)}")
-        rows = sweep(p, theorem, form, Ts, opts)
-        if as_json:
-            typer.echo(json.dumps(jsonable(rows)))
-        else:
-            _print_sweep(rows, f"Theorem {theorem} ({form}, {operator}) on {p.name}, "
-                               f"solver {solver}")
-        if not all(r["holds"] for r in rows):
-            status = {r["status"] for r in rows}
-            raise typer.Exit(3 if "infeasible" in status else 5 if "undecided" in status else 4)
-        return
+        return _sweep(p, theorem, form, sweep_T, opts, as_json)
     gf, ver = design_verified(p, theorem, form, T, opts)
     cert = gf.certificate
-    typer.echo(f"Theorem {theorem} ({form}) on {p.name} at T = {gf.T:g} s: "
-               f"{'certified' if cert['holds'] else 'NOT certified'}; "
-               f"rho(I + T A_err) = {cert['spectral_radius']:.10f}")
-    search = gf.design.get("decay_search")
-    typer.echo(f"  decay {gf.design['decay']:g} 1/s ({gf.design['decay_rule']}"
-               + (f"; target {search['target']:g}, {len(search['tried'])} trials)" if search
-                  else ")"))
-    for k, v in cert["margins"].items():
-        typer.echo(f"  margin {k}: {v:.4e}")
-    for k, v in gf.gains.items():
-        typer.echo(f"  {k} = {np.array2string(np.asarray(v).ravel(), precision=6)}")
-    bias = cert.get("fault_estimate_dc_gain")
-    if bias is not None:
-        typer.echo(f"  fault estimate of a constant fault: f_hat/f = {bias:.4f}")
-        if bias < BIAS_WARN:
-            typer.echo(f"warning: the Theorem 5.1 estimate of a constant fault is biased "
-                       f"(f_hat/f = {bias:.3f} < {BIAS_WARN}): the leak theta = "
-                       f"{float(np.ravel(gf.gains['theta'])[0]):g} is not small against the "
-                       "estimator gain; a larger --decay or a theta closer to 0 reduces it",
-                       err=True)
+    _print_design(gf, theorem, form, p.name)
     if not cert["holds"]:
         raise VerificationFailed("certificate does not hold: " + "; ".join(cert["reasons"])
                                  + " (no file written)")
