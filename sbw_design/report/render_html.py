@@ -5,25 +5,13 @@ from __future__ import annotations
 
 import html
 import re
+from importlib import resources
 
 from sbw_design.report.doc import Block, Code, Document, Figure, Listed, Para, Table
 
 __all__ = ["to_html"]
 
-_CSS = """
-body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;
-line-height:1.45;color:black}
-table{border-collapse:collapse;margin:0.6em 0;font-size:0.9em}
-th,td{border:1px solid gray;padding:3px 7px;text-align:left;vertical-align:top}
-th{background:whitesmoke}
-td.pass{background:honeydew}td.fail{background:mistyrose;font-weight:bold}
-td.skipped{background:lightyellow;font-style:italic}
-img{max-width:100%;border:1px solid lightgray}
-figure{margin:1em 0;page-break-inside:avoid}
-pre{background:whitesmoke;padding:0.5em;overflow-x:auto;white-space:pre-wrap}
-h2{border-bottom:2px solid dimgray;margin-top:2em}
-@media print{body{max-width:none}h2{page-break-before:auto}}
-"""
+_CSS = (resources.files("sbw_design.report") / "report.css").read_text(encoding="utf-8")
 _ANCHOR = re.compile(r"#[A-Za-z][A-Za-z0-9_-]*")
 _STATUS_CLASS = {"PASS": "pass", "FAIL": "fail", "SKIPPED": "skipped"}
 
