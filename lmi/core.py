@@ -438,3 +438,19 @@ class Design:
     def solve_time(self) -> float:
         """Total wall time of the solves (s), CVXPY compilation included."""
         return float(sum(s.wall_time for s in self.solver))
+
+
+def model_arrays(A: Any, **named: Any) -> tuple[np.ndarray, ...]:
+    """``A`` and the named matrices as 2-D float arrays, checked against n = A's order: B and
+    E (n rows), C (n columns). ValueError naming every shape when they do not fit."""
+    arrs = {"A": np.atleast_2d(np.asarray(A, dtype=float))}
+    arrs.update({k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in named.items()})
+    n = arrs["A"].shape[0]
+    ok = arrs["A"].shape == (n, n) and all(
+        (v.shape[1] if k.startswith("C") else v.shape[0]) == n
+        for k, v in arrs.items() if k != "A")
+    if not ok:
+        raise ValueError("shapes " + ", ".join(f"{k} {v.shape}" for k, v in arrs.items())
+                         + " do not fit")
+    return tuple(arrs.values())
+

@@ -17,7 +17,16 @@ import cvxpy as cp
 import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem51
-from lmi.core import SYM, Design, block_matrix, negdef, posdef, solve, strict_margin
+from lmi.core import (
+    SYM,
+    Design,
+    block_matrix,
+    model_arrays,
+    negdef,
+    posdef,
+    solve,
+    strict_margin,
+)
 from lmi.exceptions import InfeasibleByConstruction
 from lmi.synthesis import ObserverProblem
 
@@ -26,13 +35,7 @@ EPS_THESIS = (0.1, 0.1, -100.0)  # ε₁, ε₂, ε₃ of §5.3.3 (ε₃ = −10
 
 
 def _arrays(Ad, Cd, Ed):
-    Ad = np.atleast_2d(np.asarray(Ad, dtype=float))
-    Cd = np.atleast_2d(np.asarray(Cd, dtype=float))
-    Ed = np.atleast_2d(np.asarray(Ed, dtype=float))
-    n = Ad.shape[0]
-    if Ad.shape != (n, n) or Cd.shape[1] != n or Ed.shape[0] != n:
-        raise ValueError(f"shapes A {Ad.shape}, C {Cd.shape}, E {Ed.shape} do not fit")
-    return Ad, Cd, Ed
+    return model_arrays(Ad, C=Cd, E=Ed)
 
 
 def structural_check(T: float, eps3: float) -> None:

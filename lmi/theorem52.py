@@ -19,18 +19,22 @@ import cvxpy as cp
 import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem52
-from lmi.core import SYM, Design, SolverInfo, block_matrix, posdef, solve_strict, strict_margin
+from lmi.core import (
+    SYM,
+    Design,
+    SolverInfo,
+    block_matrix,
+    model_arrays,
+    posdef,
+    solve_strict,
+    strict_margin,
+)
 from lmi.exceptions import InfeasibleByConstruction
 from lmi.synthesis import ObserverProblem, StateFeedbackProblem
 
 
 def _arrays(Ad, Bd, Cd, Ed=None):
-    Ad = np.atleast_2d(np.asarray(Ad, dtype=float))
-    Bd = np.atleast_2d(np.asarray(Bd, dtype=float))
-    Cd = np.atleast_2d(np.asarray(Cd, dtype=float))
-    n = Ad.shape[0]
-    if Ad.shape != (n, n) or Bd.shape[0] != n or Cd.shape[1] != n:
-        raise ValueError(f"shapes A {Ad.shape}, B {Bd.shape}, C {Cd.shape} do not fit")
+    Ad, Bd, Cd = model_arrays(Ad, B=Bd, C=Cd)
     if Ed is not None and not np.allclose(np.asarray(Ed, dtype=float), Bd, rtol=1e-12, atol=0):
         raise ValueError("Theorems 5.2/5.3 model the fault through B_δ: Ed must equal Bd")
     return Ad, Bd, Cd
