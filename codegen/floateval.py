@@ -185,7 +185,7 @@ class FloatController:
             def g() -> None:
                 r = twin.solve(vals[ps])
                 self.qp_status, self.qp_iters = r.status, r.iterations
-                vals[w] = np.array([[r.u]])
+                vals[w] = np.asarray(r.u, dtype=float).reshape(-1, 1)
             return g
 
         def f() -> None:

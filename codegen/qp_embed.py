@@ -20,7 +20,8 @@ generated directory test exactly what the C runs.
 
 Status of one call (C ``sbw_ctrl_state.qp_status``): 0 optimal (or explicit law inside its
 box), 1 iteration cap hit (the move is the unconstrained optimum's first move clamped to the
-first-move box [max(u_min, u_prev + du_min), min(u_max, u_prev + du_max)], feasible),
+first-move box [max(u_min, u_prev + du_min), min(u_max, u_prev + du_max)] per input,
+feasible),
 2 infeasible, 3 bad parameter (NaN/huge); ``qp_iters``: active-set iterations (0 when the
 explicit law served the step).
 """
@@ -67,10 +68,11 @@ class EmbeddedQP:
 
 @dataclass(frozen=True)
 class TwinStep:
-    """One twin call: move u (input units, V), status code (module docstring), active-set
-    iterations, and whether the explicit law served it."""
+    """One twin call: move u (input units, V; a float for one input, the (m,) array for m
+    inputs), status code (module docstring), active-set iterations, and whether the explicit
+    law served it."""
 
-    u: float
+    u: float | np.ndarray
     status: int
     iterations: int
     explicit: bool
@@ -208,7 +210,8 @@ class QPTwin:
         except QPParameterError:
             self._prev = None
             d = s.data
-            return TwinStep(min(max(0.0, d.u_min), d.u_max), STATUS_CODES["bad_input"], 0,
+            u0 = np.minimum(np.maximum(0.0, d.u_min), d.u_max)  # the C: clamp(0, u_min, u_max)
+            return TwinStep(float(u0[0]) if d.m == 1 else u0, STATUS_CODES["bad_input"], 0,
                             False)
         self._prev = r if r.status == "optimal" else None
         return TwinStep(r.u, STATUS_CODES[r.status], r.iterations, False)
@@ -246,7 +249,8 @@ def embedded_solution(qp: Any, p: Any, method: str = "active-set", real: str = "
         if st == "ok":
             u, status = ue, "explicit"
     z = r.z.reshape(-1, 1)
-    return QPSolution(z=z, u=float(u), u_sequence=qp.u_sequence(z, pc),
+    return QPSolution(z=z, u=float(u) if qp.m == 1 else np.asarray(u, dtype=float),
+                      u_sequence=qp.u_sequence(z, pc),
                       du_sequence=qp.du_sequence(z, pc), cost=qp.cost(z, pc), status=status,
                       solver=f"embedded {method} ({real})", iterations=r.iterations,
                       dual=r.dual)

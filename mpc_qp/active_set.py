@@ -101,18 +101,21 @@ class ActiveSetData:
     Two-sided rows j = 0 … nr−1 (scaled, see module docstring):
     ``G`` (nr, nr) Gram matrix Ĝ = Â H⁻¹ Âᵀ, unit diagonal; ``E`` (nr, np) parameter map;
     ``dhi0``, ``dlo0`` (nr,) constant bounds (dhi = dhi0 + E p, dlo = dlo0 + E p, dlo0 =
-    −NO_BOUND on an unpaired row); ``ku_p`` (np,), ``ku`` (nr,): u = ku_p·p − Σ s μ ku[r];
+    −NO_BOUND on an unpaired row); ``ku_p`` (m, np), ``ku`` (m, nr): u = ku_p p − Σ s μ ku[:, r];
     ``Zp`` (nz, np), ``Zr`` (nz, nr): z = Zp p − Σ s μ Zr[:, r] (Python only, not emitted);
-    ``Zhold`` (nz,), ``Zhold_p`` (nz, np): z of the held move u·1 (cap/infeasible result);
+    ``Zhold`` (nz, m), ``Zhold_p`` (nz, np): z = Zhold u + Zhold_p p of the move u held
+    over the horizon (cap/infeasible result);
     ``rows`` (nr, 2) one-sided indices (upper, lower; −1 none); ``row_scale`` (nr,) scale of
-    each two-sided row; ``i_uprev`` index of u_prev in p; input bounds in input units;
+    each two-sided row; ``i_uprev`` index of u_prev[0] in p (u_prev = p[i_uprev:i_uprev+m]);
+    ``u_min``, ``u_max``, ``du_min``, ``du_max`` (m,) per-input bounds in input units;
     ``tol_primal`` violation tolerance on the scaled rows (units √(cost)); ``eps_dep``
     dependency threshold on a new pivot D (dimensionless, Ĝ has unit diagonal);
     ``tol_ratio`` smallest null-direction entry c_i taken as blocking; ``max_iter`` cap;
     ``nc`` number of one-sided rows of the QP; ``first_kind`` (nr,) int: 1 for the row
-    u_min ≤ u(t_k) ≤ u_max, 2 for du_min ≤ u(t_k) − u_prev ≤ du_max, else 0 — when such a row
-    is active the move is set to its bound exactly (instead of through the multipliers, whose
-    rounding is amplified when the active rows are nearly dependent in the H⁻¹ metric).
+    u_min,i ≤ u_i(t_k) ≤ u_max,i, 2 for du_min,i ≤ u_i(t_k) − u_prev,i ≤ du_max,i, else 0, and
+    ``first_input`` (nr,) int: that input i — when such a row is active u_i is set to its
+    bound exactly (instead of through the multipliers, whose rounding is amplified when the
+    active rows are nearly dependent in the H⁻¹ metric).
     """
 
     G: np.ndarray
@@ -128,16 +131,22 @@ class ActiveSetData:
     rows: np.ndarray
     row_scale: np.ndarray
     i_uprev: int
-    u_min: float
-    u_max: float
-    du_min: float
-    du_max: float
+    u_min: np.ndarray
+    u_max: np.ndarray
+    du_min: np.ndarray
+    du_max: np.ndarray
     tol_primal: float
     eps_dep: float
     tol_ratio: float
     max_iter: int
     nc: int
     first_kind: np.ndarray
+    first_input: np.ndarray
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return int(self.ku_p.shape[0])
 
     @property
     def nz(self) -> int:
@@ -154,7 +163,8 @@ class ActiveSetData:
 
 @dataclass(frozen=True)
 class ActiveSetResult:
-    """One solve: z (nz,) in the qp's basis, u = u(t_k) (input units), the working set as
+    """One solve: z (nz,) in the qp's basis, u = u(t_k) (input units; a float for one input,
+    the (m,) array for m inputs), the working set as
     ((two-sided row, side ±1), …) — the warm start for the next call (empty after "cap" /
     "infeasible") —, its multipliers ``mu`` (≥ 0, scaled rows), ``dual`` (nc,) multipliers of
     the one-sided unscaled rows A_in z ≤ b, iteration count and status (see module docstring).
@@ -163,7 +173,7 @@ class ActiveSetResult:
     """
 
     z: np.ndarray
-    u: float
+    u: float | np.ndarray
     active: tuple[tuple[int, int], ...]
     mu: tuple[float, ...]
     dual: np.ndarray
@@ -177,13 +187,14 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
                         ) -> ActiveSetData:
     """Precompute the solver constants for ``qp`` (Cholesky of H; see module docstring).
 
-    Needs positive definite H, rows paired as in ``solvers._pair_rows`` (unpaired rows get
-    dlo0 = −NO_BOUND), and u_min < u_max, du_min ≤ 0 ≤ du_max for the cap guarantee.
+    Any number of inputs m ≥ 1 (sample-major z, per-input limits).  Needs positive definite
+    H, rows paired as in ``solvers._pair_rows`` (unpaired rows get dlo0 = −NO_BOUND), and per
+    input u_min < u_max, du_min ≤ 0 ≤ du_max for the cap guarantee.
     """
-    if qp.m != 1:
-        raise QPParameterError(f"active set: generated for one input; this QP has {qp.m} "
-                               "(use the fixed-iteration method, fgm)")
-    if not (np.all(np.asarray(qp.du_min) <= 0.0) and np.all(0.0 <= np.asarray(qp.du_max))):
+    m = qp.m
+    lim = {k: np.asarray(qp.settings.vector(k, m), dtype=float).reshape(m)
+           for k in ("u_min", "u_max", "du_min", "du_max")}
+    if not (np.all(lim["du_min"] <= 0.0) and np.all(0.0 <= lim["du_max"])):
         raise QPParameterError("active set: need du_min <= 0 <= du_max (held move feasible)")
     try:
         cf = sl.cho_factor(qp.H, lower=True)
@@ -207,33 +218,45 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
     dlo0 = np.array([-rs[k] * qp.b0[j, 0] if j >= 0 else -NO_BOUND
                      for k, (_, j) in enumerate(pairs)])
     Uzi = np.linalg.inv(qp.U_z)
+    hold = np.kron(np.ones((qp.Nu + 1, 1)), np.eye(m))  # U = [u; u; …] (sample-major)
+    kind, inp = _first_kinds(qp, iu)
     nc = qp.nc
     return ActiveSetData(
-        G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=(qp.u_z @ Z0 + qp.u_p)[0],
-        ku=(qp.u_z @ Zr)[0], Zp=Z0, Zr=Zr, Zhold=Uzi @ np.ones(qp.Nu + 1),
+        G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=qp.u_z @ Z0 + qp.u_p,
+        ku=qp.u_z @ Zr, Zp=Z0, Zr=Zr, Zhold=Uzi @ hold,
         Zhold_p=-Uzi @ qp.U_p, rows=np.array(pairs, dtype=int).reshape(-1, 2), row_scale=rs,
-        i_uprev=qp.slice_of("u_prev").start, u_min=qp.u_min, u_max=qp.u_max,
-        du_min=qp.du_min, du_max=qp.du_max, tol_primal=float(tol_primal),
+        i_uprev=qp.slice_of("u_prev").start, u_min=lim["u_min"], u_max=lim["u_max"],
+        du_min=lim["du_min"], du_max=lim["du_max"], tol_primal=float(tol_primal),
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
         max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
-        first_kind=_first_kinds(qp, iu))
+        first_kind=kind, first_input=inp)
 
 
-def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> np.ndarray:
-    """1 / 2 for the two-sided rows whose upper row is "u_max[0]" / "du_max[0]" (checked to
-    act on u(t_k) alone: A row = u_z and S row = 0 resp. = −e_{u_prev} ± u_p)."""
-    out = np.zeros(len(iu), dtype=int)
+def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(kind, input) per two-sided row: kind 1 / 2 for the rows whose upper row is the u_max /
+    du_max row of u_i(t_k) ("u_max[0]" for m = 1, "u_max[0,i]" otherwise), checked to act on
+    u_i(t_k) alone (A row = u_z[i], S row = −u_p[i] resp. e_{u_prev,i} − u_p[i]); else 0."""
+    kind = np.zeros(len(iu), dtype=int)
+    inp = np.zeros(len(iu), dtype=int)
     n_up = qp.slice_of("u_prev").start
-    for j, i in enumerate(iu):
-        lab = qp.row_labels[i] if i < len(qp.row_labels) else ""
-        if lab not in ("u_max[0]", "du_max[0]") or not np.allclose(qp.A_in[i], qp.u_z[0]):
+    names = {}
+    for i in range(qp.m):
+        sfx = "[0]" if qp.m == 1 else f"[0,{i}]"
+        names[f"u_max{sfx}"] = (1, i)
+        names[f"du_max{sfx}"] = (2, i)
+    for j, r in enumerate(iu):
+        lab = qp.row_labels[r] if r < len(qp.row_labels) else ""
+        if lab not in names:
+            continue
+        kd, i = names[lab]
+        if not np.allclose(qp.A_in[r], qp.u_z[i]):
             continue
         e = np.zeros(qp.np_)
-        if lab == "du_max[0]":
-            e[n_up] = 1.0
-        if np.allclose(qp.S[i], e - qp.u_p[0]):
-            out[j] = 1 if lab == "u_max[0]" else 2
-    return out
+        if kd == 2:
+            e[n_up + i] = 1.0
+        if np.allclose(qp.S[r], e - qp.u_p[i]):
+            kind[j], inp[j] = kd, i
+    return kind, inp
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
@@ -258,32 +281,55 @@ def active_set_solve(data: ActiveSetData, p,
     if cap < 1:
         raise QPParameterError("max_iter must be >= 1")
     pc, dhi, dlo = _params(data, p)
-    up = pc[data.i_uprev]
-    lo1, hi1 = _first_box(data, up)
+    a, b, lo1, hi1 = _first_box(data, pc)
     u_unc = _u_unconstrained(data, pc)
-    if not lo1 <= hi1:
-        u = _clamp(_clamp(u_unc, up + data.du_min, up + data.du_max), data.u_min, data.u_max)
-        return _fallback(data, pc, u, "infeasible", 0)
+    if not all(lo1[i] <= hi1[i] for i in range(data.m)):
+        return _fallback(data, pc, _clamp_box(u_unc, a, b, data), "infeasible", 0)
     wk = _warm_work(data, warm)
     status, iters = _iterate(data, wk, dhi, dlo, cap)
+    if status == "infeasible":
+        return _fallback(data, pc, _clamp_box(u_unc, a, b, data), status, iters)
     if status != "optimal":
-        u = _clamp(u_unc, lo1, hi1)
-        if status == "infeasible":
-            u = _clamp(_clamp(u_unc, up + data.du_min, up + data.du_max), data.u_min,
-                       data.u_max)
+        u = [_clamp(u_unc[i], lo1[i], hi1[i]) for i in range(data.m)]
         return _fallback(data, pc, u, status, iters)
-    acc = u_unc
-    for i in range(wk.nw):
-        t = wk.mu[i] * float(data.ku[wk.wr[i]])
-        acc = acc - t if wk.ws[i] > 0 else acc + t
-    for i in range(wk.nw):  # an active first-move row fixes u exactly
-        kd = int(data.first_kind[wk.wr[i]])
-        if kd == 1:
-            acc = data.u_max if wk.ws[i] > 0 else data.u_min
-        if kd == 2:
-            acc = up + data.du_max if wk.ws[i] > 0 else up + data.du_min
-    u = _clamp(acc, lo1, hi1)
+    u = _move(data, wk, u_unc, a, b)
+    u = [_clamp(u[i], lo1[i], hi1[i]) for i in range(data.m)]
     return _result(data, pc, wk, u, iters)
+
+
+def _clamp_box(u: list[float], a: list[float], b: list[float],
+               data: ActiveSetData) -> list[float]:
+    """Infeasible move: per input clamp to [u_prev + du_min, u_prev + du_max] (= [a, b]),
+    then to [u_min, u_max] (the amplitude limits win over the rate limits)."""
+    return [_clamp(_clamp(u[i], a[i], b[i]), float(data.u_min[i]), float(data.u_max[i]))
+            for i in range(data.m)]
+
+
+def _move(data: ActiveSetData, wk: _Work, u_unc: list[float], a: list[float],
+          b: list[float]) -> list[float]:
+    """Optimal move u_i = u_unc,i − Σ_W s μ ku[i, r] (input units); an active first-move row
+    of input i (``first_kind``) fixes u_i to its bound exactly."""
+    out = []
+    for ii in range(data.m):
+        acc = u_unc[ii]
+        kr = data.ku[ii]
+        for i in range(wk.nw):
+            t = wk.mu[i] * float(kr[wk.wr[i]])
+            acc = acc - t if wk.ws[i] > 0 else acc + t
+        out.append(acc)
+    for i in range(wk.nw):
+        kd = int(data.first_kind[wk.wr[i]])
+        ii = int(data.first_input[wk.wr[i]])
+        if kd == 1:
+            out[ii] = float(data.u_max[ii]) if wk.ws[i] > 0 else float(data.u_min[ii])
+        if kd == 2:
+            out[ii] = b[ii] if wk.ws[i] > 0 else a[ii]
+    return out
+
+
+def _as_u(data: ActiveSetData, u: list[float]) -> float | np.ndarray:
+    """The move as returned: a float for one input, the (m,) array otherwise."""
+    return float(u[0]) if data.m == 1 else np.array(u, dtype=float)
 
 
 def _warm_work(data: ActiveSetData, warm) -> _Work:
@@ -304,7 +350,7 @@ def _warm_work(data: ActiveSetData, warm) -> _Work:
     return wk
 
 
-def _result(data: ActiveSetData, pc: list[float], wk: _Work, u: float,
+def _result(data: ActiveSetData, pc: list[float], wk: _Work, u: list[float],
             iters: int) -> ActiveSetResult:
     """Optimal result: z = Zp p − Σ s μ Zr[:, r] and the one-sided multipliers (numpy)."""
     pa = np.asarray(pc)
@@ -319,16 +365,17 @@ def _result(data: ActiveSetData, pc: list[float], wk: _Work, u: float,
         elif y[j] < 0 and il >= 0:
             dual[il] = -y[j] * data.row_scale[j]
     active = tuple((wk.wr[i], wk.ws[i]) for i in range(wk.nw))
-    return ActiveSetResult(z=z, u=u, active=active, mu=tuple(wk.mu[:wk.nw]), dual=dual,
+    return ActiveSetResult(z=z, u=_as_u(data, u), active=active, mu=tuple(wk.mu[:wk.nw]),
+                           dual=dual,
                            iterations=iters, status="optimal", factor=wk)
 
 
-def _fallback(data: ActiveSetData, pc: list[float], u: float, status: str,
+def _fallback(data: ActiveSetData, pc: list[float], u: list[float], status: str,
               iters: int) -> ActiveSetResult:
     """Cap / infeasible result: the held move u over the horizon, empty working set."""
-    z = data.Zhold * u + data.Zhold_p @ np.asarray(pc)
-    return ActiveSetResult(z=z, u=u, active=(), mu=(), dual=np.zeros(data.nc), iterations=iters,
-                           status=status)
+    z = data.Zhold @ np.asarray(u, dtype=float) + data.Zhold_p @ np.asarray(pc)
+    return ActiveSetResult(z=z, u=_as_u(data, u), active=(), mu=(), dual=np.zeros(data.nc),
+                           iterations=iters, status=status)
 
 
 def calibrate_cap(data: ActiveSetData, p_samples: Iterable, *, warm_chain: bool = True,

@@ -250,19 +250,33 @@ def _clamp(v: float, lo: float, hi: float) -> float:
     return hi if v > hi else v
 
 
-def _first_box(data: ActiveSetData, up: float) -> tuple[float, float]:
-    a = up + data.du_min
-    b = up + data.du_max
-    lo1 = data.u_min if data.u_min > a else a
-    hi1 = data.u_max if data.u_max < b else b
-    return lo1, hi1
+def _first_box(data: ActiveSetData, pc: list[float]
+               ) -> tuple[list[float], list[float], list[float], list[float]]:
+    """Per input i: a = u_prev,i + du_min,i, b = u_prev,i + du_max,i and the first-move box
+    lo1 = max(u_min,i, a), hi1 = min(u_max,i, b) (input units)."""
+    a, b, lo1, hi1 = [], [], [], []
+    for i in range(data.m):
+        up = pc[data.i_uprev + i]
+        ai = up + float(data.du_min[i])
+        bi = up + float(data.du_max[i])
+        umin, umax = float(data.u_min[i]), float(data.u_max[i])
+        a.append(ai)
+        b.append(bi)
+        lo1.append(umin if umin > ai else ai)
+        hi1.append(umax if umax < bi else bi)
+    return a, b, lo1, hi1
 
 
-def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> float:
-    acc = 0.0
-    for k in range(data.np_):
-        acc = acc + float(data.ku_p[k]) * pc[k]
-    return acc
+def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> list[float]:
+    """The unconstrained optimum's first move ku_p p, per input (sum in k order)."""
+    out = []
+    for i in range(data.m):
+        kp = data.ku_p[i]
+        acc = 0.0
+        for k in range(data.np_):
+            acc = acc + float(kp[k]) * pc[k]
+        out.append(acc)
+    return out
 
 
 def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],

@@ -169,8 +169,8 @@ def _law(data: ActiveSetData, W: tuple[tuple[int, int], ...]):
     Sy = np.diag(s)  # y = s ⊙ μ on the rows of W
     Mw = -data.G[:, idx] @ Sy @ Mmu
     mw = -data.G[:, idx] @ Sy @ mmu
-    ks = data.ku[idx] * s
-    K = data.ku_p - ks @ Mmu
+    ks = data.ku[0, idx] * s
+    K = data.ku_p[0] - ks @ Mmu
     k = -float(ks @ mmu)
     Zs = data.Zr[:, idx] * s[None, :]
     return idx, Mmu, mmu, Mw, mw, K, k, data.Zp - Zs @ Mmu, -Zs @ mmu
@@ -234,6 +234,9 @@ def enumerate_regions(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | No
     Returns (regions, counts) with counts of visited sets, LICQ failures, pruned sets and LPs.
     """
     data = active_set_matrices(qp) if data is None else data
+    if data.m != 1:
+        raise QPParameterError(f"explicit law: built for one input; this QP has {data.m} "
+                               "(use the online active-set solver)")
     box = _Box(p_min, p_max)
     if box.c.size != data.np_:
         raise QPParameterError(f"explicit: box has {box.c.size} entries, p has {data.np_}")
@@ -287,7 +290,7 @@ def _unconstrained_region(data: ActiveSetData, box: _Box, r_min: float) -> Regio
     if vt is not None:
         As, bs = As[vt[1]], bs[vt[1]]
     Ar, br = box.to_raw(As, bs)
-    return Region(active=(), A=Ar, b=br, K=data.ku_p.copy(), k=0.0, Kz=data.Zp.copy(),
+    return Region(active=(), A=Ar, b=br, K=data.ku_p[0].copy(), k=0.0, Kz=data.Zp.copy(),
                   kz=np.zeros(data.nz), radius=ch.radius)
 
 
@@ -324,7 +327,9 @@ def _infeasible_pseudo(data: ActiveSetData, box: _Box, law: int) -> list[Region]
     npar = box.c.size
     e = np.zeros(npar)
     e[data.i_uprev] = 1.0
-    for a, b in ((-e, -(data.u_max - data.du_min)), (e, data.u_min - data.du_max)):
+    umin, umax = float(data.u_min[0]), float(data.u_max[0])
+    dumin, dumax = float(data.du_min[0]), float(data.du_max[0])
+    for a, b in ((-e, -(umax - dumin)), (e, umin - dumax)):
         As, bs = box.to_scaled(a[None, :], np.array([b]))
         As = np.vstack([As, box.A])
         bs = np.concatenate([bs, box.b])

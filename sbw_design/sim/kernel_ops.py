@@ -51,7 +51,7 @@ class ExactQPController(FloatController):
     def _qp_closure(self, op: QPSolve) -> Callable[[], None]:
         data = exact_data(op)
         vals, ps, w, key = self._vals, self._slot[op.p], self._slot[op.out], op.out
-        u0 = min(max(0.0, data.u_min), data.u_max)
+        u0 = np.minimum(np.maximum(0.0, data.u_min), data.u_max)
 
         def f() -> None:
             try:
@@ -63,7 +63,7 @@ class ExactQPController(FloatController):
                 if r.status != "optimal":
                     self.qp_failures += 1
                 self._warm[key], u = (r if r.status == "optimal" else None), r.u
-            vals[w] = np.array([[u]])
+            vals[w] = np.asarray(u, dtype=float).reshape(-1, 1)
         return f
 
     def reset(self) -> None:
