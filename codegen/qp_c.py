@@ -85,6 +85,7 @@ _HEADER = Template("""\
 #define ${P}NZ ${NZ}
 #define ${P}NR ${NR}
 #define ${P}NP ${NP}
+#define ${P}NM ${NM}
 #define ${P}MAXIT ${MAXIT}
 
 typedef ${REAL} ${P}real;
@@ -101,6 +102,7 @@ typedef struct {
 enum { ${P}OPTIMAL = 0, ${P}CAP = 1, ${P}INFEASIBLE = 2, ${P}BAD_INPUT = 3 };
 enum { ${P}EX_OK = 0, ${P}EX_OUTSIDE = 1, ${P}EX_NO_REGION = 2 };
 
+/* p: NP parameters; u_out: NM entries, the first move u(t_k) of each input */
 int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_out);
 int ${P}qp_solve(const ${P}real *p, ${P}real *u_out, int *iters_out);
 void ${P}qp_reset(void);
@@ -116,10 +118,6 @@ _SOLVER = Template("""\
 #define ${P}ZERO ((${P}real)0)
 #define ${P}ONE ((${P}real)1)
 ${TABLES}
-static const ${P}real ${P}UMIN = ${UMIN};
-static const ${P}real ${P}UMAX = ${UMAX};
-static const ${P}real ${P}DUMIN = ${DUMIN};
-static const ${P}real ${P}DUMAX = ${DUMAX};
 static const ${P}real ${P}TOL_PRIMAL = ${TOLP};
 static const ${P}real ${P}EPS_DEP = ${EPSD};
 static const ${P}real ${P}TOL_RATIO = ${TOLR};
@@ -384,42 +382,59 @@ static void ${P}warm_start(const ${P}ws *ws)
     }
 }
 
-/* optimal move: uunc - sum s mu ku[r]; an active first-move row fixes u to its bound */
-static ${P}real ${P}move(${P}real uunc, ${P}real a, ${P}real b)
+/* optimal move per input: u_i = uunc_i - sum s mu KU[i][r]; an active first-move row of
+ * input i fixes u_i to its bound */
+static void ${P}move(const ${P}real *uunc, const ${P}real *a, const ${P}real *b, ${P}real *u)
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
-    ${P}real acc = uunc;
-    ${P}real t;
-    for (i = 0; i < n; ++i) {
-        t = w->mu[i] * ${P}KU[w->wr[i]];
-        acc = (w->wsd[i] > 0) ? acc - t : acc + t;
+    int i, k, q;
+    ${P}real acc, t;
+    for (q = 0; q < ${P}NM; ++q) {
+        acc = uunc[q];
+        for (i = 0; i < n; ++i) {
+            t = w->mu[i] * ${P}KU[q][w->wr[i]];
+            acc = (w->wsd[i] > 0) ? acc - t : acc + t;
+        }
+        u[q] = acc;
     }
     for (i = 0; i < n; ++i) {
         k = ${P}FIRST_KIND[w->wr[i]];
-        if (k == 1) { acc = (w->wsd[i] > 0) ? ${P}UMAX : ${P}UMIN; }
-        if (k == 2) { acc = (w->wsd[i] > 0) ? b : a; }
+        q = ${P}FIRST_IN[w->wr[i]];
+        if (k == 1) { u[q] = (w->wsd[i] > 0) ? ${P}UMAX[q] : ${P}UMIN[q]; }
+        if (k == 2) { u[q] = (w->wsd[i] > 0) ? b[q] : a[q]; }
     }
-    return acc;
 }
 """)
 
 _SOLVE = Template("""\
+/* the held or clamped move of a failed solve: u_i = clamp(uunc_i, lo_i, hi_i), then (amp)
+ * clamp to [UMIN_i, UMAX_i] */
+static void ${P}clamp_all(const ${P}real *uunc, const ${P}real *lo, const ${P}real *hi,
+                         int amp, ${P}real *u)
+{
+    int q;
+    for (q = 0; q < ${P}NM; ++q) {
+        u[q] = ${P}clamp(uunc[q], lo[q], hi[q]);
+        if (amp) { u[q] = ${P}clamp(u[q], ${P}UMIN[q], ${P}UMAX[q]); }
+    }
+}
+
 int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_out)
 {
     ${P}work *w = &${P}wk;
     ${P}real dhi[${P}NR];
     ${P}real dlo[${P}NR];
-    ${P}real acc, up, a, b, lo1, hi1, uunc;
-    int j, i, n0, status, reuse;
+    ${P}real a[${P}NM], b[${P}NM], lo1[${P}NM], hi1[${P}NM], uunc[${P}NM], um[${P}NM];
+    ${P}real acc, up;
+    int j, i, q, n0, status, reuse, ok;
     int iters = 0;
     if (p == 0 || ws == 0 || u_out == 0 || iters_out == 0) { return ${P}BAD_INPUT; }
     *iters_out = 0;
     if (!(${PCHECK})) {
         ws->n = 0;
         ws->key = 0;
-        *u_out = ${P}clamp(${P}ZERO, ${P}UMIN, ${P}UMAX);
+        for (q = 0; q < ${P}NM; ++q) { u_out[q] = ${P}clamp(${P}ZERO, ${P}UMIN[q], ${P}UMAX[q]); }
         return ${P}BAD_INPUT;
     }
     for (j = 0; j < ${P}NR; ++j) {
@@ -427,17 +442,19 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
 ${EP}        dhi[j] = ${P}DHI0[j] + acc;
         dlo[j] = ${P}DLO0[j] + acc;
     }
-    up = p[${P}IUP];
-    a = up + ${P}DUMIN;
-    b = up + ${P}DUMAX;
-    lo1 = (${P}UMIN > a) ? ${P}UMIN : a;
-    hi1 = (${P}UMAX < b) ? ${P}UMAX : b;
-    acc = ${P}ZERO;
-${KUPS}    uunc = acc;
-    if (!(lo1 <= hi1)) {
+    ok = 1;
+    for (q = 0; q < ${P}NM; ++q) {
+        up = p[${P}IUP + q];
+        a[q] = up + ${P}DUMIN[q];
+        b[q] = up + ${P}DUMAX[q];
+        lo1[q] = (${P}UMIN[q] > a[q]) ? ${P}UMIN[q] : a[q];
+        hi1[q] = (${P}UMAX[q] < b[q]) ? ${P}UMAX[q] : b[q];
+        ok = ok && (lo1[q] <= hi1[q]);
+    }
+${KUPS}    if (!ok) {
         ws->n = 0;
         ws->key = 0;
-        *u_out = ${P}clamp(${P}clamp(uunc, a, b), ${P}UMIN, ${P}UMAX);
+        ${P}clamp_all(uunc, a, b, 1, u_out);
         return ${P}INFEASIBLE;
     }
     reuse = (ws->key != 0 && ws->key == w->stamp && ${P}same_set(ws));
@@ -456,13 +473,14 @@ ${KUPS}    uunc = acc;
     if (status != ${P}OPTIMAL) {
         ws->n = 0;
         if (status == ${P}INFEASIBLE) {
-            *u_out = ${P}clamp(${P}clamp(uunc, a, b), ${P}UMIN, ${P}UMAX);
+            ${P}clamp_all(uunc, a, b, 1, u_out);
         } else {
-            *u_out = ${P}clamp(uunc, lo1, hi1);
+            ${P}clamp_all(uunc, lo1, hi1, 0, u_out);
         }
         return status;
     }
-    *u_out = ${P}clamp(${P}move(uunc, a, b), lo1, hi1);
+    ${P}move(uunc, a, b, um);
+    ${P}clamp_all(um, lo1, hi1, 0, u_out);
     n0 = ${P}nw();
     ws->n = n0;
     ws->key = w->stamp;
@@ -485,11 +503,15 @@ void ${P}qp_reset(void)
 }
 """)
 
-def _unrolled(P: str, npar: int) -> dict[str, str]:
+def _unrolled(P: str, npar: int, m: int) -> dict[str, str]:
     """The fixed-length sums over p written out (same operation order as the loops of the
-    Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1), and the range test."""
+    Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the unconstrained first
+    move uunc_i = KUP[i]·p for each input i = 0 … m−1), and the range test."""
     ep = "".join(f"        acc = acc + {P}E[j][{k}] * p[{k}];\n" for k in range(npar))
-    kup = "".join(f"    acc = acc + {P}KUP[{k}] * p[{k}];\n" for k in range(npar))
+    kup = "".join(
+        f"    acc = {P}ZERO;\n"
+        + "".join(f"    acc = acc + {P}KUP[{i}][{k}] * p[{k}];\n" for k in range(npar))
+        + f"    uunc[{i}] = acc;\n" for i in range(m))
     chk = " && ".join(f"p[{k}] >= -{P}PLIM && p[{k}] <= {P}PLIM" for k in range(npar))
     return {"EP": ep, "KUPS": kup, "PCHECK": chk}
 
@@ -541,19 +563,22 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                     _table(f"{P}DHI0", data.dhi0, rt, real),
                     _table(f"{P}DLO0", data.dlo0, rt, real),
                     _table(f"{P}KUP", data.ku_p, rt, real), _table(f"{P}KU", data.ku, rt, real),
-                    _table(f"{P}FIRST_KIND", data.first_kind, "int", real)])
+                    _table(f"{P}FIRST_KIND", data.first_kind, "int", real),
+                    _table(f"{P}FIRST_IN", data.first_input, "int", real),
+                    _table(f"{P}UMIN", data.u_min, rt, real),
+                    _table(f"{P}UMAX", data.u_max, rt, real),
+                    _table(f"{P}DUMIN", data.du_min, rt, real),
+                    _table(f"{P}DUMAX", data.du_max, rt, real)])
     num = lambda v: _num(v, real)  # noqa: E731
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
-                             UMIN=num(data.u_min), UMAX=num(data.u_max),
-                             DUMIN=num(data.du_min), DUMAX=num(data.du_max),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev))
-    src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_))
+    src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
     decl = ""
     if tree is not None:
         src += explicit_source(tree, P, real, data.np_, _table)
         decl = (f"#define {P}HAS_EXPLICIT 1\n"
                 f"int {P}explicit_eval(const {P}real *p, {P}real *u_out);\n")
     hdr = _HEADER.substitute(P=P, GUARD=f"{P.upper()}QP_H", NZ=data.nz, NR=data.nr,
-                             NP=data.np_, MAXIT=cap, REAL=real, EXPLICIT_DECL=decl)
+                             NP=data.np_, NM=data.m, MAXIT=cap, REAL=real, EXPLICIT_DECL=decl)
     return CSource(header_name=f"{P}qp.h", header=hdr, source_name=f"{P}qp.c", source=src)

@@ -63,17 +63,19 @@ def qp_state_fields(calls: list[QPSolve]) -> str:
 
 
 def qp_call(k: int, op: QPSolve, p_off: int, out_off: int) -> str:
-    """The statements of QP call k in ``sbw_ctrl_step`` (p at env[p_off], u at env[out_off])."""
+    """The statements of QP call k in ``sbw_ctrl_step`` (p at env[p_off], the m-vector u at
+    env[out_off] … env[out_off + m − 1], m = ``{P}NM`` inputs; uq is static-size stack)."""
     P = qp_prefix(k)
     what = op.solver.method
     ex = ""
     if op.solver.tree is not None:
-        ex = (f"        st = {P}explicit_eval(&s->env[{p_off}], &uq);\n"
+        ex = (f"        st = {P}explicit_eval(&s->env[{p_off}], uq);\n"
               f"        if (st != {P}EX_OK) {{\n    ")
-    call = f"        st = {P}qp_solve_ws(&s->env[{p_off}], &s->qp_ws{k}, &uq, &it);\n"
+    call = f"        st = {P}qp_solve_ws(&s->env[{p_off}], &s->qp_ws{k}, uq, &it);\n"
     close = "        }\n" if ex else ""
     return (f"    /* segment: exact QP ({what}), generated solver {P}qp.c */\n"
-            "    {\n        sbw_real uq = (sbw_real)0;\n        int it = 0;\n"
-            "        int st;\n" + ex + call + close
+            f"    {{\n        sbw_real uq[{P}NM] = {{(sbw_real)0}};\n        int it = 0;\n"
+            "        int st, q;\n" + ex + call + close
             + f"        s->qp_status = st;\n        s->qp_iters = it;\n"
-            f"        s->env[{out_off}] = uq;\n    }}\n")
+            f"        for (q = 0; q < {P}NM; ++q) {{ s->env[{out_off} + q] = uq[q]; }}\n"
+            "    }\n")

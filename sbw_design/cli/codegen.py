@@ -129,21 +129,17 @@ def realised_program(gains: Path, controller: str | None, scheme: str | None,
     """The verified gain file's controller program with its QP realised as ``target`` runs it
     (``qp_opts`` = --qp-iters, --qp-restart, --qp, --qp-box, --qp-cap), and the method used.
 
-    The exact embedded QP (active set, explicit law) is generated for one input; a plant with
-    several inputs runs the fixed-iteration method (fgm), with a note, or is refused when
-    ``--qp`` asks for an exact method."""
+    The exact active-set solver is generated for any number of inputs (the default of the
+    float targets); the explicit law for one input only (``--qp explicit`` is refused for a
+    plant with several inputs)."""
     iters, restart, qp, qp_box, qp_cap = qp_opts
     method = _qp_method(target, qp, qp_cap)
     prog, tr = controller_program(gains, controller, scheme, plant, settings, iters, restart,
                                   nothing=nothing, expand=False)
     m = max((op.qp.m for op in prog.ops if isinstance(op, QPSolve)), default=1)
-    if m > 1 and method != "fgm":
-        if qp is not None:
-            raise InputError("--qp", f"the exact embedded QP ({qp}) is generated for one input; "
-                                     f"this plant has {m}: use --qp fgm")
-        typer.echo(f"note: {m} inputs: QP realised as the fixed-iteration dual fast gradient "
-                   "(fgm); the exact embedded QP is generated for one input")
-        method = "fgm"
+    if m > 1 and method == "explicit":
+        raise InputError("--qp", f"the explicit law is built for one input; this plant has "
+                                 f"{m}: use --qp active-set (exact) or --qp fgm")
     if method == "fgm":
         return expand_qp(prog, iters=iters, restart=restart), tr, method
     return _embed(prog, method, target, qp_box, qp_cap), tr, method

@@ -157,9 +157,9 @@ def _embedded(qp, p, method: str, real: str, box: str | None, iters: int):  # no
         raise InputError("--qp", f"must be one of {', '.join(QP_METHODS)}, got {method!r}")
     if real not in ("double", "float"):
         raise InputError("--real", f"must be double or float, got {real!r}")
-    if qp.m > 1 and method != "fgm":
-        raise InputError("--qp", f"the exact embedded QP ({method}) is generated for one input; "
-                                 f"this plant has {qp.m}: use --qp fgm")
+    if qp.m > 1 and method == "explicit":
+        raise InputError("--qp", f"the explicit law is built for one input; this plant has "
+                                 f"{qp.m}: use --qp active-set (exact) or --qp fgm")
     try:
         b = parse_box(box, qp.np_) if box is not None else None
         if method == "explicit" and b is None:
