@@ -75,6 +75,34 @@ def test_mpc_step_takes_vectors_and_equals_cvxpy():
     assert np.isclose(abs(out["du_sequence"][0][1]), 0.05, atol=1e-6)  # input 2's own limit
 
 
+MOVE_ARGS = ("--x", "0.1,0.01,0,0.02", "--u-prev", "0.1,-0.05", "--r", "0.3,0.25",
+             "--umax", "2.5,1.0", "--dumax", "0.2,0.05", "--Ny", "8", "--Nu", "2")
+
+
+def test_mpc_step_embedded_is_the_exact_active_set():
+    """--solver embedded (default --qp active-set) on two inputs: DAQP's move to 1e-8 V."""
+    outs = {}
+    for solver in ("embedded", "daqp"):
+        r = run_cli("mpc-step", "--plant", PLANT, "--T", "0.01", *MOVE_ARGS, "--solver",
+                    solver, "--json")
+        assert r.returncode == 0, r.stdout + r.stderr
+        outs[solver] = json.loads(r.stdout)
+    assert outs["embedded"]["solver"] == "embedded active-set (double)"
+    np.testing.assert_allclose(outs["embedded"]["u"], outs["daqp"]["u"], rtol=0, atol=1e-8)
+    Uref = _cvx_move([0.1, 0.01, 0, 0.02], [0.1, -0.05], np.array([0.3, 0.25]),
+                     np.array([2.5, 1.0]), np.array([0.2, 0.05]))
+    np.testing.assert_allclose(outs["embedded"]["u"], Uref[0], atol=2e-5)
+    bad = run_cli("mpc-step", "--plant", PLANT, "--T", "0.01", *MOVE_ARGS, "--solver",
+                  "embedded", "--qp", "explicit", "--qp-box", "0:1")
+    assert bad.returncode == 2 and "--qp" in bad.stderr and "one input" in bad.stderr
+
+
+def test_codegen_refuses_the_explicit_law_for_two_inputs(work, tmp_path):
+    r = run_cli("codegen", "--gains", str(work / "g5.2.json"), "--target", "c-double",
+                "--qp", "explicit", "-o", str(tmp_path / "x"))
+    assert r.returncode == 2 and "one input" in r.stderr, r.stdout + r.stderr
+
+
 @pytest.mark.parametrize("flag,value,msg", [("--u-prev", "0.1", "expected 2"),
                                             ("--r", "0.1,0.2,0.3", "expected 2"),
                                             ("--umax", "1,2,3", "3 entries")])
@@ -135,6 +163,9 @@ def _codegen_and_step(work: Path, gains: str, target: str) -> tuple[Path, np.nda
 @pytest.mark.parametrize("gains", ["g5.1", "g5.2"])
 def test_double_c_equals_step_and_golden(work, gains):
     d, py = _codegen_and_step(work, gains, "double")
+    # the default for a float target is the exact active-set solver, here for 2 inputs
+    assert "#define sbw_qp0_NM 2" in (d / "sbw_qp0_qp.h").read_text()
+    assert "sbw_qp0_qp_solve_ws(" in (d / "sbw_ctrl.c").read_text()
     assert "#define SBW_NY 2" in (d / "sbw_ctrl.h").read_text()
     assert "#define SBW_NU 2" in (d / "sbw_ctrl.h").read_text()
     c = _harness(d, work / "rows.txt")  # the last row has no τ: 0
