@@ -192,7 +192,7 @@ def test_fixed_c_bit_exact_with_step(work, target):
 
 @pytest.mark.slow
 @pytest.mark.skipif(not HAVE_M4, reason="arm-none-eabi-gcc or qemu-system-arm not installed")
-@pytest.mark.parametrize("target", ["double", "fixed32"])
+@pytest.mark.parametrize("target", ["double", "float", "fixed32"])  # exact QP: double, float
 def test_mimo_c_on_cortex_m4_under_qemu(work, target):
     d = work / f"m4_{target}"
     r = run_cli("codegen", "--gains", str(work / "g5.2.json"), "--target", f"c-{target}",
