@@ -16,12 +16,14 @@ API (``P`` = prefix; the header documents each call)::
     void P_qp_reset(void);                                            cold start next time
     int  P_explicit_eval(const P_real *p, P_real *u_out);             (if a tree is given)
 
+``p`` holds ``P_NP`` parameters, ``u_out`` ``P_NM`` numbers (the first move u(t_k) of each of
+the m inputs; the limits are per-input tables, every loop bounded by P_NM, P_NZ or P_NR).
 ``P_qp_solve_ws`` reuses the factor of its static work storage when ``ws`` is the set (and
 ``key``) it returned last.  Both return P_OPTIMAL 0, P_CAP 1, P_INFEASIBLE 2, P_BAD_INPUT 3
-(NULL pointer, |p_k| > P_PLIM or NaN: u_out = the point of [u_min, u_max] nearest 0) and
-always write a move within [u_min, u_max] (and the rate limits unless infeasible).
-``P_explicit_eval``: P_EX_OK 0, P_EX_OUTSIDE 1 (also NaN), P_EX_NO_REGION 2 (u_out = 0):
-call the online solver then.
+(NULL pointer, |p_k| > P_PLIM or NaN: u_out = the point of [u_min, u_max] nearest 0, per
+input) and always write a move within [u_min, u_max] (and the rate limits unless infeasible).
+``P_explicit_eval`` (one input only, ``mpc_qp.explicit``): P_EX_OK 0, P_EX_OUTSIDE 1 (also
+NaN), P_EX_NO_REGION 2 (u_out = 0): call the online solver then.
 """
 
 from __future__ import annotations

@@ -32,24 +32,26 @@ the final optimality check):
    scaled rows > ``tol_primal``; none: optimal) and add it (μ_j = 0), or mark it pending if
    it is dependent on W.
 
-The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  The move is
-u = ku_p·p − Σ_i s_i μ_i ku[r_i] (or, if the row of u(t_k) or of Δu(t_k) is active, its bound
-exactly), clamped to the first-move box
-[lo1, hi1] = [max(u_min, u_prev + du_min), min(u_max, u_prev + du_max)] (u in the units of the
-input, e.g. V; the clamp only removes rounding at an optimum).  Divisions are guarded (a zero
-pivot or denominator gives 0, which the invariants D > eps_dep, μ ≥ 0 > μ*_i rule out).
+The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  With m inputs the first move u = u(t_k) =
+u_z z + u_p p ∈ R^m (thesis (5-36)/(5-69) per input; z sample-major) is u = ku_p p − Σ_i s_i μ_i
+ku[:, r_i] (ku_p (m, np), ku (m, nr); or, if the row of u_q(t_k) or of Δu_q(t_k) is active, u_q is
+that bound exactly), clamped per input q to the first-move box [lo1_q, hi1_q] = [max(u_min,q,
+u_prev,q + du_min,q), min(u_max,q, u_prev,q + du_max,q)] (input units, e.g. V; the clamp only
+removes rounding at an optimum).  Every u/Δu row of the condensed QP acts on one input, so this box
+is a product of m intervals.  Divisions are guarded (a zero pivot or denominator gives 0, which the
+invariants D > eps_dep, μ ≥ 0 > μ*_i rule out).
 
 Guarantees of the returned move (``ActiveSetResult.status``):
 
 * ``"optimal"``: the exact QP optimum (up to rounding and ``tol_primal`` on the scaled rows);
-* ``"cap"``: the iteration cap was hit: u = clamp(ku_p·p, lo1, hi1),
-  the unconstrained optimum's first move clamped to the first-move box.  lo1 ≤ hi1 is checked
-  before, so this u satisfies u_min ≤ u ≤ u_max and du_min ≤ u − u_prev ≤ du_max; holding it
-  over the horizon (z returned) satisfies every u/Δu row of the QP as well (Δu = 0 after the
+* ``"cap"``: the iteration cap was hit: u = clamp(ku_p p, lo1, hi1) per input, the unconstrained
+  optimum's first move clamped to the first-move box.  lo1 ≤ hi1 (every input) is checked before, so
+  this u satisfies u_min ≤ u ≤ u_max and du_min ≤ u − u_prev ≤ du_max; holding it over the horizon
+  (z = Zhold u + Zhold_p p returned) satisfies every u/Δu row of the QP as well (Δu = 0 after the
   first move, which needs du_min ≤ 0 ≤ du_max);
-* ``"infeasible"``: lo1 > hi1 (u_prev outside [u_min − du_max, u_max − du_min]: no u/Δu-feasible
-  move exists, an exact certificate for the u/Δu QP) or the dual was found unbounded:
-  u = clamp(clamp(ku_p·p, u_prev + du_min, u_prev + du_max), u_min, u_max) — the amplitude
+* ``"infeasible"``: lo1 > hi1 for some input (u_prev outside [u_min − du_max, u_max − du_min]: no
+  u/Δu-feasible move exists, an exact certificate for the u/Δu QP) or the dual was found unbounded:
+  u = clamp(clamp(ku_p p, u_prev + du_min, u_prev + du_max), u_min, u_max) per input — the amplitude
   limits win over the rate limits.
 
 Faithful twin.  :func:`active_set_solve` runs on Python floats with the loop structure, the
