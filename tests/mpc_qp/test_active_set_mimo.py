@@ -22,7 +22,7 @@ import pytest
 
 from codegen.qp_c import emit_qp_c
 from mpc_qp.active_set import STATUS_CODES, active_set_matrices, active_set_solve
-from mpc_qp.condensed import CondensedQP, delta_mpc
+from mpc_qp.condensed import CondensedQP, delta_mpc, q_mpc
 from mpc_qp.exceptions import QPParameterError
 from mpc_qp.explicit import explicit_mpc
 from mpc_qp.settings import MPCSettings
@@ -100,6 +100,24 @@ def test_twin_matches_daqp_clarabel_and_kkt(name):
         n_act += bool(res.active)
         n_two += len({int(d.first_input[r]) for r, _ in res.active if d.first_kind[r]}) == 2
     assert n_act >= 40 and n_two >= 5  # constraints bind, on both inputs' first move too
+
+
+def test_increment_basis_gives_the_same_move():
+    """q-MPC in increments (z = ΔU, the u rows carry u_prev) on the rack: the δ-MPC move and
+    DAQP's to 1e-8 V."""
+    c = tomllib.loads(RACK.read_text())["continuous"]
+    A, B, C, Bt = (np.array(c[k], float) for k in ("A", "B", "C", "Bt"))
+    Ad, G = zoh_delta(A, np.hstack([B, Bt]), T)
+    qq = q_mpc(np.eye(4) + T * Ad, T * G[:, :2], C, T * G[:, :2], RACK_SET, T=T,
+               Bt=T * G[:, 2:])
+    dq, dd = active_set_matrices(qq), active_set_matrices(rack_qp())
+    assert int(np.count_nonzero(dq.first_kind)) == 4
+    for p in _samples(qq, 60, 9):
+        rq = active_set_solve(dq, p)
+        assert rq.status == "optimal"
+        assert np.max(np.abs(rq.u - solve(qq, p, "daqp").u)) <= 1e-8
+        assert np.max(np.abs(rq.u - active_set_solve(dd, p).u)) <= 1e-8
+        _check_kkt(qq, rq, p)
 
 
 def test_first_move_rows_of_each_input_are_found():
