@@ -179,6 +179,20 @@ def test_double_c_equals_step_and_golden(work, gains):
 
 
 @needs_gcc
+def test_float_c_exact_qp_passes_its_golden_vectors(work):
+    """c-float: the 2-input active set in float32 against the double twin's golden vectors
+    (host and sanitizer builds)."""
+    d = work / "c_g5.2_float"
+    r = run_cli("codegen", "--gains", str(work / "g5.2.json"), "--target", "c-float",
+                "-o", str(d), "--vectors", "40", "--force")
+    assert r.returncode == 0 and "exact QP (active-set)" in r.stdout, r.stdout + r.stderr
+    assert "#define sbw_qp0_NM 2" in (d / "sbw_qp0_qp.h").read_text()
+    m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
+                       timeout=300)
+    assert m.returncode == 0 and m.stdout.count("PASS") == 2, m.stdout + m.stderr
+
+
+@needs_gcc
 @pytest.mark.parametrize("target", ["fixed16", "fixed32"])
 def test_fixed_c_bit_exact_with_step(work, target):
     d, py = _codegen_and_step(work, "g5.2", target)
