@@ -3,8 +3,9 @@
 The gain file is verified first (exit 4 and nothing written when its certificate fails); the
 controller program is built on the file's plant at the file's T, its QP realised as
 ``--qp``: ``active-set`` (the exact dual active-set solver generated for this QP, called from
-the step with a warm start; the default of the float targets), ``explicit`` (the explicit law
-over ``--qp-box``, falling back to the online solver outside it) or ``fgm`` (the
+the step with a warm start, for any number of inputs; the default of the float targets),
+``explicit`` (the explicit law over ``--qp-box``, falling back to the online solver outside
+it; one input only) or ``fgm`` (the
 fixed-iteration dual fast gradient, ``--qp-iters``, ``--qp-restart``; defaults in
 ``mpc_qp.solvers``; the only realisation of the fixed-point targets so far), and the C
 directory written atomically: ``sbw_ctrl.c/.h``, golden vectors,
