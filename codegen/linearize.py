@@ -21,7 +21,7 @@ import numpy as np
 
 from lmi.certificate import delta_margin
 
-from .fixed import AffinePlan, FixedPlan, FloatOpPlan, IntegratePlan
+from .fixed_plan import AffinePlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program
 
 __all__ = ["controller_jacobian", "closed_loop_matrix", "closed_loop_radius", "coefficient",

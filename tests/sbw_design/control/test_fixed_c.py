@@ -23,6 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import codegen.fixed_c as fixed_c
+import codegen.fixed_c_ops as fixed_c_ops
 from codegen.build import golden_inputs
 from codegen.exceptions import FixedPointError, ProgramError
 from codegen.fixed import FixedConfig, FixedController
@@ -309,7 +310,7 @@ def test_modes_bit_exact_with_overflow(model, gains, tmp_path, controller, targe
 
 def test_dense_loop_products_bit_exact(dmpc, tmp_path, monkeypatch):
     """The row-loop form of the products (used above UNROLL_NNZ non-zeros) is bit-exact too."""
-    monkeypatch.setattr(fixed_c, "UNROLL_NNZ", 0)
+    monkeypatch.setattr(fixed_c_ops, "UNROLL_NNZ", 0)
     d = emit_fixed_c(dmpc, target_config("c-fixed32", rounding="around"), None, tmp_path / "o",
                      "c-fixed32", n_vectors=N_VEC, seed=8, qp_iters=ITERS)
     assert "; ++j) pr += (int64_t)" in (d / "sbw_ctrl.c").read_text()
