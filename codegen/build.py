@@ -37,6 +37,7 @@ from .atomic import write_directory
 from .casadi_c import TARGETS, emit_c
 from .exceptions import ProgramError
 from .floateval import FloatController
+from .harness import harness_source
 from .meta import META_FILE, dump, float_meta
 from .program import Program, QPSolve, expand_qp
 
@@ -44,7 +45,7 @@ __all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template"]
 
 #: target -> (atol, rtol) of the golden comparison (see the module docstring)
 TOLERANCES = {"c-double": (1e-9, 1e-9), "c-float": (2e-3, 1e-3)}
-_TEMPLATES = ("test_main.c", "startup_m4.c", "mps2_an386.ld")
+_TEMPLATES = ("startup_m4.c", "mps2_an386.ld")
 
 
 def golden_inputs(program: Program, n: int, seed: int) -> dict[str, np.ndarray]:
@@ -134,6 +135,7 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     files[META_FILE] = dump(float_meta(program, target, em.real, em.layout.offsets, em.n_env))
     files["sbw_golden.h"] = gh
     files["sbw_golden.c"] = gc
+    files["test_main.c"] = harness_source("float")
     for name in _TEMPLATES:
         files[name] = template(name)
     tflags = "-fsingle-precision-constant" if target == "c-float" else ""

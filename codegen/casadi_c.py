@@ -53,6 +53,7 @@ import casadi as ca
 import numpy as np
 
 from .exceptions import ProgramError
+from .harness import pack_loops
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
 from .qp_call_c import is_call, qp_call, qp_files, qp_includes, qp_state_fields
 
@@ -538,16 +539,9 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
         parts.append("    int k;\n")
     parts.append("    (void)r;\n    memset((void *)arg, 0, sizeof arg);\n"
                  "    memset((void *)res, 0, sizeof res);\n")
-    pos = 0
-    for n in ys:
-        parts.append(f"    for (i = 0; i < {program.sizes[n]}; ++i) "
-                     f"s->env[{lay.offsets[n]} + i] = y[{pos} + i];\n")
-        pos += program.sizes[n]
-    pos = 0
-    for n in rs:
-        parts.append(f"    for (i = 0; i < {program.sizes[n]}; ++i) "
-                     f"s->env[{lay.offsets[n]} + i] = r[{pos} + i];\n")
-        pos += program.sizes[n]
+    for vec, names in (("y", ys), ("r", rs)):
+        parts += pack_loops(names, program.sizes,
+                            lambda n, p, v=vec: f"s->env[{lay.offsets[n]} + i] = {v}[{p} + i]")
     parts.append("    arg[0] = s->env;\n    res[0] = s->tmp;\n")
     n_call = 0
     for k, (seg, f) in enumerate(zip(segs, funcs, strict=True)):
@@ -570,12 +564,9 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
                          f"    for (k = 0; k < {seg.iters}; ++k) {{\n"
                          f"        arg[1] = {sched};\n        "
                          + call.format(ind="        ") + "    }\n    arg[1] = 0;\n")
-    pos = 0
-    for o in program.outputs:
-        parts.append(f"    for (i = 0; i < {program.sizes[o]}; ++i) "
-                     f"u[{pos} + i] = s->env[{lay.offsets[o]} + i];\n")
-        pos += program.sizes[o]
-    parts.append(_status_tail(pos))
+    parts += pack_loops(program.outputs, program.sizes,
+                        lambda o, p: f"u[{p} + i] = s->env[{lay.offsets[o]} + i]")
+    parts.append(_status_tail(sum(program.sizes[o] for o in program.outputs)))
     return "".join(parts)
 
 

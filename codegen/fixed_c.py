@@ -104,6 +104,7 @@ from .fixed_plan import (
     plan_fixed,
 )
 from .floateval import FloatController
+from .harness import harness_source
 from .meta import META_FILE, dump, fixed_meta
 from .program import Program, QPSolve, expand_qp
 
@@ -123,8 +124,7 @@ _TARGET_CONFIGS: dict[str, dict[str, Any]] = {
                   "io_word": 16, "coef_scaling": "element"},
     "c-fixed32": {"word": 32, "signal_word": 32},
 }
-_TEMPLATES = {"test_main.c": "fixed_test_main.c", "startup_m4.c": "startup_m4.c",
-              "mps2_an386.ld": "mps2_an386.ld"}
+_TEMPLATES = ("startup_m4.c", "mps2_an386.ld")
 
 
 def target_config(target: str, **kw: Any) -> FixedConfig:
@@ -223,8 +223,9 @@ def emit_fixed_c(program: Program, config: FixedConfig | None,
     g = golden_fixed(plan, seq)
     real = f"int{TARGETS[target]}_t"
     files["sbw_golden.h"], files["sbw_golden.c"] = golden_files(g, target, real)
-    for dst, src in _TEMPLATES.items():
-        files[dst] = template(src)
+    files["test_main.c"] = harness_source("fixed")
+    for name in _TEMPLATES:
+        files[name] = template(name)
     files["Makefile"] = template("fixed_Makefile.in").replace("@TARGET@", target)
     files[META_FILE] = dump(fixed_meta(plan.program, target, real, dict(plan.formats)))
     return write_directory(files, out_dir)

@@ -16,6 +16,7 @@ from .fixed_c_ops import _HELPERS, _RSHR, _ctype, _Emit, _emit_ops, _lit, _loop_
 from .fixed_core import QFormat
 from .fixed_eval import FixedController
 from .fixed_plan import FixedPlan
+from .harness import pack_loops
 from .program import Program
 
 __all__ = ["FixedGolden", "golden_fixed", "golden_files", "sources"]
@@ -130,23 +131,12 @@ def _step_source(plan: FixedPlan, target: str) -> str:
         for i, v in enumerate(raw):
             if v:
                 init.append(f"    s->v_{st.name}[{i}] = {_lit(v, _ctype(q.word))};\n")
+    fm, sizes = plan.formats, prog.sizes
     io_in = []
-    pos = 0
-    for n in ys:
-        io_in.append(f"    for (i = 0; i < {prog.sizes[n]}; ++i) {_sig(n)}[i] = "
-                     f"({_ctype(plan.formats[n].word)})y[{pos} + i];\n")
-        pos += prog.sizes[n]
-    pos = 0
-    for n in rs:
-        io_in.append(f"    for (i = 0; i < {prog.sizes[n]}; ++i) {_sig(n)}[i] = "
-                     f"({_ctype(plan.formats[n].word)})r[{pos} + i];\n")
-        pos += prog.sizes[n]
-    io_out = []
-    pos = 0
-    for o in prog.outputs:
-        io_out.append(f"    for (i = 0; i < {prog.sizes[o]}; ++i) u[{pos} + i] = "
-                      f"(sbw_real){_sig(o)}[i];\n")
-        pos += prog.sizes[o]
+    for vec, names in (("y", ys), ("r", rs)):
+        io_in += pack_loops(names, sizes, lambda n, p, v=vec:
+                            f"{_sig(n)}[i] = ({_ctype(fm[n].word)}){v}[{p} + i]")
+    io_out = pack_loops(prog.outputs, sizes, lambda o, p: f"u[{p} + i] = (sbw_real){_sig(o)}[i]")
     kdecl = "".join(f"    int k{d};\n" for d in range(depth))
     helpers = _HELPERS.replace("@ROUNDING@", cfg.rounding).replace("@RSHR@",
                                                                     _RSHR[cfg.rounding])

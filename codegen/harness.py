@@ -1,0 +1,64 @@
+"""The golden-vector harness ``test_main.c`` of both back ends, and shared C I/O marshalling.
+
+One template, ``codegen/templates/test_main.c``, for both back ends: the float back end
+(:mod:`codegen.build`) compares with a tolerance against the float64 reference, the fixed-point
+back end (:mod:`codegen.fixed_c`) compares raw integers exactly.  The differences are the
+sections of ``test_main_float.in`` / ``test_main_fixed.in``: a section ``@@ KEY`` replaces the
+template line ``@KEY@`` (an empty section removes the line).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from importlib import resources
+
+__all__ = ["HARNESSES", "substitutions", "harness_source", "pack_loops"]
+
+
+
+def _template(name: str) -> str:
+    return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
+
+
+#: back end -> its substitution file
+HARNESSES = {"float": "test_main_float.in", "fixed": "test_main_fixed.in"}
+
+
+def substitutions(text: str) -> dict[str, str]:
+    """Sections ``@@ KEY`` of a substitution file (text before the first one is a comment)."""
+    out: dict[str, list[str]] = {}
+    cur: list[str] | None = None
+    for line in text.splitlines(keepends=True):
+        if line.startswith("@@ "):
+            cur = out.setdefault(line[3:].strip(), [])
+        elif cur is not None:
+            cur.append(line)
+    return {k: "".join(v) for k, v in out.items()}
+
+
+def harness_source(kind: str) -> str:
+    """``test_main.c`` of back end ``kind`` ("float" or "fixed")."""
+    subs = substitutions(_template(HARNESSES[kind]))
+    lines = []
+    for line in _template("test_main.c").splitlines(keepends=True):
+        key = line.strip()
+        if len(key) > 2 and key.startswith("@") and key.endswith("@"):
+            lines.append(subs[key[1:-1]])
+        else:
+            lines.append(line)
+    return "".join(lines)
+
+
+def pack_loops(names: Iterable[str], sizes: Mapping[str, int],
+               line: Callable[[str, int], str]) -> list[str]:
+    """C loops moving packed I/O vector entries, one loop per signal of ``names`` in order.
+
+    ``line(name, pos)`` is the loop body (an assignment in terms of ``i``) for the signal whose
+    entries start at ``pos`` of the packed vector; each loop runs ``i`` over the signal's size.
+    """
+    out = []
+    pos = 0
+    for n in names:
+        out.append(f"    for (i = 0; i < {sizes[n]}; ++i) {line(n, pos)};\n")
+        pos += sizes[n]
+    return out
