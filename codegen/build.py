@@ -37,7 +37,7 @@ from .atomic import write_directory
 from .casadi_c import TARGETS, emit_c
 from .exceptions import ProgramError
 from .floateval import FloatController
-from .harness import harness_source
+from .harness import DEFAULT_PREFIX, MEASURED, harness_source, io_split, with_prefix
 from .meta import META_FILE, dump, float_meta
 from .program import Program, QPSolve, expand_qp
 
@@ -78,7 +78,8 @@ def template(name: str) -> str:
 
 
 
-def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str) -> tuple[str, str]:
+def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str,
+            measured: str = MEASURED) -> tuple[str, str]:
     fc = FloatController(program)
     outs = []
     for k in range(n):
@@ -88,8 +89,8 @@ def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str) -
     u = np.array(outs)
     if not np.all(np.isfinite(u)):
         raise ProgramError("emit_float_c: the float reference produced non-finite outputs")
-    ys = [seq[nm] for nm in program.input_names if nm == "y"]
-    rs = [seq[nm] for nm in program.input_names if nm != "y"]
+    yn, rn = io_split(program.input_names, measured)
+    ys, rs = [seq[nm] for nm in yn], [seq[nm] for nm in rn]
     y = np.hstack(ys)
     r = np.hstack(rs) if rs else np.zeros((n, 1))
 
@@ -114,8 +115,12 @@ def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str) -
 
 
 def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str = "c-double",
-                 n_vectors: int = 200, seed: int = 0, qp_iters: int | None = None) -> Path:
+                 n_vectors: int = 200, seed: int = 0, qp_iters: int | None = None, *,
+                 prefix: str = DEFAULT_PREFIX, measured: str = MEASURED) -> Path:
     """Write the C output directory for ``target`` ("c-double" | "c-float"); returns its path.
+
+    ``prefix``: C symbol and file prefix (:func:`codegen.harness.with_prefix`); ``measured``:
+    the program input that is the step's ``y`` argument (the others are ``r``).
 
     A program that still holds a :class:`~codegen.program.QPSolve` is expanded first
     (``expand_qp(program, iters=qp_iters)``); the golden vectors come from that same expanded
@@ -128,11 +133,12 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
         raise ProgramError(f"emit_float_c: n_vectors must be an integer ≥ 1, got {n_vectors!r}")
     if any(isinstance(op, QPSolve) and op.solver is None for op in program.ops):
         program = expand_qp(program, iters=qp_iters)
-    em = emit_c(program, target)
+    em = emit_c(program, target, measured)
     seq = golden_inputs(program, int(n_vectors), seed)
-    gh, gc = _golden(program, seq, int(n_vectors), target)
+    gh, gc = _golden(program, seq, int(n_vectors), target, measured)
     files = dict(em.files)
-    files[META_FILE] = dump(float_meta(program, target, em.real, em.layout.offsets, em.n_env))
+    files[META_FILE] = dump(float_meta(program, target, em.real, em.layout.offsets, em.n_env,
+                                       measured))
     files["sbw_golden.h"] = gh
     files["sbw_golden.c"] = gc
     files["test_main.c"] = harness_source("float")
@@ -142,4 +148,4 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     qpsrc = " ".join(sorted(n for n in em.files if n.startswith("sbw_qp") and n.endswith(".c")))
     files["Makefile"] = template("Makefile.in").replace("@TARGET@", target).replace(
         "@TFLAGS@", tflags).replace("@QPSRC@", qpsrc)
-    return write_directory(files, out_dir, replace=True)
+    return write_directory(with_prefix(files, prefix, keep=(META_FILE,)), out_dir, replace=True)

@@ -53,7 +53,7 @@ import casadi as ca
 import numpy as np
 
 from .exceptions import ProgramError
-from .harness import pack_loops
+from .harness import MEASURED, io_split, pack_loops
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
 from .qp_call_c import is_call, qp_call, qp_files, qp_includes, qp_state_fields
 
@@ -318,14 +318,16 @@ def _c_array(ctype: str, name: str, vals: Any, per_line: int = 4) -> str:
     return f"static const {ctype} {name}[{len(vals)}] = {{\n" + ",\n".join(lines) + "\n};\n"
 
 
-def emit_c(program: Program, target: str = "c-double") -> CEmission:
-    """C sources ``sbw_ctrl.h``, ``sbw_ctrl.c``, ``sbw_casadi.c``, ``sbw_casadi.h``."""
+def emit_c(program: Program, target: str = "c-double", measured: str = MEASURED) -> CEmission:
+    """C sources ``sbw_ctrl.h``, ``sbw_ctrl.c``, ``sbw_casadi.c``, ``sbw_casadi.h``.
+
+    ``measured``: the program input passed as the step's ``y`` (the others are ``r``)."""
     if target not in TARGETS:
         raise ProgramError(f"casadi_c: target must be one of {', '.join(TARGETS)}, "
                            f"got {target!r}")
     real = TARGETS[target]
-    if "y" not in program.input_names:
-        raise ProgramError("casadi_c: the program needs an input named 'y'")
+    if measured not in program.input_names:
+        raise ProgramError(f"casadi_c: the program needs an input named {measured!r}")
     segs = segments_of(program)
     lay = layout_of(program, segs)
     funcs = [None if is_call(s.ops) else segment_function(s, lay, f"sbw_seg{k}")
@@ -346,8 +348,10 @@ def emit_c(program: Program, target: str = "c-double") -> CEmission:
     files = {
         "sbw_casadi.c": code,
         "sbw_casadi.h": header,
-        "sbw_ctrl.h": _ctrl_h(program, lay, real, sz_w, sz_iw, n_tmp, target, calls),
-        "sbw_ctrl.c": _ctrl_c(program, lay, segs, funcs, real, sz_arg, sz_res),
+        "sbw_ctrl.h": _ctrl_h(program, lay, real, sz_w, sz_iw, n_tmp, target, calls,
+                              measured),
+        "sbw_ctrl.c": _ctrl_c(program, lay, segs, funcs, real, sz_arg, sz_res,
+                              measured),
         **qp_files(calls, real),
     }
     return CEmission(files, real, lay.n_env, sz_w, sz_iw, n_tmp, lay)
@@ -403,15 +407,9 @@ def _header_decls(funcs: list[ca.Function], real: str) -> list[str]:
     return out
 
 
-def _io_split(program: Program) -> tuple[list[str], list[str]]:
-    ys = [n for n in program.input_names if n == "y"]
-    rs = [n for n in program.input_names if n != "y"]
-    return ys, rs
-
-
 def _ctrl_h(program: Program, lay: Layout, real: str, sz_w: int, sz_iw: int, n_tmp: int,
-            target: str, calls: list[QPSolve] | None = None) -> str:
-    ys, rs = _io_split(program)
+            target: str, calls: list[QPSolve] | None = None, measured: str = MEASURED) -> str:
+    ys, rs = io_split(program.input_names, measured)
     n_y = sum(program.sizes[n] for n in ys)
     n_r = sum(program.sizes[n] for n in rs)
     n_u = sum(program.sizes[n] for n in program.outputs)
@@ -448,7 +446,7 @@ typedef {real} sbw_real;
 #define SBW_SZ_W {sz_w}
 #define SBW_SZ_IW {sz_iw}
 #define SBW_N_TMP {n_tmp}
-{_range_macros(program)}
+{_range_macros(program, measured)}
 typedef struct {{
     sbw_real env[SBW_N_ENV]; /* every program signal: inputs, states, temporaries */
     sbw_real tmp[SBW_N_TMP]; /* packed results of one segment call */
@@ -469,11 +467,11 @@ double   sbw_to_double(sbw_real v);
 """
 
 
-def _range_macros(program: Program) -> str:
+def _range_macros(program: Program, measured: str = MEASURED) -> str:
     """``SBW_IN_MAX_ABS_k``: declared |value| bound of input channel k (y, then r entries)."""
     from .meta import io_channels
 
-    ins, _ = io_channels(program)
+    ins, _ = io_channels(program, measured)
     out = [f"#define SBW_IN_MAX_ABS_{k} {ch['max_abs']!r} /* {ch['signal']}[{ch['index']}] */\n"
            for k, ch in enumerate(ins) if ch["max_abs"] is not None]
     return ("/* declared input ranges (Input.max_abs): |channel k| <= SBW_IN_MAX_ABS_k */\n"
@@ -495,8 +493,8 @@ def _runs(seg: Segment, lay: Layout) -> list[tuple[int, int, int]]:
 
 
 def _ctrl_c(program: Program, lay: Layout, segs: list[Segment], funcs: list[ca.Function],
-            real: str, sz_arg: int, sz_res: int) -> str:
-    ys, rs = _io_split(program)
+            real: str, sz_arg: int, sz_res: int, measured: str = MEASURED) -> str:
+    ys, rs = io_split(program.input_names, measured)
     init = np.zeros(lay.n_env)
     for s in program.states:
         init[lay.slice(s.name)] = s.init[:, 0]

@@ -104,7 +104,7 @@ from .fixed_plan import (
     plan_fixed,
 )
 from .floateval import FloatController
-from .harness import harness_source
+from .harness import DEFAULT_PREFIX, MEASURED, harness_source, with_prefix
 from .meta import META_FILE, dump, fixed_meta
 from .program import Program, QPSolve, expand_qp
 
@@ -167,7 +167,7 @@ def _io_names(program: Program) -> list[str]:
 
 def fixed_c_plan(program: Program, config: FixedConfig | None,
                  ranges: Mapping[str, float] | None, target: str = "c-fixed16",
-                 qp_iters: int | None = None) -> FixedPlan:
+                 qp_iters: int | None = None, measured: str = MEASURED) -> FixedPlan:
     """The plan :func:`emit_fixed_c` emits (QP expanded, ranges filled, per-channel I/O).
 
     ``config`` None → :func:`target_config`. Raises FixedPointError when the I/O formats do not
@@ -181,8 +181,8 @@ def fixed_c_plan(program: Program, config: FixedConfig | None,
         raise FixedPointError(f"fixed_c: config must be a FixedConfig, got {cfg!r}")
     if any(isinstance(op, QPSolve) for op in program.ops):
         program = expand_qp(program, iters=qp_iters)
-    if "y" not in program.input_names:
-        raise ProgramError("fixed_c: the program needs an input named 'y'")
+    if measured not in program.input_names:
+        raise ProgramError(f"fixed_c: the program needs an input named {measured!r}")
     plan = plan_fixed(program, cfg, fill_ranges(program, ranges))
     width = TARGETS[target]
     wide = [f"{n}={plan.formats[n]}" for n in _io_names(program) if plan.formats[n].word > width]
@@ -207,25 +207,29 @@ def fixed_c_plan(program: Program, config: FixedConfig | None,
 def emit_fixed_c(program: Program, config: FixedConfig | None,
                  ranges: Mapping[str, float] | None, out_dir: str | os.PathLike[str],
                  target: str = "c-fixed16", n_vectors: int = 200, seed: int = 0,
-                 qp_iters: int | None = None) -> Path:
+                 qp_iters: int | None = None, *, prefix: str = DEFAULT_PREFIX,
+                 measured: str = MEASURED) -> Path:
     """Write the fixed-point C output directory for ``target``; returns its path.
 
     ``config`` None → :func:`target_config` (target); ``ranges`` (max |value| per signal, e.g.
     ``run_float(...).ranges``) may be partial or None (:func:`fill_ranges`); a QPSolve is
-    expanded with ``qp_iters``.  The plan is :func:`fixed_c_plan`; golden vectors are
+    expanded with ``qp_iters``.  ``prefix``: C symbol and file prefix
+    (:func:`codegen.harness.with_prefix`); ``measured``: the input that is the step's ``y``.
+    The plan is :func:`fixed_c_plan`; golden vectors are
     ``n_vectors`` steps of ``golden_inputs(program, n_vectors, seed)`` through the evaluator.
     """
     if int(n_vectors) != n_vectors or n_vectors < 1:
         raise ProgramError(f"emit_fixed_c: n_vectors must be an integer ≥ 1, got {n_vectors!r}")
-    plan = fixed_c_plan(program, config, ranges, target, qp_iters)
-    files = sources(plan, target, TARGETS[target])
+    plan = fixed_c_plan(program, config, ranges, target, qp_iters, measured)
+    files = sources(plan, target, TARGETS[target], measured)
     seq = golden_inputs(plan.program, int(n_vectors), seed)
-    g = golden_fixed(plan, seq)
+    g = golden_fixed(plan, seq, measured)
     real = f"int{TARGETS[target]}_t"
     files["sbw_golden.h"], files["sbw_golden.c"] = golden_files(g, target, real)
     files["test_main.c"] = harness_source("fixed")
     for name in _TEMPLATES:
         files[name] = template(name)
     files["Makefile"] = template("fixed_Makefile.in").replace("@TARGET@", target)
-    files[META_FILE] = dump(fixed_meta(plan.program, target, real, dict(plan.formats)))
-    return write_directory(files, out_dir)
+    files[META_FILE] = dump(fixed_meta(plan.program, target, real, dict(plan.formats),
+                                           measured))
+    return write_directory(with_prefix(files, prefix, keep=(META_FILE,)), out_dir)

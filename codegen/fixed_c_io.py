@@ -16,38 +16,40 @@ from .fixed_c_ops import _HELPERS, _RSHR, _ctype, _Emit, _emit_ops, _lit, _loop_
 from .fixed_core import QFormat
 from .fixed_eval import FixedController
 from .fixed_plan import FixedPlan
-from .harness import pack_loops
+from .harness import MEASURED, io_split, pack_loops
 from .program import Program
 
 __all__ = ["FixedGolden", "golden_fixed", "golden_files", "sources"]
 
-def _io_split(program: Program) -> tuple[list[str], list[str]]:
-    return ([n for n in program.input_names if n == "y"],
-            [n for n in program.input_names if n != "y"])
+def _io_split(program: Program, measured: str) -> tuple[list[str], list[str]]:
+    return io_split(program.input_names, measured)
 
 
-def _channels(plan: FixedPlan) -> tuple[list[tuple[str, QFormat]], list[tuple[str, QFormat]]]:
+def _channels(plan: FixedPlan,
+              measured: str) -> tuple[list[tuple[str, QFormat]], list[tuple[str, QFormat]]]:
     """(label, Q format) of every input channel (y entries, then r entries in program order)
     and every output channel (the entries of the outputs)."""
     prog = plan.program
-    ys, rs = _io_split(prog)
+    ys, rs = _io_split(prog, measured)
 
     def chans(names: list[str]) -> list[tuple[str, QFormat]]:
         return [(f"{n}[{i}]", plan.formats[n]) for n in names for i in range(prog.sizes[n])]
     return chans(ys + rs), chans(list(prog.outputs))
 
 
-def sources(plan: FixedPlan, target: str, width: int) -> dict[str, str]:
+def sources(plan: FixedPlan, target: str, width: int,
+            measured: str = MEASURED) -> dict[str, str]:
     """``sbw_ctrl.h``, ``sbw_ctrl.c`` and ``sbw_io.c`` of ``plan`` (``width``-bit ``sbw_real``)."""
-    return {"sbw_ctrl.h": _header(plan, target, f"int{width}_t"),
-            "sbw_ctrl.c": _step_source(plan, target), "sbw_io.c": _io_source(plan, target)}
+    return {"sbw_ctrl.h": _header(plan, target, f"int{width}_t", measured),
+            "sbw_ctrl.c": _step_source(plan, target, measured),
+            "sbw_io.c": _io_source(plan, target, measured)}
 
 
-def _header(plan: FixedPlan, target: str, real: str) -> str:
+def _header(plan: FixedPlan, target: str, real: str, measured: str) -> str:
     """``sbw_ctrl.h``: the stable API, the state struct and the channels' Q formats."""
     prog, cfg = plan.program, plan.config
-    ys, rs = _io_split(prog)
-    in_ch, out_ch = _channels(plan)
+    ys, rs = _io_split(prog, measured)
+    in_ch, out_ch = _channels(plan, measured)
     n_y = sum(prog.sizes[n] for n in ys)
     n_r = sum(prog.sizes[n] for n in rs)
     n_u = sum(prog.sizes[n] for n in prog.outputs)
@@ -117,10 +119,10 @@ double   sbw_out_to_double(int ch, sbw_real v);
     return h
 
 
-def _step_source(plan: FixedPlan, target: str) -> str:
+def _step_source(plan: FixedPlan, target: str, measured: str) -> str:
     """``sbw_ctrl.c``: init and the integer-only step."""
     prog, cfg = plan.program, plan.config
-    ys, rs = _io_split(prog)
+    ys, rs = _io_split(prog, measured)
     e = _Emit(plan, [], [])
     _emit_ops(e, plan.ops, 0, None)
     depth = _loop_depth(plan.ops)
@@ -161,10 +163,10 @@ int sbw_ctrl_step(sbw_ctrl_state *s, const sbw_real *y, const sbw_real *r, sbw_r
     return c
 
 
-def _io_source(plan: FixedPlan, target: str) -> str:
+def _io_source(plan: FixedPlan, target: str, measured: str) -> str:
     """``sbw_io.c``: double <-> channel Q format conversions (not used by the step)."""
     cfg = plan.config
-    in_ch, out_ch = _channels(plan)
+    in_ch, out_ch = _channels(plan, measured)
     rnd = {"floor": "floor(x)", "ceil": "ceil(x)", "trunc": "trunc(x)", "fix": "trunc(x)",
            "around": "sbw_round_even(x)"}[cfg.rounding]
     if cfg.overflow == "saturate":
@@ -247,7 +249,8 @@ class FixedGolden:
     u: np.ndarray
 
 
-def golden_fixed(plan: FixedPlan, seq: Mapping[str, np.ndarray]) -> FixedGolden:
+def golden_fixed(plan: FixedPlan, seq: Mapping[str, np.ndarray],
+                 measured: str = MEASURED) -> FixedGolden:
     """Quantise ``seq`` (name -> (N, size) doubles) into its channel format and run the evaluator.
 
     The evaluator is fed the represented values of the raw inputs, which it quantises back to
@@ -265,7 +268,7 @@ def golden_fixed(plan: FixedPlan, seq: Mapping[str, np.ndarray]) -> FixedGolden:
         res = fc.step_raw(**{n: fm[n].to_float(raw[n][k]) for n in names})
         res = res if isinstance(res, tuple) else (res,)
         outs.append(np.concatenate([np.asarray(o, dtype=np.int64).reshape(-1) for o in res]))
-    ys, rs = _io_split(prog)
+    ys, rs = _io_split(prog, measured)
     y = np.hstack([raw[n].reshape(N, -1) for n in ys])
     r = np.hstack([raw[n].reshape(N, -1) for n in rs]) if rs else np.zeros((N, 1), np.int64)
     return FixedGolden(y, r, np.array(outs, dtype=np.int64))

@@ -9,10 +9,21 @@ template line ``@KEY@`` (an empty section removes the line).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Iterable, Mapping
 from importlib import resources
 
-__all__ = ["HARNESSES", "substitutions", "harness_source", "pack_loops"]
+from .exceptions import ProgramError
+
+__all__ = ["HARNESSES", "DEFAULT_PREFIX", "MEASURED", "substitutions", "harness_source",
+           "pack_loops", "with_prefix", "io_split"]
+
+#: C symbol and file prefix the emitters and templates are written with (``sbw_ctrl.c``,
+#: ``sbw_ctrl_step``, ``SBW_NY``, ...); :func:`with_prefix` renames a generated file set
+DEFAULT_PREFIX = "sbw"
+#: name of the program input the generated step takes as its first argument (the measured
+#: outputs, ``y``); every other input is a reference entry (``r``), in program order
+MEASURED = "y"
 
 
 
@@ -62,3 +73,32 @@ def pack_loops(names: Iterable[str], sizes: Mapping[str, int],
         out.append(f"    for (i = 0; i < {sizes[n]}; ++i) {line(n, pos)};\n")
         pos += sizes[n]
     return out
+
+
+def io_split(input_names: Iterable[str], measured: str = MEASURED) -> tuple[list[str], list[str]]:
+    """(measured inputs, reference inputs) of a program's inputs: the ``y`` and ``r`` arguments
+    of the generated step (``measured`` alone, then the others in program order)."""
+    names = list(input_names)
+    return [n for n in names if n == measured], [n for n in names if n != measured]
+
+
+def with_prefix(files: Mapping[str, str | bytes], prefix: str = DEFAULT_PREFIX,
+                keep: Iterable[str] = ()) -> dict[str, str | bytes]:
+    """The generated ``files`` (name -> text) with the C prefix ``sbw`` renamed to ``prefix``.
+
+    Identifiers and file names starting with ``sbw_`` / ``SBW_`` get ``prefix_`` / ``PREFIX_``
+    (file names in ``keep`` keep their name, their text is renamed).  ``prefix`` is a lower-case
+    C identifier; the default returns the files unchanged.
+    """
+    if prefix == DEFAULT_PREFIX:
+        return dict(files)
+    if not re.fullmatch(r"[a-z][a-z0-9]*", prefix):
+        raise ProgramError(f"prefix must be a lower-case C identifier without '_', got {prefix!r}")
+    lo = re.compile(rf"\b{DEFAULT_PREFIX}_")
+    up = re.compile(rf"\b{DEFAULT_PREFIX.upper()}_")
+
+    def ren(s: str) -> str:
+        return up.sub(prefix.upper() + "_", lo.sub(prefix + "_", s))
+    keep = set(keep)
+    return {(n if n in keep else ren(n)): (ren(v) if isinstance(v, str) else v)
+            for n, v in files.items()}

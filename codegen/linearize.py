@@ -22,6 +22,7 @@ import numpy as np
 from lmi.certificate import delta_margin
 
 from .fixed_plan import AffinePlan, FixedPlan, FloatOpPlan, IntegratePlan
+from .harness import MEASURED
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program
 
 __all__ = ["controller_jacobian", "closed_loop_matrix", "closed_loop_radius", "coefficient",
@@ -157,16 +158,17 @@ def controller_jacobian(program: Program, plan: FixedPlan | None
 
 
 def closed_loop_matrix(program: Program, Aq: np.ndarray, Bq: np.ndarray, C: np.ndarray,
-                       plan: FixedPlan | None = None) -> np.ndarray:
+                       plan: FixedPlan | None = None, measured: str = MEASURED) -> np.ndarray:
     """One-step matrix Φ of the linear loop: ZOH plant x⁺ = A_q x + B_q u, y = C x (float64,
     the design model) with the controller linearised at the origin (:func:`controller_jacobian`:
     clamps inactive, QP multipliers 0), its constants quantised as in ``plan`` (float64 if
-    None); r and τ_a are exogenous and left out. State order [x; controller states]."""
+    None); r and τ_a are exogenous and left out; y is the input ``measured``.  State order
+    [x; controller states]."""
     S, U, names = controller_jacobian(program, plan)
     ns = sum(program.sizes[s.name] for s in program.states)
     names = list(program.input_names)
-    iy = ns + sum(program.sizes[n] for n in names[:names.index("y")])
-    py = program.sizes["y"]
+    iy = ns + sum(program.sizes[n] for n in names[:names.index(measured)])
+    py = program.sizes[measured]
     Ss, Sy = S[:, :ns], S[:, iy:iy + py]
     Us, Uy = U[:, :ns], U[:, iy:iy + py]
     return np.block([[Aq + Bq @ Uy @ C, Bq @ Us], [Sy @ C, Ss]])

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from .harness import MEASURED, io_split
 from .program import Loop, Program
 from .ranges import state_box
 
@@ -34,14 +35,15 @@ META_FILE = "sbw_meta.json"
 FALLBACK_FACTOR = 2.0
 
 
-def io_channels(program: Program) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """Input channels (y entries, then r entries) and output channels of ``sbw_ctrl_step``."""
+def io_channels(program: Program, measured: str = MEASURED,
+                ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Input channels (y entries: the input ``measured``, then r entries) and output channels
+    of ``sbw_ctrl_step``."""
     ins: list[dict[str, Any]] = []
     pos = {"y": 0, "r": 0}
-    names = [n for n in program.input_names if n == "y"] + [
-        n for n in program.input_names if n != "y"]
-    for n in names:
-        arg = "y" if n == "y" else "r"
+    ys, rs = io_split(program.input_names, measured)
+    for n in ys + rs:
+        arg = "y" if n == measured else "r"
         for i in range(program.sizes[n]):
             ins.append({"signal": n, "index": i, "arg": arg, "arg_index": pos[arg],
                         "max_abs": program.input_max_abs(n)})
@@ -54,17 +56,17 @@ def _max_iters(program: Program) -> int:
     return max([op.iters for op in program.ops if isinstance(op, Loop)] + [0])
 
 
-def _base(program: Program, target: str, real: str) -> dict[str, Any]:
-    ins, outs = io_channels(program)
+def _base(program: Program, target: str, real: str, measured: str) -> dict[str, Any]:
+    ins, outs = io_channels(program, measured)
     return {"format": "sbw-meta 1", "target": target, "controller": program.name,
             "T": program.T, "operator": program.operator, "real": real, "inputs": ins,
             "outputs": outs, "max_loop_iters": _max_iters(program)}
 
 
 def float_meta(program: Program, target: str, real: str, offsets: dict[str, int],
-               n_env: int) -> dict[str, Any]:
+               n_env: int, measured: str = MEASURED) -> dict[str, Any]:
     """Metadata of a CasADi (float) directory; ``program`` is the expanded program."""
-    meta = _base(program, target, real)
+    meta = _base(program, target, real, measured)
     meta["n_env"] = n_env
     meta["states"] = [{"name": s.name, "size": s.size, "env_offset": offsets[s.name],
                        "init": [float(v) for v in s.init[:, 0]]} for s in program.states]
@@ -84,9 +86,9 @@ def float_meta(program: Program, target: str, real: str, offsets: dict[str, int]
 
 
 def fixed_meta(program: Program, target: str, real: str,
-               formats: dict[str, Any]) -> dict[str, Any]:
+               formats: dict[str, Any], measured: str = MEASURED) -> dict[str, Any]:
     """Metadata of a fixed-point directory (``formats``: signal name → QFormat)."""
-    meta = _base(program, target, real)
+    meta = _base(program, target, real, measured)
     for ch in meta["inputs"]:
         q = formats[ch["signal"]]
         ch["word"], ch["frac"] = int(q.word), int(q.frac)

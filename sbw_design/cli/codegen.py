@@ -29,6 +29,9 @@ from sbw_design.errors import InputError
 C_TARGETS = ("c-double", "c-float", "c-fixed16", "c-fixed32")
 #: golden vectors at most (each is one controller step in the harness)
 MAX_VECTORS = 100_000
+#: names of the generated C: symbol/file prefix (sbw_ctrl.c, sbw_ctrl_step) and the program
+#: input passed as the step's measured argument (the controllers' measured output "y")
+C_NAMES = {"prefix": "sbw", "measured": "y"}
 
 QPIters = Annotated[int, typer.Option("--qp-iters", help="Dual fast-gradient iterations.")]
 QPRestart = Annotated[int, typer.Option(
@@ -82,11 +85,11 @@ def codegen(
         from codegen.fixed_c import emit_fixed_c
 
         d = emit_fixed_c(prog, None, None, out, target=target, n_vectors=vectors,
-                         seed=opt.seed(seed), qp_iters=qp_iters)
+                         seed=opt.seed(seed), qp_iters=qp_iters, **C_NAMES)
     else:
         from codegen.build import emit_float_c
 
-        d = emit_float_c(prog, out, target, n_vectors=vectors, seed=opt.seed(seed))
+        d = emit_float_c(prog, out, target, n_vectors=vectors, seed=opt.seed(seed), **C_NAMES)
     qpd = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
            if prog.meta.get("qp_expanded") else "")
     if method != "fgm" and prog.meta.get("qp_method") and any(
