@@ -52,21 +52,23 @@ def _p2(k: int) -> str:
     return f"((int64_t)1 << {k})"
 
 
-def _rshift(expr: str, k: int) -> str:
-    """round_shift(expr, k) with the config's mode (k may be ≤ 0: exact left shift)."""
+def _shift_call(expr: str, k: int, fn: str) -> str:
+    """``fn(expr, k)`` for k > 0, ``expr`` for k = 0, an exact left shift (a product) for k < 0."""
     if k == 0:
         return expr
     if k < 0:
         return f"({expr}) * {_p2(-k)}"
-    return f"sbw_rshr({expr}, {k})"
+    return f"{fn}({expr}, {k})"
+
+
+def _rshift(expr: str, k: int) -> str:
+    """round_shift(expr, k) with the config's mode (k may be ≤ 0: exact left shift)."""
+    return _shift_call(expr, k, "sbw_rshr")
 
 
 def _fshift(expr: str, k: int) -> str:
-    if k == 0:
-        return expr
-    if k < 0:
-        return f"({expr}) * {_p2(-k)}"
-    return f"sbw_fshr({expr}, {k})"
+    """floor_shift(expr, k) (k may be ≤ 0: exact left shift)."""
+    return _shift_call(expr, k, "sbw_fshr")
 
 
 def _fit(expr: str, q: QFormat, overflow: str) -> str:
