@@ -126,3 +126,19 @@ def motor_solver(T: float) -> ActiveSetData:
 def motor_tree(T: float) -> ExplicitTree:
     """Explicit law of the motor δ-MPC over P_MIN..P_MAX (built once per test session)."""
     return explicit_mpc(motor_delta_qp(T), P_MIN, P_MAX, data=motor_solver(T))
+
+
+def check_kkt(qp: CondensedQP, res, p) -> None:
+    """The active-set answer is optimal by its own KKT certificate: stationarity
+    ‖Hz + Fp + A_inᵀy‖∞ ≤ 1e-8·(1 + ‖Fp‖∞), primal feasibility ≤ 1e-9 (scaled rows), y ≥ 0,
+    complementarity |y_i s_i| ≤ 1e-7·(1 + ‖y‖∞), and the move is the first move of z."""
+    pc = np.asarray(p, float).reshape(-1, 1)
+    z, y = res.z.reshape(-1, 1), res.dual.reshape(-1, 1)
+    stat = qp.H @ z + qp.F @ pc + qp.A_in.T @ y
+    slack = qp.A_in @ z - qp.b(pc)
+    assert np.abs(stat).max() <= 1e-8 * (1.0 + np.abs(qp.F @ pc).max())
+    assert slack.max() <= 1e-9 * (1.0 + np.abs(qp.b(pc)).max())
+    assert y.min() >= 0.0
+    assert np.abs(y * slack).max() <= 1e-7 * (1.0 + np.abs(y).max())
+    np.testing.assert_allclose(res.u, qp.first_move(res.z, pc), rtol=0, atol=1e-9)
+

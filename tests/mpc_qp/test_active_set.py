@@ -35,6 +35,7 @@ from .helpers import (
     P_MIN,
     TS,
     box_samples,
+    check_kkt,
     closed_loop_params,
     motor_delta_qp,
     motor_q_qp,
@@ -59,17 +60,6 @@ def _params():
                                                                                    strict=True)])
 
 
-def _check_kkt(qp, res, p):
-    pc = np.asarray(p, float).reshape(-1, 1)
-    z = res.z.reshape(-1, 1)
-    y = res.dual.reshape(-1, 1)
-    stat = qp.H @ z + qp.F @ pc + qp.A_in.T @ y
-    slack = qp.A_in @ z - qp.b(pc)
-    assert np.abs(stat).max() <= 1e-8 * (1.0 + np.abs(qp.F @ pc).max())
-    assert slack.max() <= 1e-9 * (1.0 + np.abs(qp.b(pc)).max())
-    assert y.min() >= 0.0
-    assert np.abs(y * slack).max() <= 1e-7 * (1.0 + np.abs(y).max())
-    assert res.u == pytest.approx(qp.u_from_z(res.z, pc), abs=1e-9)
 
 
 @pytest.mark.parametrize("T", TS)
@@ -83,7 +73,7 @@ def test_delta_mpc_matches_clarabel(T, p):
     assert abs(res.u - solve(qp, p, "daqp").u) <= 1e-8
     assert abs(res.u - ref.u) <= 1e-5
     assert qp.cost(res.z, p) <= ref.cost + 1e-9 * (1.0 + abs(ref.cost))
-    _check_kkt(qp, res, p)
+    check_kkt(qp, res, p)
 
 
 @pytest.mark.parametrize("T", TS)
@@ -98,7 +88,7 @@ def test_q_mpc_increments_basis(T):
         assert rq.status == rd.status == "optimal"
         assert abs(rq.u - ref.u) <= 1e-6
         assert abs(rq.u - rd.u) <= 1e-6
-        _check_kkt(qp, rq, p)
+        check_kkt(qp, rq, p)
 
 
 @pytest.mark.parametrize("seed,n", [(3, 3), (7, 4), (11, 4)])
@@ -115,7 +105,7 @@ def test_random_plants(seed, n, T):
         ref = solve(qp, p, "clarabel")
         assert res.status == "optimal"
         assert abs(res.u - ref.u) <= 1e-6 * (1.0 + abs(ref.u))
-        _check_kkt(qp, res, p)
+        check_kkt(qp, res, p)
         active += bool(res.active)
     assert active >= 30  # the constraints do bind on a good share of the samples
 

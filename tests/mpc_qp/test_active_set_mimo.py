@@ -29,7 +29,7 @@ from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import solve
 
 from . import c_harness
-from .helpers import zoh_delta
+from .helpers import check_kkt, zoh_delta
 
 T = 0.01
 RACK = Path(__file__).resolve().parents[2] / "examples" / "two_motor_rack.toml"
@@ -73,16 +73,6 @@ def _samples(qp: CondensedQP, count: int, seed: int) -> np.ndarray:
     return out
 
 
-def _check_kkt(qp: CondensedQP, res, p) -> None:
-    pc = np.asarray(p, float).reshape(-1, 1)
-    z, y = res.z.reshape(-1, 1), res.dual.reshape(-1, 1)
-    stat = qp.H @ z + qp.F @ pc + qp.A_in.T @ y
-    slack = qp.A_in @ z - qp.b(pc)
-    assert np.abs(stat).max() <= 1e-8 * (1.0 + np.abs(qp.F @ pc).max())
-    assert slack.max() <= 1e-9 * (1.0 + np.abs(qp.b(pc)).max())
-    assert y.min() >= 0.0
-    assert np.abs(y * slack).max() <= 1e-7 * (1.0 + np.abs(y).max())
-    np.testing.assert_allclose(res.u, qp.first_move(res.z, pc), rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("name", QPS)
@@ -96,7 +86,7 @@ def test_twin_matches_daqp_clarabel_and_kkt(name):
         assert res.status == "optimal" and res.u.shape == (2,)
         assert np.max(np.abs(res.u - solve(qp, p, "daqp").u)) <= 1e-8
         assert np.max(np.abs(res.u - solve(qp, p, "clarabel").u)) <= 1e-5
-        _check_kkt(qp, res, p)
+        check_kkt(qp, res, p)
         n_act += bool(res.active)
         n_two += len({int(d.first_input[r]) for r, _ in res.active if d.first_kind[r]}) == 2
     assert n_act >= 40 and n_two >= 5  # constraints bind, on both inputs' first move too
@@ -117,7 +107,7 @@ def test_increment_basis_gives_the_same_move():
         assert rq.status == "optimal"
         assert np.max(np.abs(rq.u - solve(qq, p, "daqp").u)) <= 1e-8
         assert np.max(np.abs(rq.u - active_set_solve(dd, p).u)) <= 1e-8
-        _check_kkt(qq, rq, p)
+        check_kkt(qq, rq, p)
 
 
 def test_first_move_rows_of_each_input_are_found():
