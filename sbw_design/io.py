@@ -102,15 +102,20 @@ def nearest(key: str, allowed: Any) -> str:
 
 
 def check_keys(data: Mapping[str, Any], allowed: Any, where: str = "",
-               error: type[InputError] = InputError) -> None:
+               error: type[InputError] = InputError, required: Any = (),
+               missing: str = "missing") -> None:
     """Refuse the first key of ``data`` not in ``allowed``, naming it and its nearest valid
-    spelling (``fricton`` → ``friction``); ``where`` prefixes the field name."""
+    spelling (``fricton`` → ``friction``), then the first key of ``required`` that is absent
+    (message ``missing``); ``where`` prefixes the field name."""
     allowed = tuple(allowed)
     for key in data:
         if key not in allowed:
             name = f"{where}.{key}" if where else str(key)
             raise error(name, f"unknown key (allowed: {', '.join(allowed)})"
                               f"{nearest(key, allowed)}")
+    for key in required:
+        if key not in data:
+            raise error(f"{where}.{key}" if where else str(key), missing)
 
 
 def reject_bools(value: Any, field: str, error: type[InputError] = InputError) -> None:

@@ -232,17 +232,12 @@ def plant_from_record(d: Any, where: str = "plant") -> Plant:
     """Inverse of :func:`plant_record`; every key required, unknown keys refused."""
     if not isinstance(d, Mapping):
         raise PlantError(where, "must be an object (the whole plant)")
-    check_keys(d, RECORD_KEYS, where, PlantError)
-    for key in RECORD_KEYS:
-        if key not in d:
-            raise PlantError(f"{where}.{key}", "missing")
+    check_keys(d, RECORD_KEYS, where, PlantError, required=RECORD_KEYS)
     cont, unc, params = d["continuous"], d["uncertainty"], d["params"]
     if not isinstance(cont, Mapping):
         raise PlantError(f"{where}.continuous", "must be an object with A, B, C, E, Bt")
-    check_keys(cont, CONTINUOUS_KEYS, f"{where}.continuous", PlantError)
-    for key in CONTINUOUS_KEYS:
-        if key not in cont:
-            raise PlantError(f"{where}.continuous.{key}", "missing")
+    check_keys(cont, CONTINUOUS_KEYS, f"{where}.continuous", PlantError,
+               required=CONTINUOUS_KEYS)
     if not isinstance(unc, Mapping):
         raise PlantError(f"{where}.uncertainty", "must be an object ({} or E1, M1, …, M3)")
     check_keys(unc, UNCERTAINTY_KEYS, f"{where}.uncertainty", PlantError)
@@ -253,10 +248,7 @@ def plant_from_record(d: Any, where: str = "plant") -> Plant:
         w = f"{where}.params[{i}]"
         if not isinstance(q, Mapping):
             raise PlantError(w, "must be an object")
-        check_keys(q, PARAM_KEYS, w, PlantError)
-        for key in PARAM_KEYS:
-            if key not in q:
-                raise PlantError(f"{w}.{key}", "missing")
+        check_keys(q, PARAM_KEYS, w, PlantError, required=PARAM_KEYS)
         for key in ("name", "unit", "source"):
             if not isinstance(q[key], str):
                 raise PlantError(f"{w}.{key}", "must be a string")
@@ -471,11 +463,8 @@ def plant_from_dict(data: Mapping[str, Any]) -> Plant:
     if unc is not None and not isinstance(unc, Mapping):
         raise PlantError("uncertainty", "must be a table of matrices E1, M1, E2, M2, E3, M3")
     if unc is not None:
-        check_keys(unc, UNCERTAINTY_KEYS, "uncertainty", PlantError)
-        for key in UNCERTAINTY_KEYS:
-            if key not in unc:
-                raise PlantError(f"uncertainty.{key}", "missing (all six matrices are required "
-                                                       "when the table is present)")
+        check_keys(unc, UNCERTAINTY_KEYS, "uncertainty", PlantError, required=UNCERTAINTY_KEYS,
+                   missing="missing (all six matrices are required when the table is present)")
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise PlantError("description", "must be a string")
