@@ -28,6 +28,7 @@ from mpc_qp.exceptions import QPError
 from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import solve
 from sbw_design.control.ch4.atskf import ATSKFSettings, EffectivenessObserver
+from sbw_design.control.ch4.qp_cache import QPCache
 from sbw_design.errors import InputError
 from sbw_design.thesis.load import settings as thesis_settings
 
@@ -103,20 +104,15 @@ class FDIMPC:
                                               friction=s.friction_model, v_stick=s.v_stick)
         self.A, self.B, self.C, self.T = (self.observer.A, self.observer.B, self.observer.C,
                                           self.observer.T)
-        self._qp_cache: dict[float, CondensedQP] = {}
+        self._qp_cache = QPCache(self._build_qp)
         self.reset()
 
     def qp_for(self, F_model: float) -> CondensedQP:
         """The Chapter 4 QP on the model with B → B·F̂ (cached by F̂)."""
-        key = float(F_model)
-        qp = self._qp_cache.get(key)
-        if qp is None:
-            s = self.settings
-            qp = chapter4_mpc(self.A, self.B * key, self.C, s.mpc, T=self.T)
-            if len(self._qp_cache) > 64:
-                self._qp_cache.clear()
-            self._qp_cache[key] = qp
-        return qp
+        return self._qp_cache(F_model)
+
+    def _build_qp(self, F_model: float) -> CondensedQP:
+        return chapter4_mpc(self.A, self.B * F_model, self.C, self.settings.mpc, T=self.T)
 
     def reset(self) -> None:
         """Back to the initial state (filter prior, u_prev = 0, empty log)."""

@@ -46,6 +46,7 @@ from mpc_qp.solvers import solve
 from sbw_design.control.ch4.atskf import ATSKFSettings, EffectivenessObserver
 from sbw_design.control.ch4.fdi_mpc import DEFAULT_FILTER
 from sbw_design.control.ch4.pso import OPTIMIZERS, SwarmSettings, minimize
+from sbw_design.control.ch4.qp_cache import QPCache
 from sbw_design.errors import InputError
 from sbw_design.thesis.load import settings as thesis_settings
 
@@ -299,21 +300,17 @@ class SMPC:
             raise InputError("rng", "must be a numpy.random.Generator")
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._rng_state = self.rng.bit_generator.state
-        self._qp_cache: dict[float, CondensedQP] = {}
+        self._qp_cache = QPCache(self._build_qp)
         self.reset()
 
     def qp_for(self, F_model: float) -> CondensedQP:
         """The SMPC QP with Φ built for F̂ = ``F_model`` (cached)."""
-        key = float(F_model)
-        qp = self._qp_cache.get(key)
-        if qp is None:
-            s = self.settings
-            pred = smpc_prediction(self.A, self.B, self.C, s.G, s.K_I, key, s.Np, s.Nc)
-            qp = smpc_qp(pred, s.lam, s.up_max, s.dup_max)
-            if len(self._qp_cache) > 64:
-                self._qp_cache.clear()
-            self._qp_cache[key] = qp
-        return qp
+        return self._qp_cache(F_model)
+
+    def _build_qp(self, F_model: float) -> CondensedQP:
+        s = self.settings
+        pred = smpc_prediction(self.A, self.B, self.C, s.G, s.K_I, F_model, s.Np, s.Nc)
+        return smpc_qp(pred, s.lam, s.up_max, s.dup_max)
 
     def reset(self) -> None:
         """Initial state: filter prior, ψ = 0, u = u_p = 0, generator state restored."""
