@@ -212,8 +212,8 @@ def build_m4(wd: Path, srcs: list[Path], defs: list[str], incs: list[Path],
     objs = []
     for s in [*srcs, wd / "startup_m4.c"]:
         o = wd / f"m4_{s.stem}.o"
-        _run([*M4, "-DBENCH_M4", *defs, *[f"-I{i}" for i in incs], "-c", str(s), "-o",
-              str(o)], wd)
+        _run([*M4, "-DBENCH_M4", *defs, *[f"-I{i}" for i in (*incs, HERE / "c")], "-c",
+              str(s), "-o", str(o)], wd)
         objs.append(str(o))
     elf, mp = wd / "bench.elf", wd / "bench.map"
     extra = ["-Wl,--wrap=malloc,--wrap=calloc"] if wrap else []

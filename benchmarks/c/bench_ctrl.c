@@ -11,10 +11,7 @@
 #include "sbw_golden.h"
 
 #ifdef BENCH_M4
-#define CSR (*(volatile unsigned long *)0xE000E010u)
-#define RVR (*(volatile unsigned long *)0xE000E014u)
-#define CVR (*(volatile unsigned long *)0xE000E018u)
-static unsigned long el(unsigned long t0, unsigned long t1) { return (t0 - t1) & 0xFFFFFFul; }
+#include "bench_m4.h"
 static unsigned long bticks[SBW_GOLDEN_N];
 #endif
 
@@ -28,14 +25,8 @@ int main(void)
     int k, i;
     sbw_real y[SBW_NY], r[SBW_NR > 0 ? SBW_NR : 1], u[SBW_NU];
 #ifdef BENCH_M4
-    unsigned long t0, t1, n = 100000ul;
-    RVR = 0xFFFFFFul;
-    CVR = 0ul;
-    CSR = 5ul;
-    t0 = CVR;
-    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
-    t1 = CVR;
-    printf("calib %lu %lu\n", el(t0, t1), 200000ul);
+    unsigned long t0, t1;
+    bench_calibrate();
 #endif
     sbw_ctrl_init(&bs);
     for (k = 0; k < SBW_GOLDEN_N; ++k) {

@@ -46,11 +46,8 @@ static int bit_out[BN];
 
 #ifdef BENCH_M4
 void sbw_semihost_exit(int code); /* startup_m4.c */
-#define CSR (*(volatile unsigned long *)0xE000E010u)
-#define RVR (*(volatile unsigned long *)0xE000E014u)
-#define CVR (*(volatile unsigned long *)0xE000E018u)
+#include "bench_m4.h"
 static unsigned long bticks[BN];
-static unsigned long el(unsigned long t0, unsigned long t1) { return (t0 - t1) & 0xFFFFFFul; }
 #endif
 
 #ifdef BENCH_DAQP
@@ -131,14 +128,8 @@ int main(void)
 {
     int i;
 #ifdef BENCH_M4
-    unsigned long t0, t1, n = 100000ul;
-    RVR = 0xFFFFFFul;
-    CVR = 0ul;
-    CSR = 5ul;
-    t0 = CVR;
-    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
-    t1 = CVR;
-    printf("calib %lu %lu\n", el(t0, t1), 200000ul);
+    unsigned long t0, t1;
+    bench_calibrate();
 #endif
 #ifdef BENCH_STDIN
     {
