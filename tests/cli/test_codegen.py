@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.cli.harness import host_harness
 from tests.conftest import run_cli
 
 HAVE_GCC = shutil.which("gcc") is not None and shutil.which("make") is not None
@@ -49,14 +50,6 @@ def _codegen(work: Path, target: str, name: str, *extra: str):
                    "-o", str(work / name), "--vectors", "60", *extra)
 
 
-def _harness(d: Path, rows: Path) -> np.ndarray:
-    r = subprocess.run(["make", "-s", "build/host/test_main"], cwd=d, capture_output=True,
-                       text=True, timeout=120)
-    assert r.returncode == 0, r.stdout + r.stderr
-    r = subprocess.run([str(d / "build" / "host" / "test_main"), str(rows)], cwd=d,
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return np.array([[float(v) for v in ln.split()] for ln in r.stdout.splitlines()])
 
 
 def _step(work: Path, target: str, out: str) -> np.ndarray:
@@ -85,7 +78,7 @@ def test_step_equals_c_harness_on_user_rows(work, target, tol):
     name = f"c_{target}_rows"
     r = _codegen(work, f"c-{target}", name)
     assert r.returncode == 0, r.stdout + r.stderr
-    c_u = _harness(work / name, work / "rows.txt")[:, 0]
+    c_u = host_harness(work / name, work / "rows.txt")[:, 0]
     py_u = _step(work, target, f"u_{target}.txt")
     assert py_u.shape == c_u.shape == (46,)
     assert np.max(np.abs(py_u)) > 0.1  # the controller really moves
@@ -108,7 +101,7 @@ def test_step_equals_fixed_c_harness(work):
     data = [ln for ln in ROWS.splitlines() if ln.strip() and not ln.startswith("#")]
     rows.write_text("".join(" ".join((ln.replace(",", " ").split() + ["0"])[:3]) + "\n"
                             for ln in data))
-    out = _harness(work / "c_fx16", rows)
+    out = host_harness(work / "c_fx16", rows)
     py = run_cli("step", "--gains", str(work / "gains.json"), "--target", "fixed16",
                  "--inputs", str(rows), "-o", str(work / "u_fx.txt"))
     assert py.returncode == 0, py.stdout + py.stderr
@@ -185,7 +178,7 @@ def test_codegen_qp_realisations(work):
     r = _codegen(work, "c-double", "qp_fgm", "--qp", "fgm")
     assert r.returncode == 0 and "QP 40 iterations" in r.stdout, r.stdout + r.stderr
     assert not list((work / "qp_fgm").glob("sbw_qp*"))
-    c_u = _harness(work / "qp_fgm", work / "rows.txt")[:, 0]
+    c_u = host_harness(work / "qp_fgm", work / "rows.txt")[:, 0]
     s = run_cli("step", "--gains", str(work / "gains.json"), "--target", "double", "--inputs",
                 str(work / "rows.txt"), "-o", str(work / "u_fgm.txt"), "--qp", "fgm")
     assert s.returncode == 0, s.stderr

@@ -21,6 +21,7 @@ import pytest
 import scipy.linalg as sl
 
 from sbw_design.model.plant import load_plant
+from tests.cli.harness import host_harness
 from tests.conftest import run_cli
 
 PLANT = str(Path(__file__).resolve().parents[2] / "examples" / "two_motor_rack.toml")
@@ -138,14 +139,6 @@ def test_wordlength_from_the_gain_file_alone(work):
     assert all(row["stable"] for row in rows)
 
 
-def _harness(d: Path, rows: Path) -> np.ndarray:
-    r = subprocess.run(["make", "-s", "build/host/test_main"], cwd=d, capture_output=True,
-                       text=True, timeout=180)
-    assert r.returncode == 0, r.stdout + r.stderr
-    r = subprocess.run([str(d / "build" / "host" / "test_main"), str(rows)], cwd=d,
-                       capture_output=True, text=True, timeout=60)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return np.array([[float(v) for v in ln.split()] for ln in r.stdout.splitlines()])
 
 
 def _codegen_and_step(work: Path, gains: str, target: str) -> tuple[Path, np.ndarray]:
@@ -168,7 +161,7 @@ def test_double_c_equals_step_and_golden(work, gains):
     assert "sbw_qp0_qp_solve_ws(" in (d / "sbw_ctrl.c").read_text()
     assert "#define SBW_NY 2" in (d / "sbw_ctrl.h").read_text()
     assert "#define SBW_NU 2" in (d / "sbw_ctrl.h").read_text()
-    c = _harness(d, work / "rows.txt")  # the last row has no τ: 0
+    c = host_harness(d, work / "rows.txt", build_timeout=180)  # the last row has no τ: 0
     assert py.shape == c.shape == (31, 2)
     assert np.max(np.abs(py)) > 0.05
     np.testing.assert_allclose(c, py, rtol=0, atol=1e-9)
@@ -196,7 +189,8 @@ def test_float_c_exact_qp_passes_its_golden_vectors(work):
 @pytest.mark.parametrize("target", ["fixed16", "fixed32"])
 def test_fixed_c_bit_exact_with_step(work, target):
     d, py = _codegen_and_step(work, "g5.2", target)
-    c = _harness(d, work / "rows.txt")  # per row: raw u1 u2, u1 u2 as doubles, raw inputs
+    # per row: raw u1 u2, u1 u2 as doubles, raw inputs
+    c = host_harness(d, work / "rows.txt", build_timeout=180)
     np.testing.assert_array_equal(c[:, 2:4], py)
     if target == "fixed32":  # golden vectors, host and sanitizer builds (once: it is slow)
         m = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
