@@ -141,12 +141,18 @@ def realised_program(gains: Path, controller: str | None, scheme: str | None,
     prog, tr = controller_program(gains, controller, scheme, plant, settings, iters, restart,
                                   nothing=nothing, expand=False)
     m = max((op.qp.m for op in prog.ops if isinstance(op, QPSolve)), default=1)
-    if m > 1 and method == "explicit":
-        raise InputError("--qp", f"the explicit law is built for one input; this plant has "
-                                 f"{m}: use --qp active-set (exact) or --qp fgm")
+    check_method_fits(method, m)
     if method == "fgm":
         return expand_qp(prog, iters=iters, restart=restart), tr, method
     return _embed(prog, method, target, qp_box, qp_cap), tr, method
+
+
+def check_method_fits(method: str, m: int) -> None:
+    """Refuse (naming --qp) a QP realisation that is not generated for ``m`` inputs: the
+    explicit law is built for one input."""
+    if m > 1 and method == "explicit":
+        raise InputError("--qp", f"the explicit law is built for one input; this plant has "
+                                 f"{m}: use --qp active-set (exact) or --qp fgm")
 
 
 def _embed(prog, method: str, target: str, box: str | None, cap: int | None):  # noqa: ANN001, ANN202

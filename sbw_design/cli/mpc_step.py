@@ -26,6 +26,7 @@ from mpc_qp.exceptions import QPInfeasible, QPParameterError, QPSolverFailed, Se
 from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import DEFAULT_ITERS, SOLVERS, QPSolution, embedded_matrices, solve
 from sbw_design.cli import options as opt
+from sbw_design.cli.codegen import check_method_fits
 from sbw_design.control.controllers import condensed_qp
 from sbw_design.errors import InputError, QPFailed
 from sbw_design.io import jsonable
@@ -169,9 +170,7 @@ def _embedded(qp, p, method: str, real: str, box: str | None, iters: int):  # no
         raise InputError("--qp", f"must be one of {', '.join(QP_METHODS)}, got {method!r}")
     if real not in ("double", "float"):
         raise InputError("--real", f"must be double or float, got {real!r}")
-    if qp.m > 1 and method == "explicit":
-        raise InputError("--qp", f"the explicit law is built for one input; this plant has "
-                                 f"{qp.m}: use --qp active-set (exact) or --qp fgm")
+    check_method_fits(method, qp.m)
     try:
         b = parse_box(box, qp.np_) if box is not None else None
         if method == "explicit" and b is None:
