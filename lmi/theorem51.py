@@ -34,10 +34,6 @@ THETA_THESIS = -1.1
 EPS_THESIS = (0.1, 0.1, -100.0)  # ε₁, ε₂, ε₃ of §5.3.3 (ε₃ = −100 violates Lemma 5.2)
 
 
-def _arrays(Ad, Cd, Ed):
-    return model_arrays(Ad, C=Cd, E=Ed)
-
-
 def structural_check(T: float, eps3: float) -> None:
     """Raise :class:`InfeasibleByConstruction` if printed (5-5) is undefined or infeasible.
 
@@ -74,7 +70,7 @@ def printed(Ad, Bd, Cd, Ed, T, *, theta: float = THETA_THESIS,
     often fail: the printed form is unsound.
     Raises :class:`~lmi.exceptions.Infeasible` / :class:`~lmi.exceptions.SolverFailed`.
     """
-    Ad, Cd, Ed = _arrays(Ad, Cd, Ed)
+    Ad, Cd, Ed = model_arrays(Ad, C=Cd, E=Ed)
     eps1, eps2, eps3 = (float(e) for e in eps)
     structural_check(T, eps3)
     mg = strict_margin(solver, margin)
@@ -124,7 +120,7 @@ class Repaired51:
                                    solver=solver, margin=margin)
 
     def design(self, Ad, Cd, Ed, T: float) -> Design:
-        Ad, Cd, Ed = _arrays(Ad, Cd, Ed)
+        Ad, Cd, Ed = model_arrays(Ad, C=Cd, E=Ed)
         if not (-2.0 / T < self.theta < 0.0):
             raise ValueError(f"theta must lie in (−2/T, 0) = ({-2.0 / T:g}, 0), got {self.theta}")
         Ao, _ = augmented_observer(Ad, Ed, Cd, self.theta)
@@ -157,6 +153,6 @@ def repaired(Ad, Bd, Cd, Ed, T, *, theta: float = THETA_THESIS, decay: float = 1
     system for φ = 0 (ultimate boundedness otherwise). ``operator="shift"`` writes the same
     design with A_q = I + TA_δ (for the conditioning comparison). ``Bd`` is unused.
     """
-    Ad, Cd, Ed = _arrays(Ad, Cd, Ed)
+    Ad, Cd, Ed = model_arrays(Ad, C=Cd, E=Ed)
     return Repaired51(Cd, Ed.shape[1], theta=theta, decay=decay, operator=operator,
                       solver=solver, margin=margin).design(Ad, Cd, Ed, T)
