@@ -94,7 +94,7 @@ def codegen(
     qpd = (f", QP {qp_iters} iterations{f', restart {qp_restart}' if qp_restart else ''}"
            if prog.meta.get("qp_expanded") else "")
     if method != "fgm" and prog.meta.get("qp_method") and any(
-            type(op).__name__ == "QPSolve" for op in prog.ops):
+            isinstance(op, QPSolve) for op in prog.ops):
         qpd = f", exact QP ({method})"
         for info in prog.meta.get("qp_explicit", []):
             typer.echo(f"explicit law: {info['regions']} regions, {info['laws']} laws, "
@@ -161,7 +161,7 @@ def _embed(prog, method: str, target: str, box: str | None, cap: int | None):  #
     from codegen.qp_embed import embed_qp, parse_box
 
     real = "float" if target == "c-float" else "double"
-    qps = [op.qp for op in prog.ops if type(op).__name__ == "QPSolve"]
+    qps = [op.qp for op in prog.ops if isinstance(op, QPSolve)]
     try:
         b = parse_box(box, qps[0].np_) if (box is not None and qps) else None
         return embed_qp(prog, method, real, box=b, cap=cap)
