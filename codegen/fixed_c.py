@@ -179,7 +179,8 @@ def fixed_c_plan(program: Program, config: FixedConfig | None,
     cfg = target_config(target) if config is None else config
     if not isinstance(cfg, FixedConfig):
         raise FixedPointError(f"fixed_c: config must be a FixedConfig, got {cfg!r}")
-    if any(isinstance(op, QPSolve) for op in program.ops):
+    if any(isinstance(op, QPSolve) and getattr(op.solver, "tree", None) is None
+           for op in program.ops):
         program = expand_qp(program, iters=qp_iters)
     if measured not in program.input_names:
         raise ProgramError(f"fixed_c: the program needs an input named {measured!r}")

@@ -14,6 +14,7 @@ import numpy as np
 
 from .exceptions import FixedPointError
 from .fixed_core import QFormat
+from .fixed_explicit import ExplicitPlan
 from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, IntegratePlan
 
 __all__ = ["UNROLL_NNZ", "LITERAL_COEFS", "FUSE_ELEMENTWISE"]
@@ -377,6 +378,10 @@ def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> N
             _emit_copy(e, p, ind)
         elif isinstance(p, IntegratePlan):
             _emit_integrate(e, p, ind)
+        elif isinstance(p, ExplicitPlan):
+            from .fixed_c_explicit import emit_explicit
+
+            emit_explicit(e, p, ind, e.plan.config.overflow)
         else:  # pragma: no cover - fixed_c_plan refuses float ops
             raise FixedPointError(f"fixed_c: cannot emit {p!r}")
 

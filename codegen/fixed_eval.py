@@ -14,14 +14,8 @@ import numpy as np
 
 from .exceptions import FixedPointError, InputsError
 from .fixed_core import COUNTERS, QFormat, _wrap, floor_shift, round_shift
-from .fixed_plan import (
-    AffinePlan,
-    AssignPlan,
-    ClampPlan,
-    FixedPlan,
-    FloatOpPlan,
-    IntegratePlan,
-)
+from .fixed_explicit import ExplicitPlan, explicit_fixed_step
+from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .floateval import as_input_sequence, loop_closure
 from .program import Affine, Assign, Clamp, Integrate
 
@@ -38,7 +32,8 @@ class FixedController:
     ``step`` returns the output(s) as float arrays (represented values); ``step_raw`` the raw
     integers of fixed-domain outputs.  ``log=True`` records, per step, every op execution as
     ``(uid, iteration, signal, values, qformat_or_None)`` (raw int64 values for fixed ops,
-    plus ``"<out>#acc"`` accumulator entries of Affine ops) in ``self.log``.
+    plus ``"<out>#acc"`` accumulator entries of Affine ops) in ``self.log``.  ``qp_status``:
+    status of the last explicit-law op of the step (:mod:`codegen.fixed_explicit`; 0 without).
     """
 
     def __init__(self, plan: FixedPlan, log: bool = False) -> None:
@@ -52,6 +47,7 @@ class FixedController:
         self._I: list[Any] = [None] * n  # fixed-domain raw ints
         self._it: list[int] = [0]
         self._log_on = log
+        self.qp_status = 0
         self.log: list[list[tuple[Any, ...]]] = []
         self._cur: list[tuple[Any, ...]] = []
         self._uids = [p.uid for p in plan.flat]
@@ -159,7 +155,26 @@ class FixedController:
             return self._compile_move(p)
         if isinstance(p, IntegratePlan):
             return self._compile_integrate(p)
+        if isinstance(p, ExplicitPlan):
+            return self._compile_explicit(p)
         raise FixedPointError(f"unknown plan {p!r}")  # pragma: no cover
+
+    def _compile_explicit(self, p: ExplicitPlan) -> Callable[[], None]:
+        I, cnt = self._I, self._cnt
+        k, o, get = self._uidx[p.uid], self._slot[p.out], self._get_int(p.inp)
+        lg = self._logger(p.uid, p.out, p.out_q) if self._log_on else None
+        col = {c: i for i, c in enumerate(COUNTERS)}
+        ovf = self._overflow
+
+        def f() -> None:
+            u, st, inc = explicit_fixed_step(p, get(), ovf)
+            for name, v in inc.items():
+                cnt[k, col[name]] += v
+            I[o] = np.array([[u]], dtype=np.int64)
+            self.qp_status = st
+            if lg is not None:
+                lg(I[o])
+        return f
 
     def _compile_affine(self, p: AffinePlan) -> Callable[[], None]:
         I = self._I
@@ -304,6 +319,7 @@ class FixedController:
             else:
                 self._F[j] = s.init.copy()
         self._cnt[:] = 0
+        self.qp_status = 0
         self.log = []
 
     def _set_inputs(self, args: tuple[Any, ...], kwargs: Mapping[str, Any]) -> None:
@@ -393,6 +409,8 @@ def _plan_reads(p: Any) -> tuple[str, ...]:
         return (p.inp,)
     if isinstance(p, IntegratePlan):
         return (p.rate, p.state)
+    if isinstance(p, ExplicitPlan):
+        return (p.inp,)
     return ()
 
 

@@ -15,7 +15,8 @@ import numpy as np
 
 from .exceptions import FixedPointError, Int64OverflowRisk
 from .fixed_core import _LIM, _MAX, FixedConfig, QFormat, round_shift
-from .program import Affine, Assign, Clamp, Integrate, Loop, Program
+from .fixed_explicit import ExplicitPlan, plan_explicit
+from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
 
 __all__ = [
     "FixedPlan",
@@ -25,6 +26,7 @@ __all__ = [
     "AssignPlan",
     "IntegratePlan",
     "FloatOpPlan",
+    "ExplicitPlan",
     "plan_fixed",
 ]
 
@@ -140,6 +142,10 @@ class FixedPlan:
                 d.update(state=p.state, rate=p.rate, T_int=p.T_int, T_q=q(p.T_q),
                          rate_q=q(p.rate_q), state_q=q(p.state_q), pre_shift=p.pre_shift,
                          shift=p.shift, T_exp=p.T_exp)
+            elif isinstance(p, ExplicitPlan):
+                d.update(out=p.out, inp=p.inp, in_q=q(p.in_q), out_q=q(p.out_q),
+                         planes=int(p.plane_h.shape[0]), laws=p.n_laws, depth=p.depth,
+                         coef_bits=p.coef_bits, table_bytes=p.table_bytes())
             else:
                 d.update(float_op=type(p.op).__name__)
             ops.append(d)
@@ -392,6 +398,12 @@ def _plan_op(f: Any, program: Program, formats: Mapping[str, QFormat], cfg: Fixe
         return _plan_move(uid, op, program, formats, where)
     if isinstance(op, Integrate):
         return _plan_integrate(uid, op, formats, cfg, in_loop, where)
+    if isinstance(op, QPSolve) and getattr(op.solver, "tree", None) is not None:
+        return plan_explicit(uid, op, formats[op.p], formats[op.out], cfg)
+    if isinstance(op, QPSolve):
+        raise FixedPointError(f"{where}: a QP runs in fixed point as the explicit law "
+                              f"(codegen.qp_embed.embed_qp 'explicit') or expanded "
+                              f"(codegen.program.expand_qp)")
     raise FixedPointError(f"{where}: unknown op")  # pragma: no cover
 
 

@@ -47,7 +47,7 @@ from .exceptions import ProgramError
 from .program import Program, QPSolve
 
 __all__ = ["QP_METHODS", "EmbeddedQP", "QPTwin", "TwinStep", "embed_qp", "solver_data",
-           "default_box", "parse_box", "DEFAULT_CAP_FACTOR"]
+           "default_box", "declared_box", "parse_box", "DEFAULT_CAP_FACTOR"]
 
 #: realisations of the QP op in the generated C
 QP_METHODS = ("active-set", "explicit", "fgm")
@@ -101,12 +101,11 @@ def solver_data(qp: Any, real: str, cap: int | None = None) -> ActiveSetData:
     return replace(data, max_iter=n_cap)
 
 
-def default_box(qp: Any, program: Program) -> tuple[np.ndarray, np.ndarray]:
-    """Parameter box of the explicit law from the program's declared ranges.
+def declared_box(qp: Any, program: Program) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter box entries known from the program's declared ranges (NaN elsewhere).
 
     p = [x; u_prev; r; f̂; τ_a] (qp.p_layout): u_prev in [u_min, u_max], r and τ_a within
-    their inputs' ``max_abs``; x and f̂ have no declared range, so the box needs ``--qp-box``
-    unless the caller gives it (ProgramError).
+    their inputs' ``max_abs``; x and f̂ have no declared range.
     """
     lo = np.full(qp.np_, np.nan)
     hi = np.full(qp.np_, np.nan)
@@ -118,6 +117,14 @@ def default_box(qp: Any, program: Program) -> tuple[np.ndarray, np.ndarray]:
             rng = (-m, m) if m is not None else None
         if rng is not None:
             lo[a:b], hi[a:b] = rng
+    return lo, hi
+
+
+def default_box(qp: Any, program: Program) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter box of the explicit law from the program's declared ranges
+    (:func:`declared_box`); x and f̂ have none, so the box needs ``--qp-box`` unless the
+    caller gives it (ProgramError)."""
+    lo, hi = declared_box(qp, program)
     if np.isnan(lo).any():
         names = [n for n, a, b in qp.p_layout if np.isnan(lo[a:b]).any()]
         raise ProgramError(f"explicit QP: no declared range for {', '.join(names)}; "

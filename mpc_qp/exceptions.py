@@ -23,6 +23,10 @@ class QPSolverFailed(QPError):
     """The solver stopped without a solution it vouches for (max iterations, numerics...)."""
 
 
+class ExplicitTooLarge(QPParameterError):
+    """The explicit law over the requested box has more critical regions than allowed."""
+
+
 class SettingsError(QPParameterError):
     """An MPC setting is out of range (names the field, e.g. ``Nu``)."""
 

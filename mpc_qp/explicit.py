@@ -44,11 +44,11 @@ import numpy as np
 
 from .active_set import NO_BOUND, ActiveSetData, active_set_matrices
 from .condensed import CondensedQP
-from .exceptions import QPParameterError
+from .exceptions import ExplicitTooLarge, QPParameterError
 from .polytope import chebyshev, feasible_with_equalities, normalise, vertices
 
 __all__ = ["Region", "ExplicitTree", "explicit_mpc", "explicit_eval", "enumerate_regions",
-           "EXPLICIT_STATUS_CODES"]
+           "EXPLICIT_STATUS_CODES", "ExplicitTooLarge"]
 
 #: status string -> integer code returned by the emitted C evaluator
 EXPLICIT_STATUS_CODES = {"ok": 0, "outside_box": 1, "no_region": 2}
@@ -228,10 +228,13 @@ def _make_region(data: ActiveSetData, W, box: _Box, r_min: float) -> tuple[Regio
 
 
 def enumerate_regions(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = None,
-                      r_min: float = 1e-7) -> tuple[list[Region], dict[str, int]]:
+                      r_min: float = 1e-7, max_regions: int | None = None
+                      ) -> tuple[list[Region], dict[str, int]]:
     """All full-dimensional critical regions of ``qp`` over the box (see module docstring).
 
     Returns (regions, counts) with counts of visited sets, LICQ failures, pruned sets and LPs.
+    ``max_regions``: stop with :class:`ExplicitTooLarge` as soon as more regions are found
+    (a caller that falls back to an online method need not pay for the whole enumeration).
     """
     data = active_set_matrices(qp) if data is None else data
     if data.m != 1:
@@ -256,6 +259,9 @@ def enumerate_regions(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | No
                 continue
             if reg is not None:
                 regions.append(reg)
+                if max_regions is not None and len(regions) > max_regions:
+                    raise ExplicitTooLarge(f"explicit law: more than {max_regions} critical "
+                                           f"regions over the box")
             else:
                 cnt["lp"] += 1
                 if not _primal_feasible(data, Ahat, W, box):
@@ -447,8 +453,8 @@ def _items(regions: list[Region], box: _Box) -> tuple[list[_Item], list]:
 
 
 def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = None,
-                 r_min: float = 1e-7, tol_law: float = 1e-9, max_depth: int = 64
-                 ) -> ExplicitTree:
+                 r_min: float = 1e-7, tol_law: float = 1e-9, max_depth: int = 64,
+                 max_regions: int | None = None) -> ExplicitTree:
     """Explicit first-move law of ``qp`` over the box [p_min, p_max] with its search tree.
 
     ``r_min``: smallest kept Chebyshev radius (box-scaled); ``tol_law``: law merge tolerance
@@ -457,7 +463,8 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     t0 = time.perf_counter()
     data = active_set_matrices(qp) if data is None else data
     box = _Box(p_min, p_max)
-    regions, _ = enumerate_regions(qp, box.lo, box.hi, data=data, r_min=r_min)
+    regions, _ = enumerate_regions(qp, box.lo, box.hi, data=data, r_min=r_min,
+                                   max_regions=max_regions)
     regions, law_K, law_k = _merge_laws(regions, box, tol_law)
     regions += _infeasible_pseudo(data, box, law_K.shape[0])
     items, facets = _items(regions, box)
