@@ -60,9 +60,10 @@ def range_box(program: Program, op: QPSolve, margin_bits: int = 1
     return lo, hi
 
 
-def _explicit(program: Program, box: Sequence[Any] | None, strict: bool) -> Program | None:
+def _explicit(program: Program, box: Sequence[Any] | None, strict: bool,
+              limits: tuple[int, int]) -> Program | None:
     """``program`` with its (single-input) QP as the explicit law, or None when the law is too
-    large and ``strict`` is False."""
+    large (``limits`` = max regions, max table bytes) and ``strict`` is False."""
     from mpc_qp.explicit import explicit_mpc
 
     from .qp_embed import embed_qp
@@ -75,28 +76,30 @@ def _explicit(program: Program, box: Sequence[Any] | None, strict: bool) -> Prog
     op = ops[0]
     lo, hi = box if box is not None else range_box(program, op)
     try:
-        tree = explicit_mpc(op.qp, lo, hi, max_regions=None if strict else MAX_REGIONS)
+        tree = explicit_mpc(op.qp, lo, hi, max_regions=None if strict else limits[0])
     except ExplicitTooLarge:
         return None
-    if not strict and tree.table_bytes(4, 2) > MAX_TABLE_BYTES:
+    if not strict and tree.table_bytes(4, 2) > limits[1]:
         return None
     return embed_qp(program, "explicit", "double", tree=tree)
 
 
 def fixed_qp_program(program: Program, method: str | None, *,
                      box: Sequence[Any] | None = None, iters: int | None = None,
-                     restart: int | None | str = "default") -> tuple[Program, str]:
+                     restart: int | None | str = "default", max_regions: int = MAX_REGIONS,
+                     max_table_bytes: int = MAX_TABLE_BYTES) -> tuple[Program, str]:
     """(``program`` with its QP realised for a fixed-point target, the method used).
 
-    ``method`` None: the explicit law where it fits (module doc), else fgm; "explicit": the
-    law whatever its size (ProgramError for several inputs); "fgm": expanded.
+    ``method`` None: the explicit law where it has at most ``max_regions`` regions and
+    ``max_table_bytes`` of tables (module doc), else fgm; "explicit": the law whatever its
+    size (ProgramError for several inputs); "fgm": expanded.
     """
     if method not in (None, "explicit", "fgm"):
         raise ProgramError(f"fixed-point QP: method must be explicit or fgm, got {method!r}")
     if not any(isinstance(op, QPSolve) for op in program.ops):
         return program, "fgm" if method is None else method
     if method != "fgm":
-        ex = _explicit(program, box, strict=method == "explicit")
+        ex = _explicit(program, box, method == "explicit", (max_regions, max_table_bytes))
         if ex is not None:
             return ex, "explicit"
     return expand_qp(program, iters=iters, restart=restart), "fgm"

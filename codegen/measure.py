@@ -7,6 +7,8 @@ All three build the directory's own ``Makefile`` targets (``codegen.build``) in 
 * :func:`callgrind_instructions` — valgrind/callgrind on the host build with
   ``--toggle-collect=sbw_ctrl_step``: only instructions executed inside ``sbw_ctrl_step`` and
   its callees are counted (x86-64, compile flags ``CFLAGS``, default ``-O2``).
+* :func:`callgrind_per_step` — the same count for every call separately (``--dump-after``):
+  the worst step of a controller whose cost varies per step (the explicit law's tree path).
 * :func:`mcu_size` — ``arm-none-eabi-size`` of the controller objects of the Cortex-M4F build
   (``-Os``, every object except the harness, golden vectors and startup): flash = text + data,
   static RAM = data + bss; plus ``sizeof(sbw_ctrl_state)`` (printed by the host harness) and
@@ -38,8 +40,8 @@ from pathlib import Path
 
 from .exceptions import ProgramError
 
-__all__ = ["ToolMissing", "Instructions", "McuSize", "callgrind_instructions", "mcu_size",
-           "qemu_instructions", "have_tools"]
+__all__ = ["ToolMissing", "Instructions", "McuSize", "callgrind_instructions",
+           "callgrind_per_step", "mcu_size", "qemu_instructions", "have_tools"]
 
 _HARNESS = {"test_main.o", "sbw_golden.o", "startup_m4.o"}
 
@@ -139,6 +141,30 @@ def callgrind_instructions(build_dir: str | os.PathLike[str], cflags: str = "-O2
             raise ProgramError("measure: no 'Collected' line in callgrind output")
         return Instructions(int(m.group(1)), _golden_n(d), f"callgrind x86-64 {cflags}",
                             r.returncode == 0)
+
+
+def callgrind_per_step(build_dir: str | os.PathLike[str], cflags: str = "-O2",
+                       timeout: float = 600) -> tuple[int, ...]:
+    """Host instructions of every ``sbw_ctrl_step`` call (one callgrind dump per call), in
+    golden-vector order: the worst step is their max (a law's tree path varies per step)."""
+    _need("make", "valgrind")
+    with _copy(build_dir) as d:
+        _run(["make", "-s", f"CFLAGS={cflags}", "build/host/test_main"], d, timeout)
+        out = d / "cg.out"
+        _run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+              "--collect-atstart=no", "--toggle-collect=sbw_ctrl_step",
+              "--dump-after=sbw_ctrl_step", "--dump-instr=no", "./build/host/test_main"], d,
+             timeout, ok=(0, 1))
+        dumps = sorted(d.glob("cg.out.*"), key=lambda f: int(f.name.rsplit(".", 1)[-1]))
+        counts = []
+        for f in dumps:
+            m = re.search(r"^summary:\s*(\d+)", f.read_text(), re.M)
+            if m:
+                counts.append(int(m.group(1)))
+        if len(counts) != _golden_n(d):
+            raise ProgramError(f"measure: {len(counts)} callgrind dumps for "
+                               f"{_golden_n(d)} steps")
+        return tuple(counts)
 
 
 def _stack(d: Path) -> int:

@@ -7,7 +7,10 @@ the step with a warm start, for any number of inputs; the default of the float t
 ``explicit`` (the explicit law over ``--qp-box``, falling back to the online solver outside
 it; one input only) or ``fgm`` (the
 fixed-iteration dual fast gradient, ``--qp-iters``, ``--qp-restart``; defaults in
-``mpc_qp.solvers``; the only realisation of the fixed-point targets so far), and the C
+``mpc_qp.solvers``).  The fixed-point targets run ``explicit`` in integers (outside the box
+the parameter is clipped onto it and ``qp_status`` = 1; their default where the law has at
+most ``codegen.fixed_qp.MAX_REGIONS`` regions and ``MAX_TABLE_BYTES`` of tables, the box from
+the declared ranges and a float run unless ``--qp-box`` is given) or ``fgm``, and the C
 directory written atomically: ``sbw_ctrl.c/.h``, golden vectors,
 harness and Makefile (``make test`` host + sanitizers, ``make mcu-test`` Cortex-M4 under qemu,
 ``make size``). An existing DIR is replaced only with ``--force`` and untouched on failure.
@@ -44,7 +47,8 @@ ControllerOpt = Annotated[str | None, typer.Option(
     "--controller", help="Controller (default: the first one using the file's theorem).")]
 QPMethod = Annotated[str | None, typer.Option(
     "--qp", help="QP realisation: active-set | explicit | fgm (default: active-set for "
-                 "c-double/c-float, fgm for the fixed-point targets).")]
+                 "c-double/c-float; for the fixed-point targets the explicit law where it "
+                 "is small enough, else fgm).")]
 QPBox = Annotated[str | None, typer.Option(
     "--qp-box", help="Explicit law: parameter box lo:hi,lo:hi,... in p order "
                      "[x; u_prev; r; f_hat; tau_a] (default: declared ranges, where known).")]
@@ -95,20 +99,28 @@ def codegen(
            if prog.meta.get("qp_expanded") else "")
     if method != "fgm" and prog.meta.get("qp_method") and any(
             isinstance(op, QPSolve) for op in prog.ops):
-        qpd = f", exact QP ({method})"
+        qpd = (", QP as the fixed-point explicit law" if target.startswith("c-fixed")
+               else f", exact QP ({method})")
         for info in prog.meta.get("qp_explicit", []):
             typer.echo(f"explicit law: {info['regions']} regions, {info['laws']} laws, "
                        f"{info['nodes']} tree nodes, depth {info['depth']}, "
                        f"{info['offline_s']:.1f} s offline")
+    if target.startswith("c-fixed") and qp is None and method == "fgm":
+        from codegen.fixed_qp import MAX_REGIONS, MAX_TABLE_BYTES
+
+        typer.echo(f"note: {target}: the explicit law exceeds {MAX_REGIONS} regions or "
+                   f"{MAX_TABLE_BYTES} table bytes: QP realised as the fixed-iteration dual "
+                   "fast gradient (fgm)")
     for note in tr.verification.notes:
         typer.echo(f"note: {note}")
     typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s{qpd}); "
                f"run `make -C {d} test`")
 
 
-def _qp_method(target: str, qp: str | None, cap: int | None) -> str:
-    """The QP realisation for ``target`` (see the module docstring); refuses what a target
-    cannot run."""
+def _qp_method(target: str, qp: str | None, cap: int | None) -> str | None:
+    """The QP realisation asked for ``target`` (see the module docstring; None: the fixed
+    targets' choice, :func:`codegen.fixed_qp.fixed_qp_program`); refuses what a target cannot
+    run."""
     from codegen.qp_embed import QP_METHODS
 
     if qp is not None and qp not in QP_METHODS:
@@ -116,13 +128,10 @@ def _qp_method(target: str, qp: str | None, cap: int | None) -> str:
     if cap is not None and not 1 <= cap <= 10_000:
         raise InputError("--qp-cap", f"must lie in 1…10000, got {cap}")
     if target.startswith("c-fixed"):
-        if qp not in (None, "fgm"):
-            raise InputError("--qp", f"{target} runs the fixed-iteration QP (fgm) only: the "
-                                     "fixed-point explicit law is not implemented")
-        if qp is None:
-            typer.echo(f"note: {target}: QP realised as the fixed-iteration dual fast "
-                       "gradient (fgm); the fixed-point explicit law is not implemented")
-        return "fgm"
+        if qp == "active-set":
+            raise InputError("--qp", f"{target} runs the explicit law or the fixed-iteration "
+                                     "QP (fgm): there is no fixed-point active-set solver")
+        return qp
     return qp or "active-set"
 
 
@@ -135,13 +144,18 @@ def realised_program(gains: Path, controller: str | None, scheme: str | None,
 
     The exact active-set solver is generated for any number of inputs (the default of the
     float targets); the explicit law for one input only (``--qp explicit`` is refused for a
-    plant with several inputs)."""
+    plant with several inputs); the fixed-point targets take the explicit law where it is
+    small enough (:mod:`codegen.fixed_qp`), else fgm."""
     iters, restart, qp, qp_box, qp_cap = qp_opts
     method = _qp_method(target, qp, qp_cap)
     prog, tr = controller_program(gains, controller, scheme, plant, settings, iters, restart,
                                   nothing=nothing, expand=False)
     m = max((op.qp.m for op in prog.ops if isinstance(op, QPSolve)), default=1)
-    check_method_fits(method, m)
+    if method is not None:
+        check_method_fits(method, m)
+    if target.startswith("c-fixed"):
+        fixed, used = _fixed(prog, method, qp_box, iters, restart)
+        return fixed, tr, used
     if method == "fgm":
         return expand_qp(prog, iters=iters, restart=restart), tr, method
     return _embed(prog, method, target, qp_box, qp_cap), tr, method
@@ -153,6 +167,21 @@ def check_method_fits(method: str, m: int) -> None:
     if m > 1 and method == "explicit":
         raise InputError("--qp", f"the explicit law is built for one input; this plant has "
                                  f"{m}: use --qp active-set (exact) or --qp fgm")
+
+
+def _fixed(prog: Program, method: str | None, box: str | None, iters: int,
+           restart: int) -> tuple[Program, str]:
+    """``prog`` with its QP realised for a fixed-point target (InputError on a bad box)."""
+    from codegen.exceptions import ProgramError
+    from codegen.fixed_qp import fixed_qp_program
+    from codegen.qp_embed import parse_box
+
+    qps = [op.qp for op in prog.ops if isinstance(op, QPSolve)]
+    try:
+        b = parse_box(box, qps[0].np_) if (box is not None and qps) else None
+        return fixed_qp_program(prog, method, box=b, iters=iters, restart=restart)
+    except ProgramError as exc:
+        raise InputError("--qp-box" if method == "explicit" else "--qp", str(exc)) from None
 
 
 def _embed(prog, method: str, target: str, box: str | None, cap: int | None):  # noqa: ANN001, ANN202

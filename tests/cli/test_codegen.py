@@ -87,6 +87,15 @@ def test_step_equals_c_harness_on_user_rows(work, target, tol):
         assert np.max(np.abs(c_u - py_u)) > 1e-9
 
 
+def _rows3(work: Path) -> Path:
+    """ROWS with all of y r tau on each row (what the fixed harness reads)."""
+    rows = work / "rows3.txt"
+    data = [ln for ln in ROWS.splitlines() if ln.strip() and not ln.startswith("#")]
+    rows.write_text("".join(" ".join((ln.replace(",", " ").split() + ["0"])[:3]) + "\n"
+                            for ln in data))
+    return rows
+
+
 @needs_gcc
 def test_step_equals_fixed_c_harness(work):
     try:
@@ -97,10 +106,9 @@ def test_step_equals_fixed_c_harness(work):
         return
     r = _codegen(work, "c-fixed16", "c_fx16")
     assert r.returncode == 0, r.stdout + r.stderr
-    rows = work / "rows3.txt"  # the fixed harness wants all of y r tau on each row
-    data = [ln for ln in ROWS.splitlines() if ln.strip() and not ln.startswith("#")]
-    rows.write_text("".join(" ".join((ln.replace(",", " ").split() + ["0"])[:3]) + "\n"
-                            for ln in data))
+    assert "fixed-point explicit law" in r.stdout  # the default where the law is small
+    assert "qp_status" in (work / "c_fx16" / "sbw_ctrl.h").read_text()
+    rows = _rows3(work)
     out = host_harness(work / "c_fx16", rows)
     py = run_cli("step", "--gains", str(work / "gains.json"), "--target", "fixed16",
                  "--inputs", str(rows), "-o", str(work / "u_fx.txt"))
@@ -169,8 +177,9 @@ def test_existing_dir_needs_force(work):
 @needs_gcc
 def test_codegen_qp_realisations(work):
     """--qp: the exact solver by default (its file, its call, its status in the state),
-    --qp fgm the fixed-iteration method (no solver file); fixed targets refuse --qp explicit;
-    'step' with the same --qp is the reference of that C (rows replayed, 1e-9 V)."""
+    --qp fgm the fixed-iteration method (no solver file); fixed targets take the explicit law by
+    default and the fast gradient with --qp fgm, and refuse --qp active-set;
+    'step' with the same --qp is the reference of that C (rows replayed, 1e-9 V; bit-exact)."""
     r = _codegen(work, "c-double", "qp_default")
     assert r.returncode == 0 and "exact QP (active-set)" in r.stdout, r.stdout + r.stderr
     d = work / "qp_default"
@@ -185,7 +194,16 @@ def test_codegen_qp_realisations(work):
     np.testing.assert_allclose(c_u, np.loadtxt(work / "u_fgm.txt", ndmin=1), rtol=0,
                                atol=1e-9)
     r = run_cli("codegen", "--gains", str(work / "gains.json"), "--target", "c-fixed16",
-                "-o", str(work / "qp_fx"), "--qp", "explicit")
+                "-o", str(work / "qp_fx"), "--qp", "active-set")
     assert r.returncode == 2 and "--qp" in r.stderr and not (work / "qp_fx").exists()
+    r = _codegen(work, "c-fixed16", "qp_fx_fgm", "--qp", "fgm")
+    assert r.returncode == 0 and "QP 40 iterations" in r.stdout, r.stdout + r.stderr
+    assert "explicit law" not in (work / "qp_fx_fgm" / "sbw_ctrl.c").read_text()
+    rows = _rows3(work)
+    c_u = host_harness(work / "qp_fx_fgm", rows)[:, 1]
+    s = run_cli("step", "--gains", str(work / "gains.json"), "--target", "fixed16", "--inputs",
+                str(rows), "-o", str(work / "u_fx_fgm.txt"), "--qp", "fgm")
+    assert s.returncode == 0, s.stderr
+    np.testing.assert_array_equal(np.loadtxt(work / "u_fx_fgm.txt", ndmin=1), c_u)
     r = _codegen(work, "c-double", "qp_bad", "--qp", "simplex")
     assert r.returncode == 2 and "--qp" in r.stderr
