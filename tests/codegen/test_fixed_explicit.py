@@ -201,3 +201,22 @@ def test_default_realisation_and_limits():
     assert m == "explicit"
     fg, m = fixed_qp_program(scheme54(), "fgm", iters=20)
     assert m == "fgm" and fg.meta["qp_iters"] == 20
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None
+                    or shutil.which("qemu-system-arm") is None,
+                    reason="arm-none-eabi-gcc or qemu-system-arm not installed")
+@pytest.mark.parametrize("target", TARGETS)
+def test_mcu_under_qemu_bit_exact(tmp_path, law, target):
+    """The Cortex-M4 build (no FPU) replays the golden vectors bit-exactly under qemu, and the
+    step needs no run-time library routine (no float, no 64-bit division)."""
+    d = emit_fixed_c(law[0], None, None, tmp_path / "c", target, n_vectors=N_VEC, seed=3)
+    r = subprocess.run(["make", "-s", "mcu-test"], cwd=d, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"{N_VEC} steps, bit-exact, 0 mismatches" in r.stdout and "PASS" in r.stdout
+    nm = subprocess.run(["arm-none-eabi-nm", "-u", str(d / "build" / "m4" / "sbw_ctrl.o")],
+                        capture_output=True, text=True, check=True)
+    undefined = {ln.split()[-1] for ln in nm.stdout.splitlines() if ln.strip()}
+    assert undefined <= {"memset", "memcpy"}, undefined
