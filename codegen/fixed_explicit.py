@@ -23,7 +23,8 @@ move signal in Q(Wu, Fu); W = the config's coefficient ``word``)
    significant bits relative to its largest entry *as it meets p* (a τ_a column ~1/400 of the
    angle columns keeps its bits).  Wc = W, less the bits the int64 budget needs
    (Σ_j |A_j| max|p_j| < 2^62 for every row, checked at plan time); a law's F is also at most
-   60 − Fp − e(k_l) so that its offset k_l 2^(F + Fp) fits (a law with K ≈ 0 is a constant).
+   60 − Fp − e(k_l) so that its offset k_l 2^(F + Fp) fits (a law with K ≈ 0 is a constant;
+   with K = 0, e.g. u = u_max, F is that bound).
 3. Node test: S = Σ_j H_qj p_j, child 0 iff S ≤ C_q, C_q = ⌊c_q 2^(F_q + Fp)⌋ (clipped to
    ±(2^62 − 1)).  For an integer S, S ≤ ⌊x⌋ ⇔ S ≤ x: the threshold is exact, only the
    quantised normal (and p's own quantisation) moves a point across a plane.
@@ -123,7 +124,7 @@ def _rows_q(A: np.ndarray, ls: np.ndarray, bits: int, rounding: str,
     fr = np.zeros(A.shape[0], dtype=np.int64)
     for i, row in enumerate(As):
         m = float(np.max(np.abs(row))) if row.size else 0.0
-        F = min(bits - (math.frexp(m)[1] + 1) if m > 0 else 0, int(fmax[i]))
+        F = min(bits - (math.frexp(m)[1] + 1), int(fmax[i])) if m > 0 else int(fmax[i])
         base = min(F, bits)
         raw = QFormat(bits, base).to_int(np.ldexp(row, F - base), rounding, "saturate")
         out[i] = raw << ls

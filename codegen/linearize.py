@@ -2,8 +2,8 @@
 
 * :func:`controller_jacobian`: one step of a program as next-state and output rows over
   [states; inputs] (forward mode; a Clamp passes the derivative where its float input lies
-  strictly inside the bounds), with the constants of a fixed-point plan's ops replaced by the
-  values they represent.
+  strictly inside the bounds; an explicit-law QP is the affine law of its region at p = 0),
+  with the constants of a fixed-point plan's ops replaced by the values they represent.
 * :func:`closed_loop_matrix` / :func:`closed_loop_radius`: with a ZOH plant x⁺ = A_q x + B_q u,
   y = C x, the one-step matrix of the linear loop and its δ-stability (lmi.certificate).
 * :func:`coefficient` and :func:`read_gains`: the represented coefficient of one term, and the
@@ -21,9 +21,9 @@ import numpy as np
 
 from lmi.certificate import delta_margin
 
-from .fixed_plan import AffinePlan, FixedPlan, FloatOpPlan, IntegratePlan
+from .fixed_plan import AffinePlan, ExplicitPlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .harness import MEASURED
-from .program import Affine, Assign, Clamp, Integrate, Loop, Program
+from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
 
 __all__ = ["controller_jacobian", "closed_loop_matrix", "closed_loop_radius", "coefficient",
            "read_gains", "GainTerm"]
@@ -56,6 +56,25 @@ def _represented_terms(op: Affine, p: AffinePlan) -> list[np.ndarray]:
     return out
 
 
+def _origin_law(op: QPSolve, p: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(represented, float) gain row of the explicit law of ``op`` in the region of p = 0
+    (clipped onto the box); zero for the infeasible pseudo-law.  ``p``: its ExplicitPlan or
+    None (float)."""
+    tree = op.solver.tree
+    x = np.clip(np.zeros(tree.p_min.shape), tree.p_min, tree.p_max)
+    code = tree.root
+    while code >= 0:
+        code = int(tree.node_next[code, 0 if tree.node_h[code] @ x <= tree.node_c[code] else 1])
+    law = -code - 1
+    if law >= tree.n_laws:
+        z = np.zeros((1, x.size))
+        return z, z
+    K = tree.law_K[law].reshape(1, -1)
+    if isinstance(p, ExplicitPlan):
+        return np.ldexp(p.law_K[law].astype(float), -int(p.law_frac[law])).reshape(1, -1), K
+    return K, K
+
+
 def _lin_tree(program: Program, plan: FixedPlan | None) -> list[Any]:
     """Op tree for :func:`_controller_jacobian`: ("aff", out, [(Mj, Mv, inp, sched)], bias),
     ("int", state, rate, Tj, Tv), ("clamp", out, inp, lo, hi), ("copy", out, inp),
@@ -78,6 +97,9 @@ def _lin_tree(program: Program, plan: FixedPlan | None) -> list[Any]:
             return ("clamp", op.out, op.inp, op.lo, op.hi)
         if isinstance(op, Assign):
             return ("copy", op.out, op.inp)
+        if isinstance(op, QPSolve) and getattr(op.solver, "tree", None) is not None:
+            Kj, Kv = _origin_law(op, p)  # the explicit law is affine around the origin
+            return ("aff", op.out, [(Kj, Kv, op.p, False)], None)
         raise TypeError(op)  # pragma: no cover
 
     def walk_prog(ops: Sequence[Any]) -> list[Any]:

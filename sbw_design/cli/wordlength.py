@@ -54,7 +54,7 @@ def _parse_bits(text: str) -> tuple[int, ...]:
 _Law = Annotated[str, typer.Option(
     "--law", help="MPC move: unconstrained (thesis closed form + saturation), prediction (the "
                   "same closed form evaluated the thesis's way, free response first) or "
-                  "embedded (dual fast gradient, --qp-iters).")]
+                  "embedded (the QP realised as --qp).")]
 _CoefScaling = Annotated[str, typer.Option(
     "--coef-scaling", help="matrix: one Q format per coefficient matrix (thesis protocol); "
                            "element: every coefficient keeps W significant bits (block floating "
@@ -91,6 +91,9 @@ def wordlength(
                           "its own Q format, instead of the packed p.")] = False,
     qp_iters: Annotated[int, typer.Option(
         "--qp-iters", help="Embedded QP iterations (with --law embedded).")] = DEFAULT_QP_ITERS,
+    qp: Annotated[str, typer.Option(
+        "--qp", help="With --law embedded: fgm (dual fast gradient, --qp-iters) or explicit "
+                     "(the explicit law in integers, as codegen's fixed targets).")] = "fgm",
     rounding: Annotated[str, typer.Option(
         "--rounding", help="trunc|floor|around|ceil|fix (fxpmath names).")] = "around",
     overflow: Annotated[str, typer.Option("--overflow", help="saturate|wrap.")] = "saturate",
@@ -118,7 +121,7 @@ def wordlength(
     cfg = StudyConfig(plant=plant or "sbw2", T=0.01 if T is None else T,
                       bits=_parse_bits(bits), scheme=scheme, scenario=scenario, mode=mode,
                       quantize=quantize, duration=duration, law=law, split_p=split_p,
-                      qp_iters=qp_iters, rounding=rounding, overflow=overflow,
+                      qp_iters=qp_iters, qp=qp, rounding=rounding, overflow=overflow,
                       coef_scaling=coef_scaling, fragility=not no_fragility)
     opt.samples(cfg.duration, cfg.T)
     if tr is not None and tr.gainfile.theorem != cfg.theorem:

@@ -10,8 +10,11 @@ Protocol (choices where the thesis is silent are documented):
    ``x ← x + T·δx``) and once with q coefficients (A_q = I + T A_δ, L_q = T L, …), the same
    gains for both; the QP is realised as the closed-form unconstrained move plus saturation
    (default, :func:`unconstrained_law`), the same move evaluated the thesis's way through the
-   free response (:func:`prediction_law`), or the embedded dual fast-gradient method
-   (:func:`codegen.program.expand_qp`).
+   free response (:func:`prediction_law`), or embedded (``law="embedded"``) as ``qp``: the
+   dual fast-gradient method (``"fgm"``, :func:`codegen.program.expand_qp`) or the explicit
+   law (``"explicit"``, :mod:`codegen.fixed_explicit`: integer box test, tree and affine law
+   over :func:`codegen.fixed_qp.range_box`; the float reference runs the float law, which
+   outside the box falls back to the online solver where the fixed law clips p).
 2. Float reference: each program runs in float64 on the closed loop (plant, vehicle, fault in
    float64, :func:`sbw_design.sim.closedloop.simulate_loop`), recording the range of every signal.
 3. Fixed point: for each word length W the program is planned with :func:`codegen.fixed.plan_fixed`
@@ -65,7 +68,7 @@ __all__ = [
     "DEFAULT_QP_ITERS", "THESIS_TABLE", "StudyConfig", "Study", "build_pair", "fixed_config",
     "float_reference", "fixed_adapter", "LAWS", "STABLE_MARGIN", "fragility", "run_study",
     "min_bits", "sweep", "thesis_rows", "check_bits", "prepare", "evaluate", "StudyRun",
-    "run_full", "verified_inputs",
+    "run_full", "verified_inputs", "QP_REALISATIONS",
 ]
 
 OPERATORS = ("delta", "q")
@@ -73,6 +76,8 @@ SCHEMES = ("5.3", "5.4", "5.5")
 MODES = ("coefficients", "all")
 QUANTIZE = ("all", "observer", "mpc")
 LAWS = ("unconstrained", "prediction", "embedded")
+#: realisations of the embedded QP (``law="embedded"``)
+QP_REALISATIONS = ("fgm", "explicit")
 DEFAULT_BITS = (4, 8, 12, 16)
 SWEEP_BITS = tuple(range(4, 25))
 #: embedded dual-FGM iterations with ``law="embedded"`` (docs/wordlength.md §2): the method
@@ -116,7 +121,8 @@ class StudyConfig:
     round(v·2^F)). ``law``: MPC move realisation, ``unconstrained`` (the thesis's closed-form
     optimal solution (5-36)/(5-69) with the constraints by saturation, :func:`unconstrained_law`)
     ``prediction`` (the same closed form evaluated the thesis's way, free response first:
-    :func:`prediction_law`) or ``embedded`` (dual fast gradient, ``qp_iters`` iterations);
+    :func:`prediction_law`) or ``embedded`` (``qp``: ``fgm`` the dual fast gradient,
+    ``qp_iters`` iterations, or ``explicit`` the explicit law, module doc);
     float reference and fixed
     runs use the same realisation, so rmse_vs_float isolates quantisation. ``Ny``: prediction
     horizon, default round(0.2 s / T) (the thesis's window "within 0.2 s the driver's intention
@@ -139,6 +145,7 @@ class StudyConfig:
     law: str = "unconstrained"
     split_p: bool = False
     qp_iters: int = DEFAULT_QP_ITERS
+    qp: str = "fgm"
     rounding: str = "around"
     overflow: str = "saturate"
     margin_bits: int = 1
@@ -151,7 +158,7 @@ class StudyConfig:
         object.__setattr__(self, "bits", check_bits(self.bits))
         for name, allowed, flag in (("scheme", SCHEMES, "--scheme"), ("mode", MODES, "--mode"),
                                     ("quantize", QUANTIZE, "--quantize"),
-                                    ("law", LAWS, "--law"),
+                                    ("law", LAWS, "--law"), ("qp", QP_REALISATIONS, "--qp"),
                                     ("rounding", ROUNDINGS, "--rounding"),
                                     ("overflow", ("saturate", "wrap"), "--overflow"),
                                     ("coef_scaling", COEF_SCALINGS, "--coef-scaling")):
@@ -205,9 +212,11 @@ class StudyConfig:
 
 def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, *,
                settings: MPCSettings | None = None, law: str = "unconstrained",
-               qp_iters: int = DEFAULT_QP_ITERS, split_p: bool = False) -> dict[str, Program]:
+               qp_iters: int = DEFAULT_QP_ITERS, split_p: bool = False,
+               qp: str = "fgm") -> dict[str, Program]:
     """The scheme's controller as {"delta": Program, "q": Program}, the QP realised by ``law``
-    (:func:`unconstrained_law` or the embedded method, :func:`codegen.program.expand_qp`).
+    (:func:`unconstrained_law` or embedded as ``qp``: "fgm", :func:`codegen.program.expand_qp`,
+    or "explicit", :func:`codegen.fixed_qp.fixed_qp_program`).
 
     ``gains``: δ-domain gains of the scheme's theorem (5.1: L, Gamma, theta; 5.2: K, L, G;
     5.3: K, L, H). Scheme 5.5's q form is the scheme-5.4 q controller with G = H (the minimax QP
@@ -233,6 +242,10 @@ def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, 
     if law == "prediction":
         cols = {"f_hat": model.E, "tau_a": model.Bt}
         return {k: prediction_law(p, model.A, model.C, cols) for k, p in progs.items()}
+    if qp == "explicit":
+        from codegen.fixed_qp import fixed_qp_program
+
+        return {k: fixed_qp_program(p, "explicit")[0] for k, p in progs.items()}
     return {k: expand_qp(p, qp_iters) for k, p in progs.items()}
 
 
@@ -397,7 +410,7 @@ def prepare(cfg: StudyConfig, *, plant: Any = None,
         design["uncertainty"] = plant_uncertainty(p)
     design["gains"] = {k: np.asarray(v, dtype=float) for k, v in gains.items()}
     progs = build_pair(model, gains, cfg.scheme, settings=settings or cfg.mpc_settings,
-                       law=cfg.law, qp_iters=cfg.qp_iters, split_p=cfg.split_p)
+                       law=cfg.law, qp_iters=cfg.qp_iters, split_p=cfg.split_p, qp=cfg.qp)
     sc = make_scenario(cfg.scenario, cfg.section)
     floats, ranges = {}, {}
     for op, prog in progs.items():
@@ -466,7 +479,9 @@ def _settings(cfg: StudyConfig, ctx: _Context) -> dict[str, Any]:
              mpc_move={"unconstrained": "unconstrained law + saturation",
                        "prediction": "unconstrained law via the free response W p "
                                      "(thesis form) + saturation",
-                       "embedded": f"embedded dual FGM, {cfg.qp_iters} iterations"}[cfg.law])
+                       "embedded": f"embedded dual FGM, {cfg.qp_iters} iterations"
+                       if cfg.qp == "fgm" else "explicit law (integer box test, tree, affine "
+                       "law; p clipped onto the box)"}[cfg.law])
     return s
 
 

@@ -24,6 +24,7 @@ FAST = ("--duration", "1", "--no-fragility")
     (("--T", "0"), "--T"),
     (("--min-bits", "--tol", "-1"), "--tol"),
     (("--plot", "wl.txt"), "--plot"),
+    (("--law", "embedded", "--qp", "active-set"), "--qp"),
 ])
 def test_bad_input_exits_2_naming_the_field(args, field):
     r = run_cli("wordlength", *args)
@@ -71,3 +72,17 @@ def test_table_output_default_text():
     r = run_cli("wordlength", "--bits", "8", *FAST, "--scheme", "5.3")
     assert r.returncode == 0, r.stderr
     assert "Table 5-1" in r.stdout and "delta" in r.stdout
+
+
+def test_embedded_qp_as_explicit_law():
+    """--law embedded --qp explicit: the explicit law in integers in both operators' loops;
+    the error against float64 falls with the word length, the linear loop stays stable."""
+    r = run_cli("wordlength", "--bits", "12,16", *FAST, "--law", "embedded", "--qp",
+                "explicit", "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["settings"]["qp"] == "explicit" and "explicit law" in d["settings"]["mpc_move"]
+    rows = {(x["operator"], x["bits"]): x for x in d["rows"]}
+    for op in ("delta", "q"):
+        assert rows[(op, 12)]["error"] is None and rows[(op, 16)]["stable"]
+        assert 0 < rows[(op, 16)]["rmse_vs_float"] < rows[(op, 12)]["rmse_vs_float"] < 0.01
