@@ -279,7 +279,8 @@ def _instructions(ctrl: Ctrl, out: Path, steps: int) -> tuple[float, str]:
 
 def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
     """Instructions per controller step (codegen.measure, host callgrind), c-double and
-    c-fixed16 with the fast-gradient QP; raises when a measurement cannot be made."""
+    c-fixed16 with the fast-gradient QP, and the worst step of c-fixed16 with the explicit law;
+    raises when a measurement cannot be made."""
     from benchmarks.fixed_case import _ranges
     from codegen.fixed_c import emit_fixed_c
 
@@ -303,7 +304,35 @@ def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
                       "one sbw_ctrl_step of the fixed-point C from codegen.fixed_c.emit_fixed_c"
                       "(target='c-fixed16', its default config, fast-gradient QP), host x86-64; "
                       + how16, {"qp_iters": _iters(sz), "qp_restart": _restart()}))
+    res.append(_explicit16(ctrl, tmp))
     return res
+
+
+#: golden vectors over which the explicit law's worst step is taken
+EXPLICIT_STEPS = 200
+
+
+def _explicit16(ctrl: Ctrl, tmp: Path) -> Result:
+    """Worst step of c-fixed16 with the QP as the fixed-point explicit law (codegen.fixed_qp,
+    box from the declared ranges and a float run: what ``sbw-design codegen`` emits)."""
+    from codegen.fixed_c import emit_fixed_c
+    from codegen.fixed_qp import fixed_qp_program
+    from codegen.measure import callgrind_per_step
+
+    prog, _ = fixed_qp_program(ctrl.program, "explicit")
+    out = tmp / "cg_fixed16_explicit"
+    emit_fixed_c(prog, None, None, out, target="c-fixed16", n_vectors=EXPLICIT_STEPS)
+    per = callgrind_per_step(out)
+    worst = float(max(per))
+    info = prog.meta["qp_explicit"][0]
+    return Result("controller_step_instructions/c-fixed16-explicit", worst, None, None,
+                  "instructions", None, "≤ 5 000 instructions per step (worst step)",
+                  bool(worst <= 5000),
+                  f"worst sbw_ctrl_step over {EXPLICIT_STEPS} golden vectors of the fixed-point "
+                  "C (target='c-fixed16', QP as the explicit law in integers), host x86-64; "
+                  "codegen.measure.callgrind_per_step -O2",
+                  {"mean": sum(per) / len(per), "regions": info["regions"],
+                   "laws": info["laws"], "nodes": info["nodes"], "depth": info["depth"]})
 
 
 # --------------------------------------------------------------------------------- fixed point

@@ -15,7 +15,8 @@ and reports the median; ``speedup`` = peer / ours for times (> 1: ours is faster
   with clock_gettime over many steps; benchmarks/c/time_step.c) vs OSQP, DAQP and Clarabel through
   their Python APIs on the identical QPs (the parameters p of the same run); peer = the fastest.
 * ``controller_step_instructions/<target>``: instructions per step of the generated C under
-  ``valgrind --tool=callgrind`` (host build), c-double and c-fixed16.
+  ``valgrind --tool=callgrind`` (host build), c-double and c-fixed16 (fast-gradient QP), and
+  ``c-fixed16-explicit``: the worst step of c-fixed16 with the QP as the fixed-point explicit law.
 * ``fixed_point_eval``: :class:`codegen.fixed.FixedController` vs the same plan evaluated with
   fxpmath (benchmarks/fxpmath_peer.py); raw integers checked equal before the ratio is reported.
 * ``qp_exact/...``: the exact QP in C (the generated dual active-set solver and explicit law)

@@ -146,7 +146,8 @@ def callgrind_instructions(build_dir: str | os.PathLike[str], cflags: str = "-O2
 def callgrind_per_step(build_dir: str | os.PathLike[str], cflags: str = "-O2",
                        timeout: float = 600) -> tuple[int, ...]:
     """Host instructions of every ``sbw_ctrl_step`` call (one callgrind dump per call), in
-    golden-vector order: the worst step is their max (a law's tree path varies per step)."""
+    golden-vector order: the worst step is their max (a law's tree path varies per step).
+    A failing golden comparison raises (ProgramError)."""
     _need("make", "valgrind")
     with _copy(build_dir) as d:
         _run(["make", "-s", f"CFLAGS={cflags}", "build/host/test_main"], d, timeout)
@@ -154,7 +155,7 @@ def callgrind_per_step(build_dir: str | os.PathLike[str], cflags: str = "-O2",
         _run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
               "--collect-atstart=no", "--toggle-collect=sbw_ctrl_step",
               "--dump-after=sbw_ctrl_step", "--dump-instr=no", "./build/host/test_main"], d,
-             timeout, ok=(0, 1))
+             timeout)
         dumps = sorted(d.glob("cg.out.*"), key=lambda f: int(f.name.rsplit(".", 1)[-1]))
         counts = []
         for f in dumps:

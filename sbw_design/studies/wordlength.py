@@ -10,11 +10,9 @@ Protocol (choices where the thesis is silent are documented):
    ``x ← x + T·δx``) and once with q coefficients (A_q = I + T A_δ, L_q = T L, …), the same
    gains for both; the QP is realised as the closed-form unconstrained move plus saturation
    (default, :func:`unconstrained_law`), the same move evaluated the thesis's way through the
-   free response (:func:`prediction_law`), or embedded (``law="embedded"``) as ``qp``: the
-   dual fast-gradient method (``"fgm"``, :func:`codegen.program.expand_qp`) or the explicit
-   law (``"explicit"``, :mod:`codegen.fixed_explicit`: integer box test, tree and affine law
-   over :func:`codegen.fixed_qp.range_box`; the float reference runs the float law, which
-   outside the box falls back to the online solver where the fixed law clips p).
+   free response (:func:`prediction_law`), or embedded as ``qp``: the dual fast gradient
+   (``fgm``) or the explicit law (:mod:`codegen.fixed_qp`; its float reference falls back to
+   the online solver outside the law's box, where the fixed law clips p).
 2. Float reference: each program runs in float64 on the closed loop (plant, vehicle, fault in
    float64, :func:`sbw_design.sim.closedloop.simulate_loop`), recording the range of every signal.
 3. Fixed point: for each word length W the program is planned with :func:`codegen.fixed.plan_fixed`
@@ -54,7 +52,7 @@ from codegen.fixed import (
 from codegen.floateval import FloatController
 from codegen.laws import prediction_law, unconstrained_law
 from codegen.linearize import closed_loop_radius, read_gains
-from codegen.program import Program, expand_qp
+from codegen.program import Program
 from mpc_qp.settings import MPCSettings
 from mpc_qp.solvers import DEFAULT_ITERS
 from sbw_design.control.adapter import LoopController
@@ -76,8 +74,7 @@ SCHEMES = ("5.3", "5.4", "5.5")
 MODES = ("coefficients", "all")
 QUANTIZE = ("all", "observer", "mpc")
 LAWS = ("unconstrained", "prediction", "embedded")
-#: realisations of the embedded QP (``law="embedded"``)
-QP_REALISATIONS = ("fgm", "explicit")
+QP_REALISATIONS = ("fgm", "explicit")  # of the embedded QP
 DEFAULT_BITS = (4, 8, 12, 16)
 SWEEP_BITS = tuple(range(4, 25))
 #: embedded dual-FGM iterations with ``law="embedded"`` (docs/wordlength.md §2): the method
@@ -215,8 +212,8 @@ def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, 
                qp_iters: int = DEFAULT_QP_ITERS, split_p: bool = False,
                qp: str = "fgm") -> dict[str, Program]:
     """The scheme's controller as {"delta": Program, "q": Program}, the QP realised by ``law``
-    (:func:`unconstrained_law` or embedded as ``qp``: "fgm", :func:`codegen.program.expand_qp`,
-    or "explicit", :func:`codegen.fixed_qp.fixed_qp_program`).
+    (:func:`unconstrained_law`, :func:`prediction_law`, or embedded: ``qp`` of
+    :func:`codegen.fixed_qp.fixed_qp_program`, fgm with ``qp_iters`` or explicit).
 
     ``gains``: δ-domain gains of the scheme's theorem (5.1: L, Gamma, theta; 5.2: K, L, G;
     5.3: K, L, H). Scheme 5.5's q form is the scheme-5.4 q controller with G = H (the minimax QP
@@ -242,11 +239,9 @@ def build_pair(model: DeltaModel, gains: Mapping[str, np.ndarray], scheme: str, 
     if law == "prediction":
         cols = {"f_hat": model.E, "tau_a": model.Bt}
         return {k: prediction_law(p, model.A, model.C, cols) for k, p in progs.items()}
-    if qp == "explicit":
-        from codegen.fixed_qp import fixed_qp_program
+    from codegen.fixed_qp import fixed_qp_program
 
-        return {k: fixed_qp_program(p, "explicit")[0] for k, p in progs.items()}
-    return {k: expand_qp(p, qp_iters) for k, p in progs.items()}
+    return {k: fixed_qp_program(p, qp, iters=qp_iters)[0] for k, p in progs.items()}
 
 
 def fixed_config(word: int, mode: str = "coefficients", quantize: str = "all", *,
