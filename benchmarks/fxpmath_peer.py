@@ -28,15 +28,7 @@ from typing import Any
 import numpy as np
 from fxpmath import Fxp
 
-from codegen.fixed import (
-    AffinePlan,
-    AssignPlan,
-    ClampPlan,
-    FixedPlan,
-    FloatOpPlan,
-    IntegratePlan,
-    QFormat,
-)
+from codegen import fixed as fx
 
 __all__ = ["FxpPeer", "PeerPrecisionError", "PeerUnsupported"]
 
@@ -65,8 +57,8 @@ def _width(bound: int) -> int:
 class FxpPeer:
     """fxpmath evaluator of a :class:`FixedPlan`: ``reset()``, ``step_raw(**inputs)``."""
 
-    def __init__(self, plan: FixedPlan) -> None:
-        if any(isinstance(p, FloatOpPlan) for p in plan.flat):
+    def __init__(self, plan: fx.FixedPlan) -> None:
+        if any(isinstance(p, fx.FloatOpPlan) for p in plan.flat):
             raise PeerUnsupported("FxpPeer evaluates all-fixed plans only (quantize_groups=None)")
         self.plan = plan
         self.program = plan.program
@@ -85,7 +77,7 @@ class FxpPeer:
                 f"conversion Q{x.n_word}.{x.n_frac} -> Q{word}.{frac} beyond 2^53")
         return Fxp(x, True, int(word), int(frac), rounding=rounding, overflow=overflow)
 
-    def _fmt(self, name: str) -> QFormat:
+    def _fmt(self, name: str) -> fx.QFormat:
         return self.plan.formats[name]
 
     # ---- running ------------------------------------------------------------------------
@@ -121,20 +113,20 @@ class FxpPeer:
                     self._it[-1] = k
                     self._run(body)
                 self._it.pop()
-            elif isinstance(p, AffinePlan):
+            elif isinstance(p, fx.AffinePlan):
                 self._affine(p)
-            elif isinstance(p, ClampPlan):
+            elif isinstance(p, fx.ClampPlan):
                 self._clamp(p)
-            elif isinstance(p, AssignPlan):
+            elif isinstance(p, fx.AssignPlan):
                 q = p.out_q
                 self.env[p.out] = self._to(self.env[p.inp], q.word, q.frac, self.rounding,
                                            self.overflow)
-            elif isinstance(p, IntegratePlan):
+            elif isinstance(p, fx.IntegratePlan):
                 self._integrate(p)
             else:  # pragma: no cover - rejected in __init__
                 raise PeerUnsupported(f"plan op {p!r}")
 
-    def _affine(self, p: AffinePlan) -> None:
+    def _affine(self, p: fx.AffinePlan) -> None:
         aq, oq = p.acc_q, p.out_q
         n_out = self.program.sizes[p.out]
         if p.bias_acc is not None:
@@ -165,13 +157,13 @@ class FxpPeer:
         acc = self._to(acc, aq.word, aq.frac, "floor", self.overflow)
         self.env[p.out] = self._to(acc, oq.word, oq.frac, self.rounding, self.overflow)
 
-    def _clamp(self, p: ClampPlan) -> None:
+    def _clamp(self, p: fx.ClampPlan) -> None:
         q = p.out_q
         v = self._to(self.env[p.inp], q.word, q.frac, self.rounding, self.overflow)
         c = np.minimum(np.maximum(np.asarray(v.val, dtype=np.int64), p.lo), p.hi)
         self.env[p.out] = _raw(c, q.word, q.frac)
 
-    def _integrate(self, p: IntegratePlan) -> None:
+    def _integrate(self, p: fx.IntegratePlan) -> None:
         r = self.env[p.rate]
         rq, sq, tq = p.rate_q, p.state_q, p.T_q
         if p.pre_shift:

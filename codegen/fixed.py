@@ -93,50 +93,12 @@ in float64.  A signal written by both kinds of ops is refused (FixedPointError).
 
 from __future__ import annotations
 
-from .fixed_core import (
-    COEF_SCALINGS,
-    COUNTERS,
-    OVERFLOWS,
-    ROUNDINGS,
-    FixedConfig,
-    QFormat,
-    floor_shift,
-    quantize,
-    quantize_int,
-    round_shift,
-)
-from .fixed_eval import FixedController, FixedRun, run_fixed
-from .fixed_plan import (
-    AffinePlan,
-    AssignPlan,
-    ClampPlan,
-    FixedPlan,
-    FloatOpPlan,
-    IntegratePlan,
-    TermPlan,
-    plan_fixed,
-)
+# the public facade: every name is listed once, in its home module's __all__
+from . import fixed_core, fixed_eval, fixed_explicit, fixed_plan
+from .fixed_core import *  # noqa: F403
+from .fixed_eval import *  # noqa: F403
+from .fixed_explicit import *  # noqa: F403
+from .fixed_plan import *  # noqa: F403
 
-__all__ = [
-    "ROUNDINGS",
-    "OVERFLOWS",
-    "COEF_SCALINGS",
-    "quantize",
-    "quantize_int",
-    "round_shift",
-    "floor_shift",
-    "QFormat",
-    "FixedConfig",
-    "FixedPlan",
-    "AffinePlan",
-    "TermPlan",
-    "ClampPlan",
-    "AssignPlan",
-    "IntegratePlan",
-    "FloatOpPlan",
-    "plan_fixed",
-    "FixedController",
-    "FixedRun",
-    "run_fixed",
-    "COUNTERS",
-]
+__all__ = [*fixed_core.__all__, *fixed_plan.__all__, *fixed_explicit.__all__,
+           *fixed_eval.__all__]

@@ -26,7 +26,6 @@ __all__ = [
     "AssignPlan",
     "IntegratePlan",
     "FloatOpPlan",
-    "ExplicitPlan",
     "plan_fixed",
 ]
 

@@ -21,7 +21,8 @@ import numpy as np
 
 from lmi.certificate import delta_margin
 
-from .fixed_plan import AffinePlan, ExplicitPlan, FixedPlan, FloatOpPlan, IntegratePlan
+from .fixed_explicit import ExplicitPlan
+from .fixed_plan import AffinePlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .harness import MEASURED
 from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
 
