@@ -12,6 +12,12 @@ on the host it also replays "y r …" rows from a file or stdin), ``startup_m4.c
 ``make mcu-test`` = Cortex-M4 (no FPU, ``-mfloat-abi=soft``) under qemu ``-M mps2-an386``,
 ``make size``).
 
+The QP (:mod:`codegen.fixed_qp`): a QPSolve op carrying the explicit law
+(``codegen.qp_embed.embed_qp(..., "explicit")``) is emitted as integer box test, tree walk and
+affine law (:mod:`codegen.fixed_explicit`, :mod:`codegen.fixed_c_explicit`; status in
+``sbw_ctrl_state.qp_status``); any other QPSolve is expanded into the fast-gradient ops
+(``qp_iters``), to which the instruction figures below refer.
+
 Targets and their configurations (:func:`target_config`)
 --------------------------------------------------------
 ``c-fixed16``: ``FixedConfig(16, signal_word=32, state_word=32, acc_word=62, io_word=16,
@@ -168,7 +174,8 @@ def _io_names(program: Program) -> list[str]:
 def fixed_c_plan(program: Program, config: FixedConfig | None,
                  ranges: Mapping[str, float] | None, target: str = "c-fixed16",
                  qp_iters: int | None = None, measured: str = MEASURED) -> FixedPlan:
-    """The plan :func:`emit_fixed_c` emits (QP expanded, ranges filled, per-channel I/O).
+    """The plan :func:`emit_fixed_c` emits (QP expanded unless it carries the explicit law,
+    ranges filled, per-channel I/O).
 
     ``config`` None → :func:`target_config`. Raises FixedPointError when the I/O formats do not
     fit ``sbw_real`` or some op would run in float.

@@ -5,12 +5,14 @@ A controller :class:`~codegen.program.Program` holds its MPC move as a declarati
 (5-36)/(5-69)).  Three realisations reach the C:
 
 * ``"fgm"``: :func:`codegen.program.expand_qp`, the fixed-iteration dual fast gradient as
-  primitive ops (inexact; the only one the fixed-point targets run);
+  primitive ops (inexact; the fixed-point targets' fallback, :mod:`codegen.fixed_qp`);
 * ``"active-set"``: the exact dual active-set solver of :mod:`mpc_qp.active_set`, emitted by
   :func:`codegen.qp_c.emit_qp_c` and called from the controller step (warm start from the
   previous step's working set, kept in the controller state);
 * ``"explicit"``: the explicit law of :mod:`mpc_qp.explicit` over a parameter box; outside the
-  box (or in an unresolved cell) the step falls back to the online active-set solver.
+  box (or in an unresolved cell) the step falls back to the online active-set solver; the
+  fixed-point targets run the same tree in integers (:mod:`codegen.fixed_explicit`), clipping
+  p onto the box instead.
 
 :func:`embed_qp` attaches the solver (an :class:`EmbeddedQP`) to each QPSolve op; the CasADi C
 wrapper (:mod:`codegen.casadi_c`) then emits a call instead of the op, and the float reference
