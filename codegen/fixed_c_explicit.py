@@ -92,7 +92,7 @@ def emit_explicit(e: _Emit, p: ExplicitPlan, ind: str, overflow: str) -> None:
 {ind}        code = {k['nx']}[2 * code + (a <= {k['c']}[q] ? 0 : 1)];
 {ind}    }}
 {ind}    law = -code - 1;
-{ind}    if (code >= 0 || law >= {p.n_laws}) {{
+{ind}    if (law < 0 || law >= {p.n_laws}) {{  /* code >= 0: depth exhausted */
 {ind}        st = 2;
 {ind}        a = {hold};
 {ind}    }} else {{
