@@ -63,12 +63,13 @@ int main(void)
 """
 
 
-def _law_program(shrink: float = 1.0):
-    """The fixture with its QP as the explicit law over range_box × ``shrink``."""
+def _law_program(shrink: float = 1.0, max_depth: int = 64):
+    """The fixture with its QP as the explicit law over range_box × ``shrink`` (a tree cut at
+    ``max_depth``: deeper cells are unresolved, "no_region")."""
     prog = scheme54()
     op = next(o for o in prog.ops if isinstance(o, QPSolve))
     lo, hi = range_box(prog, op)
-    tree = explicit_mpc(op.qp, lo * shrink, hi * shrink)
+    tree = explicit_mpc(op.qp, lo * shrink, hi * shrink, max_depth=max_depth)
     return embed_qp(prog, "explicit", "double", tree=tree), op.qp
 
 
@@ -104,11 +105,12 @@ def _c_statuses(d: Path) -> np.ndarray:
 
 @needs_gcc
 @pytest.mark.parametrize("target", TARGETS)
-@pytest.mark.parametrize("shrink", [1.0, 0.3])
-def test_c_bit_exact_with_status(tmp_path, target, shrink):
+@pytest.mark.parametrize(("shrink", "depth"), [(1.0, 64), (0.3, 64), (1.0, 2)])
+def test_c_bit_exact_with_status(tmp_path, target, shrink, depth):
     """make test (host + sanitizers) bit-exact; per-step status and u equal in C and Python;
-    with the box shrunk to 0.3 × the operating range steps leave it (status 1)."""
-    prog, _ = _law_program(shrink) if shrink != 1.0 else _law_program()
+    with the box shrunk to 0.3 × the operating range steps leave it (status 1); with the tree
+    cut at depth 2 steps land in unresolved cells (status 2, u_prev held)."""
+    prog, _ = _law_program(shrink, depth)
     d = emit_fixed_c(prog, None, None, tmp_path / "c", target, n_vectors=N_VEC, seed=3)
     assert "explicit law of p" in (d / "sbw_ctrl.c").read_text()
     r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
@@ -121,6 +123,7 @@ def test_c_bit_exact_with_status(tmp_path, target, shrink):
     np.testing.assert_array_equal(c[:, 0], st)
     assert len(set(u.tolist())) > 10  # the move really varies
     assert (1 in st) == (shrink < 1.0)
+    assert (2 in st) == (depth < 64)
 
 
 @pytest.mark.parametrize("target", TARGETS)
@@ -199,6 +202,11 @@ def test_default_realisation_and_limits():
     assert m == "fgm"
     ex, m = fixed_qp_program(scheme54(), "explicit", max_regions=5)  # asked for: no limit
     assert m == "explicit"
+    op = next(o for o in scheme54().ops if isinstance(o, QPSolve))
+    lo, hi = range_box(scheme54(), op)
+    given, m = fixed_qp_program(scheme54(), "explicit", box=(0.5 * lo, 0.5 * hi))
+    tree = next(o for o in given.ops if isinstance(o, QPSolve)).solver.tree
+    np.testing.assert_array_equal(tree.p_max, 0.5 * hi)
     fg, m = fixed_qp_program(scheme54(), "fgm", iters=20)
     assert m == "fgm" and fg.meta["qp_iters"] == 20
 
