@@ -7,8 +7,8 @@ c-fixed32 (:mod:`codegen.fixed_c`):
   a parameter box, run in integers (:mod:`codegen.fixed_explicit`; outside the box p is clipped
   onto it and the status says so).  The box is the one given, else :func:`range_box`: the
   declared ranges (u_prev in [u_min, u_max], r and τ_a within their inputs' ``max_abs``) and,
-  for the entries without one (x, f̂), 2^``margin_bits`` × the largest |p_j| of the same float
-  run that fills the fixed-point ranges (:data:`codegen.fixed_c.RANGE_STEPS` steps of the
+  for the entries without one (x, f̂), 2^:data:`BOX_MARGIN_BITS` = 4 × the largest |p_j| of the
+  same float run that fills the fixed-point ranges (:data:`codegen.fixed_c.RANGE_STEPS` steps of the
   deterministic golden inputs; an entry that stays 0 gets ±1).  The law is taken when it has at
   most :data:`MAX_REGIONS` critical regions (the enumeration stops as soon as there are more)
   and its tables at most :data:`MAX_TABLE_BYTES` (``ExplicitTree.table_bytes`` with 4-byte
@@ -29,7 +29,8 @@ from mpc_qp.exceptions import ExplicitTooLarge
 from .exceptions import ProgramError
 from .program import Program, QPSolve, expand_qp
 
-__all__ = ["MAX_REGIONS", "MAX_TABLE_BYTES", "range_box", "fixed_qp_program"]
+__all__ = ["MAX_REGIONS", "MAX_TABLE_BYTES", "BOX_MARGIN_BITS", "range_box",
+           "fixed_qp_program"]
 
 #: the explicit law is the fixed-point default up to this many critical regions
 MAX_REGIONS = 400
@@ -37,7 +38,12 @@ MAX_REGIONS = 400
 MAX_TABLE_BYTES = 32 * 1024
 
 
-def range_box(program: Program, op: QPSolve, margin_bits: int = 1
+#: headroom of the box over the float run (×4: the δ-MPC's nominal-model angle reaches 2.2 × its
+#: 500-step maximum on other golden sequences; ×4 costs 211 instead of 185 regions at Nu = 4)
+BOX_MARGIN_BITS = 2
+
+
+def range_box(program: Program, op: QPSolve, margin_bits: int = BOX_MARGIN_BITS
               ) -> tuple[np.ndarray, np.ndarray]:
     """The parameter box of ``op`` from declared ranges and a float run (module doc)."""
     from .build import golden_inputs
