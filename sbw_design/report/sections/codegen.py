@@ -177,8 +177,11 @@ def render(data: Mapping[str, Any]) -> list[Block]:
              "gains) with the QP as `sbw-design codegen` realises it by default: c-double and "
              "c-float call the generated exact dual active-set solver (warm-started from the "
              "previous step's working set, iteration cap 40 with a feasible fallback move); "
-             "c-fixed16/32 run the fixed-iteration dual fast gradient (40 iterations, momentum "
-             "restart every 10). Commands run (in a temporary directory):"),
+             "c-fixed16/32 run the explicit law in integers (box test, search tree, affine "
+             "law; outside its box the parameter is clipped onto it), the fixed-point default "
+             "where the law has at most 400 regions, else the fixed-iteration dual fast "
+             "gradient (40 iterations, momentum restart every 10). Commands run (in a "
+             "temporary directory):"),
         Code("\n".join(data["commands"])),
         Table(("target", "make test (host + asan/ubsan)", "make mcu-test (qemu M4)",
                "max |C − step| [V]", "instr/step host (callgrind -O2)", "instr/step M4 (qemu)",
