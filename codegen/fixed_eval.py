@@ -17,7 +17,7 @@ from .fixed_core import COUNTERS, QFormat, _wrap, floor_shift, round_shift
 from .fixed_explicit import ExplicitPlan, explicit_fixed_step
 from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .floateval import as_input_sequence, loop_closure
-from .program import Affine, Assign, Clamp, Integrate
+from .program import Affine, Assign, Clamp, Integrate, QPSolve
 
 __all__ = ["FixedController", "FixedRun", "run_fixed"]
 
@@ -48,6 +48,7 @@ class FixedController:
         self._it: list[int] = [0]
         self._log_on = log
         self.qp_status = 0
+        self._twins: list[Any] = []
         self.log: list[list[tuple[Any, ...]]] = []
         self._cur: list[tuple[Any, ...]] = []
         self._uids = [p.uid for p in plan.flat]
@@ -304,7 +305,22 @@ class FixedController:
                 if lg is not None:
                     lg(F[s])
             return f
+        if isinstance(op, QPSolve) and op.solver is not None:  # a float QP among fixed ops
+            return self._compile_float_qp(op)
         raise FixedPointError(f"unknown op {op!r}")  # pragma: no cover
+
+    def _compile_float_qp(self, op: QPSolve) -> Callable[[], None]:
+        """The Python twin of the generated QP call, in float64 (``quantize_groups`` without
+        the QP's group); its warm start is cleared by :meth:`reset`."""
+        from .qp_embed import QPTwin
+
+        twin = QPTwin(op.solver)
+        self._twins.append(twin)
+        o, get, F = self._slot[op.out], self._get_float(op.p), self._F
+
+        def f() -> None:
+            F[o] = np.asarray(twin.solve(get()).u, dtype=float).reshape(-1, 1)
+        return f
 
     # ---- running ------------------------------------------------------------------------
     def reset(self) -> None:
@@ -320,6 +336,8 @@ class FixedController:
                 self._F[j] = s.init.copy()
         self._cnt[:] = 0
         self.qp_status = 0
+        for t in self._twins:
+            t.reset()
         self.log = []
 
     def _set_inputs(self, args: tuple[Any, ...], kwargs: Mapping[str, Any]) -> None:

@@ -228,3 +228,22 @@ def test_mcu_under_qemu_bit_exact(tmp_path, law, target):
                         capture_output=True, text=True, check=True)
     undefined = {ln.split()[-1] for ln in nm.stdout.splitlines() if ln.strip()}
     assert undefined <= {"memset", "memcpy"}, undefined
+
+
+def test_qp_left_in_float_runs_the_float_twin(law):
+    """quantize_groups without "mpc": the explicit-law QP runs as its float twin among integer
+    ops; with 32-bit words the run stays within 1e-4 V of the float64 evaluator."""
+    from codegen.fixed import FixedConfig, plan_fixed
+    from codegen.fixed_c import fill_ranges
+    from codegen.floateval import FloatController
+
+    prog, _ = law
+    cfg = FixedConfig(32, quantize_groups=frozenset({"observer", "ftc"}))
+    plan = plan_fixed(prog, cfg, fill_ranges(prog, None))
+    assert not any(isinstance(p, ExplicitPlan) for p in plan.flat)
+    ctl, ref = FixedController(plan), FloatController(prog)
+    seq = golden_inputs(prog, 100, 5)
+    d = [abs(float(ctl.step(**{x: seq[x][k] for x in prog.input_names})[0, 0])
+             - float(ref.step(**{x: seq[x][k] for x in prog.input_names})[0, 0]))
+         for k in range(100)]
+    assert 0 < max(d) <= 1e-4
