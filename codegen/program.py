@@ -34,7 +34,7 @@ import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -103,6 +103,29 @@ def _as_column(v: Any, what: str, allow_inf: bool = False) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
+class _Named:
+    """Reads/writes of an op whose signals are plain fields: ``_reads`` and ``_writes`` name
+    them, ``_optional`` those that may hold "" (absent); names are checked once, here."""
+
+    _reads: ClassVar[tuple[str, ...]] = ()
+    _writes: ClassVar[tuple[str, ...]] = ("out",)
+    _optional: ClassVar[tuple[str, ...]] = ()
+
+    def _check_names(self) -> None:
+        for f in self._reads + self._writes:
+            v = getattr(self, f)
+            if v != "" or f not in self._optional:
+                _check_name(v, f"{type(self).__name__}.{f}")
+
+    @property
+    def reads(self) -> tuple[str, ...]:
+        return tuple(v for v in (getattr(self, f) for f in self._reads) if v)
+
+    @property
+    def writes(self) -> tuple[str, ...]:
+        return tuple(getattr(self, f) for f in self._writes)
+
+
 @dataclass(frozen=True, eq=False)
 class Affine:
     """out = Σ_i M_i · in_i + bias (constant M_i, bias (n_out, 1)).
@@ -163,8 +186,10 @@ class Affine:
 
 
 @dataclass(frozen=True, eq=False)
-class Clamp:
+class Clamp(_Named):
     """out = min(max(inp, lo), hi) elementwise; lo, hi scalars or (n,1), ±inf allowed."""
+
+    _reads: ClassVar[tuple[str, ...]] = ("inp",)
 
     out: str
     inp: str
@@ -174,25 +199,19 @@ class Clamp:
     label: str = ""
 
     def __post_init__(self) -> None:
-        _check_name(self.out, "Clamp.out")
-        _check_name(self.inp, "Clamp.inp")
+        self._check_names()
         lo = _as_column(self.lo, f"Clamp {self.out} lo", allow_inf=True)
         hi = _as_column(self.hi, f"Clamp {self.out} hi", allow_inf=True)
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
 
-    @property
-    def reads(self) -> tuple[str, ...]:
-        return (self.inp,)
-
-    @property
-    def writes(self) -> tuple[str, ...]:
-        return (self.out,)
-
 
 @dataclass(frozen=True, eq=False)
-class Integrate:
+class Integrate(_Named):
     """state ← state + T · rate  (δ-form integrator, thesis (5-2); T in s, rate in units/s)."""
+
+    _reads: ClassVar[tuple[str, ...]] = ("state", "rate")
+    _writes: ClassVar[tuple[str, ...]] = ("state",)
 
     state: str
     rate: str
@@ -201,25 +220,18 @@ class Integrate:
     label: str = ""
 
     def __post_init__(self) -> None:
-        _check_name(self.state, "Integrate.state")
-        _check_name(self.rate, "Integrate.rate")
+        self._check_names()
         T = float(self.T)
         if not np.isfinite(T) or T <= 0:
             raise ProgramError(f"Integrate {self.state}: T must be finite and > 0, got {self.T}")
         object.__setattr__(self, "T", T)
 
-    @property
-    def reads(self) -> tuple[str, ...]:
-        return (self.state, self.rate)
-
-    @property
-    def writes(self) -> tuple[str, ...]:
-        return (self.state,)
-
 
 @dataclass(frozen=True, eq=False)
-class Assign:
+class Assign(_Named):
     """out ← inp (copy; re-quantised into out's format in fixed point)."""
+
+    _reads: ClassVar[tuple[str, ...]] = ("inp",)
 
     out: str
     inp: str
@@ -227,16 +239,7 @@ class Assign:
     label: str = ""
 
     def __post_init__(self) -> None:
-        _check_name(self.out, "Assign.out")
-        _check_name(self.inp, "Assign.inp")
-
-    @property
-    def reads(self) -> tuple[str, ...]:
-        return (self.inp,)
-
-    @property
-    def writes(self) -> tuple[str, ...]:
-        return (self.out,)
+        self._check_names()
 
 
 @dataclass(frozen=True, eq=False)
@@ -270,7 +273,7 @@ class Loop:
 
 
 @dataclass(frozen=True, eq=False)
-class QPSolve:
+class QPSolve(_Named):
     """out = first move u(t_k) (m entries) of the condensed QP ``qp`` at parameter ``p``
     (declarative).
 
@@ -286,6 +289,9 @@ class QPSolve:
     float evaluator then runs its Python twin and the CasADi C back end emits a call to it.
     """
 
+    _reads: ClassVar[tuple[str, ...]] = ("p", "hold")
+    _optional: ClassVar[tuple[str, ...]] = ("hold",)
+
     out: str
     p: str
     qp: Any
@@ -295,18 +301,7 @@ class QPSolve:
     solver: Any = None
 
     def __post_init__(self) -> None:
-        _check_name(self.out, "QPSolve.out")
-        _check_name(self.p, "QPSolve.p")
-        if self.hold:
-            _check_name(self.hold, "QPSolve.hold")
-
-    @property
-    def reads(self) -> tuple[str, ...]:
-        return (self.p, self.hold) if self.hold else (self.p,)
-
-    @property
-    def writes(self) -> tuple[str, ...]:
-        return (self.out,)
+        self._check_names()
 
 
 Op = Affine | Clamp | Integrate | Assign | Loop | QPSolve
