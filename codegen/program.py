@@ -103,9 +103,14 @@ def _as_column(v: Any, what: str, allow_inf: bool = False) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-class _Named:
-    """Reads/writes of an op whose signals are plain fields: ``_reads`` and ``_writes`` name
-    them, ``_optional`` those that may hold "" (absent); names are checked once, here."""
+@dataclass(frozen=True, eq=False)
+class _Op:
+    """What every op has: a ``group`` tag and a ``label`` (keyword-only), and the reads/writes
+    of an op whose signals are plain fields: ``_reads`` and ``_writes`` name them,
+    ``_optional`` those that may hold "" (absent); names are checked once, here."""
+
+    group: str = field(default="", kw_only=True)
+    label: str = field(default="", kw_only=True)
 
     _reads: ClassVar[tuple[str, ...]] = ()
     _writes: ClassVar[tuple[str, ...]] = ("out",)
@@ -127,7 +132,7 @@ class _Named:
 
 
 @dataclass(frozen=True, eq=False)
-class Affine:
+class Affine(_Op):
     """out = Σ_i M_i · in_i + bias (constant M_i, bias (n_out, 1)).
 
     A term coefficient M_i is either a 2-D matrix (n_out, n_in_i) or, inside a :class:`Loop`
@@ -139,8 +144,6 @@ class Affine:
     out: str
     terms: tuple[tuple[np.ndarray, str], ...]
     bias: np.ndarray | None = None
-    group: str = ""
-    label: str = ""
 
     def __post_init__(self) -> None:
         _check_name(self.out, "Affine.out")
@@ -186,7 +189,7 @@ class Affine:
 
 
 @dataclass(frozen=True, eq=False)
-class Clamp(_Named):
+class Clamp(_Op):
     """out = min(max(inp, lo), hi) elementwise; lo, hi scalars or (n,1), ±inf allowed."""
 
     _reads: ClassVar[tuple[str, ...]] = ("inp",)
@@ -195,8 +198,6 @@ class Clamp(_Named):
     inp: str
     lo: Any = -np.inf
     hi: Any = np.inf
-    group: str = ""
-    label: str = ""
 
     def __post_init__(self) -> None:
         self._check_names()
@@ -207,7 +208,7 @@ class Clamp(_Named):
 
 
 @dataclass(frozen=True, eq=False)
-class Integrate(_Named):
+class Integrate(_Op):
     """state ← state + T · rate  (δ-form integrator, thesis (5-2); T in s, rate in units/s)."""
 
     _reads: ClassVar[tuple[str, ...]] = ("state", "rate")
@@ -216,8 +217,6 @@ class Integrate(_Named):
     state: str
     rate: str
     T: float
-    group: str = ""
-    label: str = ""
 
     def __post_init__(self) -> None:
         self._check_names()
@@ -228,28 +227,24 @@ class Integrate(_Named):
 
 
 @dataclass(frozen=True, eq=False)
-class Assign(_Named):
+class Assign(_Op):
     """out ← inp (copy; re-quantised into out's format in fixed point)."""
 
     _reads: ClassVar[tuple[str, ...]] = ("inp",)
 
     out: str
     inp: str
-    group: str = ""
-    label: str = ""
 
     def __post_init__(self) -> None:
         self._check_names()
 
 
 @dataclass(frozen=True, eq=False)
-class Loop:
+class Loop(_Op):
     """Run ``body`` ``iters`` times (fixed count ≥ 1; bounded loop in C)."""
 
     body: tuple[Any, ...]
     iters: int
-    group: str = ""
-    label: str = ""
 
     def __post_init__(self) -> None:
         body = tuple(self.body)
@@ -273,7 +268,7 @@ class Loop:
 
 
 @dataclass(frozen=True, eq=False)
-class QPSolve(_Named):
+class QPSolve(_Op):
     """out = first move u(t_k) (m entries) of the condensed QP ``qp`` at parameter ``p``
     (declarative).
 
@@ -296,8 +291,8 @@ class QPSolve(_Named):
     p: str
     qp: Any
     hold: str = ""
-    group: str = "mpc"
-    label: str = "qp: solve condensed QP"
+    group: str = field(default="mpc", kw_only=True)
+    label: str = field(default="qp: solve condensed QP", kw_only=True)
     solver: Any = None
 
     def __post_init__(self) -> None:
