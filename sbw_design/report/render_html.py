@@ -11,7 +11,9 @@ from sbw_design.report.doc import Block, Code, Document, Figure, Listed, Para, T
 
 __all__ = ["to_html"]
 
-_CSS = (resources.files("sbw_design.report") / "report.css").read_text(encoding="utf-8")
+# inlined on one line (the report is one self-contained file; white space in CSS is not content)
+_CSS = " ".join((resources.files("sbw_design.report") / "report.css")
+                .read_text(encoding="utf-8").split())
 _ANCHOR = re.compile(r"#[A-Za-z][A-Za-z0-9_-]*")
 _STATUS_CLASS = {"PASS": "pass", "FAIL": "fail", "SKIPPED": "skipped"}
 
