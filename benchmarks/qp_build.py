@@ -190,12 +190,6 @@ def _parse(out: str, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float,
 # ----------------------------------------------------------------------------- build and run
 
 
-def _tpl(name: str) -> str:
-    import codegen
-
-    return (Path(codegen.__file__).parent / "templates" / name).read_text(encoding="utf-8")
-
-
 def build_host(wd: Path, srcs: list[Path], defs: list[str], incs: list[Path]) -> Path:
     """Host executable (the benchmark's host flags)."""
     exe = wd / "bench_host"
@@ -207,12 +201,14 @@ def build_host(wd: Path, srcs: list[Path], defs: list[str], incs: list[Path]) ->
 def build_m4(wd: Path, srcs: list[Path], defs: list[str], incs: list[Path],
              wrap: bool = False) -> tuple[Path, str]:
     """Cortex-M4F image (one object per source, so the link map names them) and its map."""
-    (wd / "startup_m4.c").write_text(_tpl("startup_m4.c"))
-    (wd / "mps2_an386.ld").write_text(_tpl("mps2_an386.ld"))
+    from codegen.harness import M4_FILES, template
+
+    for name in M4_FILES:
+        (wd / name).write_text(template(name))
     objs = []
     for s in [*srcs, wd / "startup_m4.c"]:
         o = wd / f"m4_{s.stem}.o"
-        _run([*M4, "-DBENCH_M4", *defs, *[f"-I{i}" for i in (*incs, HERE / "c")], "-c",
+        _run([*M4, "-DBENCH_M4", *defs, *[f"-I{i}" for i in (*incs, wd, HERE / "c")], "-c",
               str(s), "-o", str(o)], wd)
         objs.append(str(o))
     elf, mp = wd / "bench.elf", wd / "bench.map"

@@ -28,7 +28,6 @@ Tolerances of the golden comparison (|u_C − u_ref| ≤ atol + rtol·|u_ref|, u
 from __future__ import annotations
 
 import os
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +36,7 @@ from .atomic import write_directory
 from .casadi_c import TARGETS, emit_c
 from .exceptions import ProgramError
 from .floateval import FloatController
-from .harness import DEFAULT_PREFIX, MEASURED, harness_source, io_split, with_prefix
+from .harness import DEFAULT_PREFIX, MEASURED, harness_files, io_split, template, with_prefix
 from .meta import META_FILE, dump, float_meta
 from .program import Program, QPSolve, expand_qp
 
@@ -45,7 +44,6 @@ __all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template"]
 
 #: target -> (atol, rtol) of the golden comparison (see the module docstring)
 TOLERANCES = {"c-double": (1e-9, 1e-9), "c-float": (2e-3, 1e-3)}
-_TEMPLATES = ("startup_m4.c", "mps2_an386.ld")
 
 
 def golden_inputs(program: Program, n: int, seed: int) -> dict[str, np.ndarray]:
@@ -67,11 +65,6 @@ def golden_inputs(program: Program, n: int, seed: int) -> dict[str, np.ndarray]:
         v += rng.uniform(-0.02 * amp, 0.02 * amp, size=v.shape)
         out[x.name] = v
     return out
-
-
-def template(name: str) -> str:
-    """The text of ``codegen/templates/<name>``."""
-    return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
 
 
 
@@ -141,9 +134,7 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
                                        measured))
     files["sbw_golden.h"] = gh
     files["sbw_golden.c"] = gc
-    files["test_main.c"] = harness_source("float")
-    for name in _TEMPLATES:
-        files[name] = template(name)
+    files.update(harness_files("float"))
     tflags = "-fsingle-precision-constant" if target == "c-float" else ""
     qpsrc = " ".join(sorted(n for n in em.files if n.startswith("sbw_qp") and n.endswith(".c")))
     files["Makefile"] = template("Makefile.in").replace("@TARGET@", target).replace(

@@ -93,7 +93,7 @@ from pathlib import Path
 from typing import Any
 
 from .atomic import write_directory
-from .build import golden_inputs, template
+from .build import golden_inputs
 from .exceptions import FixedPointError, ProgramError
 from .fixed_c_io import FixedGolden, golden_files, golden_fixed, sources
 from .fixed_c_ops import UNROLL_NNZ
@@ -104,7 +104,7 @@ from .fixed_plan import (
     plan_fixed,
 )
 from .floateval import FloatController
-from .harness import DEFAULT_PREFIX, MEASURED, harness_source, with_prefix
+from .harness import DEFAULT_PREFIX, MEASURED, harness_files, template, with_prefix
 from .meta import META_FILE, dump, fixed_meta
 from .program import Program, QPSolve, expand_qp
 
@@ -124,7 +124,6 @@ _TARGET_CONFIGS: dict[str, dict[str, Any]] = {
                   "io_word": 16, "coef_scaling": "element"},
     "c-fixed32": {"word": 32, "signal_word": 32},
 }
-_TEMPLATES = ("startup_m4.c", "mps2_an386.ld")
 
 
 def target_config(target: str, **kw: Any) -> FixedConfig:
@@ -226,9 +225,7 @@ def emit_fixed_c(program: Program, config: FixedConfig | None,
     g = golden_fixed(plan, seq, measured)
     real = f"int{TARGETS[target]}_t"
     files["sbw_golden.h"], files["sbw_golden.c"] = golden_files(g, target, real)
-    files["test_main.c"] = harness_source("fixed")
-    for name in _TEMPLATES:
-        files[name] = template(name)
+    files.update(harness_files("fixed"))
     files["Makefile"] = template("fixed_Makefile.in").replace("@TARGET@", target)
     files[META_FILE] = dump(fixed_meta(plan.program, target, real, dict(plan.formats),
                                            measured))

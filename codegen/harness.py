@@ -15,7 +15,8 @@ from importlib import resources
 
 from .exceptions import ProgramError
 
-__all__ = ["HARNESSES", "DEFAULT_PREFIX", "MEASURED", "substitutions", "harness_source",
+__all__ = ["HARNESSES", "DEFAULT_PREFIX", "MEASURED", "M4_FILES", "template", "substitutions",
+           "harness_source", "harness_files",
            "pack_loops", "with_prefix", "io_split"]
 
 #: C symbol and file prefix the emitters and templates are written with (``sbw_ctrl.c``,
@@ -27,8 +28,13 @@ MEASURED = "y"
 
 
 
-def _template(name: str) -> str:
+def template(name: str) -> str:
+    """The text of ``codegen/templates/<name>``."""
     return (resources.files("codegen") / "templates" / name).read_text(encoding="utf-8")
+
+
+#: what every generated directory carries for the Cortex-M4F (qemu mps2-an386) build and timing
+M4_FILES = ("startup_m4.c", "mps2_an386.ld", "m4_timing.h")
 
 
 #: back end -> its substitution file
@@ -49,15 +55,20 @@ def substitutions(text: str) -> dict[str, str]:
 
 def harness_source(kind: str) -> str:
     """``test_main.c`` of back end ``kind`` ("float" or "fixed")."""
-    subs = substitutions(_template(HARNESSES[kind]))
+    subs = substitutions(template(HARNESSES[kind]))
     lines = []
-    for line in _template("test_main.c").splitlines(keepends=True):
+    for line in template("test_main.c").splitlines(keepends=True):
         key = line.strip()
         if len(key) > 2 and key.startswith("@") and key.endswith("@"):
             lines.append(subs[key[1:-1]])
         else:
             lines.append(line)
     return "".join(lines)
+
+
+def harness_files(kind: str) -> dict[str, str]:
+    """The harness of back end ``kind``: ``test_main.c`` and the :data:`M4_FILES`."""
+    return {"test_main.c": harness_source(kind), **{n: template(n) for n in M4_FILES}}
 
 
 def pack_loops(names: Iterable[str], sizes: Mapping[str, int],

@@ -37,7 +37,18 @@ class InfeasibleByConstruction(LMIError):
         super().__init__(f"infeasible by construction: block {block} of {equation}: {reason}")
 
 
-class Infeasible(LMIError):
+class _SolverReport(LMIError):
+    """What an SDP solver reported on ``what``: its ``status``, its name and a ``detail``."""
+
+    def __init__(self, what: str, status: str, solver: str, detail: str, message: str) -> None:
+        self.what = what
+        self.status = status
+        self.solver = solver
+        self.detail = detail
+        super().__init__(message)
+
+
+class Infeasible(_SolverReport):
     """The SDP solver reported (primal) infeasibility of the assembled LMI.
 
     A solver's status is not a proof: only :class:`ProvenInfeasible` (certificate checked in
@@ -46,12 +57,8 @@ class Infeasible(LMIError):
     """
 
     def __init__(self, what: str, status: str, solver: str, detail: str = "") -> None:
-        self.what = what
-        self.status = status
-        self.solver = solver
-        self.detail = detail
         msg = f"infeasible: {what} (solver {solver} status {status!r})"
-        super().__init__(msg + (f": {detail}" if detail else ""))
+        super().__init__(what, status, solver, detail, msg + (f": {detail}" if detail else ""))
 
 
 class ProvenInfeasible(Infeasible):
@@ -66,7 +73,7 @@ class ProvenInfeasible(Infeasible):
         super().__init__(what, status, solver, certificate.meaning())  # type: ignore[attr-defined]
 
 
-class SolverFailed(LMIError):
+class SolverFailed(_SolverReport):
     """The solver did not return a usable point.
 
     ``optimal_inaccurate`` and ``infeasible_inaccurate`` end up here: an inaccurate status is
@@ -74,12 +81,8 @@ class SolverFailed(LMIError):
     """
 
     def __init__(self, what: str, status: str, solver: str, detail: str = "") -> None:
-        self.what = what
-        self.status = status
-        self.solver = solver
-        self.detail = detail
         msg = f"solver {solver} failed on {what}: status {status!r}"
-        super().__init__(msg + (f" ({detail})" if detail else ""))
+        super().__init__(what, status, solver, detail, msg + (f" ({detail})" if detail else ""))
 
 
 class StructureError(LMIError, ValueError):

@@ -131,28 +131,16 @@ class CondensedQP:
     y_max = property(lambda self: self.settings.y_max, doc="|y| limit (None: none)")
 
     # ---- sizes ------------------------------------------------------------------------
-    @property
-    def nz(self) -> int:
-        return self.H.shape[0]
-
-    @property
-    def m(self) -> int:
-        """Number of inputs."""
-        return self.u_z.shape[0]
+    nz = property(lambda self: self.H.shape[0], doc="number of decision variables")
+    m = property(lambda self: self.u_z.shape[0], doc="number of inputs")
+    np_ = property(lambda self: self.F.shape[1], doc="number of parameters")
+    nc = property(lambda self: self.A_in.shape[0], doc="number of inequality rows")
 
     @property
     def n_out(self) -> int:
         """Number of outputs p (the r slice)."""
         sl = self.slice_of("r")
         return sl.stop - sl.start
-
-    @property
-    def np_(self) -> int:
-        return self.F.shape[1]
-
-    @property
-    def nc(self) -> int:
-        return self.A_in.shape[0]
 
     def slice_of(self, name: str) -> slice:
         for n, a, b in self.p_layout:
@@ -254,6 +242,14 @@ def _as2d(M: np.ndarray | None, rows: int | None = None) -> np.ndarray | None:
     if rows is not None and a.shape[0] != rows and a.shape[1] == rows:
         a = a.T
     return a
+
+
+def _model(A, B, C, E=None, Bt=None) -> tuple[np.ndarray, ...]:
+    """A (n,n), B, C, E, Bt as float 2-D arrays (B, E, Bt given as rows of length n are
+    transposed to n rows; None stays None)."""
+    A = _as2d(A)
+    n = A.shape[0]
+    return A, _as2d(B, n), _as2d(C), _as2d(E, n), _as2d(Bt, n)
 
 
 def _layout(n: int, m: int = 1, p: int = 1, nf: int = 1,
@@ -485,12 +481,7 @@ def delta_mpc(Ad, Bd, Cd, Ed, T: float, settings: MPCSettings | None = None, *, 
     The prediction uses the δ-form one-sample update x ↦ x + T(A_δ x) (no A_q = I + TA_δ
     rounding), see the module docstring for ``basis`` and ``output_weight``.
     """
-    Ad = _as2d(Ad)
-    n = Ad.shape[0]
-    Bd = _as2d(Bd, n)
-    Cd = _as2d(Cd)
-    Ed = _as2d(Ed, n)
-    Bt = _as2d(Bt, n)
+    Ad, Bd, Cd, Ed, Bt = _model(Ad, Bd, Cd, Ed, Bt)
     if basis not in ("scaled", "raw", "samples"):
         raise QPParameterError(f"delta_mpc basis must be scaled|raw|samples, got {basis!r}")
     T = float(T)
@@ -515,12 +506,7 @@ def q_mpc(Aq, Bq, Cq, Eq, settings: MPCSettings | None = None, *, T: float = flo
     Aq = I + T A_δ, Bq = T B_δ, Eq = T E_δ (Bt likewise, one-sample matrices); T is only
     recorded.  z = ΔU (``basis="increments"``, Ch. 4 form 4-30) or U (``"samples"``).
     """
-    Aq = _as2d(Aq)
-    n = Aq.shape[0]
-    Bq = _as2d(Bq, n)
-    Cq = _as2d(Cq)
-    Eq = _as2d(Eq, n)
-    Bt = _as2d(Bt, n)
+    Aq, Bq, Cq, Eq, Bt = _model(Aq, Bq, Cq, Eq, Bt)
     if basis not in ("increments", "samples"):
         raise QPParameterError(f"q_mpc basis must be increments|samples, got {basis!r}")
     s = settings or MPCSettings()

@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .condensed import CondensedQP, _as2d, _diff_matrix, binomial_matrix
+from .condensed import CondensedQP, _diff_matrix, _model, binomial_matrix
 from .exceptions import QPParameterError
 
 __all__ = ["raw_delta", "conditioning", "thesis_delta_prediction"]
@@ -71,11 +71,7 @@ def thesis_delta_prediction(Ad, Bd, Cd, Ed, T: float, Ny: int, Nu: int) -> dict[
     P_hold = Γ⃗_yy⁻¹(Γ̄ − Γ⃖_yu), G_tilde = G⃖ + G⃗ P_hold.  For comparisons and the
     word-length study only -- at T = 0.01 entries reach 1e37; never solve with these.
     """
-    Ad = _as2d(Ad)
-    n = Ad.shape[0]
-    Bd = _as2d(Bd, n)
-    Cd = _as2d(Cd)
-    Ed = _as2d(Ed, n)
+    Ad, Bd, Cd, Ed, _ = _model(Ad, Bd, Cd, Ed)
     W = np.vstack([Cd @ np.linalg.matrix_power(Ad, j) for j in range(Ny + 1)])
     G = np.zeros((Ny + 1, Ny))
     Q = np.zeros((Ny + 1, Ny))

@@ -6,17 +6,13 @@
  * around each step and a calibration loop of known length (qemu -icount shift=0).
  * Prints "calib ticks instructions" (M4), then per step: qp_status qp_iters u ticks.
  */
-#include <stdio.h>
+#include "bench_common.h"
 #include "sbw_ctrl.h"
 #include "sbw_golden.h"
 
-#ifdef BENCH_M4
-#include "bench_m4.h"
 static unsigned long bticks[SBW_GOLDEN_N];
-#endif
-
 static sbw_ctrl_state bs;
-static sbw_real bu_out[SBW_GOLDEN_N];
+static double bu_out[SBW_GOLDEN_N];
 static int bst_out[SBW_GOLDEN_N];
 static int bit_out[SBW_GOLDEN_N];
 
@@ -24,23 +20,13 @@ int main(void)
 {
     int k, i;
     sbw_real y[SBW_NY], r[SBW_NR > 0 ? SBW_NR : 1], u[SBW_NU];
-#ifdef BENCH_M4
-    unsigned long t0, t1;
-    bench_calibrate();
-#endif
+    bench_start();
     sbw_ctrl_init(&bs);
     for (k = 0; k < SBW_GOLDEN_N; ++k) {
         for (i = 0; i < SBW_NY; ++i) { y[i] = sbw_from_double(sbw_golden_y[k * SBW_NY + i]); }
         for (i = 0; i < SBW_NR; ++i) { r[i] = sbw_from_double(sbw_golden_r[k * SBW_NR + i]); }
-#ifdef BENCH_M4
-        t0 = CVR;
-        (void)sbw_ctrl_step(&bs, y, r, u);
-        t1 = CVR;
-        bticks[k] = el(t0, t1);
-#else
-        (void)sbw_ctrl_step(&bs, y, r, u);
-#endif
-        bu_out[k] = u[0];
+        BENCH_TIME(bticks[k], (void)sbw_ctrl_step(&bs, y, r, u));
+        bu_out[k] = (double)u[0];
 #ifdef SBW_QP_CALLS
         bst_out[k] = bs.qp_status;
         bit_out[k] = bs.qp_iters;
@@ -49,12 +35,6 @@ int main(void)
         bit_out[k] = 0;
 #endif
     }
-    for (k = 0; k < SBW_GOLDEN_N; ++k) {
-#ifdef BENCH_M4
-        printf("%d %d %.9g %lu\n", bst_out[k], bit_out[k], (double)bu_out[k], bticks[k]);
-#else
-        printf("%d %d %.17g 0\n", bst_out[k], bit_out[k], (double)bu_out[k]);
-#endif
-    }
+    bench_print(SBW_GOLDEN_N, bst_out, bit_out, bu_out, bticks);
     return 0;
 }

@@ -14,6 +14,7 @@
  */
 #include <stdio.h>
 #include <stdlib.h>
+#include "bench_common.h"
 #include "bench_data.h"
 
 #ifdef BENCH_DAQP
@@ -40,14 +41,13 @@ void *__wrap_calloc(size_t n, size_t m) { bheap += n * m; return __real_calloc(n
 static breal bench_P[BN][BNP]; /* read from stdin: BN rows of BNP numbers */
 #endif
 
-static breal bu_out[BN];
+static double bu_out[BN];
 static int bst_out[BN];
 static int bit_out[BN];
 
+static unsigned long bticks[BN];
 #ifdef BENCH_M4
 void sbw_semihost_exit(int code); /* startup_m4.c */
-#include "bench_m4.h"
-static unsigned long bticks[BN];
 #endif
 
 #ifdef BENCH_DAQP
@@ -127,10 +127,7 @@ __attribute__((noinline)) void bench_call(int i)
 int main(void)
 {
     int i;
-#ifdef BENCH_M4
-    unsigned long t0, t1;
-    bench_calibrate();
-#endif
+    bench_start();
 #ifdef BENCH_STDIN
     {
         int k;
@@ -150,21 +147,8 @@ int main(void)
 #endif
 #endif
     for (i = 0; i < BN; ++i) {
-#ifdef BENCH_M4
-        t0 = CVR;
-        bench_call(i);
-        t1 = CVR;
-        bticks[i] = el(t0, t1);
-#else
-        bench_call(i);
-#endif
+        BENCH_TIME(bticks[i], bench_call(i));
     }
-    for (i = 0; i < BN; ++i) {
-#ifdef BENCH_M4
-        printf("%d %d %.9g %lu\n", bst_out[i], bit_out[i], (double)bu_out[i], bticks[i]);
-#else
-        printf("%d %d %.17g 0\n", bst_out[i], bit_out[i], (double)bu_out[i]);
-#endif
-    }
+    bench_print(BN, bst_out, bit_out, bu_out, bticks);
     return 0;
 }

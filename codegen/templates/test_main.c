@@ -9,33 +9,7 @@
 static sbw_ctrl_state sbw_state;
 
 #if defined(__arm__)
-#define SBW_SYST_CSR (*(volatile unsigned long *)0xE000E010u)
-#define SBW_SYST_RVR (*(volatile unsigned long *)0xE000E014u)
-#define SBW_SYST_CVR (*(volatile unsigned long *)0xE000E018u)
-#define SBW_CALIB_LOOPS 100000ul /* subs + bne: 2 instructions per loop */
-
-static void sbw_timer_start(void)
-{
-    SBW_SYST_RVR = 0xFFFFFFul;
-    SBW_SYST_CVR = 0ul;
-    SBW_SYST_CSR = 5ul; /* enable, core clock, no interrupt */
-}
-
-static unsigned long sbw_ticks(void) { return SBW_SYST_CVR; }
-
-static unsigned long sbw_elapsed(unsigned long t0, unsigned long t1)
-{
-    return (t0 - t1) & 0xFFFFFFul; /* down-counter */
-}
-
-static unsigned long sbw_calibrate(void)
-{
-    unsigned long n = SBW_CALIB_LOOPS, t0, t1;
-    t0 = sbw_ticks();
-    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
-    t1 = sbw_ticks();
-    return sbw_elapsed(t0, t1);
-}
+#include "m4_timing.h"
 #endif
 
 #ifdef SBW_HOST_IO

@@ -305,36 +305,29 @@ def run_figure(res: RunResult, title: str | None = None) -> Any:
 
     fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     t = res.t
-    a = ax[0, 0]
-    a.plot(t, res.fault, label="fault f")
-    if res.has_estimate:
-        a.plot(t, res.fault_estimate, "--", label="estimate f̂")
-    a.set_ylabel("fault [V]")
-    a.set_title("(a) fault estimation")
-    a.legend(loc="best")
-    a = ax[0, 1]
-    a.plot(t, res.reference, label="reference")
-    a.plot(t, res.delta_f, "--", label="front-wheel angle δ_f")
-    a.set_ylabel("angle [rad]")
-    a.set_title("(b) tracking")
-    a.legend(loc="best")
-    a = ax[1, 0]
-    a.plot(t, res.u, label="u")
-    for s in (1, -1):
-        a.axhline(s * res.u_limit, color="k", lw=0.8, ls=":")
-    a.set_ylabel("u [V]")
-    a.set_xlabel("t [s]")
-    a.set_title("(c) control effort u and Δu (dotted: limits)")
-    a2 = a.twinx()
+    est = [(res.fault_estimate, "--", "estimate f̂")] if res.has_estimate else []
+    panels = (  # (axes, [(series, style, label)], y label, title)
+        (ax[0, 0], [(res.fault, "-", "fault f"), *est], "fault [V]", "(a) fault estimation"),
+        (ax[0, 1], [(res.reference, "-", "reference"),
+                    (res.delta_f, "--", "front-wheel angle δ_f")], "angle [rad]",
+         "(b) tracking"),
+        (ax[1, 0], [(res.u, "-", "u")], "u [V]", "(c) control effort u and Δu (dotted: limits)"),
+        (ax[1, 1], [(res.tau_a, "-", None)], "τ_a [N·m]", "(d) self-aligning torque"))
+    for a, series, ylabel, ttl in panels:
+        for y, style, label in series:
+            a.plot(t, y, style, label=label)
+        a.set_ylabel(ylabel)
+        a.set_title(ttl)
+        if len(series) > 1:
+            a.legend(loc="best")
+    for a in ax[1]:
+        a.set_xlabel("t [s]")
+    a2 = ax[1, 0].twinx()
     a2.plot(t, res.du, color="tab:orange", lw=0.8, label="Δu")
     for s in (1, -1):
+        ax[1, 0].axhline(s * res.u_limit, color="k", lw=0.8, ls=":")
         a2.axhline(s * res.du_limit, color="tab:orange", lw=0.8, ls=":")
     a2.set_ylabel("Δu [V/sample]")
-    a = ax[1, 1]
-    a.plot(t, res.tau_a)
-    a.set_ylabel("τ_a [N·m]")
-    a.set_xlabel("t [s]")
-    a.set_title("(d) self-aligning torque")
     for a in ax.flat:
         a.grid(True, alpha=0.3)
     s = res.settings

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-import codegen
+from codegen.harness import M4_FILES, template
 from codegen.qp_c import emit_qp_c
 from mpc_qp.active_set import active_set_solve, with_cap
 
@@ -71,34 +71,26 @@ _M4_MAIN = r"""
 #include <stdio.h>
 #include "m_qp.h"
 #include "m4_params.h"
-#define CSR (*(volatile unsigned long *)0xE000E010u)
-#define RVR (*(volatile unsigned long *)0xE000E014u)
-#define CVR (*(volatile unsigned long *)0xE000E018u)
-static unsigned long el(unsigned long t0, unsigned long t1) { return (t0 - t1) & 0xFFFFFFul; }
+#include "m4_timing.h"
 int main(void)
 {
     int i, k, it, st;
-    unsigned long t0, t1, n = 100000ul;
+    unsigned long t0, t1;
     m_real p[m_NP], u;
-    RVR = 0xFFFFFFul;
-    CVR = 0ul;
-    CSR = 5ul;
-    t0 = CVR;
-    __asm__ volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n) : : "cc");
-    t1 = CVR;
-    printf("calib %lu %lu\n", el(t0, t1), 200000ul);
+    sbw_timer_start();
+    printf("calib %lu %lu\n", sbw_calibrate(), 2ul * SBW_CALIB_LOOPS);
     for (i = 0; i < M4_N; ++i) {
         for (k = 0; k < m_NP; ++k) { p[k] = M4_P[i][k]; }
         if (M4_MODE == 0) { m_qp_reset(); }
-        t0 = CVR;
+        t0 = sbw_ticks();
 #if M4_MODE == 2
         st = m_explicit_eval(p, &u);
         it = 0;
 #else
         st = m_qp_solve(p, &u, &it);
 #endif
-        t1 = CVR;
-        printf("%d %d %lu\n", st, it, el(t0, t1));
+        t1 = sbw_ticks();
+        printf("%d %d %lu\n", st, it, sbw_elapsed(t0, t1));
     }
     return 0;
 }
@@ -109,9 +101,8 @@ def _m4(src, P: np.ndarray, mode: int, wd: Path) -> np.ndarray:
     """Cortex-M4F instructions per call under qemu -icount (float build ``src``)."""
     d = wd / f"m4_{mode}"
     d.mkdir(parents=True, exist_ok=True)
-    tpl = Path(codegen.__file__).parent / "templates"
-    for f in ("startup_m4.c", "mps2_an386.ld"):
-        (d / f).write_text((tpl / f).read_text())
+    for f in M4_FILES:
+        (d / f).write_text(template(f))
     (d / src.header_name).write_text(src.header)
     (d / src.source_name).write_text(src.source)
     rows = ",\n".join("{" + ", ".join(f"{float(np.float32(v))!r}f" for v in r) + "}"

@@ -22,16 +22,7 @@ from mpc_qp.active_set import STATUS_CODES, active_set_solve
 from mpc_qp.explicit import EXPLICIT_STATUS_CODES, explicit_eval
 
 from . import c_harness
-from .helpers import (
-    P_MAX,
-    P_MIN,
-    TS,
-    box_samples,
-    closed_loop_params,
-    motor_delta_qp,
-    motor_solver,
-    motor_tree,
-)
+from . import helpers as mh
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")]
@@ -40,22 +31,22 @@ pytestmark = [pytest.mark.slow,
 def _params(T: float) -> np.ndarray:
     """300 box samples (20 % beyond the box: outside-box and infeasible cases too) and 300
     closed-loop parameters."""
-    d = motor_solver(T)
+    d = mh.motor_solver(T)
 
     def step(p, warm):
         r = active_set_solve(d, p, warm=warm)
         return r.u, r.active
 
     rng = np.random.default_rng(21)
-    return np.vstack([box_samples(rng, 300, 1.2 * P_MIN, 1.2 * P_MAX),
-                      closed_loop_params(motor_delta_qp(T), T, 300, seed=22, solve=step)])
+    return np.vstack([mh.box_samples(rng, 300, 1.2 * mh.P_MIN, 1.2 * mh.P_MAX),
+                      mh.closed_loop_params(mh.motor_delta_qp(T), T, 300, seed=22, solve=step)])
 
 
 @pytest.fixture(scope="module")
 def builds(tmp_path_factory):
     out = {}
-    for T in TS:
-        d, tree = motor_solver(T), motor_tree(T)
+    for T in mh.TS:
+        d, tree = mh.motor_solver(T), mh.motor_tree(T)
         wd = tmp_path_factory.mktemp(f"qp_c_{T}")
         for real in ("double", "float"):
             src = emit_qp_c(d, tree, prefix="tq_", real=real)
@@ -64,7 +55,7 @@ def builds(tmp_path_factory):
 
 
 def _twin(T, P, warm_chain, max_iter=None):
-    d = motor_solver(T)
+    d = mh.motor_solver(T)
     rows, prev = [], ()
     for p in P:
         r = active_set_solve(d, p, warm=prev if warm_chain else None, max_iter=max_iter)
@@ -73,7 +64,7 @@ def _twin(T, P, warm_chain, max_iter=None):
     return rows
 
 
-@pytest.mark.parametrize("T", TS)
+@pytest.mark.parametrize("T", mh.TS)
 @pytest.mark.parametrize("mode", [0, 1])
 def test_double_c_equals_python_twin(builds, T, mode):
     P = _params(T)
@@ -85,7 +76,7 @@ def test_double_c_equals_python_twin(builds, T, mode):
     assert sum(r[0] == STATUS_CODES["infeasible"] for r in c) > 0  # u_prev beyond ±2.7 V
 
 
-@pytest.mark.parametrize("T", TS)
+@pytest.mark.parametrize("T", mh.TS)
 def test_float_c_move_within_1e_5_of_double(builds, T):
     P = _params(T)
     cd = c_harness.run(builds[T, "double"], P, 0)
@@ -97,10 +88,10 @@ def test_float_c_move_within_1e_5_of_double(builds, T):
     assert worst <= 1e-5
 
 
-@pytest.mark.parametrize("T", TS)
+@pytest.mark.parametrize("T", mh.TS)
 def test_explicit_c_equals_python_twin(builds, T):
     P = _params(T)
-    tree = motor_tree(T)
+    tree = mh.motor_tree(T)
     cd = c_harness.run(builds[T, "double"], P, 2)
     cf = c_harness.run(builds[T, "float"], P, 2)
     n_ok = 0
@@ -119,16 +110,16 @@ def test_explicit_c_equals_python_twin(builds, T):
 
 def test_cap_bad_input_and_infeasible_paths(tmp_path):
     T = 0.01
-    d = motor_solver(T)
+    d = mh.motor_solver(T)
     exe = c_harness.build(emit_qp_c(d, None, prefix="cap_", max_iter=1), "cap_", tmp_path,
                           "cap")
-    P = box_samples(np.random.default_rng(23), 200)
+    P = mh.box_samples(np.random.default_rng(23), 200)
     c = c_harness.run(exe, P, 0)
     py = _twin(T, P, warm_chain=False, max_iter=1)
     assert [r[:2] for r in c] == [r[:2] for r in py]
     assert max(abs(a[2] - b[2]) for a, b in zip(c, py, strict=True)) <= 1e-12
     assert sum(r[0] == STATUS_CODES["cap"] for r in c) > 20
-    qp = motor_delta_qp(T)
+    qp = mh.motor_delta_qp(T)
     for (_st, _, u), p in zip(c, P, strict=True):
         lo1 = max(qp.u_min, p[2] + qp.du_min)
         hi1 = min(qp.u_max, p[2] + qp.du_max)
