@@ -40,6 +40,19 @@ def _arrays(Ad, Bd, Cd, Ed=None):
     return Ad, Bd, Cd
 
 
+def printed_setup(Ad, Bd, Cd, Ed, T, K, solver: str, margin: float | None, check=None):
+    """The start both printed theorems share: the arrays (E_δ must equal B_δ), ``check(T)``
+    (their structural check, None: skipped), the strict margin of ``solver`` and K (default:
+    the repaired state-feedback step).  Returns Ad, Bd, Cd, margin, K."""
+    Ad, Bd, Cd = _arrays(Ad, Bd, Cd, Ed)
+    if check is not None:
+        check(T)
+    mg = strict_margin(solver, margin)
+    if K is None:
+        K, _, _ = StateFeedbackProblem(*Bd.shape, solver=solver).solve(Ad, Bd, T)
+    return Ad, Bd, Cd, mg, np.atleast_2d(np.asarray(K, dtype=float))
+
+
 def structural_check(T: float) -> None:
     """Raise :class:`InfeasibleByConstruction`: printed (5-76) has diagonal blocks ⪰ 0.
 
@@ -66,16 +79,9 @@ def printed(Ad, Bd, Cd, Ed, T, *, K=None, tau24: float = 1.0, check_structure: b
     (L = P₂⁻¹L̄ᵀ, G = P₃⁻¹Ḡᵀ), Ω(2,4) = P₂ + τ₂₄(A_δᵀP₂ − C_δᵀL̄) with τ₂₄ = ``tau24``
     (printed: 1), and asks the solver; expected outcome :class:`~lmi.exceptions.Infeasible`.
     """
-    Ad, Bd, Cd = _arrays(Ad, Bd, Cd, Ed)
-    if check_structure:
-        structural_check(T)
-    mg = strict_margin(solver, margin)
-    n, m = Bd.shape
-    p = Cd.shape[0]
-    if K is None:
-        K, _, _ = StateFeedbackProblem(n, m, solver=solver).solve(Ad, Bd, T)
-    K = np.atleast_2d(np.asarray(K, dtype=float))
-    A, B, C = Ad, Bd, Cd
+    A, B, C, mg, K = printed_setup(Ad, Bd, Cd, Ed, T, K, solver, margin,
+                                   structural_check if check_structure else None)
+    (n, m), p = B.shape, C.shape[0]
     X = cp.Variable((n, n), symmetric=True, name="X")
     P2 = cp.Variable((n, n), symmetric=True, name="P2")
     P3 = cp.Variable((m, m), symmetric=True, name="P3")

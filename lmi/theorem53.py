@@ -15,10 +15,10 @@ import cvxpy as cp
 import numpy as np
 
 from lmi.certificate import augmented_observer, check_theorem53
-from lmi.core import SYM, Design, block_matrix, posdef, solve_strict, strict_margin
+from lmi.core import SYM, Design, block_matrix, posdef, solve_strict
 from lmi.exceptions import Infeasible, InfeasibleByConstruction, ProvenInfeasible, SolverFailed
 from lmi.synthesis import ObserverProblem, StateFeedbackProblem, dual_coords, primal_coords
-from lmi.theorem52 import _arrays
+from lmi.theorem52 import _arrays, printed_setup
 from lmi.uncertainty import Uncertainty
 
 #: Seed of the default generator used for the sampled robustness check.
@@ -56,18 +56,11 @@ def printed(Ad, Bd, Cd, Ed, T, *, K=None, uncertainty: Uncertainty | None = None
     :class:`~lmi.exceptions.Infeasible` with min λ_max ≥ 0 (the e_f slot is 0); it never
     returns a certified design.
     """
-    Ad, Bd, Cd = _arrays(Ad, Bd, Cd, Ed)
-    if check_structure:
-        structural_check(T)
-    mg = strict_margin(solver, margin)
-    n, m = Bd.shape
-    p = Cd.shape[0]
+    A, B, C, mg, K = printed_setup(Ad, Bd, Cd, Ed, T, K, solver, margin,
+                                   structural_check if check_structure else None)
+    (n, m), p = B.shape, C.shape[0]
     q = m
     u = uncertainty or Uncertainty.default(n, m, p)
-    if K is None:
-        K, _, _ = StateFeedbackProblem(n, m, solver=solver).solve(Ad, Bd, T)
-    K = np.atleast_2d(np.asarray(K, dtype=float))
-    A, B, C = Ad, Bd, Cd
     Pi = float(sum(eps))
     X = cp.Variable((n, n), symmetric=True, name="X")
     P2 = cp.Variable((n, n), symmetric=True, name="P2")
