@@ -154,6 +154,16 @@ def read_json(path: str | os.PathLike[str], field: str, what: str = "file",
         raise error(str(path), f"not valid JSON ({exc})") from None
 
 
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the headless Agg back end (the one way figures are drawn here)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 110) -> Path:
     """Render ``fig`` (format from the suffix) and write it atomically to ``path``."""
     from codegen.atomic import write_bytes

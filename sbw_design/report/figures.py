@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from sbw_design.io import pyplot
+
 __all__ = ["series", "draw", "draw_all", "DRAW"]
 
 
@@ -29,17 +31,8 @@ def _arr(x: Sequence[float | None]) -> np.ndarray:
     return np.array([math.nan if v is None else v for v in x], dtype=float)
 
 
-def _plt() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _bode(d: Mapping[str, Any]) -> Any:
-    plt = _plt()
+    plt = pyplot()
     w = _arr(d["w"])
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     for name, p in d["plants"].items():
@@ -56,7 +49,7 @@ def _bode(d: Mapping[str, Any]) -> Any:
 
 
 def _poles(d: Mapping[str, Any]) -> Any:
-    plt = _plt()
+    plt = pyplot()
     panels = d["panels"]
     fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.6), squeeze=False)
     circ = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
@@ -74,7 +67,7 @@ def _poles(d: Mapping[str, Any]) -> Any:
 
 
 def _frequency(d: Mapping[str, Any]) -> Any:
-    plt = _plt()
+    plt = pyplot()
     w = _arr(d["w"])
     ncol = 1 if d["loop_db"] is None else 2
     fig, axes = plt.subplots(1, ncol, figsize=(5.5 * ncol, 3.6), squeeze=False)
@@ -95,7 +88,7 @@ def _frequency(d: Mapping[str, Any]) -> Any:
 
 
 def _rmse_vs_T(d: Mapping[str, Any]) -> Any:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for ctrl in ("delta-mpc", "q-mpc", "classic-mpc"):
         rs = [r for r in d["rows"] if r["controller"] == ctrl]
@@ -151,7 +144,7 @@ def draw(name: str, d: Mapping[str, Any], out: Path) -> Path:
         return plot_fig5_12(list(d["rows"]), path)
     fig = DRAW[kind](d)
     fig.savefig(path, dpi=110, bbox_inches="tight")
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 

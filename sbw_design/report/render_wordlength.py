@@ -7,6 +7,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from sbw_design.io import pyplot
 from sbw_design.studies.wordlength import THESIS_TABLE, Study, StudyRun, thesis_rows
 
 __all__ = ["markdown_table", "sweep_figure", "run_markdown", "run_sweep_figure"]
@@ -69,10 +70,7 @@ def sweep_figure(rows: Sequence[Mapping[str, Any]], *,
                  thesis: Mapping[str, Mapping[int, float]] | None = None,
                  title: str = "") -> Any:
     """RMSE vs word length for δ and q (both readings) as a matplotlib Figure."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(8, 5))
     style = {"delta": ("tab:blue", "δ"), "q": ("tab:red", "q")}

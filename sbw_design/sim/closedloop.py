@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from sbw_design.errors import InputError
+from sbw_design.io import pyplot
 from sbw_design.model.delta import check_T
 from sbw_design.model.driver import ConstantReference, Driver
 from sbw_design.model.plantsim import build_plantsim
@@ -298,10 +299,7 @@ def csv_text(res: RunResult) -> str:
 def run_figure(res: RunResult, title: str | None = None) -> Any:
     """Thesis-style panels (Figs 5-2…5-11) as a matplotlib Figure: fault vs estimate, reference
     vs δ_f, u and Δu with their limits, self-aligning torque."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     t = res.t

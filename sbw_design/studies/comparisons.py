@@ -28,7 +28,7 @@ import numpy as np
 from mpc_qp.settings import MPCSettings
 from sbw_design.control.controllers import required_theorem
 from sbw_design.errors import InputError
-from sbw_design.io import save_figure
+from sbw_design.io import pyplot, save_figure
 from sbw_design.sim.faults import scenario as make_scenario
 from sbw_design.sim.metrics import mae, sd, tracking_error
 from sbw_design.sim.run import design_gains, run_controller
@@ -203,10 +203,7 @@ def fig5_12(plant: Any, *, T: float = 0.01, duration: float = 10.0,
 def plot_table5_3(rows: list[dict[str, Any]], path: str | Path,
                   title: str | None = None) -> Path:
     """Grouped bars (log scale): MAE and SD per method and variation, ours beside the thesis's."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     if not rows:
         raise InputError("rows", "no Table 5-3 rows to plot")
@@ -241,10 +238,7 @@ def plot_table5_3(rows: list[dict[str, Any]], path: str | Path,
 def plot_fig5_12(rows: list[dict[str, Any]], path: str | Path,
                  title: str | None = None) -> Path:
     """SD vs Ny (one curve per Nu) and SD vs Nu (one curve per Ny)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     if not rows:
         raise InputError("rows", "no Fig 5-12 rows to plot")

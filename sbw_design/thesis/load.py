@@ -320,19 +320,29 @@ def all_tables() -> tuple[ThesisTable, ...]:
                   {"readings", "notes"})
     texts = {part: {k: _str(v, f"tables.toml {part}.{k}") for k, v in data.get(part, {}).items()}
              for part in ("readings", "notes")}
-    out = tuple(_thesis_table(t, texts, f"tables.toml table[{i}]")
-                for i, t in enumerate(_list(data["table"], "tables.toml table")))
-    if len({t.id for t in out}) != len(out):
-        raise ThesisDataError("tables.toml: table ids must be unique")
-    return out
+    return _unique(tuple(_thesis_table(t, texts, f"tables.toml table[{i}]")
+                         for i, t in enumerate(_list(data["table"], "tables.toml table"))),
+                   "id", "tables.toml: table ids")
+
+
+def _unique(items: tuple[Any, ...], key: str, what: str) -> tuple[Any, ...]:
+    """``items`` if their attribute ``key`` is unique, else a :class:`ThesisDataError`."""
+    if len({getattr(x, key) for x in items}) != len(items):
+        raise ThesisDataError(f"{what} must be unique")
+    return items
+
+
+def _lookup(items: tuple[Any, ...], key: str, value: str, what: str) -> Any:
+    """The item whose attribute ``key`` is ``value``; a KeyError listing the known ones."""
+    for x in items:
+        if getattr(x, key) == value:
+            return x
+    raise KeyError(f"no {what} {value!r}; known: {', '.join(getattr(x, key) for x in items)}")
 
 
 def table(table_id: str) -> ThesisTable:
     """A thesis table by id, e.g. ``table("5-1")``."""
-    for t in all_tables():
-        if t.id == table_id:
-            return t
-    raise KeyError(f"no table {table_id!r}; known: {', '.join(t.id for t in all_tables())}")
+    return _lookup(all_tables(), "id", table_id, "table")
 
 
 # ----------------------------------------------------------------------------- settings
@@ -396,19 +406,14 @@ def _settings(s: Any, where: str) -> SimSettings:
 def all_settings() -> tuple[SimSettings, ...]:
     """Every section's settings, in file order."""
     data = _table(_schema.read_data("settings.toml"), "settings.toml", {"section"})
-    out = tuple(_settings(s, f"settings.toml section[{i}]")
-                for i, s in enumerate(_list(data["section"], "settings.toml section")))
-    if len({s.key for s in out}) != len(out):
-        raise ThesisDataError("settings.toml: section keys must be unique")
-    return out
+    return _unique(tuple(_settings(s, f"settings.toml section[{i}]")
+                         for i, s in enumerate(_list(data["section"], "settings.toml section"))),
+                   "key", "settings.toml: section keys")
 
 
 def settings(key: str) -> SimSettings:
     """A section's settings by key ("4.3", "4.4", "5.3", "5.4", "5.5")."""
-    for s in all_settings():
-        if s.key == key:
-            return s
-    raise KeyError(f"no settings {key!r}; known: {', '.join(s.key for s in all_settings())}")
+    return _lookup(all_settings(), "key", key, "settings")
 
 
 # ----------------------------------------------------------------------------- faults

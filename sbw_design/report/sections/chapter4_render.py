@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from sbw_design.io import pyplot
 from sbw_design.report.doc import Block, Figure, Para, Table
 from sbw_design.report.sections import chapter4_checks as chk
 
@@ -381,10 +382,7 @@ def render(data: Mapping[str, Any]) -> list[Block]:
 def plot_ch5(d: Mapping[str, Any]) -> Any:
     """Figure of kind ``chapter4_ch5``: MAE bars per §4.3 scenario and method, e(t) on the
     signal scenario."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     import numpy as np
 
     runs = d["runs"]

@@ -34,6 +34,8 @@ from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
 from sbw_design.sim.run import design_gains
 
+from .c_dirs import corrupted_copy, make
+
 T = 0.01
 ITERS = 20  # QP iterations: few, to keep the Python evaluator fast
 N_VEC = 120
@@ -56,9 +58,6 @@ def dmpc(model, gains):
     return build_program("delta-mpc", model, gains, scheme="5.4")  # QPSolve left in
 
 
-def _make(d: Path, target: str, timeout: float = 180) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(["make", "-s", target], cwd=d, capture_output=True, text=True,
-                          timeout=timeout)
 
 
 def _check_pass(r: subprocess.CompletedProcess[str], n: int = N_VEC) -> None:
@@ -82,13 +81,13 @@ def out32(dmpc, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def built16(out16):
-    r = _make(out16, "test")  # host + sanitizer builds, both run the golden vectors
+    r = make(out16, "test")  # host + sanitizer builds, both run the golden vectors
     return out16, r
 
 
 @pytest.fixture(scope="module")
 def built32(out32):
-    return out32, _make(out32, "test")
+    return out32, make(out32, "test")
 
 
 # --------------------------------------------------------------------------------------------
@@ -130,15 +129,9 @@ def test_step_is_integer_only_and_static(out16, out32):
 
 
 def test_corrupted_golden_fails(out16, tmp_path):
-    d = tmp_path / "bad"
-    shutil.copytree(out16, d, ignore=shutil.ignore_patterns("build"))
-    g = (d / "sbw_golden.c").read_text()
-    head, tail = g.split("sbw_golden_u[", 1)
-    size, rest = tail.split("{\n", 1)
-    first, after = rest.split(",", 1)
-    bad = int(first) + 1  # one LSB: the comparison has zero tolerance
-    (d / "sbw_golden.c").write_text(f"{head}sbw_golden_u[{size}{{\n    {bad},{after}")
-    r = _make(d, "test")
+    # one LSB: the comparison has zero tolerance
+    d = corrupted_copy(out16, tmp_path / "bad", lambda v: str(int(v) + 1))
+    r = make(d, "test")
     assert r.returncode != 0
     assert "FAIL" in r.stdout and "step 0 u[0]" in r.stdout
 
@@ -296,7 +289,7 @@ def test_modes_bit_exact_with_overflow(model, gains, tmp_path, controller, targe
                    for n in prog.input_names})
     assert fc.counters["acc_overflow"] + fc.counters["store_overflow"] > 0
     assert f'rounding "{rounding}", overflow "{overflow}"' in (d / "sbw_ctrl.h").read_text()
-    _check_pass(_make(d, "test"))
+    _check_pass(make(d, "test"))
     # sbw_from_double in this mode: exact ties, values beyond the I/O range (saturate/wrap)
     rng = np.random.default_rng(2)
     n_in = len(prog.input_names)
@@ -314,7 +307,7 @@ def test_dense_loop_products_bit_exact(dmpc, tmp_path, monkeypatch):
     d = emit_fixed_c(dmpc, target_config("c-fixed32", rounding="around"), None, tmp_path / "o",
                      "c-fixed32", n_vectors=N_VEC, seed=8, qp_iters=ITERS)
     assert "; ++j) pr += (int64_t)" in (d / "sbw_ctrl.c").read_text()
-    _check_pass(_make(d, "test"))
+    _check_pass(make(d, "test"))
 
 
 # --------------------------------------------------------------------------------------------
@@ -330,10 +323,10 @@ def test_dense_loop_products_bit_exact(dmpc, tmp_path, monkeypatch):
 @pytest.mark.parametrize("which", ["out16", "out32"])
 def test_mcu_under_qemu(request, which):
     d = request.getfixturevalue(which)
-    r = _make(d, "mcu-test", timeout=300)
+    r = make(d, "mcu-test", timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert f"{N_VEC} steps, bit-exact, 0 mismatches" in r.stdout and "PASS" in r.stdout
-    s = _make(d, "size")
+    s = make(d, "size")
     assert s.returncode == 0, s.stdout + s.stderr
     assert "sbw_ctrl.o" in s.stdout
     # the step's object needs no floating-point (or 64-bit division) runtime routine

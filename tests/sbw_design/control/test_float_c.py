@@ -12,11 +12,9 @@ compiled harness and compared with the float64 evaluator.
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
-import control
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -27,10 +25,11 @@ from codegen.build import emit_float_c, golden_inputs
 from codegen.casadi_c import emit_c, step_function
 from codegen.exceptions import ProgramError
 from codegen.floateval import FloatController
-from codegen.program import expand_qp
 from sbw_design.control.controllers import build_program
 from sbw_design.model.delta import c2delta
 from sbw_design.model.plant import builtin
+
+from .c_dirs import corrupted_copy, make, placed_delta_mpc
 
 T = 0.01
 ITERS = 40
@@ -38,13 +37,7 @@ RESTART = 10
 
 
 def _program(iters: int = ITERS, restart: int | None = RESTART):
-    m = c2delta(builtin("sbw2"), T)
-    q = m.shift()
-    K, _, _ = control.dlqr(q.A, q.B, np.diag([1.0, 10.0]), np.eye(1))
-    Lq = np.asarray(control.place(q.A.T, q.C.T, [0.6, 0.65])).T
-    gains = {"K": -np.asarray(K), "L": Lq / T, "G": np.array([[-0.5]])}
-    return expand_qp(build_program("delta-mpc", m, gains, scheme="5.4"), iters=iters,
-                     restart=restart)
+    return placed_delta_mpc(T, iters, restart)
 
 
 @pytest.fixture(scope="module")
@@ -58,9 +51,6 @@ def out_double(program, tmp_path_factory):
                         n_vectors=150, seed=7)
 
 
-def _make(d: Path, target: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(["make", "-s", target], cwd=d, capture_output=True, text=True,
-                          timeout=timeout)
 
 
 def test_step_function_matches_float_reference(program):
@@ -82,7 +72,7 @@ def test_step_function_matches_float_reference(program):
 
 
 def test_host_double_exact(out_double):
-    r = _make(out_double, "test-host")
+    r = make(out_double, "test-host")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "PASS" in r.stdout
     m = re.search(r"max \|err\| = ([0-9.eE+-]+)", r.stdout)
@@ -90,22 +80,16 @@ def test_host_double_exact(out_double):
 
 
 def test_sanitizer_build_clean(out_double):
-    r = _make(out_double, "test-asan")
+    r = make(out_double, "test-asan")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "PASS" in r.stdout
     assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr
 
 
 def test_corrupted_golden_fails(out_double, tmp_path):
-    d = tmp_path / "bad"
-    shutil.copytree(out_double, d, ignore=shutil.ignore_patterns("build"))
-    g = (d / "sbw_golden.c").read_text()
-    head, tail = g.split("sbw_golden_u[", 1)
-    size, rest = tail.split("{\n", 1)
-    first, after = rest.split(",", 1)
-    bad = float(first) + 1e-6  # far above the 1e-9 tolerance, far below any visible change
-    (d / "sbw_golden.c").write_text(f"{head}sbw_golden_u[{size}{{\n    {bad!r},{after}")
-    r = _make(d, "test-host")
+    # far above the 1e-9 tolerance, far below any visible change
+    d = corrupted_copy(out_double, tmp_path / "bad", lambda v: repr(float(v) + 1e-6))
+    r = make(d, "test-host")
     assert r.returncode != 0
     assert "FAIL" in r.stdout and "step 0 u[0]" in r.stdout
 
@@ -113,7 +97,7 @@ def test_corrupted_golden_fails(out_double, tmp_path):
 def test_float_target_within_stated_tolerance(program, tmp_path):
     d = emit_float_c(program, tmp_path / "f", "c-float", n_vectors=150, seed=7)
     assert "typedef float sbw_real;" in (d / "sbw_ctrl.h").read_text()
-    r = _make(d, "test-host")
+    r = make(d, "test-host")
     assert r.returncode == 0, r.stdout + r.stderr
     m = re.search(r"max \|err\| = ([0-9.eE+-]+)", r.stdout)
     # float32 really is used (error well above double round-off) and inside the stated 2 mV
@@ -122,10 +106,10 @@ def test_float_target_within_stated_tolerance(program, tmp_path):
 
 @pytest.mark.slow
 def test_mcu_under_qemu(out_double):
-    r = _make(out_double, "mcu-test", timeout=300)
+    r = make(out_double, "mcu-test", timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "PASS" in r.stdout
-    s = _make(out_double, "size")
+    s = make(out_double, "size")
     assert s.returncode == 0, s.stdout + s.stderr
     assert "sbw_casadi.o" in s.stdout
 
@@ -157,7 +141,7 @@ def test_rejects_bad_target_and_unexpanded_qp(program):
 
 @pytest.fixture(scope="module")
 def host_double(out_double):
-    r = _make(out_double, "build/host/test_main")
+    r = make(out_double, "build/host/test_main")
     assert r.returncode == 0, r.stdout + r.stderr
     return out_double / "build" / "host" / "test_main"
 
@@ -228,7 +212,7 @@ def test_dead_writes_schedule_free_loop_and_no_r_input(tmp_path):
     prog = Program((Input("y", 1, 1.0),), (State("s", [[0.0]]),), tuple(ops), ("u",), T,
                    "delta")
     d = emit_float_c(prog, tmp_path / "e", "c-double", n_vectors=12, seed=4)
-    r = _make(d, "test")
+    r = make(d, "test")
     assert r.returncode == 0, r.stdout + r.stderr
     ys = golden_inputs(prog, 12, 4)["y"][:, 0]
     res = subprocess.run([str(d / "build" / "host" / "test_main"), "-"], capture_output=True,

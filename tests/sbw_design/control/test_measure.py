@@ -4,8 +4,6 @@ agrees in order of magnitude with callgrind.  Each test skips when its tools are
 
 from __future__ import annotations
 
-import control
-import numpy as np
 import pytest
 
 from codegen.build import emit_float_c
@@ -17,23 +15,15 @@ from codegen.measure import (
     mcu_size,
     qemu_instructions,
 )
-from codegen.program import expand_qp
-from sbw_design.control.controllers import build_program
-from sbw_design.model.delta import c2delta
-from sbw_design.model.plant import builtin
+
+from .c_dirs import placed_delta_mpc
 
 T = 0.01
 LOW, HIGH = 5, 25
 
 
 def _program(iters: int):
-    m = c2delta(builtin("sbw2"), T)
-    q = m.shift()
-    K, _, _ = control.dlqr(q.A, q.B, np.diag([1.0, 10.0]), np.eye(1))
-    Lq = np.asarray(control.place(q.A.T, q.C.T, [0.6, 0.65])).T
-    gains = {"K": -np.asarray(K), "L": Lq / T, "G": np.array([[-0.5]])}
-    return expand_qp(build_program("delta-mpc", m, gains, scheme="5.4"), iters=iters,
-                     restart=10)
+    return placed_delta_mpc(T, iters, 10)
 
 
 @pytest.fixture(scope="module")
