@@ -15,8 +15,12 @@ harness and Makefile (``make test`` host + sanitizers, ``make mcu-test`` Cortex-
 
 from __future__ import annotations
 
+import functools
+import inspect
+from collections.abc import Callable
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -34,41 +38,76 @@ MAX_VECTORS = 100_000
 #: input passed as the step's measured argument (the controllers' measured output "y")
 C_NAMES = {"prefix": "sbw", "measured": "y"}
 
-QPIters = Annotated[int, typer.Option("--qp-iters", help="Dual fast-gradient iterations.")]
-QPRestart = Annotated[int, typer.Option(
-    "--qp-restart", help="Momentum restart period (0: plain FISTA).")]
-PlantCheck = Annotated[str | None, typer.Option(
-    "--plant", help="Optional: refuse unless this plant is the gain file's plant (the file "
-                    "carries its whole plant).")]
-ControllerOpt = Annotated[str | None, typer.Option(
-    "--controller", help="Controller (default: the first one using the file's theorem).")]
-QPMethod = Annotated[str | None, typer.Option(
-    "--qp", help="QP realisation: active-set | explicit | fgm (default: active-set for "
-                 "c-double/c-float, fgm for the fixed-point targets).")]
-QPBox = Annotated[str | None, typer.Option(
-    "--qp-box", help="Explicit law: parameter box lo:hi,lo:hi,... in p order "
-                     "[x; u_prev; r; f_hat; tau_a] (default: declared ranges, where known).")]
-QPCap = Annotated[int | None, typer.Option(
-    "--qp-cap", help="Active-set iteration cap (default 2 x the constraint rows).")]
-SchemeOpt = Annotated[str | None, typer.Option(
-    "--scheme", help="5.3 or 5.4 (default: the controller's scheme for the file's theorem).")]
 
 
+@dataclass(frozen=True)
+class ControllerArgs:
+    """The options ``codegen`` and ``step`` share: the controller the gain file builds (with
+    its MPC horizons) and how its QP is realised.  Each field is the option of the same name."""
+
+    controller: Annotated[str | None, typer.Option(
+        "--controller", help="Controller (default: the first one using the file's theorem).")
+    ] = None
+    scheme: Annotated[str | None, typer.Option(
+        "--scheme", help="5.3 or 5.4 (default: the controller's scheme for the file's theorem).")
+    ] = None
+    plant: Annotated[str | None, typer.Option(
+        "--plant", help="Optional: refuse unless this plant is the gain file's plant (the file "
+                        "carries its whole plant).")] = None
+    Ny: opt.Ny = 20
+    Nu: opt.Nu = 4
+    lam: opt.Lam = 1.0
+    qp_iters: Annotated[int, typer.Option(
+        "--qp-iters", help="Dual fast-gradient iterations.")] = DEFAULT_ITERS
+    qp_restart: Annotated[int, typer.Option(
+        "--qp-restart", help="Momentum restart period (0: plain FISTA).")] = DEFAULT_RESTART
+    qp: Annotated[str | None, typer.Option(
+        "--qp", help="QP realisation: active-set | explicit | fgm (default: active-set for "
+                     "c-double/c-float, fgm for the fixed-point targets).")] = None
+    qp_box: Annotated[str | None, typer.Option(
+        "--qp-box", help="Explicit law: parameter box lo:hi,lo:hi,... in p order "
+                         "[x; u_prev; r; f_hat; tau_a] (default: declared ranges, where "
+                         "known).")] = None
+    qp_cap: Annotated[int | None, typer.Option(
+        "--qp-cap", help="Active-set iteration cap (default 2 x the constraint rows).")] = None
+
+    def program(self, gains: Path, target: str,
+                nothing: str = "no C written") -> tuple[Program, Trusted, str]:
+        """:func:`realised_program` with these options."""
+        return realised_program(gains, self.controller, self.scheme, self.plant,
+                                opt.mpc_settings(self.Ny, self.Nu, self.lam), target,
+                                (self.qp_iters, self.qp_restart, self.qp, self.qp_box,
+                                 self.qp_cap), nothing)
+
+
+def controller_options(fn: Callable[..., None]) -> Callable[..., None]:
+    """Give the typer command ``fn(..., ctl: ControllerArgs, ...)`` the options of
+    :class:`ControllerArgs` in place of ``ctl`` (declared once, here); it receives them as one
+    ``ctl``."""
+    sig = inspect.signature(fn, eval_str=True)
+    hints = inspect.get_annotations(ControllerArgs, eval_str=True)
+    own = list(sig.parameters.values())
+    cut = list(sig.parameters).index("ctl")
+    shared = [inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                                default=f.default, annotation=hints[f.name])
+              for f in fields(ControllerArgs)]
+    names = [f.name for f in fields(ControllerArgs)]
+
+    @functools.wraps(fn)
+    def command(**kw: Any) -> None:
+        fn(ctl=ControllerArgs(**{k: kw.pop(k) for k in names}), **kw)
+
+    command.__signature__ = sig.replace(  # type: ignore[attr-defined]
+        parameters=[*own[:cut], *shared, *own[cut + 1:]])
+    return command
+
+
+@controller_options
 def codegen(
     gains: opt.GainsIn,
     target: Annotated[str, typer.Option("--target", help=", ".join(C_TARGETS))],
     output: Annotated[Path, typer.Option("-o", "--output", help="Output directory.")],
-    controller: ControllerOpt = None,
-    scheme: SchemeOpt = None,
-    plant: PlantCheck = None,
-    Ny: opt.Ny = 20,
-    Nu: opt.Nu = 4,
-    lam: opt.Lam = 1.0,
-    qp_iters: QPIters = DEFAULT_ITERS,
-    qp_restart: QPRestart = DEFAULT_RESTART,
-    qp: QPMethod = None,
-    qp_box: QPBox = None,
-    qp_cap: QPCap = None,
+    ctl: ControllerArgs,
     vectors: Annotated[int, typer.Option("--vectors", help="Golden vectors (steps).")] = 200,
     seed: opt.Seed = 0,
     force: opt.Force = False,
@@ -79,9 +118,8 @@ def codegen(
     if not 1 <= vectors <= MAX_VECTORS:
         raise InputError("--vectors", f"must lie in 1…{MAX_VECTORS}, got {vectors}")
     out = opt.output_dir(output, "--output", force)
-    prog, tr, method = realised_program(gains, controller, scheme, plant,
-                                        opt.mpc_settings(Ny, Nu, lam), target,
-                                        (qp_iters, qp_restart, qp, qp_box, qp_cap))
+    prog, tr, method = ctl.program(gains, target)
+    qp_iters, qp_restart = ctl.qp_iters, ctl.qp_restart
     if target.startswith("c-fixed"):
         from codegen.fixed_c import emit_fixed_c
 

@@ -16,23 +16,13 @@ from typing import Annotated
 import typer
 
 from codegen.atomic import write_text
-from mpc_qp.solvers import DEFAULT_ITERS, DEFAULT_RESTART
 from sbw_design.cli import options as opt
-from sbw_design.cli.codegen import (
-    ControllerOpt,
-    PlantCheck,
-    QPBox,
-    QPCap,
-    QPIters,
-    QPMethod,
-    QPRestart,
-    SchemeOpt,
-    realised_program,
-)
+from sbw_design.cli.codegen import ControllerArgs, controller_options
 from sbw_design.control.twin import STEP_TARGETS, input_sizes, read_rows, reference, run_rows
 from sbw_design.errors import InputError
 
 
+@controller_options
 def step(
     gains: opt.GainsIn,
     target: Annotated[str, typer.Option("--target", help=", ".join(STEP_TARGETS))],
@@ -40,17 +30,7 @@ def step(
         "--inputs", help="Rows 'y r [tau]' (p outputs: y_1…y_p r_1…r_p [tau]).")],
     output: Annotated[Path, typer.Option(
         "-o", "--output", help="One line per row: u [V] (every input).")],
-    controller: ControllerOpt = None,
-    scheme: SchemeOpt = None,
-    plant: PlantCheck = None,
-    Ny: opt.Ny = 20,
-    Nu: opt.Nu = 4,
-    lam: opt.Lam = 1.0,
-    qp_iters: QPIters = DEFAULT_ITERS,
-    qp_restart: QPRestart = DEFAULT_RESTART,
-    qp: QPMethod = None,
-    qp_box: QPBox = None,
-    qp_cap: QPCap = None,
+    ctl: ControllerArgs,
 ) -> None:
     """Run the Python reference of the controller ``codegen`` emits over rows of IN."""
     if target not in STEP_TARGETS:
@@ -59,12 +39,9 @@ def step(
     opt.output_file(output, "--output")
     if output.resolve() == inputs.resolve():
         raise InputError("--output", "is the --inputs file; write the outputs elsewhere")
-    prog, tr, _ = realised_program(gains, controller, scheme, plant,
-                                   opt.mpc_settings(Ny, Nu, lam), f"c-{target}",
-                                   (qp_iters, qp_restart, qp, qp_box, qp_cap),
-                                   nothing="no output written")
+    prog, tr, _ = ctl.program(gains, f"c-{target}", nothing="no output written")
     rows = read_rows(inputs, sizes=input_sizes(prog))
-    lines = run_rows(reference(prog, target, qp_iters), prog, rows)
+    lines = run_rows(reference(prog, target, ctl.qp_iters), prog, rows)
     write_text(output, "\n".join(lines) + "\n")
     for note in tr.verification.notes:
         typer.echo(f"note: {note}")
