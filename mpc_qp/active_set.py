@@ -145,22 +145,10 @@ class ActiveSetData:
     first_kind: np.ndarray
     first_input: np.ndarray
 
-    @property
-    def m(self) -> int:
-        """Number of inputs."""
-        return int(self.ku_p.shape[0])
-
-    @property
-    def nz(self) -> int:
-        return int(self.Zp.shape[0])
-
-    @property
-    def nr(self) -> int:
-        return int(self.G.shape[0])
-
-    @property
-    def np_(self) -> int:
-        return int(self.E.shape[1])
+    m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
+    nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
+    nr = property(lambda self: int(self.G.shape[0]), doc="number of one-sided rows")
+    np_ = property(lambda self: int(self.E.shape[1]), doc="number of parameters")
 
 
 @dataclass(frozen=True)

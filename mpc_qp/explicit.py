@@ -99,13 +99,8 @@ class ExplicitTree:
     n_unresolved: int
     offline_s: float
 
-    @property
-    def n_laws(self) -> int:
-        return int(self.law_K.shape[0])
-
-    @property
-    def n_nodes(self) -> int:
-        return int(self.node_h.shape[0])
+    n_laws = property(lambda self: int(self.law_K.shape[0]), doc="distinct affine laws")
+    n_nodes = property(lambda self: int(self.node_h.shape[0]), doc="search-tree nodes")
 
     @property
     def n_planes(self) -> int:
