@@ -207,6 +207,30 @@ def _qp_only(ctrl: Ctrl, ps: list[np.ndarray]) -> Ctrl:
     return Ctrl(prog, ex, ctrl.qp, {"y": y, "r": np.zeros((len(ps), 1))}, len(ps))
 
 
+def _exact_qp_step(qctrl: Ctrl, ps: list[np.ndarray], u_ref: np.ndarray, best: str,
+                   tb: float, tmp: Path, sz: Sizes) -> Result:
+    """The QP move realised as ``sbw-design codegen`` does by default for the float targets:
+    the generated exact dual active-set solver (warm start), c-double, timed like the FGM move;
+    its moves checked against Clarabel (1e-6 V: Clarabel's own accuracy at tol 1e-10)."""
+    from codegen.qp_embed import embed_qp
+
+    ectrl = Ctrl(qctrl.program, embed_qp(qctrl.program, "active-set", "double"), qctrl.qp,
+                 qctrl.inputs, qctrl.n_in)
+    t, rec = _time_c(ectrl, tmp / "c_double_qp_exact", sz)
+    err = float(np.max(np.abs(np.array(rec["u"][: ectrl.n_in]) - u_ref)))
+    if err > 1e-6:
+        raise RuntimeError(f"qp_step/active-set: generated C move differs from Clarabel by "
+                           f"{err:.3g} V")
+    sp_ = _ratio(tb, t)
+    return Result(
+        "qp_step/active-set", t, best, tb, "s", sp_,
+        "≥ 10× faster than the fastest Python-API peer", None if sp_ is None else bool(sp_ >= 10),
+        "ours: one QP move of the generated exact dual active-set solver (codegen --qp "
+        "active-set, the float targets' default; warm start from the previous move's working "
+        "set) in c-double C (gcc -O2), the same parameters and harness as qp_step/fgm; peers as "
+        "there", {"max_abs_u_vs_clarabel": err, "c_ns_per_move_repeats": rec["ns_per_step"]})
+
+
 def _time_c(ctrl: Ctrl, out: Path, sz: Sizes) -> tuple[float, dict[str, Any]]:
     _emit(ctrl, out)
     exe = _build_harness(ctrl, out)
@@ -250,8 +274,9 @@ def case_qp_step(sz: Sizes, tmp: Path) -> list[Result]:
         raise RuntimeError(f"qp_step: generated C move differs from the Python reference by "
                            f"{c_vs_ref:.3g} V")
     sp_ = _ratio(tb, ours_s)
-    return [Result(
-        "qp_step", ours_s, best, tb, "s", sp_, "≥ 10× faster than the fastest Python-API peer",
+    return [_exact_qp_step(qctrl, ps, u_ref, best, tb, tmp, sz), Result(
+        "qp_step/fgm", ours_s, best, tb, "s", sp_,
+        "≥ 10× faster than the fastest Python-API peer",
         None if sp_ is None else bool(sp_ >= 10),
         "ours: one QP move of the generated CasADi c-double C (gcc -O2): the fixed-iteration "
         "dual-FGM on p, from p to the clamped first move (the QP alone, emitted from a program "

@@ -11,9 +11,11 @@ and reports the median; ``speedup`` = peer / ours for times (> 1: ours is faster
   problem construction + compilation + Clarabel + the numpy certificate) vs the same call with
   SCS; both certificates' margins are reported. ``lmi_theorem52_sweep``: 20-point T sweep with
   parameter reuse (``sbw_design.design.synth.sweep``) vs rebuilding the problem at every T.
-* ``qp_step``: one δ-MPC move (Ny = 20, Nu = 4) by our generated C (CasADi c-double, timed in C
-  with clock_gettime over many steps; benchmarks/c/time_step.c) vs OSQP, DAQP and Clarabel through
-  their Python APIs on the identical QPs (the parameters p of the same run); peer = the fastest.
+* ``qp_step/<method>``: one δ-MPC move (Ny = 20, Nu = 4) by our generated C (c-double, timed in
+  C with clock_gettime over many steps; benchmarks/c/time_step.c), realised as the exact dual
+  active-set solver (``active-set``, the float targets' default) or the fixed-iteration dual
+  fast gradient (``fgm``), vs OSQP, DAQP and Clarabel through their Python APIs on the
+  identical QPs (the parameters p of the same run); peer = the fastest.
 * ``controller_step_instructions/<target>``: instructions per step of the generated C under
   ``valgrind --tool=callgrind`` (host build), c-double and c-fixed16.
 * ``fixed_point_eval``: :class:`codegen.fixed.FixedController` vs the same plan evaluated with

@@ -340,11 +340,11 @@ def emit_c(program: Program, target: str = "c-double", measured: str = MEASURED)
         cg.add(f)
     code = _lean(cg.dump())
     header = "".join(_header_decls(cfs, real))
-    sz_w = max(1, *(int(f.sz_w()) for f in cfs))
-    sz_iw = max(1, *(int(f.sz_iw()) for f in cfs))
-    sz_arg = max(int(f.sz_arg()) for f in cfs)
-    sz_res = max(int(f.sz_res()) for f in cfs)
-    n_tmp = max(1, *(sum(lay.sizes[w] for w in s.writes) for s in segs))
+    sz_w = max((int(f.sz_w()) for f in cfs), default=1) or 1
+    sz_iw = max((int(f.sz_iw()) for f in cfs), default=1) or 1
+    sz_arg = max((int(f.sz_arg()) for f in cfs), default=1)
+    sz_res = max((int(f.sz_res()) for f in cfs), default=1)
+    n_tmp = max((sum(lay.sizes[w] for w in s.writes) for s in segs), default=1) or 1
     files = {
         "sbw_casadi.c": code,
         "sbw_casadi.h": header,

@@ -139,3 +139,15 @@ def test_active_set_controller_on_cortex_m4(tmp_path, T):
     assert r.returncode == 0 and "PASS" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
     err = float(re.search(r"max \|err\| = ([0-9.eE+-]+)", r.stdout).group(1))
     assert err <= 1e-5
+
+
+@needs_gcc
+def test_program_of_only_the_qp_call(tmp_path):
+    """A program whose only op is the QP call (no CasADi function at all) still emits, builds
+    and matches its twin: the move of p = the input vector."""
+    qp = motor_delta_qp(0.01)
+    prog = Program((Input("y", qp.np_, 3.0), Input("r", 1, 1.0)), (),
+                   (QPSolve("u", "y", qp),), ("u",), 0.01, "delta", name="qp-only")
+    d = emit_float_c(embed_qp(prog, "active-set", "double"), tmp_path / "c", "c-double",
+                     n_vectors=20, seed=3)
+    assert _make_test(d) <= 1e-12

@@ -70,10 +70,12 @@ def test_smoke_cases_measured_something(smoke):
     data, _ = smoke
     by = {r["case"]: r for r in data["results"]}
     assert by["lmi_theorem52"]["details"]["certificate_clarabel"]["holds"]
-    assert by["qp_step"]["ours"] > 0 and by["qp_step"]["peer_value"] > 0
+    fgm, exact = by["qp_step/fgm"], by["qp_step/active-set"]
+    assert fgm["ours"] > 0 and fgm["peer_value"] > 0 and exact["ours"] > 0
     # the C that was timed computes what the Python reference computes
-    assert by["qp_step"]["details"]["c_move_vs_python_embedded_max_abs_u"] < 1e-9
-    assert by["qp_step"]["details"]["c_whole_step_vs_python_reference_max_abs_u"] < 1e-9
+    assert fgm["details"]["c_move_vs_python_embedded_max_abs_u"] < 1e-9
+    assert fgm["details"]["c_whole_step_vs_python_reference_max_abs_u"] < 1e-9
+    assert exact["details"]["max_abs_u_vs_clarabel"] < 1e-6
     dbl = by["controller_step_instructions/c-double"]
     assert dbl["ours"] is None or dbl["ours"] > 100
     sim = next(r for c, r in by.items() if c.startswith("simulate_"))
