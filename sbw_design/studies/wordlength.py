@@ -41,14 +41,9 @@ from typing import Any
 import numpy as np
 
 from codegen.exceptions import FixedPointError
-from codegen.fixed import (
-    COEF_SCALINGS,
-    ROUNDINGS,
-    FixedConfig,
-    FixedController,
-    FixedPlan,
-    plan_fixed,
-)
+from codegen.fixed_core import COEF_SCALINGS, ROUNDINGS, FixedConfig
+from codegen.fixed_eval import FixedController
+from codegen.fixed_plan import FixedPlan, plan_fixed
 from codegen.floateval import FloatController
 from codegen.laws import prediction_law, unconstrained_law
 from codegen.linearize import closed_loop_radius, read_gains
