@@ -12,8 +12,11 @@ Method (documented limits: see :class:`StateBox`)
 
    - each input entry is a symbol in [-max_abs, max_abs];
    - a :class:`~codegen.program.Clamp` with finite bounds is a symbol in [lo, hi] (sound
-     whatever its input: this is what cuts the QP solver's iterations out of the analysis; a
-     one-sided clamp uses the interval of its input, clamped);
+     whatever its input: this is what cuts the QP solver's iterations out of the analysis),
+     narrowed to the interval of its input, except for the in-place clamp of a state (a
+     declared state limit: the box of that state is then [lo, hi] at once, and the fixed
+     point of 3. needs no iterations to reach it); a one-sided clamp uses the interval of its
+     input, clamped;
    - the embedded QP's last move ``u = u_prev + clamp(u1 − u_prev, du_lo, du_hi)`` with
      du_lo ≤ 0 ≤ du_hi lies between u_prev and u1: a symbol on the hull of their intervals
      (the u1 side widened by a rounding allowance: in floating point the sum may pass u1 by
@@ -249,7 +252,7 @@ class _Walk:
         v = f.vals[op.inp]
         diff = f.diff.get(op.inp)
         if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-            if v is not None:
+            if v is not None and not (op.inp == op.out and op.out in self.offs):
                 v_lo, v_hi = f.interval(v, self.x_lo, self.x_hi)
                 lo, hi = np.clip(v_lo, lo, hi), np.clip(v_hi, lo, hi)
             f.set(op.out, f.fresh(lo, hi))

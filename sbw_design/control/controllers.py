@@ -39,6 +39,7 @@ import numpy as np
 from codegen.program import Affine, Assign, Clamp, Input, Integrate, Program, QPSolve, State
 from mpc_qp.condensed import CondensedQP, classic_mpc, delta_mpc, q_mpc
 from mpc_qp.settings import MPCSettings
+from sbw_design.control import limits
 from sbw_design.design import theorems
 from sbw_design.errors import InputError
 from sbw_design.model.delta import DeltaModel
@@ -225,6 +226,15 @@ class _Parts:
         sl = self.qp.slice_of(name)
         return _place(self.qp.np_, sl.start, sl.stop - sl.start)
 
+    def state_limits(self, u_sig: str, states: tuple[State, ...], ops: list[Any], what: str,
+                     C: np.ndarray | None = None) -> list[Clamp]:
+        """In-place clamps of ``states`` of a subsystem driven by ``u_sig`` (|u| ≤ u_max),
+        y and τ_a at their declared limits (:mod:`sbw_design.control.limits`)."""
+        um = self.u_max()
+        ins = (Input(u_sig, self.dims.m, um), *(i for i in self.inputs if i.name != "r"))
+        lims = limits.subsystem_limits(ins, states, ops, C, ANGLE_MAX)
+        return limits.limit_ops(lims, "mpc" if what == "nominal model" else "observer", what)
+
     def e_op(self) -> Affine:
         return Affine("e", ((np.eye(self.dims.p), "y"), (-self.model.C, "xh")),
                       group="observer", label="e = y − C x̂")
@@ -321,13 +331,16 @@ def _scheme54_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]
             Affine("u", ((Im, "u_prev"), (Im, "du")), group="ftc"),
             Clamp("u", "u", -u_hi, u_hi, group="ftc", label="|u| ≤ u_max")]
     if pt.operator == "delta":
-        ops += [Affine("dxn", ((md.A, "xn"), (md.B, "un"), (md.Bt, "tau")), group="mpc",
-                       label="δx = A x + B u_nom + B_t τ_a"),
-                Integrate("xn", "dxn", md.T, group="mpc")]
+        nominal: list[Any] = [Affine("dxn", ((md.A, "xn"), (md.B, "un"), (md.Bt, "tau")),
+                                     group="mpc", label="δx = A x + B u_nom + B_t τ_a"),
+                              Integrate("xn", "dxn", md.T, group="mpc")]
     else:
         q = md.shift()
-        ops += [Affine("xn", ((q.A, "xn"), (q.B, "un"), (q.Bt, "tau")), group="mpc",
-                       label="x⁺ = A_q x + B_q u_nom + B_tq τ_a")]
-    ops += pt.observer_ops("u", [(md.E, "fh")], [(Gf, "e")], m)
+        nominal = [Affine("xn", ((q.A, "xn"), (q.B, "un"), (q.Bt, "tau")), group="mpc",
+                          label="x⁺ = A_q x + B_q u_nom + B_tq τ_a")]
+    observer = pt.observer_ops("u", [(md.E, "fh")], [(Gf, "e")], m)
+    ops += nominal + pt.state_limits("un", states[:1], nominal, "nominal model", md.C)
+    ops += observer + pt.state_limits("u", (states[2], states[4]), [pt.e_op(), *observer],
+                                      "observer")
     ops += [Assign("un_prev", "un", group="mpc"), Assign("u_prev", "u", group="ftc")]
     return states, ops
