@@ -34,7 +34,7 @@ from string import Template
 
 import numpy as np
 
-from mpc_qp.active_set import P_LIMIT, ActiveSetData
+from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
@@ -124,6 +124,8 @@ static const ${P}real ${P}TOL_PRIMAL = ${TOLP};
 static const ${P}real ${P}EPS_DEP = ${EPSD};
 static const ${P}real ${P}TOL_RATIO = ${TOLR};
 static const ${P}real ${P}PLIM = ${PLIM};
+static const ${P}real ${P}SAT = ${SAT};
+static const ${P}real ${P}DEN_MIN = ${DENMIN};
 #define ${P}IUP ${IUP}
 
 typedef struct {
@@ -160,6 +162,13 @@ static ${P}real ${P}clamp(${P}real v, ${P}real lo, ${P}real hi)
     return (v > hi) ? hi : v;
 }
 
+/* every stored iterate saturated to [-SAT, SAT] (never reached for |p| <= PLIM in practice;
+ * keeps every product and sum finite for any parameter, see mpc_qp.active_set_kernel) */
+static ${P}real ${P}sat(${P}real v)
+{
+    return ${P}clamp(v, -${P}SAT, ${P}SAT);
+}
+
 /* append (row, side) if independent of the working set: 1 appended, 0 dependent */
 static int ${P}add_row(int row, int side, ${P}real mu0)
 {
@@ -170,14 +179,15 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
     for (i = 0; i < n; ++i) {
         acc = ${P}gram(w->wr[i], w->wsd[i], row, side);
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * w->y[k]; }
+        acc = ${P}sat(acc);
         w->y[i] = acc;
-        w->l[i] = (w->D[i] > ${P}ZERO) ? acc / w->D[i] : ${P}ZERO;
+        w->l[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(acc / w->D[i]) : ${P}ZERO;
     }
     dn = ${P}G[row][row];
     for (i = 0; i < n; ++i) { dn = dn - w->l[i] * w->y[i]; }
     if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
     for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
-    w->D[n] = dn;
+    w->D[n] = ${P}sat(dn);
     w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
@@ -210,12 +220,12 @@ static void ${P}remove_row(int k)
     for (j = k; j < n; ++j) {
         pj = v[j];
         dn = w->D[j] + alpha * pj * pj;
-        beta = (dn > ${P}ZERO) ? pj * alpha / dn : ${P}ZERO;
-        alpha = (dn > ${P}ZERO) ? w->D[j] * alpha / dn : alpha;
-        w->D[j] = dn;
+        beta = (dn > ${P}EPS_DEP) ? ${P}sat(pj * alpha / dn) : ${P}ZERO;
+        alpha = (dn > ${P}EPS_DEP) ? ${P}sat(w->D[j] * alpha / dn) : alpha;
+        w->D[j] = ${P}sat(dn);
         for (r = j + 1; r < n; ++r) {
-            v[r] = v[r] - pj * w->L[r][j];
-            w->L[r][j] = w->L[r][j] + beta * v[r];
+            v[r] = ${P}sat(v[r] - pj * w->L[r][j]);
+            w->L[r][j] = ${P}sat(w->L[r][j] + beta * v[r]);
         }
     }
     w->nw = n;
@@ -232,13 +242,13 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
     for (i = 0; i < n; ++i) {
         acc = (w->wsd[i] > 0) ? -dhi[w->wr[i]] : dlo[w->wr[i]];
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * x[k]; }
-        x[i] = acc;
+        x[i] = ${P}sat(acc);
     }
-    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}ZERO) ? x[i] / w->D[i] : ${P}ZERO; }
+    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(x[i] / w->D[i]) : ${P}ZERO; }
     for (i = n - 1; i >= 0; --i) {
         acc = x[i];
         for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * x[k]; }
-        x[i] = acc;
+        x[i] = ${P}sat(acc);
     }
 }
 
@@ -273,7 +283,7 @@ static int ${P}null_step(${P}real *t_out)
     for (i = n - 1; i >= 0; --i) {
         acc = w->l[i];
         for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * c[k]; }
-        c[i] = acc;
+        c[i] = ${P}sat(acc);
     }
     for (i = 0; i < n; ++i) {
         if (c[i] > ${P}TOL_RATIO) {
@@ -285,7 +295,7 @@ static int ${P}null_step(${P}real *t_out)
     if (blk < 0) { return -1; }
     for (i = 0; i < n; ++i) {
         m = w->mu[i] - t * c[i];
-        w->mu[i] = (m > ${P}ZERO) ? m : ${P}ZERO;
+        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
     }
     w->mu[blk] = ${P}ZERO;
     *t_out = t;
@@ -304,14 +314,14 @@ static int ${P}dual_step(const ${P}real *lam)
     for (i = 0; i < n; ++i) {
         if (lam[i] < ${P}ZERO) {
             den = w->mu[i] - lam[i];
-            r = (den > ${P}ZERO) ? w->mu[i] / den : ${P}ZERO;
+            r = (den > ${P}DEN_MIN) ? ${P}clamp(w->mu[i] / den, ${P}ZERO, ${P}ONE) : ${P}ZERO;
             if (blk < 0 || r < amin || (r == amin && lam[i] < lam[blk])) { blk = i; amin = r; }
         }
     }
     if (blk < 0) { return -1; }
     for (i = 0; i < n; ++i) {
         m = w->mu[i] + amin * (lam[i] - w->mu[i]);
-        w->mu[i] = (m > ${P}ZERO) ? m : ${P}ZERO;
+        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
     }
     w->mu[blk] = ${P}ZERO;
     return blk;
@@ -333,7 +343,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
                 *iters = it + 1;
                 return ${P}INFEASIBLE;
             }
-            pmu = pmu + t;
+            pmu = ${P}sat(pmu + t);
             ${P}remove_row(blk);
             if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;
@@ -345,7 +355,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             continue;
         }
         n = ${P}nw();
-        for (i = 0; i < n; ++i) { w->mu[i] = lam[i]; }
+        for (i = 0; i < n; ++i) { w->mu[i] = (lam[i] > ${P}ZERO) ? lam[i] : ${P}ZERO; }
         ${P}most_violated(dhi, dlo, &prow, &pside);
         if (prow < 0) {
             *iters = it + 1;
@@ -505,6 +515,57 @@ void ${P}qp_reset(void)
 }
 """)
 
+#: Frama-C only (``__FRAMAC__``): the work storage kept between calls set to any content the
+#: solver can leave in it, and the check that a call leaves it so (codegen.prove's driver)
+_PROVE = Template("""
+#ifdef __FRAMAC__
+#include "__fc_builtin.h"
+/* any content the solver can leave in its work storage: indices in range, signs +-1 (0 before
+ * the first store), every stored real within its saturation (mu, D >= 0) */
+void ${P}prove_havoc(void)
+{
+    ${P}work *w = &${P}wk;
+    int i, k;
+    w->nw = Frama_C_interval(0, ${P}NZ);
+    w->stamp = Frama_C_interval(0, 30000);
+    for (i = 0; i < ${P}NR; ++i) { w->inw[i] = Frama_C_interval(0, 1); }
+    for (i = 0; i < ${P}NZ; ++i) {
+        w->wr[i] = Frama_C_interval(0, ${P}NR - 1);
+        w->wsd[i] = Frama_C_interval(-1, 1);
+        w->mu[i] = ${INTERVAL}(${P}ZERO, ${P}SAT);
+        w->D[i] = ${INTERVAL}(${P}ZERO, ${P}SAT);
+        w->y[i] = ${INTERVAL}(-${P}SAT, ${P}SAT);
+        w->l[i] = ${INTERVAL}(-${P}SAT, ${P}SAT);
+        for (k = 0; k < ${P}NZ; ++k) { w->L[i][k] = ${INTERVAL}(-${P}SAT, ${P}SAT); }
+    }
+}
+
+/* the work storage after a call is again in the set of prove_havoc */
+void ${P}prove_check(void)
+{
+    const ${P}work *w = &${P}wk;
+    int i, k;
+    /*@ assert ${P}nw_ok: 0 <= ${P}wk.nw <= ${P}NZ; */
+    /*@ assert ${P}stamp_ok: 0 <= ${P}wk.stamp <= 30000; */
+    for (i = 0; i < ${P}NR; ++i) {
+        /*@ assert ${P}inw_ok: 0 <= w->inw[i] <= 1; */
+    }
+    for (i = 0; i < ${P}NZ; ++i) {
+        /*@ assert ${P}wr_ok: 0 <= w->wr[i] < ${P}NR; */
+        /*@ assert ${P}wsd_ok: -1 <= w->wsd[i] <= 1; */
+        /*@ assert ${P}mu_ok: 0 <= w->mu[i] <= ${P}SAT; */
+        /*@ assert ${P}d_ok: 0 <= w->D[i] <= ${P}SAT; */
+        /*@ assert ${P}y_ok: -${P}SAT <= w->y[i] <= ${P}SAT; */
+        /*@ assert ${P}l_ok: -${P}SAT <= w->l[i] <= ${P}SAT; */
+        for (k = 0; k < ${P}NZ; ++k) {
+            /*@ assert ${P}L_ok: -${P}SAT <= w->L[i][k] <= ${P}SAT; */
+        }
+    }
+}
+#endif
+""")
+
+
 def _unrolled(P: str, npar: int, m: int) -> dict[str, str]:
     """The fixed-length sums over p written out (same operation order as the loops of the
     Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the unconstrained first
@@ -574,8 +635,11 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     num = lambda v: _num(v, real)  # noqa: E731
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
-                             TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev))
+                             TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
+                             SAT=num(saturation(real)), DENMIN=num(DEN_MIN))
     src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
+    src += _PROVE.substitute(P=P, INTERVAL="Frama_C_float_interval" if real == "float"
+                             else "Frama_C_double_interval")
     decl = ""
     if tree is not None:
         src += explicit_source(tree, P, real, data.np_, _table)

@@ -40,6 +40,7 @@ from mpc_qp.active_set import (
     ActiveSetResult,
     active_set_matrices,
     active_set_solve,
+    saturation,
 )
 from mpc_qp.exceptions import QPParameterError
 
@@ -90,7 +91,8 @@ def solver_data(qp: Any, real: str, cap: int | None = None) -> ActiveSetData:
 
     if real == "float":
         tp, ed, tr = FLOAT_TOLERANCES
-        data = active_set_matrices(qp, tol_primal=tp, eps_dep=ed, tol_ratio=tr)
+        data = replace(active_set_matrices(qp, tol_primal=tp, eps_dep=ed, tol_ratio=tr),
+                       sat=saturation("float"))
     elif real == "double":
         data = active_set_matrices(qp)
     else:

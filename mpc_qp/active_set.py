@@ -74,7 +74,9 @@ import numpy as np
 import scipy.linalg as sl
 
 from .active_set_kernel import (
+    DEN_MIN,
     P_LIMIT,
+    SATURATION,
     _add_row,
     _clamp,
     _first_box,
@@ -88,10 +90,18 @@ from .exceptions import QPParameterError
 from .solvers import _pair_rows
 
 __all__ = ["ActiveSetData", "ActiveSetResult", "active_set_matrices", "active_set_solve",
-           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES"]
+           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES", "DEN_MIN",
+           "SATURATION", "saturation"]
 
 #: stands for ±∞ on an unpaired row (finite so that float32 C tables can hold it)
 NO_BOUND = 1e30
+
+
+def saturation(real: str) -> float:
+    """The iterate saturation of a C build of type ``real`` ("double" or "float")."""
+    return SATURATION[real]
+
+
 #: status string -> integer code returned by the emitted C
 STATUS_CODES = {"optimal": 0, "cap": 1, "infeasible": 2, "bad_input": 3}
 
@@ -144,6 +154,8 @@ class ActiveSetData:
     nc: int
     first_kind: np.ndarray
     first_input: np.ndarray
+    #: saturation of the stored iterates (active_set_kernel.SATURATION of the C real type)
+    sat: float = SATURATION["double"]
 
     @property
     def m(self) -> int:
@@ -344,7 +356,7 @@ def _warm_work(data: ActiveSetData, warm) -> _Work:
                 wk.mu[i] = 0.0
             return wk
         warm = warm.active
-    wk = _Work(data.nz, data.nr)
+    wk = _Work(data.nz, data.nr, data.sat)
     G = data.G.tolist()
     for row, side in warm or ():
         if 0 <= row < data.nr and side in (1, -1) and not wk.inw[row]:

@@ -18,6 +18,15 @@ if TYPE_CHECKING:
 
 #: |p_k| above this is a bad parameter (QPParameterError here, "bad_input" in the C)
 P_LIMIT = 1e15
+#: saturation of every stored iterate (factor L, D, y, l, multipliers, solves), per C real
+#: type: never reached on the thesis QPs (|μ|, |L| stay below 1e6), it keeps every product of
+#: three stored values (the rank-one update α p_j²) and every quotient by a guarded
+#: denominator (≥ EPS_DEP, TOL_RATIO or DEN_MIN) finite, for any parameter with |p_k| ≤ P_LIMIT
+#: and any content of the work storage: what Frama-C EVA needs to show the C free of
+#: non-finite values (codegen.prove)
+SATURATION = {"double": 1e100, "float": 1e12}
+#: smallest denominator μ_i − μ*_i of a dual step ratio (below it the ratio is taken as 0)
+DEN_MIN = 1e-20
 
 
 # --------------------------------------------------------------------------------------------
@@ -31,9 +40,10 @@ class _Work:
     nz: int
     nr: int
 
-    def __init__(self, nz: int, nr: int) -> None:
+    def __init__(self, nz: int, nr: int, sat: float = SATURATION["double"]) -> None:
         self.nz = nz
         self.nr = nr
+        self.sat = sat
         self.nw = 0
         self.wr = [0] * nz
         self.ws = [1] * nz
@@ -46,7 +56,7 @@ class _Work:
 
     def copy(self) -> _Work:
         """An independent copy (the factor kept for the next warm start)."""
-        w = _Work(self.nz, self.nr)
+        w = _Work(self.nz, self.nr, self.sat)
         w.nw = self.nw
         w.wr, w.ws, w.mu = list(self.wr), list(self.ws), list(self.mu)
         w.L = [list(r) for r in self.L]
@@ -62,12 +72,14 @@ def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, n
              eps_dep: float) -> int:
     """Append (row, side) to the factor if independent of W; returns 1 if appended, else 0."""
     n = wk.nw
+    s = wk.sat
     for i in range(n):
         acc = _gram(G, wk.wr[i], wk.ws[i], row, side)
         for k in range(i):
             acc = acc - wk.L[i][k] * wk.y[k]
+        acc = _clamp(acc, -s, s)
         wk.y[i] = acc
-        wk.l[i] = acc / wk.D[i] if wk.D[i] > 0.0 else 0.0
+        wk.l[i] = _clamp(acc / wk.D[i], -s, s) if wk.D[i] > eps_dep else 0.0
     dn = G[row][row]
     for i in range(n):
         dn = dn - wk.l[i] * wk.y[i]
@@ -75,7 +87,7 @@ def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, n
         return 0
     for i in range(n):
         wk.L[n][i] = wk.l[i]
-    wk.D[n] = dn
+    wk.D[n] = _clamp(dn, -s, s)
     wk.wr[n] = row
     wk.ws[n] = side
     wk.mu[n] = mu0
@@ -84,9 +96,10 @@ def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, n
     return 1
 
 
-def _remove_row(wk: _Work, k: int, nz: int) -> None:
+def _remove_row(wk: _Work, k: int, nz: int, eps_dep: float) -> None:
     """Delete entry k of W; rank-one update (Gill et al. 1974, C1) of the trailing block."""
     n = wk.nw
+    s = wk.sat
     w = [0.0] * nz
     for i in range(k + 1, n):
         w[i - 1] = wk.L[i][k]
@@ -105,15 +118,15 @@ def _remove_row(wk: _Work, k: int, nz: int) -> None:
     for j in range(k, n):
         pj = w[j]
         dn = wk.D[j] + alpha * pj * pj
-        if dn > 0.0:
-            beta = pj * alpha / dn
-            alpha = wk.D[j] * alpha / dn
+        if dn > eps_dep:
+            beta = _clamp(pj * alpha / dn, -s, s)
+            alpha = _clamp(wk.D[j] * alpha / dn, -s, s)
         else:
             beta = 0.0
-        wk.D[j] = dn
+        wk.D[j] = _clamp(dn, -s, s)
         for r in range(j + 1, n):
-            w[r] = w[r] - pj * wk.L[r][j]
-            wk.L[r][j] = wk.L[r][j] + beta * w[r]
+            w[r] = _clamp(w[r] - pj * wk.L[r][j], -s, s)
+            wk.L[r][j] = _clamp(wk.L[r][j] + beta * w[r], -s, s)
     wk.nw = n
 
 
@@ -121,22 +134,24 @@ def _rhs(dhi: list[float], dlo: list[float], row: int, side: int) -> float:
     return dhi[row] if side > 0 else -dlo[row]
 
 
-def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int) -> list[float]:
+def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
+              eps_dep: float) -> list[float]:
     """μ* = −Ĝ_W⁻¹ d̂_W by L y = −d̂, y ← D⁻¹y, Lᵀ μ* = y."""
     n = wk.nw
+    s = wk.sat
     x = [0.0] * nz
     for i in range(n):
         acc = -_rhs(dhi, dlo, wk.wr[i], wk.ws[i])
         for k in range(i):
             acc = acc - wk.L[i][k] * x[k]
-        x[i] = acc
+        x[i] = _clamp(acc, -s, s)
     for i in range(n):
-        x[i] = x[i] / wk.D[i] if wk.D[i] > 0.0 else 0.0
+        x[i] = _clamp(x[i] / wk.D[i], -s, s) if wk.D[i] > eps_dep else 0.0
     for i in range(n - 1, -1, -1):
         acc = x[i]
         for k in range(i + 1, n):
             acc = acc - wk.L[k][i] * x[k]
-        x[i] = acc
+        x[i] = _clamp(acc, -s, s)
     return x
 
 
@@ -179,12 +194,13 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
     μ_W ← max(μ_W − t c, 0) is applied here; the caller adds t to the pending multiplier.
     """
     n = wk.nw
+    s = wk.sat
     c = [0.0] * nz
     for i in range(n - 1, -1, -1):
         acc = wk.l[i]
         for k in range(i + 1, n):
             acc = acc - wk.L[k][i] * c[k]
-        c[i] = acc
+        c[i] = _clamp(acc, -s, s)
     blk = -1
     t = 0.0
     for i in range(n):
@@ -197,7 +213,7 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
         return -1, 0.0
     for i in range(n):
         m = wk.mu[i] - t * c[i]
-        wk.mu[i] = m if m > 0.0 else 0.0
+        wk.mu[i] = _clamp(m, -s, s) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk, t
 
@@ -213,7 +229,7 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
     for i in range(n):
         if lam[i] < 0.0:
             den = wk.mu[i] - lam[i]
-            r = wk.mu[i] / den if den > 0.0 else 0.0
+            r = _clamp(wk.mu[i] / den, 0.0, 1.0) if den > DEN_MIN else 0.0
             if blk < 0 or r < amin or (r == amin and lam[i] < lam[blk]):
                 blk = i
                 amin = r
@@ -221,7 +237,7 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
         return -1
     for i in range(n):
         m = wk.mu[i] + amin * (lam[i] - wk.mu[i])
-        wk.mu[i] = m if m > 0.0 else 0.0
+        wk.mu[i] = _clamp(m, -wk.sat, wk.sat) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk
 
@@ -292,18 +308,18 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             blk, t = _null_step(wk, nz, data.tol_ratio)
             if blk < 0:
                 return "infeasible", it + 1
-            pmu = pmu + t
-            _remove_row(wk, blk, nz)
+            pmu = _clamp(pmu + t, -wk.sat, wk.sat)
+            _remove_row(wk, blk, nz, data.eps_dep)
             if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
                 prow = -1
             continue
-        lam = _lam_star(wk, dhi, dlo, nz)
+        lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         blk = _dual_step(wk, lam)
         if blk >= 0:
-            _remove_row(wk, blk, nz)
+            _remove_row(wk, blk, nz, data.eps_dep)
             continue
         for i in range(wk.nw):
-            wk.mu[i] = lam[i]
+            wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0
         prow, pside = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
         if prow < 0:
             return "optimal", it + 1
