@@ -336,9 +336,12 @@ def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
         lo = np.broadcast_to(p.lo, (n, 1)).reshape(-1)
         hi = np.broadcast_to(p.hi, (n, 1)).reshape(-1)
         bt = _ctype(p.out_q.word)
+        # v is inside the output format (stored, or copied unshifted from a format inside it):
+        # a bound at the format's extreme cannot bind (and would be dead code)
+        inside = not direct or (p.shift == 0 and p.in_q.word <= p.out_q.word)
         for b, cmp, what, skip in ((lo, "<", "lower", p.out_q.min_int),
                                    (hi, ">", "upper", p.out_q.max_int)):
-            if not direct and np.all(b == skip):  # at the format's extreme: v is inside
+            if inside and np.all(b == skip):
                 continue
             bs = (_lit(b[0], "int64_t") if np.all(b == b[0]) else
                   e.const(bt, b, f"op {p.uid}: {what} bounds in {p.out_q}") + "[i]")
