@@ -16,6 +16,8 @@ Both back ends write it beside ``sbw_ctrl.c`` (:func:`float_meta`, :func:`fixed_
   ``state_box`` (:meth:`codegen.ranges.StateBox.to_json`, plus ``fallback`` for entries it
   cannot bound: ±2 × the largest |value| of a float run over the golden inputs, labelled as
   such: a simulation range, not a bound);
+- float targets: ``state_limits``: the declared state limits (in-place clamps of a state,
+  :func:`state_limits`), whose ranges are then the box of those states by construction;
 - ``max_loop_iters``: the largest Loop iteration count of the step.
 """
 
@@ -24,11 +26,13 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import numpy as np
+
 from .harness import MEASURED, io_split
-from .program import Loop, Program
+from .program import Clamp, Loop, Program
 from .ranges import state_box
 
-__all__ = ["META_FILE", "io_channels", "float_meta", "fixed_meta", "dump"]
+__all__ = ["META_FILE", "io_channels", "float_meta", "fixed_meta", "dump", "state_limits"]
 
 META_FILE = "sbw_meta.json"
 #: fallback half-width of an unbounded state entry, as a multiple of its simulated range
@@ -82,7 +86,22 @@ def float_meta(program: Program, target: str, real: str, offsets: dict[str, int]
             "states": {s.name: FALLBACK_FACTOR * max(float(sim[s.name]), 1e-3)
                        for s in program.states if not box.bounded[s.name]}}
     meta["state_box"] = bj
+    meta["state_limits"] = state_limits(program)
     return meta
+
+
+def state_limits(program: Program) -> dict[str, dict[str, Any]]:
+    """The declared state limits of ``program``: every in-place Clamp of a state (``label``,
+    ``lo``, ``hi`` per entry).  Their range is the state's box by construction."""
+    names = {s.name: s.size for s in program.states}
+    out: dict[str, dict[str, Any]] = {}
+    for op in program.ops:
+        if isinstance(op, Clamp) and op.inp == op.out and op.out in names:
+            n = names[op.out]
+            out[op.out] = {"label": op.label,
+                           "lo": [float(v) for v in np.broadcast_to(op.lo, (n, 1))[:, 0]],
+                           "hi": [float(v) for v in np.broadcast_to(op.hi, (n, 1))[:, 0]]}
+    return out
 
 
 def fixed_meta(program: Program, target: str, real: str,

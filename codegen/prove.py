@@ -27,6 +27,21 @@ free of runtime errors. An entry the range analysis cannot bound gets the metada
 box (a simulation range): one step from that box is still analysed, but the verdict cannot be
 "proven".
 
+A state the step clamps in place (a declared state limit, ``state_limits`` of the metadata:
+the nominal model and observer of the scheme-5.4 δ-MPC, :mod:`sbw_design.control.limits`) has
+the limit as its box, invariant by construction; the claim names these limits, since the
+proven program is the one with them (they do not bind for inputs in range, except the nominal
+angle's, a physical limit of twice the steering range: see that module).
+
+The generated exact QP solver (``sbw_qpN_qp.c``) keeps a work storage between calls (the
+factor the warm start reuses): static, outside the state struct.  Its ``prove_havoc`` hook
+(compiled for Frama-C only) sets it to any content the solver can leave in it (working-set
+size in [0, NZ], row indices in [0, NR), signs in [−1, 1], every stored real within the
+solver's saturation ±SAT, multipliers and pivots ≥ 0) before the step, and its
+``prove_check`` asserts after the step that the content is in that set again: the storage
+joins the induction.  The solver keeps its floats finite for this by construction (saturated
+iterates, denominators bounded away from 0: :mod:`mpc_qp.active_set_kernel`).
+
 EVA options (:data:`FIXED_OPTIONS`, :data:`FLOAT_OPTIONS`, measured on the thesis controllers,
 sbw2, T = 0.01, 40 QP iterations): signed overflow, signed downcast (value-changing conversion
 to a signed type), right shift of a negative value, invalid memory accesses, uninitialised
@@ -263,6 +278,7 @@ int main(void)
                  "box_reasons": meta["state_box"]["reasons"],
                  "rho_abs": meta["state_box"].get("rho_abs", 0.0),
                  "fallback": meta["state_box"].get("fallback", {}).get("method"),
+                 "state_limits": meta.get("state_limits", {}),
                  "qp_work_storage": [
                      f"{q}qp.c: any content the solver can leave in it (working-set size in "
                      "[0, NZ], rows in [0, NR), every stored real within ±SAT, multipliers and "
@@ -477,8 +493,14 @@ def _float_claims(checks: list[dict[str, Any]], assumptions: dict[str, Any],
                    "which EVA does not check)")
         reasons.append(f"box invariance not shown for {', '.join(out + missing)}{why}")
     elif not fall:
-        claims.append("the state box is invariant (EVA): by induction every step of every run "
-                      "from sbw_ctrl_init is free of runtime errors")
+        lim = assumptions.get("state_limits", {})
+        qp = assumptions.get("qp_work_storage", [])
+        claims.append("the state box is invariant (EVA)"
+                      + (f", for {', '.join(lim)} by the step's declared state limits "
+                         "(in-place clamps, sbw_meta.json state_limits)" if lim else "")
+                      + (", and so is the set of QP work-storage contents" if qp else "")
+                      + ": by induction every step of every run from sbw_ctrl_init is free of "
+                      "runtime errors")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,8 +3,11 @@
 :func:`emit_qp_c` turns an :class:`mpc_qp.active_set.ActiveSetData` (and optionally an
 :class:`mpc_qp.explicit.ExplicitTree`) into one self-contained C99 source and its header:
 ``static const`` tables, static work storage (no heap, no recursion, not reentrant), every
-loop bounded by a compile-time constant, each division guarded, every variable written before
-it is read.  The real type is ``double`` or ``float`` (``real=``); every external symbol
+loop bounded by a compile-time constant, each division by a denominator bounded away from 0,
+every stored iterate saturated to ±SAT (:data:`mpc_qp.active_set_kernel.SATURATION`), so every
+float stays finite for any |p_k| ≤ PLIM and any content of the work storage, every variable
+written before it is read; under ``__FRAMAC__`` the work-storage hooks of
+:mod:`codegen.qp_c_prove`.  The real type is ``double`` or ``float`` (``real=``); every external symbol
 starts with ``prefix``.  The code is the statement-by-statement twin of
 ``mpc_qp.active_set.active_set_solve`` / ``mpc_qp.explicit.explicit_eval``: with ``double``
 (and no FMA contraction, the GCC default for ``-std=c99`` on x86-64) it returns the same bits.
@@ -39,6 +42,7 @@ from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
+from .qp_c_prove import prove_hooks
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -515,57 +519,6 @@ void ${P}qp_reset(void)
 }
 """)
 
-#: Frama-C only (``__FRAMAC__``): the work storage kept between calls set to any content the
-#: solver can leave in it, and the check that a call leaves it so (codegen.prove's driver)
-_PROVE = Template("""
-#ifdef __FRAMAC__
-#include "__fc_builtin.h"
-/* any content the solver can leave in its work storage: indices in range, signs +-1 (0 before
- * the first store), every stored real within its saturation (mu, D >= 0) */
-void ${P}prove_havoc(void)
-{
-    ${P}work *w = &${P}wk;
-    int i, k;
-    w->nw = Frama_C_interval(0, ${P}NZ);
-    w->stamp = Frama_C_interval(0, 30000);
-    for (i = 0; i < ${P}NR; ++i) { w->inw[i] = Frama_C_interval(0, 1); }
-    for (i = 0; i < ${P}NZ; ++i) {
-        w->wr[i] = Frama_C_interval(0, ${P}NR - 1);
-        w->wsd[i] = Frama_C_interval(-1, 1);
-        w->mu[i] = ${INTERVAL}(${P}ZERO, ${P}SAT);
-        w->D[i] = ${INTERVAL}(${P}ZERO, ${P}SAT);
-        w->y[i] = ${INTERVAL}(-${P}SAT, ${P}SAT);
-        w->l[i] = ${INTERVAL}(-${P}SAT, ${P}SAT);
-        for (k = 0; k < ${P}NZ; ++k) { w->L[i][k] = ${INTERVAL}(-${P}SAT, ${P}SAT); }
-    }
-}
-
-/* the work storage after a call is again in the set of prove_havoc */
-void ${P}prove_check(void)
-{
-    const ${P}work *w = &${P}wk;
-    int i, k;
-    /*@ assert ${P}nw_ok: 0 <= ${P}wk.nw <= ${P}NZ; */
-    /*@ assert ${P}stamp_ok: 0 <= ${P}wk.stamp <= 30000; */
-    for (i = 0; i < ${P}NR; ++i) {
-        /*@ assert ${P}inw_ok: 0 <= w->inw[i] <= 1; */
-    }
-    for (i = 0; i < ${P}NZ; ++i) {
-        /*@ assert ${P}wr_ok: 0 <= w->wr[i] < ${P}NR; */
-        /*@ assert ${P}wsd_ok: -1 <= w->wsd[i] <= 1; */
-        /*@ assert ${P}mu_ok: 0 <= w->mu[i] <= ${P}SAT; */
-        /*@ assert ${P}d_ok: 0 <= w->D[i] <= ${P}SAT; */
-        /*@ assert ${P}y_ok: -${P}SAT <= w->y[i] <= ${P}SAT; */
-        /*@ assert ${P}l_ok: -${P}SAT <= w->l[i] <= ${P}SAT; */
-        for (k = 0; k < ${P}NZ; ++k) {
-            /*@ assert ${P}L_ok: -${P}SAT <= w->L[i][k] <= ${P}SAT; */
-        }
-    }
-}
-#endif
-""")
-
-
 def _unrolled(P: str, npar: int, m: int) -> dict[str, str]:
     """The fixed-length sums over p written out (same operation order as the loops of the
     Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the unconstrained first
@@ -638,8 +591,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(saturation(real)), DENMIN=num(DEN_MIN))
     src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
-    src += _PROVE.substitute(P=P, INTERVAL="Frama_C_float_interval" if real == "float"
-                             else "Frama_C_double_interval")
+    src += prove_hooks(P, real)
     decl = ""
     if tree is not None:
         src += explicit_source(tree, P, real, data.np_, _table)

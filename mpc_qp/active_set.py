@@ -38,8 +38,12 @@ ku[:, r_i] (ku_p (m, np), ku (m, nr); or, if the row of u_q(t_k) or of Δu_q(t_k
 that bound exactly), clamped per input q to the first-move box [lo1_q, hi1_q] = [max(u_min,q,
 u_prev,q + du_min,q), min(u_max,q, u_prev,q + du_max,q)] (input units, e.g. V; the clamp only
 removes rounding at an optimum).  Every u/Δu row of the condensed QP acts on one input, so this box
-is a product of m intervals.  Divisions are guarded (a zero pivot or denominator gives 0, which the
-invariants D > eps_dep, μ ≥ 0 > μ*_i rule out).
+is a product of m intervals.  Divisions are guarded (a pivot D or dn ≤ eps_dep, a dual ratio
+denominator μ_i − μ*_i ≤ DEN_MIN gives 0, which the invariants D > eps_dep, μ ≥ 0 > μ*_i rule out;
+the ratio μ_i/(μ_i − μ*_i) is clamped to [0, 1], where it lies; multipliers are taken from μ* ≥ 0 as
+max(μ*, 0)), and every stored iterate is saturated to ±``data.sat`` (SATURATION of the C type, far
+above the values of any reachable solve): inactive in every run we know of, these make every float
+of the iteration finite for any parameter with |p_k| ≤ P_LIMIT, which ``codegen.prove`` needs.
 
 Guarantees of the returned move (``ActiveSetResult.status``):
 
