@@ -3,8 +3,8 @@
 The δ-MPC FTC of §5.4 and the PD controller on sbw2 at T = 0.01 s (repaired Theorem 5.2 gains,
 decay 30 1/s), emitted by ``sbw-design codegen`` for every C target with its default QP
 realisation, then analysed by :func:`codegen.prove.prove`. Reported per (controller, target):
-the wall time of the analysis [s], the verdict and the alarm count; the figure to reach is
-< 120 s per analysis. A missing Frama-C raises (a benchmark whose measuring path fails must
+the wall time of the analysis [s], the verdict, the alarm count and the statement coverage of
+``sbw_ctrl_step``; the figure to reach is < 120 s per analysis. A missing Frama-C raises (a benchmark whose measuring path fails must
 fail, not fall back).
 """
 
@@ -55,5 +55,5 @@ def case_prove(mode: str, tmp: Path) -> list[Result]:
             f"`sbw-design codegen --target {target} --controller {controller}` (default QP), "
             "then codegen.prove.prove on the directory (driver generation + frama-c -eva)",
             {"verdict": res.verdict[:200], "alarms": len(res.alarms),
-             "analyser": res.analyser}))
+             "step_coverage": res.step_coverage, "analyser": res.analyser}))
     return out

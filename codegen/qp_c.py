@@ -7,8 +7,8 @@ loop bounded by a compile-time constant, each division by a denominator bounded 
 every stored iterate saturated to ±SAT (:data:`mpc_qp.active_set_kernel.SATURATION`), so every
 float stays finite for any |p_k| ≤ PLIM and any content of the work storage, every variable
 written before it is read; under ``__FRAMAC__`` the work-storage hooks of
-:mod:`codegen.qp_c_prove`.  The real type is ``double`` or ``float`` (``real=``); every external symbol
-starts with ``prefix``.  The code is the statement-by-statement twin of
+:mod:`codegen.qp_c_prove`.  The real type is ``double`` or ``float`` (``real=``); every
+external symbol starts with ``prefix``.  The code is the statement-by-statement twin of
 ``mpc_qp.active_set.active_set_solve`` / ``mpc_qp.explicit.explicit_eval``: with ``double``
 (and no FMA contraction, the GCC default for ``-std=c99`` on x86-64) it returns the same bits.
 
@@ -589,7 +589,8 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
-                             SAT=num(saturation(real)), DENMIN=num(DEN_MIN))
+                             SAT=num(min(data.sat, saturation(real))),
+                             DENMIN=num(DEN_MIN))
     src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
     src += prove_hooks(P, real)
     decl = ""

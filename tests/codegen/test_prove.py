@@ -2,7 +2,9 @@
 
 Fixed-point targets: 0 alarms over an unbounded run with every raw input, full coverage of the
 step, verdict "proven".  Float targets: 0 alarms for one step from the state box; the PD
-controller's box is shown invariant ("proven"), the δ-MPC's is not (its verdict must say so).
+controller's box is shown invariant ("proven"); the fixture δ-MPC has no declared state limits
+(unlike the sbw_design controllers: tests/e2e/test_prove_cli.py), so its box is not, and its
+verdict must say so.
 The check can fail: a generated file with an injected signed overflow, and one with an
 out-of-bounds index, are reported at their line.
 """
@@ -55,7 +57,8 @@ def test_generated_code_has_no_alarm(tmp_path: Path, target: str, name: str) -> 
     elif name == "pd":
         assert res.verdict == "proven", res.reasons
         assert any("invariant" in c for c in res.claims)
-    else:  # the observer and nominal-model box is not one-step invariant: never claimed
+    else:  # without declared limits the observer and nominal-model box is not one-step
+        # invariant: never claimed
         assert res.verdict.startswith("not proven"), res.verdict
         assert any("box invariance not shown" in r for r in res.reasons)
         assert any("outputs are finite" in c for c in res.claims)

@@ -138,3 +138,43 @@ def test_cap_bad_input_and_infeasible_paths(tmp_path):
     c = c_harness.run(exe, bad, 0)
     assert [r[0] for r in c] == [STATUS_CODES["bad_input"]] * 2 + [STATUS_CODES["infeasible"]] * 2
     assert [r[2] for r in c] == [0.0, 0.0, qp.u_max, qp.u_min]
+
+
+def test_saturation_is_mirrored_and_inactive_on_reachable_parameters(tmp_path):
+    """The iterate saturation (mpc_qp.active_set_kernel.SATURATION) of the C and of the twin.
+
+    With a saturation of 0.05 (far below the iterates, so it binds on most solves) the double
+    C still equals the twin to 1e-12 with equal statuses and iteration counts (every saturated
+    statement is mirrored) and the move stays in the first-move box.  With the float build's
+    saturation (1e12) the twin's results equal those without saturation bit for bit on the
+    box and closed-loop parameters: there it never binds."""
+    from dataclasses import replace
+
+    from mpc_qp.active_set import SATURATION
+
+    T = TS[0]
+    d = motor_solver(T)
+    P = _params(T)
+    small = replace(d, sat=0.05)
+    exe = c_harness.build(emit_qp_c(small, prefix="ts_", real="double"), "ts_", tmp_path, "h")
+    c = c_harness.run(exe, P, 1)
+    rows, prev, changed = [], (), 0
+    for p in P:
+        r = active_set_solve(small, p, warm=prev)
+        prev = r
+        u = float(np.asarray(r.u).reshape(-1)[0])
+        rows.append((STATUS_CODES[r.status], r.iterations, u))
+        up = p[d.i_uprev]
+        lo = max(float(d.u_min[0]), up + float(d.du_min[0]))
+        hi = min(float(d.u_max[0]), up + float(d.du_max[0]))
+        if r.status != "infeasible":
+            assert lo - 1e-12 <= u <= hi + 1e-12
+        changed += u != float(np.asarray(active_set_solve(d, p).u).reshape(-1)[0])
+    assert [r[:2] for r in c] == [r[:2] for r in rows]
+    assert max(abs(a[2] - b[2]) for a, b in zip(c, rows, strict=True)) <= 1e-12
+    assert changed > 0  # the small saturation does bind
+    fl = replace(d, sat=SATURATION["float"])
+    for p in P:
+        a, b = active_set_solve(d, p), active_set_solve(fl, p)
+        assert (a.status, a.iterations) == (b.status, b.iterations)
+        assert np.array_equal(np.asarray(a.u), np.asarray(b.u))

@@ -93,7 +93,9 @@ def _statement(key: str, d: Mapping[str, Any]) -> str:
     controller, target = key.split("/")
     head = f"{target} {LABELS[controller]}: "
     if d["verdict"] == "proven":
-        return head + f"proven free of runtime errors by {d['analyser']} over {_ranges(d)}."
+        shown = "" if target.startswith("c-fixed") else f" Shown: {'; '.join(d['claims'])}."
+        return (head + f"proven free of runtime errors by {d['analyser']} over {_ranges(d)}."
+                + shown)
     shown = "; ".join(d["claims"]) or "nothing"
     alarms = f"{len(d['alarms'])} alarm(s); " if d["alarms"] else ""
     return (head + f"{alarms}{d['verdict']}. What EVA did show: {shown}. Ranges: "
@@ -108,11 +110,12 @@ def render(data: Mapping[str, Any]) -> list[Block]:
         "repaired Theorem 5.2 gains, 40 QP iterations) is analysed by Frama-C EVA through a "
         "generated driver (codegen/prove.py): signed overflow, value-changing conversions, "
         "shifts of negative values, invalid memory accesses, uninitialised reads and "
-        "non-finite floats are alarms. The float δ-MPC targets are not proven: the nominal "
-        "model (5-38) integrates the angle under the declared τ_a range with an eigenvalue on "
-        "the unit circle, so the range analysis gives its state no bound and the one-step "
-        "result cannot be carried to every step; the reason is stated as codegen.prove gives "
-        "it.")]
+        "non-finite floats are alarms. On the float δ-MPC targets the program proven is the one "
+        "with its declared state limits (in-place clamps of the nominal model (5-38) and the "
+        "observer (5-40) states, sbw_design/control/limits.py; they make the state box "
+        "invariant by construction and do not bind in the thesis scenarios), and the exact "
+        "QP solver's work storage is part of the induction (docs/mpc.md). A verdict other "
+        "than proven is stated as codegen.prove gives it.")]
     if not done:
         out.append(Para("No proof ran on this machine (Frama-C is not installed): see the "
                         "skipped checks for the install command."))
