@@ -4,8 +4,8 @@ The δ-MPC FTC of §5.4 and the PD controller on sbw2 at T = 0.01 s (repaired Th
 decay 30 1/s), emitted by ``sbw-design codegen`` for every C target with its default QP
 realisation, then analysed by :func:`codegen.prove.prove`. Reported per (controller, target):
 the wall time of the analysis [s], the verdict, the alarm count and the statement coverage of
-``sbw_ctrl_step``; the figure to reach is < 120 s per analysis. A missing Frama-C raises (a benchmark whose measuring path fails must
-fail, not fall back).
+``sbw_ctrl_step``; the figure to reach is < 120 s per analysis. A missing Frama-C raises (a
+benchmark whose measuring path fails must fail, not fall back).
 """
 
 from __future__ import annotations
