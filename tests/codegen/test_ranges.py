@@ -4,14 +4,17 @@ without Frama-C."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from codegen.build import emit_float_c
 from codegen.fixed_c import emit_fixed_c
 from codegen.floateval import FloatController
-from codegen.meta import META_FILE
+from codegen.meta import META_FILE, state_limits
+from codegen.program import Clamp, Integrate
 from codegen.prove import driver_source
 from codegen.ranges import state_box
 
@@ -46,6 +49,29 @@ def test_nominal_model_angle_has_no_bound() -> None:
     assert b.bounded["xn"] is False and b.lo["xn"][0] is not None and b.lo["xn"][1] is None
     assert any("xn[1]" in r and "eigenvalue" in r for r in b.reasons)
     assert b.bounded["un_prev"] and b.hi["un_prev"][0] < 2.51
+
+
+def test_in_place_clamp_of_a_state_is_its_box() -> None:
+    """The same fixture with the nominal model clamped in place (a declared limit): xn's box
+    is the limit at once (no eigenvalue reason), un_prev's bound is unchanged (up to the
+    rounding allowance), and the
+    metadata lists the limit."""
+    prog = expanded("delta-mpc-5.4")
+    at = next(i for i, op in enumerate(prog.ops)
+              if isinstance(op, Integrate) and op.state == "xn")
+    lim = np.array([[60.0], [1.6]])
+    ops = (*prog.ops[:at + 1], Clamp("xn", "xn", -lim, lim), *prog.ops[at + 1:])
+    limited = replace(prog, ops=ops)
+    b, b0 = state_box(limited, "float"), state_box(prog, "float")
+    assert all(b.bounded.values()) and not b.reasons
+    for i in range(2):
+        assert lim[i, 0] <= b.hi["xn"][i] <= lim[i, 0] * (1 + 1e-5) + 1e-8
+        assert b.lo["xn"][i] == -b.hi["xn"][i]
+    # (the rounding allowance grows with the op count: one op more)
+    assert b.hi["un_prev"][0] == pytest.approx(b0.hi["un_prev"][0], rel=1e-4)
+    assert state_limits(limited) == {"xn": {"label": "", "lo": [-60.0, -1.6],
+                                            "hi": [60.0, 1.6]}}
+    assert state_limits(prog) == {}
 
 
 def test_meta_and_drivers(tmp_path: Path) -> None:
