@@ -54,8 +54,7 @@ def test_nominal_model_angle_has_no_bound() -> None:
 def test_in_place_clamp_of_a_state_is_its_box() -> None:
     """The same fixture with the nominal model clamped in place (a declared limit): xn's box
     is the limit at once (no eigenvalue reason), un_prev's bound is unchanged (up to the
-    rounding allowance), and the
-    metadata lists the limit."""
+    rounding allowance), and the metadata lists the limit."""
     prog = expanded("delta-mpc-5.4")
     at = next(i for i, op in enumerate(prog.ops)
               if isinstance(op, Integrate) and op.state == "xn")
