@@ -14,7 +14,10 @@ Controllers (inputs y = δ_f [rad], r [rad], τ_a [N·m] measured aligning torqu
 * ``delta-mpc`` scheme ``5.4`` (thesis §5.4, default): nominal δ-MPC on an internal nominal model
   δx = A_δx + B_δu (5-38), fault-estimation observer (5-40)
   δx̂_f = A_δx̂_f + B_δu_f + E_δf̂ + L(y − Cx̂_f), δf̂ = G(y − Cx̂_f), and the FTC law (5-41)
-  u_f = K(x − x̂_f) + u − f̂, saturated to |u_f| ≤ u_max, |Δu_f| ≤ Δu_max.
+  u_f = K(x − x̂_f) + u − f̂, saturated to |u_f| ≤ u_max, |Δu_f| ≤ Δu_max.  The nominal model
+  and observer states are clamped in place to declared limits (sbw_design.control.limits:
+  2 × their bounded-input reachability bound, the nominal angle 2 × ANGLE_MAX) that
+  do not bind in normal operation; they make the generated C's state box invariant.
 * ``q-mpc``: the same controller realised with the shift model (A_q = I + T A_δ, L_q = T L, …)
   and the increment-form q-MPC; identical in exact arithmetic.
 * ``classic-mpc``: δ-MPC without fault information (observer with L only, f̂ ≡ 0).
@@ -302,7 +305,8 @@ def _scheme53_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]
 def _scheme54_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]):
     """Scheme 5.4 (also minimax): nominal MPC on the nominal model (5-38), the FTC law (5-41)
     u_f = K(x − x̂_f) + u − f̂ with per-input saturation of u_f and Δu_f, and the
-    fault-estimation observer (5-40) with f̂ in the m input channels (E = B)."""
+    fault-estimation observer (5-40) with f̂ in the m input channels (E = B); each state of
+    the nominal model and of the observer clamped in place to its declared limit."""
     d, md, s = pt.dims, pt.model, pt.settings
     n, m = d.n, d.m
     if md.E.shape[1] != m:
