@@ -231,9 +231,10 @@ class _Parts:
 
     def state_limits(self, u_sig: str, states: tuple[State, ...], ops: list[Any], what: str,
                      C: np.ndarray | None = None) -> list[Clamp]:
-        """In-place clamps of ``states`` of a subsystem driven by ``u_sig`` (|u| ≤ u_max),
-        y and τ_a at their declared limits (:mod:`sbw_design.control.limits`)."""
-        um = self.u_max()
+        """In-place clamps of ``states`` of a subsystem driven by ``u_sig`` (within [u_min,
+        u_max]), y and τ_a at their declared limits (:mod:`sbw_design.control.limits`)."""
+        lows = self.settings.vector("u_min", self.dims.m)
+        um = max(float(self.u_max() or 0.0), float(np.max(np.abs(lows))))
         ins = (Input(u_sig, self.dims.m, um), *(i for i in self.inputs if i.name != "r"))
         lims = limits.subsystem_limits(ins, states, ops, C, ANGLE_MAX)
         return limits.limit_ops(lims, "mpc" if what == "nominal model" else "observer", what)
