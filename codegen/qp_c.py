@@ -3,9 +3,12 @@
 :func:`emit_qp_c` turns an :class:`mpc_qp.active_set.ActiveSetData` (and optionally an
 :class:`mpc_qp.explicit.ExplicitTree`) into one self-contained C99 source and its header:
 ``static const`` tables, static work storage (no heap, no recursion, not reentrant), every
-loop bounded by a compile-time constant, each division guarded, every variable written before
-it is read.  The real type is ``double`` or ``float`` (``real=``); every external symbol
-starts with ``prefix``.  The code is the statement-by-statement twin of
+loop bounded by a compile-time constant, each division by a denominator bounded away from 0,
+every stored iterate saturated to ±SAT (:data:`mpc_qp.active_set_kernel.SATURATION`), so every
+float stays finite for any |p_k| ≤ PLIM and any content of the work storage, every variable
+written before it is read; under ``__FRAMAC__`` the work-storage hooks of
+:mod:`codegen.qp_c_prove`.  The real type is ``double`` or ``float`` (``real=``); every
+external symbol starts with ``prefix``.  The code is the statement-by-statement twin of
 ``mpc_qp.active_set.active_set_solve`` / ``mpc_qp.explicit.explicit_eval``: with ``double``
 (and no FMA contraction, the GCC default for ``-std=c99`` on x86-64) it returns the same bits.
 
@@ -34,11 +37,12 @@ from string import Template
 
 import numpy as np
 
-from mpc_qp.active_set import P_LIMIT, ActiveSetData
+from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
+from .qp_c_prove import prove_hooks
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -124,6 +128,8 @@ static const ${P}real ${P}TOL_PRIMAL = ${TOLP};
 static const ${P}real ${P}EPS_DEP = ${EPSD};
 static const ${P}real ${P}TOL_RATIO = ${TOLR};
 static const ${P}real ${P}PLIM = ${PLIM};
+static const ${P}real ${P}SAT = ${SAT};
+static const ${P}real ${P}DEN_MIN = ${DENMIN};
 #define ${P}IUP ${IUP}
 
 typedef struct {
@@ -160,6 +166,13 @@ static ${P}real ${P}clamp(${P}real v, ${P}real lo, ${P}real hi)
     return (v > hi) ? hi : v;
 }
 
+/* every stored iterate saturated to [-SAT, SAT] (never reached for |p| <= PLIM in practice;
+ * keeps every product and sum finite for any parameter, see mpc_qp.active_set_kernel) */
+static ${P}real ${P}sat(${P}real v)
+{
+    return ${P}clamp(v, -${P}SAT, ${P}SAT);
+}
+
 /* append (row, side) if independent of the working set: 1 appended, 0 dependent */
 static int ${P}add_row(int row, int side, ${P}real mu0)
 {
@@ -170,14 +183,15 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
     for (i = 0; i < n; ++i) {
         acc = ${P}gram(w->wr[i], w->wsd[i], row, side);
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * w->y[k]; }
+        acc = ${P}sat(acc);
         w->y[i] = acc;
-        w->l[i] = (w->D[i] > ${P}ZERO) ? acc / w->D[i] : ${P}ZERO;
+        w->l[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(acc / w->D[i]) : ${P}ZERO;
     }
     dn = ${P}G[row][row];
     for (i = 0; i < n; ++i) { dn = dn - w->l[i] * w->y[i]; }
     if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
     for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
-    w->D[n] = dn;
+    w->D[n] = ${P}sat(dn);
     w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
@@ -210,12 +224,12 @@ static void ${P}remove_row(int k)
     for (j = k; j < n; ++j) {
         pj = v[j];
         dn = w->D[j] + alpha * pj * pj;
-        beta = (dn > ${P}ZERO) ? pj * alpha / dn : ${P}ZERO;
-        alpha = (dn > ${P}ZERO) ? w->D[j] * alpha / dn : alpha;
-        w->D[j] = dn;
+        beta = (dn > ${P}EPS_DEP) ? ${P}sat(pj * alpha / dn) : ${P}ZERO;
+        alpha = (dn > ${P}EPS_DEP) ? ${P}sat(w->D[j] * alpha / dn) : alpha;
+        w->D[j] = ${P}sat(dn);
         for (r = j + 1; r < n; ++r) {
-            v[r] = v[r] - pj * w->L[r][j];
-            w->L[r][j] = w->L[r][j] + beta * v[r];
+            v[r] = ${P}sat(v[r] - pj * w->L[r][j]);
+            w->L[r][j] = ${P}sat(w->L[r][j] + beta * v[r]);
         }
     }
     w->nw = n;
@@ -232,13 +246,13 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
     for (i = 0; i < n; ++i) {
         acc = (w->wsd[i] > 0) ? -dhi[w->wr[i]] : dlo[w->wr[i]];
         for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * x[k]; }
-        x[i] = acc;
+        x[i] = ${P}sat(acc);
     }
-    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}ZERO) ? x[i] / w->D[i] : ${P}ZERO; }
+    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(x[i] / w->D[i]) : ${P}ZERO; }
     for (i = n - 1; i >= 0; --i) {
         acc = x[i];
         for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * x[k]; }
-        x[i] = acc;
+        x[i] = ${P}sat(acc);
     }
 }
 
@@ -273,7 +287,7 @@ static int ${P}null_step(${P}real *t_out)
     for (i = n - 1; i >= 0; --i) {
         acc = w->l[i];
         for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * c[k]; }
-        c[i] = acc;
+        c[i] = ${P}sat(acc);
     }
     for (i = 0; i < n; ++i) {
         if (c[i] > ${P}TOL_RATIO) {
@@ -285,7 +299,7 @@ static int ${P}null_step(${P}real *t_out)
     if (blk < 0) { return -1; }
     for (i = 0; i < n; ++i) {
         m = w->mu[i] - t * c[i];
-        w->mu[i] = (m > ${P}ZERO) ? m : ${P}ZERO;
+        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
     }
     w->mu[blk] = ${P}ZERO;
     *t_out = t;
@@ -304,14 +318,14 @@ static int ${P}dual_step(const ${P}real *lam)
     for (i = 0; i < n; ++i) {
         if (lam[i] < ${P}ZERO) {
             den = w->mu[i] - lam[i];
-            r = (den > ${P}ZERO) ? w->mu[i] / den : ${P}ZERO;
+            r = (den > ${P}DEN_MIN) ? ${P}clamp(w->mu[i] / den, ${P}ZERO, ${P}ONE) : ${P}ZERO;
             if (blk < 0 || r < amin || (r == amin && lam[i] < lam[blk])) { blk = i; amin = r; }
         }
     }
     if (blk < 0) { return -1; }
     for (i = 0; i < n; ++i) {
         m = w->mu[i] + amin * (lam[i] - w->mu[i]);
-        w->mu[i] = (m > ${P}ZERO) ? m : ${P}ZERO;
+        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
     }
     w->mu[blk] = ${P}ZERO;
     return blk;
@@ -333,7 +347,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
                 *iters = it + 1;
                 return ${P}INFEASIBLE;
             }
-            pmu = pmu + t;
+            pmu = ${P}sat(pmu + t);
             ${P}remove_row(blk);
             if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;
@@ -345,7 +359,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             continue;
         }
         n = ${P}nw();
-        for (i = 0; i < n; ++i) { w->mu[i] = lam[i]; }
+        for (i = 0; i < n; ++i) { w->mu[i] = (lam[i] > ${P}ZERO) ? lam[i] : ${P}ZERO; }
         ${P}most_violated(dhi, dlo, &prow, &pside);
         if (prow < 0) {
             *iters = it + 1;
@@ -574,8 +588,11 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     num = lambda v: _num(v, real)  # noqa: E731
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
-                             TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev))
+                             TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
+                             SAT=num(min(data.sat, saturation(real))),
+                             DENMIN=num(DEN_MIN))
     src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
+    src += prove_hooks(P, real)
     decl = ""
     if tree is not None:
         src += explicit_source(tree, P, real, data.np_, _table)

@@ -38,8 +38,12 @@ ku[:, r_i] (ku_p (m, np), ku (m, nr); or, if the row of u_q(t_k) or of Δu_q(t_k
 that bound exactly), clamped per input q to the first-move box [lo1_q, hi1_q] = [max(u_min,q,
 u_prev,q + du_min,q), min(u_max,q, u_prev,q + du_max,q)] (input units, e.g. V; the clamp only
 removes rounding at an optimum).  Every u/Δu row of the condensed QP acts on one input, so this box
-is a product of m intervals.  Divisions are guarded (a zero pivot or denominator gives 0, which the
-invariants D > eps_dep, μ ≥ 0 > μ*_i rule out).
+is a product of m intervals.  Divisions are guarded (a pivot D or dn ≤ eps_dep, a dual ratio
+denominator μ_i − μ*_i ≤ DEN_MIN gives 0, which the invariants D > eps_dep, μ ≥ 0 > μ*_i rule out;
+the ratio μ_i/(μ_i − μ*_i) is clamped to [0, 1], where it lies; multipliers are taken from μ* ≥ 0 as
+max(μ*, 0)), and every stored iterate is saturated to ±``data.sat`` (SATURATION of the C type, far
+above the values of any reachable solve): inactive in every run we know of, these make every float
+of the iteration finite for any parameter with |p_k| ≤ P_LIMIT, which ``codegen.prove`` needs.
 
 Guarantees of the returned move (``ActiveSetResult.status``):
 
@@ -74,7 +78,9 @@ import numpy as np
 import scipy.linalg as sl
 
 from .active_set_kernel import (
+    DEN_MIN,
     P_LIMIT,
+    SATURATION,
     _add_row,
     _clamp,
     _first_box,
@@ -88,10 +94,18 @@ from .exceptions import QPParameterError
 from .solvers import _pair_rows
 
 __all__ = ["ActiveSetData", "ActiveSetResult", "active_set_matrices", "active_set_solve",
-           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES"]
+           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES", "DEN_MIN",
+           "SATURATION", "saturation"]
 
 #: stands for ±∞ on an unpaired row (finite so that float32 C tables can hold it)
 NO_BOUND = 1e30
+
+
+def saturation(real: str) -> float:
+    """The iterate saturation of a C build of type ``real`` ("double" or "float")."""
+    return SATURATION[real]
+
+
 #: status string -> integer code returned by the emitted C
 STATUS_CODES = {"optimal": 0, "cap": 1, "infeasible": 2, "bad_input": 3}
 
@@ -144,6 +158,8 @@ class ActiveSetData:
     nc: int
     first_kind: np.ndarray
     first_input: np.ndarray
+    #: saturation of the stored iterates (active_set_kernel.SATURATION of the C real type)
+    sat: float = SATURATION["double"]
 
     m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
     nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
@@ -332,7 +348,7 @@ def _warm_work(data: ActiveSetData, warm) -> _Work:
                 wk.mu[i] = 0.0
             return wk
         warm = warm.active
-    wk = _Work(data.nz, data.nr)
+    wk = _Work(data.nz, data.nr, data.sat)
     G = data.G.tolist()
     for row, side in warm or ():
         if 0 <= row < data.nr and side in (1, -1) and not wk.inw[row]:

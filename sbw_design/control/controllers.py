@@ -14,7 +14,10 @@ Controllers (inputs y = δ_f [rad], r [rad], τ_a [N·m] measured aligning torqu
 * ``delta-mpc`` scheme ``5.4`` (thesis §5.4, default): nominal δ-MPC on an internal nominal model
   δx = A_δx + B_δu (5-38), fault-estimation observer (5-40)
   δx̂_f = A_δx̂_f + B_δu_f + E_δf̂ + L(y − Cx̂_f), δf̂ = G(y − Cx̂_f), and the FTC law (5-41)
-  u_f = K(x − x̂_f) + u − f̂, saturated to |u_f| ≤ u_max, |Δu_f| ≤ Δu_max.
+  u_f = K(x − x̂_f) + u − f̂, saturated to |u_f| ≤ u_max, |Δu_f| ≤ Δu_max.  The nominal model
+  and observer states are clamped in place to declared limits (sbw_design.control.limits:
+  2 × their bounded-input reachability bound, the nominal angle 2 × ANGLE_MAX) that
+  do not bind in normal operation; they make the generated C's state box invariant.
 * ``q-mpc``: the same controller realised with the shift model (A_q = I + T A_δ, L_q = T L, …)
   and the increment-form q-MPC; identical in exact arithmetic.
 * ``classic-mpc``: δ-MPC without fault information (observer with L only, f̂ ≡ 0).
@@ -39,6 +42,7 @@ import numpy as np
 from codegen.program import Affine, Assign, Clamp, Input, Integrate, Program, QPSolve, State
 from mpc_qp.condensed import CondensedQP, classic_mpc, delta_mpc, q_mpc
 from mpc_qp.settings import MPCSettings
+from sbw_design.control import limits
 from sbw_design.design import theorems
 from sbw_design.errors import InputError
 from sbw_design.model.delta import DeltaModel
@@ -225,6 +229,16 @@ class _Parts:
         sl = self.qp.slice_of(name)
         return _place(self.qp.np_, sl.start, sl.stop - sl.start)
 
+    def state_limits(self, u_sig: str, states: tuple[State, ...], ops: list[Any], what: str,
+                     C: np.ndarray | None = None) -> list[Clamp]:
+        """In-place clamps of ``states`` of a subsystem driven by ``u_sig`` (within [u_min,
+        u_max]), y and τ_a at their declared limits (:mod:`sbw_design.control.limits`)."""
+        lows = self.settings.vector("u_min", self.dims.m)
+        um = max(float(self.u_max() or 0.0), float(np.max(np.abs(lows))))
+        ins = (Input(u_sig, self.dims.m, um), *(i for i in self.inputs if i.name != "r"))
+        lims = limits.subsystem_limits(ins, states, ops, C, ANGLE_MAX)
+        return limits.limit_ops(lims, "mpc" if what == "nominal model" else "observer", what)
+
     def e_op(self) -> Affine:
         return Affine("e", ((np.eye(self.dims.p), "y"), (-self.model.C, "xh")),
                       group="observer", label="e = y − C x̂")
@@ -292,7 +306,8 @@ def _scheme53_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]
 def _scheme54_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]):
     """Scheme 5.4 (also minimax): nominal MPC on the nominal model (5-38), the FTC law (5-41)
     u_f = K(x − x̂_f) + u − f̂ with per-input saturation of u_f and Δu_f, and the
-    fault-estimation observer (5-40) with f̂ in the m input channels (E = B)."""
+    fault-estimation observer (5-40) with f̂ in the m input channels (E = B); each state of
+    the nominal model and of the observer clamped in place to its declared limit."""
     d, md, s = pt.dims, pt.model, pt.settings
     n, m = d.n, d.m
     if md.E.shape[1] != m:
@@ -321,13 +336,16 @@ def _scheme54_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]
             Affine("u", ((Im, "u_prev"), (Im, "du")), group="ftc"),
             Clamp("u", "u", -u_hi, u_hi, group="ftc", label="|u| ≤ u_max")]
     if pt.operator == "delta":
-        ops += [Affine("dxn", ((md.A, "xn"), (md.B, "un"), (md.Bt, "tau")), group="mpc",
-                       label="δx = A x + B u_nom + B_t τ_a"),
-                Integrate("xn", "dxn", md.T, group="mpc")]
+        nominal: list[Any] = [Affine("dxn", ((md.A, "xn"), (md.B, "un"), (md.Bt, "tau")),
+                                     group="mpc", label="δx = A x + B u_nom + B_t τ_a"),
+                              Integrate("xn", "dxn", md.T, group="mpc")]
     else:
         q = md.shift()
-        ops += [Affine("xn", ((q.A, "xn"), (q.B, "un"), (q.Bt, "tau")), group="mpc",
-                       label="x⁺ = A_q x + B_q u_nom + B_tq τ_a")]
-    ops += pt.observer_ops("u", [(md.E, "fh")], [(Gf, "e")], m)
+        nominal = [Affine("xn", ((q.A, "xn"), (q.B, "un"), (q.Bt, "tau")), group="mpc",
+                          label="x⁺ = A_q x + B_q u_nom + B_tq τ_a")]
+    observer = pt.observer_ops("u", [(md.E, "fh")], [(Gf, "e")], m)
+    ops += nominal + pt.state_limits("un", states[:1], nominal, "nominal model", md.C)
+    ops += observer + pt.state_limits("u", (states[2], states[4]), [pt.e_op(), *observer],
+                                      "observer")
     ops += [Assign("un_prev", "un", group="mpc"), Assign("u_prev", "u", group="ftc")]
     return states, ops
