@@ -143,8 +143,8 @@ def test_saturation_is_mirrored_and_inactive_on_reachable_parameters(tmp_path):
 
     from mpc_qp.active_set import SATURATION
 
-    T = TS[0]
-    d = motor_solver(T)
+    T = mh.TS[0]
+    d = mh.motor_solver(T)
     P = _params(T)
     small = replace(d, sat=0.05)
     exe = c_harness.build(emit_qp_c(small, prefix="ts_", real="double"), "ts_", tmp_path, "h")
