@@ -575,16 +575,12 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     if tree is not None and tree.p_min.shape[0] != data.np_:
         raise ProgramError("qp_c: the tree's parameter box does not match the QP")
     rt = f"{P}real"
-    tabs = "".join([_table(f"{P}G", data.G, rt, real), _table(f"{P}E", data.E, rt, real),
-                    _table(f"{P}DHI0", data.dhi0, rt, real),
-                    _table(f"{P}DLO0", data.dlo0, rt, real),
-                    _table(f"{P}KUP", data.ku_p, rt, real), _table(f"{P}KU", data.ku, rt, real),
-                    _table(f"{P}FIRST_KIND", data.first_kind, "int", real),
-                    _table(f"{P}FIRST_IN", data.first_input, "int", real),
-                    _table(f"{P}UMIN", data.u_min, rt, real),
-                    _table(f"{P}UMAX", data.u_max, rt, real),
-                    _table(f"{P}DUMIN", data.du_min, rt, real),
-                    _table(f"{P}DUMAX", data.du_max, rt, real)])
+    tables = (("G", data.G), ("E", data.E), ("DHI0", data.dhi0), ("DLO0", data.dlo0),
+              ("KUP", data.ku_p), ("KU", data.ku), ("FIRST_KIND", data.first_kind),
+              ("FIRST_IN", data.first_input), ("UMIN", data.u_min), ("UMAX", data.u_max),
+              ("DUMIN", data.du_min), ("DUMAX", data.du_max))
+    tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
+                   for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
