@@ -1,4 +1,4 @@
-"""C text of the fixed-point ops: integer helpers, Affine/Clamp/Assign/Integrate emitters.
+"""C text of the fixed-point ops: integer helpers, Affine/Clamp/Assign/Integrate/Mul emitters.
 
 The arithmetic is the contract of :mod:`codegen.fixed` (bit-exact with
 :class:`codegen.fixed.FixedController`); :mod:`codegen.fixed_c` assembles the files.
@@ -15,6 +15,7 @@ import numpy as np
 from .exceptions import FixedPointError
 from .fixed_core import QFormat
 from .fixed_explicit import ExplicitPlan
+from .fixed_mul import MulPlan
 from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, IntegratePlan
 
 __all__ = ["UNROLL_NNZ", "LITERAL_COEFS", "FUSE_ELEMENTWISE"]
@@ -365,6 +366,23 @@ def _emit_integrate(e: _Emit, p: IntegratePlan, ind: str) -> None:
         f"{ind}}}\n")
 
 
+def _emit_mul(e: _Emit, p: MulPlan, ind: str) -> None:
+    """out[i] = store(fshr(a[i], da) · fshr(b[i], db)) (:mod:`codegen.fixed_mul`); a (1,1)
+    operand is read at index 0.  Entry i reads only entry i (or 0): out may alias a or b."""
+    prog, ovf = e.plan.program, e.plan.config.overflow
+    n = prog.sizes[p.out]
+    ix = {x: "0" if prog.sizes[x] == 1 else "i" for x in (p.a, p.b)}
+    a = _fshift(f"(int64_t){_sig(p.a)}[{ix[p.a]}]", p.pre_a)
+    b = _fshift(f"(int64_t){_sig(p.b)}[{ix[p.b]}]", p.pre_b)
+    e.code.append(
+        f"{ind}/* op {p.uid}: {p.out} = {p.a} * {p.b}, {p.a_q} >> {p.pre_a} x {p.b_q} >> "
+        f"{p.pre_b} -> {p.out_q} */\n"
+        f"{ind}for (i = 0; i < {n}; ++i) {{\n"
+        f"{ind}    int64_t pr = ({a}) * ({b});\n"
+        f"{ind}    {_sig(p.out)}[i] = ({_ctype(p.out_q.word)}){_store('pr', p.shift, p.out_q, ovf)};\n"  # noqa: E501
+        f"{ind}}}\n")
+
+
 def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> None:
     ind = "    " * (depth + 1)
     for p in ops:
@@ -381,6 +399,8 @@ def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> N
             _emit_copy(e, p, ind)
         elif isinstance(p, IntegratePlan):
             _emit_integrate(e, p, ind)
+        elif isinstance(p, MulPlan):
+            _emit_mul(e, p, ind)
         elif isinstance(p, ExplicitPlan):
             from .fixed_c_explicit import emit_explicit
 

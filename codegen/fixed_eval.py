@@ -15,9 +15,10 @@ import numpy as np
 from .exceptions import FixedPointError, InputsError
 from .fixed_core import COUNTERS, QFormat, _wrap, floor_shift, round_shift
 from .fixed_explicit import ExplicitPlan, explicit_fixed_step
+from .fixed_mul import MulPlan
 from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .floateval import as_input_sequence, loop_closure
-from .program import Affine, Assign, Clamp, Integrate, QPSolve
+from .program import Affine, Assign, Clamp, Integrate, Mul, QPSolve
 
 __all__ = ["FixedController", "FixedRun", "run_fixed"]
 
@@ -156,6 +157,8 @@ class FixedController:
             return self._compile_move(p)
         if isinstance(p, IntegratePlan):
             return self._compile_integrate(p)
+        if isinstance(p, MulPlan):
+            return self._compile_mul(p)
         if isinstance(p, ExplicitPlan):
             return self._compile_explicit(p)
         raise FixedPointError(f"unknown plan {p!r}")  # pragma: no cover
@@ -240,6 +243,22 @@ class FixedController:
                 lg(c)
         return f
 
+    def _compile_mul(self, p: MulPlan) -> Callable[[], None]:
+        """out = fit(round_shift((a >> da)·(b >> db), shift)) (:mod:`codegen.fixed_mul`)."""
+        I, store = self._I, self._store
+        k, o = self._uidx[p.uid], self._slot[p.out]
+        ga, gb = self._get_int(p.a), self._get_int(p.b)
+        da, db, sh, oq = p.pre_a, p.pre_b, p.shift, p.out_q
+        lg = self._logger(p.uid, p.out, oq) if self._log_on else None
+
+        def f() -> None:
+            a, b = ga(), gb()
+            v = store((a >> da if da else a) * (b >> db if db else b), sh, oq, k)
+            I[o] = v
+            if lg is not None:
+                lg(v)
+        return f
+
     def _compile_integrate(self, p: IntegratePlan) -> Callable[[], None]:
         I = self._I
         k = self._uidx[p.uid]
@@ -294,6 +313,14 @@ class FixedController:
 
             def f() -> None:
                 F[o] = get()
+                if lg is not None:
+                    lg(F[o])
+            return f
+        if isinstance(op, Mul):
+            o, ga, gb = slot[op.out], self._get_float(op.a), self._get_float(op.b)
+
+            def f() -> None:
+                F[o] = ga() * gb()
                 if lg is not None:
                     lg(F[o])
             return f
@@ -427,6 +454,8 @@ def _plan_reads(p: Any) -> tuple[str, ...]:
         return (p.inp,)
     if isinstance(p, IntegratePlan):
         return (p.rate, p.state)
+    if isinstance(p, MulPlan):
+        return (p.a, p.b)
     if isinstance(p, ExplicitPlan):
         return (p.inp,)
     return ()

@@ -16,7 +16,8 @@ import numpy as np
 from .exceptions import FixedPointError, Int64OverflowRisk
 from .fixed_core import _LIM, _MAX, FixedConfig, QFormat, round_shift
 from .fixed_explicit import ExplicitPlan, plan_explicit
-from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
+from .fixed_mul import MulPlan, plan_mul
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve
 
 __all__ = [
     "FixedPlan",
@@ -141,6 +142,9 @@ class FixedPlan:
                 d.update(state=p.state, rate=p.rate, T_int=p.T_int, T_q=q(p.T_q),
                          rate_q=q(p.rate_q), state_q=q(p.state_q), pre_shift=p.pre_shift,
                          shift=p.shift, T_exp=p.T_exp)
+            elif isinstance(p, MulPlan):
+                d.update(out=p.out, a=p.a, b=p.b, a_q=q(p.a_q), b_q=q(p.b_q), out_q=q(p.out_q),
+                         pre_a=p.pre_a, pre_b=p.pre_b, shift=p.shift)
             elif isinstance(p, ExplicitPlan):
                 d.update(out=p.out, inp=p.inp, in_q=q(p.in_q), out_q=q(p.out_q),
                          planes=int(p.plane_h.shape[0]), laws=p.n_laws, depth=p.depth,
@@ -241,12 +245,19 @@ def _reduce(Mi: np.ndarray, cq: QFormat, in_q: QFormat, rounding: str,
 
 
 def _signal_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict[str, float]:
-    """max |value| per signal: ``ranges`` first, then the program's declared ranges."""
+    """max |value| per signal: ``ranges`` first, then the program's declared ranges, then
+    (a Mul's output) the product of its operands' ranges (:mod:`codegen.fixed_mul`)."""
     rng: dict[str, float] = {}
+    muls: dict[str, tuple[str, str]] = {}
+    for f in program.flat():
+        if isinstance(f.op, Mul):
+            muls.setdefault(f.op.out, (f.op.a, f.op.b))
     for n in program.signals:
         v = None if ranges is None else ranges.get(n)
         if v is None:
             v = program.declared_range(n)
+        if v is None and n in muls and all(x in rng for x in muls[n]):
+            v = rng[muls[n][0]] * rng[muls[n][1]]
         if v is None:
             raise FixedPointError(f"signal {n!r} has no range: pass ranges= (from a float run) "
                                   f"or declare max_abs")
@@ -397,6 +408,9 @@ def _plan_op(f: Any, program: Program, formats: Mapping[str, QFormat], cfg: Fixe
         return _plan_move(uid, op, program, formats, where)
     if isinstance(op, Integrate):
         return _plan_integrate(uid, op, formats, cfg, in_loop, where)
+    if isinstance(op, Mul):
+        return plan_mul(uid, op.out, op.a, op.b, formats[op.a], formats[op.b],
+                        formats[op.out], where)
     if isinstance(op, QPSolve) and getattr(op.solver, "tree", None) is not None:
         return plan_explicit(uid, op, formats[op.p], formats[op.out], cfg)
     if isinstance(op, QPSolve):

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import InputsError
-from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve
 
 __all__ = ["FloatController", "FloatRun", "run_float", "as_input_sequence"]
 
@@ -148,6 +148,11 @@ class FloatController:
 
                 def f(i=i, w=w) -> None:
                     vals[w] = vals[i]
+            elif isinstance(op, Mul):
+                a, b, w = slot[op.a], slot[op.b], slot[op.out]
+
+                def f(a=a, b=b, w=w) -> None:
+                    vals[w] = vals[a] * vals[b]
             elif isinstance(op, Loop):
                 out.append(loop_closure(self._compile(op.body), op.iters, it))
                 continue

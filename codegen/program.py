@@ -19,6 +19,9 @@ group when their own is empty):
   can round to zero (the δ form's known weak point, anchors.md §3): the fixed evaluator counts it.
 - :class:`Assign` ``out ← inp`` (copy, with re-quantisation in fixed point), e.g. end-of-step
   updates x̂ ← x̂_next, u_prev ← u.
+- :class:`Mul` ``out = a ⊙ b`` elementwise product of two signals (a (1,1) signal broadcast over
+  the other's size): the one signal × signal op (products of states, e.g. a covariance
+  recursion; in fixed point one integer multiply and a rounding shift).
 - :class:`Loop` ``repeat iters times: body`` (a fixed iteration count; the body is primitive ops).
   The embedded QP solver is expressed this way (see :func:`qp_ops`), so no back end needs to know
   about QPs.
@@ -45,6 +48,7 @@ __all__ = [
     "Clamp",
     "Integrate",
     "Assign",
+    "Mul",
     "Loop",
     "Op",
     "Input",
@@ -240,6 +244,20 @@ class Assign(_Op):
 
 
 @dataclass(frozen=True, eq=False)
+class Mul(_Op):
+    """out = a ⊙ b elementwise (equal sizes, or one of them (1,1): broadcast)."""
+
+    _reads: ClassVar[tuple[str, ...]] = ("a", "b")
+
+    out: str
+    a: str
+    b: str
+
+    def __post_init__(self) -> None:
+        self._check_names()
+
+
+@dataclass(frozen=True, eq=False)
 class Loop(_Op):
     """Run ``body`` ``iters`` times (fixed count ≥ 1; bounded loop in C)."""
 
@@ -299,8 +317,8 @@ class QPSolve(_Op):
         self._check_names()
 
 
-Op = Affine | Clamp | Integrate | Assign | Loop | QPSolve
-_OP_TYPES = (Affine, Clamp, Integrate, Assign, Loop, QPSolve)
+Op = Affine | Clamp | Integrate | Assign | Mul | Loop | QPSolve
+_OP_TYPES = (Affine, Clamp, Integrate, Assign, Mul, Loop, QPSolve)
 
 
 def sub(out: str, a: str, b: str, n: int, group: str = "", label: str = "") -> Affine:
@@ -493,6 +511,11 @@ class Program:
             elif isinstance(op, Assign):
                 n = self._size_of(sizes, defined, op.inp, where)
                 self._write(sizes, defined, order, op.out, n, where)
+            elif isinstance(op, Mul):
+                na, nb = (self._size_of(sizes, defined, x, where) for x in (op.a, op.b))
+                if 1 not in (na, nb) and na != nb:
+                    raise ProgramError(f"{where}: sizes {na} and {nb} (equal, or one is 1)")
+                self._write(sizes, defined, order, op.out, max(na, nb), where)
             elif isinstance(op, Loop):
                 self._check_ops(op.body, sizes, defined, order, f"{prefix}{i}.", op.iters)
             elif isinstance(op, QPSolve):

@@ -21,6 +21,9 @@ Method (documented limits: see :class:`StateBox`)
      du_lo ≤ 0 ≤ du_hi lies between u_prev and u1: a symbol on the hull of their intervals
      (the u1 side widened by a rounding allowance: in floating point the sum may pass u1 by
      a few roundings, but never pass u_prev, so the allowance does not accumulate);
+   - a :class:`~codegen.program.Mul` ``a ⊙ b`` is a symbol on the interval product
+     [min, max] of {a_lo, a_hi} × {b_lo, b_hi} of its operands' intervals (sound, widened by
+     the rounding allowance of 4.; the correlation of the operands is lost, and ⊤ if either is ⊤);
    - anything a :class:`~codegen.program.Loop` writes is unknown (⊤); ⊤ reaching a state means
      "no bound".
 
@@ -47,9 +50,9 @@ from typing import Any
 import numpy as np
 
 from .exceptions import ProgramError
-from .program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve, expand_qp
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve, expand_qp
 
-__all__ = ["StateBox", "state_box", "UNIT_ROUNDOFF"]
+__all__ = ["StateBox", "state_box", "UNIT_ROUNDOFF", "interval_product"]
 
 #: unit roundoff of the targets' real types
 UNIT_ROUNDOFF = {"double": 2.0 ** -53, "float": 2.0 ** -24}
@@ -202,6 +205,8 @@ class _Walk:
                 f.set(op.state, (f.width(s[0]) + op.T * f.width(r[0]), s[1] + op.T * r[1]))
         elif isinstance(op, Assign):
             f.set(op.out, f.vals[op.inp])
+        elif isinstance(op, Mul):
+            self.mul(op)
         elif isinstance(op, Loop):
             for w in op.writes:
                 f.set(w, None)
@@ -244,6 +249,21 @@ class _Walk:
         if diff is not None:
             f.diff[op.out] = diff
 
+    def mul(self, op: Mul) -> None:
+        """A fresh symbol on the interval product of the operands (a (1,1) side broadcast)."""
+        f = self.f
+        va, vb = f.vals[op.a], f.vals[op.b]
+        if va is None or vb is None:
+            f.set(op.out, None)
+            return
+        n = self.prog.sizes[op.out]
+        (a_lo, a_hi), (b_lo, b_hi) = (
+            (np.broadcast_to(lo, (n,)), np.broadcast_to(hi, (n,)))
+            for lo, hi in (f.interval(v, self.x_lo, self.x_hi) for v in (va, vb)))
+        lo, hi = interval_product(a_lo, a_hi, b_lo, b_hi)
+        slack = self.gamma * np.maximum(np.abs(lo), np.abs(hi))  # the product's own rounding
+        f.set(op.out, f.fresh(lo - slack, hi + slack))
+
     def clamp(self, op: Clamp) -> None:
         f = self.f
         n = self.prog.sizes[op.out]
@@ -265,6 +285,16 @@ class _Walk:
             f.set(op.out, f.fresh(np.clip(v_lo, lo, hi), np.clip(v_hi, lo, hi)))
         if diff is not None and np.all(op.lo <= 0) and np.all(op.hi >= 0):
             f.diff[op.out] = diff
+
+
+def interval_product(a_lo: np.ndarray, a_hi: np.ndarray, b_lo: np.ndarray,
+                     b_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[lo, hi] of {a·b : a ∈ [a_lo, a_hi], b ∈ [b_lo, b_hi]} elementwise (the four corner
+    products; 0·inf is taken as 0)."""
+    with np.errstate(invalid="ignore"):
+        c = np.stack([a_lo * b_lo, a_lo * b_hi, a_hi * b_lo, a_hi * b_hi])
+    c = np.nan_to_num(c, nan=0.0, posinf=np.inf, neginf=-np.inf)
+    return c.min(axis=0), c.max(axis=0)
 
 
 def _contraction(M: np.ndarray) -> tuple[int, np.ndarray] | None:
