@@ -5,7 +5,7 @@ u(k−1), w(k−1), then the measurement update with y(k)) for m = p = 1 (one in
 any n; the SbW has n = 2) as :mod:`codegen.program` ops, so the four back ends (float64, fixed
 point, CasADi C, fixed-point C) run the filter.  States: x̄ (n), the n(n+1)/2 unique entries of
 P̄ (row-major upper triangle: p11, p12, p22 for n = 2), σ (n), γ̂ and P_γ; outputs γ̂ and
-x̂ = x̄ + σ γ̂ (4-27) (``outputs`` may name any other signal).
+x̂ = x̄ + σ γ̂ (4-27) as ``gamma`` and ``xhat`` (``outputs`` may name any other signal).
 
 Equations (thesis numbers; the same as atskf.py, rearranged where the division-free form needs
 it, all algebraically identical):
@@ -26,8 +26,16 @@ it, all algebraically identical):
 
 The three divisions are Newton reciprocals (:func:`codegen.newton.reciprocal_ops`) over the
 declared divisor ranges: P_γ(k+1|k) ∈ [α_min + Q_γ, α_max + Q_γ] exactly, and S̃ ≥ R,
-S_γ ≥ S̃ with upper bounds the caller declares (:func:`divisor_ranges` measures them on a run
-of the reference filter).
+S_γ ≥ S̃ with upper bounds the caller declares (:func:`reference_bounds` measures them on a
+run of the reference filter).
+
+Scaled coordinates (``scale=True``, for fixed point: a Q format cannot have more fraction bits
+than its word, so a signal far below 1 loses bits; P̄ spans 1e-9…1e-4 and P_γ 1e-3…1e-2 in the
+§4.3 runs).  The program runs the same filter in x' = D x, P̄' = D P̄ D / c, σ' = D σ,
+P_γ,n = P_γ/κ with c = R (so S̃' = S̃/c ≥ 1), κ = α_max + Q_γ (so P_γ,n ≤ 1) and
+D_ii = √(c / max P̄_ii) (so P̄'_ii ≤ 1 on the reference run): a similarity transform of the
+model (A' = D A D⁻¹, B' = D B, C' = C D⁻¹, Q_x' = D Q_x D / c), exact in real arithmetic since
+the Kalman gains are invariant under it; γ̂ and x̂ = D⁻¹(x̄' + σ' γ̂) come out in model units.
 """
 
 from __future__ import annotations
@@ -39,12 +47,12 @@ from typing import Any
 import numpy as np
 
 from codegen.newton import reciprocal_ops
-from codegen.program import Affine, Clamp, Input, Mul, Program, State
+from codegen.program import Affine, Assign, Clamp, Input, Mul, Program, State
 from sbw_design.errors import InputError
 
 from .atskf import ATSKFModel, ATSKFSettings, ATSKFState, atskf_predict, atskf_step, initial_state
 
-__all__ = ["ATSKFDivisors", "atskf_program", "divisor_ranges", "unique_entries"]
+__all__ = ["ATSKFBounds", "atskf_program", "reference_bounds", "unique_entries"]
 
 
 def _pairs(n: int) -> list[tuple[int, int]]:
@@ -70,28 +78,60 @@ def _linear_map(f: Any, n: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ATSKFDivisors:
-    """Declared ranges [lo, hi] of S̃ = C P̄ Cᵀ + R and S_γ = H² P_γ + S̃ (lo = R for both)."""
+class ATSKFBounds:
+    """From a reference run: declared ranges [lo, hi] of S̃ = C P̄ Cᵀ + R and
+    S_γ = H² P_γ + S̃ (lo = R for both), and max_k P̄(k+1|k)_ii (the state scaling)."""
 
     S: tuple[float, float]
     S_gamma: tuple[float, float]
+    P_diag: tuple[float, ...]
 
 
-def divisor_ranges(model: ATSKFModel, s: ATSKFSettings, ys: Sequence[Any], us: Sequence[Any],
-                   ws: Sequence[Any] | None = None, margin: float = 2.0) -> ATSKFDivisors:
-    """[R, margin · max] of S̃ and S_γ over a run of the reference filter (atskf.py)."""
+def reference_bounds(model: ATSKFModel, s: ATSKFSettings, ys: Sequence[Any],
+                     us: Sequence[Any], ws: Sequence[Any] | None = None,
+                     margin: float = 2.0) -> ATSKFBounds:
+    """[R, margin · max] of S̃ and S_γ and max P̄_ii over a run of the reference filter."""
     R = float(s.matrices(model)["R"][0, 0])
-    st = initial_state(model, s)
-    st = atskf_step(model, s, st, ys[0])
+    st = atskf_step(model, s, initial_state(model, s), ys[0])
     s_max = sg_max = R
+    p_diag = np.diag(st.P_bar).copy()
     for k in range(1, len(ys)):
         w = None if ws is None else ws[k - 1]
         pr = atskf_predict(model, s, st, us[k - 1], w)
         S = float((model.C @ pr.P_bar @ model.C.T)[0, 0]) + R
         H = float((model.C @ pr.sigma)[0, 0])
         s_max, sg_max = max(s_max, S), max(sg_max, S + H * H * float(pr.P_gamma[0, 0]))
+        p_diag = np.maximum(p_diag, np.diag(pr.P_bar))
         st = atskf_step(model, s, st, ys[k], us[k - 1], w)
-    return ATSKFDivisors((R, margin * s_max), (R, margin * sg_max))
+    return ATSKFBounds((R, margin * s_max), (R, margin * sg_max), tuple(map(float, p_diag)))
+
+
+@dataclass(frozen=True)
+class _Scaled:
+    """The program's coordinates (module doc): x' = D x, P̄' = D P̄ D / c, σ' = D σ,
+    P_γ = κ P_γ,n; c = R, κ = α_max + Q_γ, D_ii = √(c / max P̄_ii) (D = I unscaled)."""
+
+    c: float
+    kappa: float
+    D: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    Bw: np.ndarray
+    C: np.ndarray
+    Qx: np.ndarray
+    Qg: float
+    R: float
+
+    @classmethod
+    def of(cls, model: ATSKFModel, s: ATSKFSettings, b: ATSKFBounds, scale: bool) -> _Scaled:
+        m = s.matrices(model)
+        c = float(m["R"][0, 0]) if scale else 1.0
+        Qg = float(m["Q_gamma"][0, 0])
+        d = np.sqrt(c / np.asarray(b.P_diag)) if scale else np.ones(model.n)
+        D, Di = np.diag(d), np.diag(1.0 / d)
+        kappa = s.alpha_max + Qg if scale else 1.0
+        return cls(c, kappa, D, D @ model.A @ Di, D @ model.B, D @ model.Bw, model.C @ Di,
+                   D @ m["Q_x"] @ D / c, Qg, float(m["R"][0, 0]))
 
 
 def _check(model: ATSKFModel, s: ATSKFSettings, st: ATSKFState) -> None:
@@ -106,9 +146,11 @@ def _check(model: ATSKFModel, s: ATSKFSettings, st: ATSKFState) -> None:
                                      f"{s.alpha_max}]: (4-18) would leave its affine branch")
 
 
-def _states(st: ATSKFState) -> tuple[State, ...]:
-    return (State("xb", st.x_bar), State("Pb", unique_entries(st.P_bar)),
-            State("sg", st.sigma[:, 0]), State("g", st.gamma), State("Pg", st.P_gamma[0, 0]))
+def _states(st: ATSKFState, z: _Scaled) -> tuple[State, ...]:
+    D = z.D
+    return (State("xb", D @ st.x_bar), State("Pb", unique_entries(D @ st.P_bar @ D) / z.c),
+            State("sg", D @ st.sigma[:, 0]), State("g", st.gamma),
+            State("Pg", st.P_gamma[0, 0] / z.kappa))
 
 
 def _outer(out: str, v: str, n: int, grp: str) -> list[Any]:
@@ -119,17 +161,17 @@ def _outer(out: str, v: str, n: int, grp: str) -> list[Any]:
             Mul(out, f"{out}_i", f"{out}_j", group=grp)]
 
 
-def _time_update(model: ATSKFModel, s: ATSKFSettings, grp: str) -> tuple[list[Any], dict]:
-    """(4-15)…(4-24): Pgp, sgp, xp, Pbp from the states and u(k−1), w(k−1)."""
-    A, B, n = model.A, model.B, model.n
-    m = s.matrices(model)
-    Qg, am, aM = float(m["Q_gamma"][0, 0]), s.alpha_min, s.alpha_max
-    rp = reciprocal_ops("iPgp", "Pgp", am + Qg, aM + Qg, 1e-12, group=grp,
+def _time_update(z: _Scaled, s: ATSKFSettings, grp: str) -> tuple[list[Any], dict]:
+    """(4-15)…(4-24) in the scaled coordinates: Pgp (P_γ(k+1|k)/κ), sgp, xp, Pbp."""
+    A, B, n = z.A, z.B, z.A.shape[0]
+    am, aM, k = s.alpha_min, s.alpha_max, z.kappa
+    rp = reciprocal_ops("iPgp", "Pgp", (am + z.Qg) / k, (aM + z.Qg) / k, 1e-12, group=grp,
                         label="1/P_γ(k+1|k)")
     MA = _linear_map(lambda P: unique_entries(A @ P @ A.T), n)
-    w_terms = ((model.Bw, "w"),) if model.Bw.shape[1] else ()
-    ops = [Clamp("Pgc", "Pg", 0.0, aM, group=grp, label="(4-18): P_γ in the affine branch"),
-           Affine("Pgp", ((1.0 - am / aM, "Pgc"),), bias=am + Qg, group=grp, label="(4-18)"),
+    w_terms = ((z.Bw, "w"),) if z.Bw.shape[1] else ()
+    ops = [Clamp("Pgc", "Pg", 0.0, aM / k, group=grp, label="(4-18): P_γ in the affine branch"),
+           Affine("Pgp", ((1.0 - am / aM, "Pgc"),), bias=(am + z.Qg) / k, group=grp,
+                  label="(4-18)"),
            Affine("U", ((A, "sg"), (B, "u")), group=grp, label="(4-23)"),
            *rp.ops,
            Mul("ratio", "Pgc", "iPgp", group=grp),
@@ -138,32 +180,33 @@ def _time_update(model: ATSKFModel, s: ATSKFSettings, grp: str) -> tuple[list[An
            Mul("dUg", "dU", "g", group=grp),
            Affine("xp", ((A, "xb"), (B, "u"), *w_terms, (np.eye(n), "dUg")), group=grp,
                   label="(4-19)"),
-           Affine("gap", ((-am / aM, "Pgc"),), bias=am + Qg, group=grp),
-           Mul("c", "ratio", "gap", group=grp),
+           # (P_γ(k+1|k) − P_γ(k|k)) / c, one Affine of P_γ(k|k) (no cancellation)
+           Affine("gap", ((-am / aM * k / z.c, "Pgc"),), bias=(am + z.Qg) / z.c, group=grp),
+           Mul("cc", "ratio", "gap", group=grp),
            *_outer("UU", "U", n, grp),
-           Mul("cUU", "UU", "c", group=grp),
+           Mul("cUU", "UU", "cc", group=grp),
            Affine("Pbp", ((MA, "Pb"), (np.eye(MA.shape[0]), "cUU")),
-                  bias=unique_entries(m["Q_x"]), group=grp, label="(4-20)")]
+                  bias=unique_entries(z.Qx), group=grp, label="(4-20)")]
     return ops, rp.ranges
 
 
-def _measurement_update(model: ATSKFModel, s: ATSKFSettings, dv: ATSKFDivisors,
-                        grp: str) -> tuple[list[Any], dict]:
-    """(4-12)…(4-16), (4-21), (4-22), (4-25)…(4-27) with y(k)."""
-    C, n = model.C, model.n
-    R = float(s.matrices(model)["R"][0, 0])
+def _measurement_update(z: _Scaled, b: ATSKFBounds, grp: str) -> tuple[list[Any], dict]:
+    """(4-12)…(4-16), (4-21), (4-22), (4-25)…(4-27) with y(k), scaled coordinates."""
+    C, n, kc = z.C, z.A.shape[0], z.kappa / z.c
     qC = _linear_map(lambda P: C @ P @ C.T, n)
     MPC = _linear_map(lambda P: (P @ C.T)[:, 0], n)
-    rs = reciprocal_ops("iS", "S", *dv.S, 1e-12, group=grp, label="1/S̃")
-    rg = reciprocal_ops("iSg", "Sg", *dv.S_gamma, 1e-12, group=grp, label="1/S_γ")
-    k = MPC.shape[1]
+    rs = reciprocal_ops("iS", "S", *(v / z.c for v in b.S), 1e-12, group=grp, label="1/S̃")
+    rg = reciprocal_ops("iSg", "Sg", *(v / z.c for v in b.S_gamma), 1e-12, group=grp,
+                        label="1/S_γ")
+    k, Di = MPC.shape[1], np.linalg.inv(z.D)
     ops = [Affine("rt", ((1.0, "y"), (-C, "xp")), group=grp, label="(4-21) r̃"),
-           Affine("S", ((qC, "Pbp"),), bias=R, group=grp, label="S̃"),
+           Affine("S", ((qC, "Pbp"),), bias=z.R / z.c, group=grp, label="S̃"),
            Affine("PC", ((MPC, "Pbp"),), group=grp),
            Affine("H", ((C, "sgp"),), group=grp, label="(4-25)"),
            *rs.ops,
            Mul("Kx", "PC", "iS", group=grp, label="(4-22)"),
-           Mul("HP", "H", "Pgp", group=grp),
+           Mul("HPn", "H", "Pgp", group=grp),
+           Affine("HP", ((kc, "HPn"),), group=grp),
            Mul("HPH", "HP", "H", group=grp),
            Affine("Sg", ((1.0, "HPH"), (1.0, "S")), group=grp),
            *rg.ops,
@@ -172,8 +215,8 @@ def _measurement_update(model: ATSKFModel, s: ATSKFSettings, dv: ATSKFDivisors,
            Affine("inn", ((1.0, "rt"), (-1.0, "Hg")), group=grp),
            Mul("dg", "Kg", "inn", group=grp),
            Affine("g", ((1.0, "g"), (1.0, "dg")), group=grp, label="(4-13)"),
-           Mul("PS", "Pgp", "S", group=grp),
-           Mul("Pg", "PS", "iSg", group=grp, label="(4-16)"),
+           Mul("Sr", "S", "iSg", group=grp),
+           Mul("Pg", "Pgp", "Sr", group=grp, label="(4-16)"),
            Mul("Kxr", "Kx", "rt", group=grp),
            Affine("xb", ((np.eye(n), "xp"), (np.eye(n), "Kxr")), group=grp, label="(4-21)"),
            *_outer("PP", "PC", n, grp),
@@ -182,24 +225,30 @@ def _measurement_update(model: ATSKFModel, s: ATSKFSettings, dv: ATSKFDivisors,
            Mul("KxH", "Kx", "H", group=grp),
            Affine("sg", ((np.eye(n), "sgp"), (-np.eye(n), "KxH")), group=grp, label="(4-26)"),
            Mul("sgg", "sg", "g", group=grp),
-           Affine("xhat", ((np.eye(n), "xb"), (np.eye(n), "sgg")), group=grp, label="(4-27)")]
+           Affine("xhat", ((Di, "xb"), (Di, "sgg")), group=grp, label="(4-27)"),
+           Assign("gamma", "g", group=grp, label="γ̂ (an output word, not the state's)")]
     return ops, {**rs.ranges, **rg.ranges}
 
 
-def atskf_program(model: ATSKFModel, s: ATSKFSettings, divisors: ATSKFDivisors,
-                  start: ATSKFState | None = None, *, y_max: float = 1.0, u_max: float = 5.0,
-                  w_max: float = 500.0, outputs: Sequence[str] = ("g", "xhat"),
-                  group: str = "observer", name: str = "atskf") -> Program:
+def atskf_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFBounds,
+                  start: ATSKFState | None = None, *, scale: bool = True, y_max: float = 1.0,
+                  u_max: float = 5.0, w_max: float = 500.0,
+                  outputs: Sequence[str] = ("gamma", "xhat"), group: str = "observer",
+                  name: str = "atskf") -> Program:
     """One ATSKF step (module doc) as a Program; inputs y(k), u(k−1) (and w(k−1) if the model
     has a known disturbance), states from ``start`` (default :func:`initial_state`: the program
-    then time-updates before the first measurement, where atskf.py does not)."""
+    then time-updates before the first measurement, where atskf.py does not).  ``scale``: the
+    scaled coordinates (``meta["scaling"]``: c, κ, D); False runs in the model's units."""
     st = initial_state(model, s) if start is None else start
     _check(model, s, st)
+    z = _Scaled.of(model, s, bounds, scale)
     ins = [Input("y", 1, y_max), Input("u", 1, u_max)]
     if model.Bw.shape[1]:
         ins.append(Input("w", model.Bw.shape[1], w_max))
-    tu, r1 = _time_update(model, s, group)
-    mu, r2 = _measurement_update(model, s, divisors, group)
+    tu, r1 = _time_update(z, s, group)
+    mu, r2 = _measurement_update(z, bounds, group)
     T = model.T if np.isfinite(model.T) and model.T > 0 else 1.0  # recorded only
-    return Program(tuple(ins), _states(st), (*tu, *mu), tuple(outputs), T, "q", name,
-                   ranges={**r1, **r2}, meta={"filter": "ATSKF (4-9)…(4-27), scalar γ"})
+    meta = {"filter": "ATSKF (4-9)…(4-27), scalar γ",
+            "scaling": {"c": z.c, "kappa": z.kappa, "D": np.diag(z.D).tolist()}}
+    return Program(tuple(ins), _states(st, z), (*tu, *mu), tuple(outputs), T, "q", name,
+                   ranges={**r1, **r2}, meta=meta)

@@ -13,7 +13,7 @@ from codegen.floateval import FloatController
 from sbw_design.control.ch4.atskf import ATSKF, ATSKFModel, ATSKFSettings
 from sbw_design.control.ch4.atskf_program import (
     atskf_program,
-    divisor_ranges,
+    reference_bounds,
     unique_entries,
 )
 from sbw_design.errors import InputError
@@ -30,8 +30,8 @@ def _data(seed: int = 0, fault_at: int = 120):
     """u(k), τ_a-like w(k) and y(k) of the bias-augmented plant, F = 0.5 from ``fault_at``."""
     rng = np.random.default_rng(seed)
     t = np.arange(N) * 0.01
-    us = (1.5 * np.sin(np.pi * t) + 0.6).reshape(-1, 1)
-    ws = 5.0 * rng.normal(size=(N, 1))
+    us = (0.4 * np.sin(2 * np.pi * t) + 0.1 * np.sin(7 * t)).reshape(-1, 1)
+    ws = (20.0 * np.sin(2 * np.pi * t + 1.0) + rng.normal(size=N)).reshape(-1, 1)
     x, ys = np.zeros(2), []
     for k in range(N):
         ys.append(SBW2.C @ x + 1e-4 * rng.normal(size=1))
@@ -40,28 +40,39 @@ def _data(seed: int = 0, fault_at: int = 120):
     return us, ws, np.array(ys)
 
 
-def _reference_and_program(s: ATSKFSettings, outputs=("g", "xhat", "Pg", "Pb", "sg")):
+def _reference_and_program(s: ATSKFSettings, outputs=("g", "xhat", "Pg", "Pb", "sg"),
+                           scale: bool = True):
     us, ws, ys = _data()
     f = ATSKF(SBW2, s)
     st = f.step(ys[0])
-    prog = atskf_program(SBW2, s, divisor_ranges(SBW2, s, ys, us, ws), st, outputs=outputs)
+    # golden inputs are random staircases in ±max/2: |u| ≤ 0.5 V keeps the covariances (which
+    # depend on u only) inside the divisor ranges of the reference run
+    prog = atskf_program(SBW2, s, reference_bounds(SBW2, s, ys, us, ws), st, outputs=outputs,
+                         scale=scale, u_max=1.0, w_max=40.0)
     return f, prog, (us, ws, ys)
 
 
+@pytest.mark.parametrize("scale", [True, False])
 @pytest.mark.parametrize("s", [S43, ATSKFSettings(Q_x=(1e-6, 1e-8), R=1e-8, P_gamma0=0.1,
                                                   alpha_min=1e-3, alpha_max=1.0, Q_gamma=1e-5)])
-def test_float_program_equals_reference_step_by_step(s):
-    """Relative gap ≤ 1e-9 in γ̂, x̂, P_γ, P̄, σ (Newton reciprocals at tol 1e-12)."""
-    f, prog, (us, ws, ys) = _reference_and_program(s)
+def test_float_program_equals_reference_step_by_step(s, scale):
+    """Relative gap ≤ 1e-9 in γ̂, x̂, P_γ, P̄, σ (Newton reciprocals at tol 1e-12); the
+    program's P_γ, P̄, σ are in its scaled coordinates (meta: P_γ/κ, D P̄ D/c, D σ)."""
+    f, prog, (us, ws, ys) = _reference_and_program(s, scale=scale)
+    sc = prog.meta["scaling"]
+    D, c, kappa = np.diag(sc["D"]), sc["c"], sc["kappa"]
+    assert scale or (c, kappa, sc["D"]) == (1.0, 1.0, [1.0, 1.0])
     fc = FloatController(prog)
-    worst = dict.fromkeys(prog.outputs, 0.0)
+    got, ref = [], []
     for k in range(1, N):
         st = f.step(ys[k], us[k - 1], ws[k - 1])
-        got = fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
-        ref = (st.gamma, st.x_hat, st.P_gamma[0], unique_entries(st.P_bar), st.sigma[:, 0])
-        for name, a, b in zip(prog.outputs, got, ref, strict=True):
-            gap = float(np.max(np.abs(a[:, 0] - b)) / np.max(np.abs(b)))
-            worst[name] = max(worst[name], gap)
+        got.append([v[:, 0] for v in fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])])
+        ref.append((st.gamma, st.x_hat, st.P_gamma[0] / kappa,
+                    unique_entries(D @ st.P_bar @ D) / c, D @ st.sigma[:, 0]))
+    worst = {}
+    for i, name in enumerate(prog.outputs):  # relative to the largest |value| of the run
+        a, b = np.array([g[i] for g in got]), np.array([r[i] for r in ref])
+        worst[name] = float(np.max(np.abs(a - b)) / np.max(np.abs(b)))
     assert max(worst.values()) <= 1e-9, worst
     assert st.gamma[0] < -0.3  # the fault was seen: the comparison is not of a still filter
 
@@ -71,12 +82,13 @@ def test_p_gamma_stays_in_the_affine_branch():
     f, prog, (us, ws, ys) = _reference_and_program(S43, outputs=("Pg",))
     fc = FloatController(prog, track_ranges=True)
     for k in range(1, N):
-        assert 0.0 < fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])[0, 0] <= S43.alpha_max
+        Pg = fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])[0, 0] * prog.meta["scaling"]["kappa"]
+        assert 0.0 < Pg <= S43.alpha_max
 
 
 def test_refusals():
     us, ws, ys = _data()
-    dv = divisor_ranges(SBW2, S43, ys, us, ws)
+    dv = reference_bounds(SBW2, S43, ys, us, ws)
     with pytest.raises(InputError, match="affine branch"):
         atskf_program(SBW2, ATSKFSettings(P_gamma0=0.1, alpha_max=0.05), dv)
     with pytest.raises(InputError, match="forgetting"):
@@ -88,8 +100,72 @@ def test_refusals():
 
 @pytest.mark.parametrize("target", ["c-double", "c-float"])
 def test_float_c_golden_vectors(target, tmp_path):
-    _, prog, _ = _reference_and_program(S43, outputs=("g", "xhat"))
+    _, prog, _ = _reference_and_program(S43, outputs=("gamma", "xhat"))
     d = emit_float_c(prog, tmp_path / "o", target, n_vectors=100, seed=2)
     r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0 and r.stdout.count("PASS") == 2, r.stdout + r.stderr
+
+
+def _fixed_setup():
+    """The scaled program, its signal ranges (2 × a float run on the data) and the data."""
+    from codegen.floateval import FloatController as FC
+
+    us, ws, ys = _data()
+    st0 = ATSKF(SBW2, S43).step(ys[0])
+    prog = atskf_program(SBW2, S43, reference_bounds(SBW2, S43, ys, us, ws), st0, y_max=1.0,
+                         u_max=1.0, w_max=40.0)
+    fc = FC(prog, track_ranges=True)
+    for k in range(1, N):
+        fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
+    return prog, {n: 2.0 * v for n, v in fc.ranges().items()}, (us, ws, ys)
+
+
+@pytest.fixture(scope="module")
+def fixed_setup():
+    return _fixed_setup()
+
+
+def _fixed_gap(prog, ranges, data, cfg) -> tuple[float, float, int]:
+    """max |γ̂ − γ̂_ref|, max |x̂ − x̂_ref| of the integer evaluator against atskf.py."""
+    from codegen.fixed import FixedController, plan_fixed
+
+    us, ws, ys = data
+    ctl = FixedController(plan_fixed(prog, cfg, ranges))
+    f = ATSKF(SBW2, S43)
+    f.step(ys[0])
+    eg = ex = 0.0
+    for k in range(1, N):
+        st = f.step(ys[k], us[k - 1], ws[k - 1])
+        g, xh = ctl.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
+        eg = max(eg, abs(float(g[0, 0]) - float(st.gamma[0])))
+        ex = max(ex, float(np.max(np.abs(xh[:, 0] - st.x_hat))))
+    return eg, ex, ctl.counters["overflows"]
+
+
+@pytest.mark.parametrize(("target", "rounding", "g_tol", "x_tol"),
+                         [("c-fixed32", "floor", 2e-4, 2e-5),
+                          ("c-fixed32", "around", 5e-5, 5e-6),
+                          ("c-fixed16", "floor", 0.06, 0.01)])
+def test_fixed_accuracy_against_reference(fixed_setup, target, rounding, g_tol, x_tol):
+    """c-fixed32: γ̂ within 6.5e-5 (floor) / 1.3e-5 (around) of atskf.py on the run (x̂ within
+    6e-6 / 2e-6 rad); c-fixed16 (32-bit internals, 16-bit I/O words): 0.031, set by the 16-bit
+    y word (LSB 6e-5 rad against a residual of ~1e-3 rad: with 32-bit I/O words and 16-bit
+    coefficients the gap is 1.4e-3)."""
+    from codegen.fixed_c import target_config
+
+    prog, ranges, data = fixed_setup
+    eg, ex, ovf = _fixed_gap(prog, ranges, data, target_config(target, rounding=rounding))
+    assert ovf == 0
+    assert eg <= g_tol and ex <= x_tol, (eg, ex)
+
+
+@pytest.mark.parametrize("target", ["c-fixed32", "c-fixed16"])
+def test_fixed_c_bit_exact(fixed_setup, target, tmp_path):
+    from codegen.fixed_c import emit_fixed_c
+
+    prog, ranges, _ = fixed_setup
+    d = emit_fixed_c(prog, None, ranges, tmp_path / "o", target, n_vectors=100, seed=2)
+    r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stdout.count("0 mismatches") == 2, r.stdout + r.stderr
