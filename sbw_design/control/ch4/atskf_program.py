@@ -230,15 +230,32 @@ def _measurement_update(z: _Scaled, b: ATSKFBounds, grp: str) -> tuple[list[Any]
     return ops, {**rs.ranges, **rg.ranges}
 
 
+def _hypothesis(z: _Scaled, L: int, grp: str) -> list[Any]:
+    """h(k) = (1/L) Σ_{j=k−L+1..k} γ̂(j|j)²/P_γ(j|j) (4-43): the statistic needs no new
+    division, 1/P_γ(k|k) = (1/P_γ(k+1|k)) · S_γ/S̃ from the update's reciprocals (4-16); the
+    window is a delay line of L states (newest first) shifted by one Affine."""
+    shift = np.eye(L, k=-1)
+    return [Mul("g2", "g", "g", group=grp),
+            Mul("SgS", "Sg", "iS", group=grp),
+            Mul("iPg", "iPgp", "SgS", group=grp, label="κ/P_γ(k|k)"),
+            Mul("stat", "g2", "iPg", group=grp),
+            Affine("hist", ((shift, "hist"), (np.eye(L, 1) / z.kappa, "stat")), group=grp,
+                   label="(4-43) window"),
+            Affine("h", ((np.full((1, L), 1.0 / L), "hist"),), group=grp, label="(4-43)")]
+
+
 def atskf_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFBounds,
-                  start: ATSKFState | None = None, *, scale: bool = True, y_max: float = 1.0,
+                  start: ATSKFState | None = None, *, hypothesis: bool = False,
+                  scale: bool = True, y_max: float = 1.0,
                   u_max: float = 5.0, w_max: float = 500.0,
                   outputs: Sequence[str] = ("gamma", "xhat"), group: str = "observer",
                   name: str = "atskf") -> Program:
     """One ATSKF step (module doc) as a Program; inputs y(k), u(k−1) (and w(k−1) if the model
     has a known disturbance), states from ``start`` (default :func:`initial_state`: the program
     then time-updates before the first measurement, where atskf.py does not).  ``scale``: the
-    scaled coordinates (``meta["scaling"]``: c, κ, D); False runs in the model's units."""
+    scaled coordinates (``meta["scaling"]``: c, κ, D); False runs in the model's units.
+    ``hypothesis``: also the windowed statistic h (4-43) (output ``h``; L = ``s.window``
+    states ``hist``; the threshold test (4-45) and the latch stay outside the program)."""
     st = initial_state(model, s) if start is None else start
     _check(model, s, st)
     z = _Scaled.of(model, s, bounds, scale)
@@ -250,5 +267,12 @@ def atskf_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFBounds,
     T = model.T if np.isfinite(model.T) and model.T > 0 else 1.0  # recorded only
     meta = {"filter": "ATSKF (4-9)…(4-27), scalar γ",
             "scaling": {"c": z.c, "kappa": z.kappa, "D": np.diag(z.D).tolist()}}
-    return Program(tuple(ins), _states(st, z), (*tu, *mu), tuple(outputs), T, "q", name,
+    states, hyp = _states(st, z), []
+    if hypothesis:
+        L = int(s.window)
+        hist = np.zeros(L)
+        recent = [float(v[0]) for v in st.stats[::-1]][:L]  # newest first
+        hist[:len(recent)] = recent
+        states, hyp = (*states, State("hist", hist)), _hypothesis(z, L, group)
+    return Program(tuple(ins), states, (*tu, *mu, *hyp), tuple(outputs), T, "q", name,
                    ranges={**r1, **r2}, meta=meta)

@@ -77,6 +77,27 @@ def test_float_program_equals_reference_step_by_step(s, scale):
     assert st.gamma[0] < -0.3  # the fault was seen: the comparison is not of a still filter
 
 
+@pytest.mark.parametrize("scale", [True, False])
+def test_hypothesis_statistic_equals_reference(scale):
+    """h (4-43) over the window L = 20, relative gap ≤ 1e-9; the alarm h ≥ ε = 5 is raised
+    after the fault at the same sample as atskf.py's."""
+    us, ws, ys = _data()
+    f = ATSKF(SBW2, S43)
+    st = f.step(ys[0])
+    prog = atskf_program(SBW2, S43, reference_bounds(SBW2, S43, ys, us, ws), st,
+                         hypothesis=True, outputs=("h",), scale=scale)
+    fc = FloatController(prog)
+    got, ref = [], []
+    for k in range(1, N):
+        st = f.step(ys[k], us[k - 1], ws[k - 1])
+        got.append(float(fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])[0, 0]))
+        ref.append(float(st.h[0]))
+    got, ref = np.array(got), np.array(ref)
+    assert np.max(np.abs(got - ref)) / np.max(ref) <= 1e-9
+    assert np.argmax(got >= S43.threshold) == np.argmax(ref >= S43.threshold) > 0
+    assert st.alarm_k == 1 + int(np.argmax(ref >= S43.threshold))
+
+
 def test_p_gamma_stays_in_the_affine_branch():
     """P_γ(k|k) ∈ (0, α_max] on the run: the Clamp before (4-18) never acts."""
     f, prog, (us, ws, ys) = _reference_and_program(S43, outputs=("Pg",))
@@ -114,7 +135,7 @@ def _fixed_setup():
     us, ws, ys = _data()
     st0 = ATSKF(SBW2, S43).step(ys[0])
     prog = atskf_program(SBW2, S43, reference_bounds(SBW2, S43, ys, us, ws), st0, y_max=1.0,
-                         u_max=1.0, w_max=40.0)
+                         u_max=1.0, w_max=40.0, hypothesis=True, outputs=("gamma", "xhat", "h"))
     fc = FC(prog, track_ranges=True)
     for k in range(1, N):
         fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
@@ -126,38 +147,41 @@ def fixed_setup():
     return _fixed_setup()
 
 
-def _fixed_gap(prog, ranges, data, cfg) -> tuple[float, float, int]:
-    """max |γ̂ − γ̂_ref|, max |x̂ − x̂_ref| of the integer evaluator against atskf.py."""
+def _fixed_gap(prog, ranges, data, cfg) -> tuple[float, float, float, int]:
+    """max |γ̂ − γ̂_ref|, max |x̂ − x̂_ref|, max |h − h_ref| of the integer evaluator against
+    atskf.py, and the overflow count."""
     from codegen.fixed import FixedController, plan_fixed
 
     us, ws, ys = data
     ctl = FixedController(plan_fixed(prog, cfg, ranges))
     f = ATSKF(SBW2, S43)
     f.step(ys[0])
-    eg = ex = 0.0
+    eg = ex = eh = 0.0
     for k in range(1, N):
         st = f.step(ys[k], us[k - 1], ws[k - 1])
-        g, xh = ctl.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
+        g, xh, h = ctl.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
         eg = max(eg, abs(float(g[0, 0]) - float(st.gamma[0])))
         ex = max(ex, float(np.max(np.abs(xh[:, 0] - st.x_hat))))
-    return eg, ex, ctl.counters["overflows"]
+        eh = max(eh, abs(float(h[0, 0]) - float(st.h[0])))
+    return eg, ex, eh, ctl.counters["overflows"]
 
 
-@pytest.mark.parametrize(("target", "rounding", "g_tol", "x_tol"),
-                         [("c-fixed32", "floor", 2e-4, 2e-5),
-                          ("c-fixed32", "around", 5e-5, 5e-6),
-                          ("c-fixed16", "floor", 0.06, 0.01)])
-def test_fixed_accuracy_against_reference(fixed_setup, target, rounding, g_tol, x_tol):
+@pytest.mark.parametrize(("target", "rounding", "g_tol", "x_tol", "h_tol"),
+                         [("c-fixed32", "floor", 2e-4, 2e-5, 0.02),
+                          ("c-fixed32", "around", 5e-5, 5e-6, 0.01),
+                          ("c-fixed16", "floor", 0.06, 0.01, 1.5)])
+def test_fixed_accuracy_against_reference(fixed_setup, target, rounding, g_tol, x_tol, h_tol):
     """c-fixed32: γ̂ within 6.5e-5 (floor) / 1.3e-5 (around) of atskf.py on the run (x̂ within
-    6e-6 / 2e-6 rad); c-fixed16 (32-bit internals, 16-bit I/O words): 0.031, set by the 16-bit
-    y word (LSB 6e-5 rad against a residual of ~1e-3 rad: with 32-bit I/O words and 16-bit
-    coefficients the gap is 1.4e-3)."""
+    6e-6 / 2e-6 rad, h within 7e-3 / 4e-3 of a peak of 94); c-fixed16 (32-bit internals,
+    16-bit I/O words): γ̂ within 0.031, h within 0.64, set by the 16-bit y word (LSB 6e-5 rad
+    against residuals of ~1e-3 rad: with 32-bit I/O words and 16-bit coefficients the γ̂ gap
+    is 1.4e-3)."""
     from codegen.fixed_c import target_config
 
     prog, ranges, data = fixed_setup
-    eg, ex, ovf = _fixed_gap(prog, ranges, data, target_config(target, rounding=rounding))
+    eg, ex, eh, ovf = _fixed_gap(prog, ranges, data, target_config(target, rounding=rounding))
     assert ovf == 0
-    assert eg <= g_tol and ex <= x_tol, (eg, ex)
+    assert eg <= g_tol and ex <= x_tol and eh <= h_tol, (eg, ex, eh)
 
 
 @pytest.mark.parametrize("target", ["c-fixed32", "c-fixed16"])
