@@ -351,36 +351,35 @@ def _emit_copy(e: _Emit, p: ClampPlan | AssignPlan, ind: str) -> None:
     c.append(f"{ind}    {_sig(p.out)}[i] = ({ot})v;\n{ind}}}\n")
 
 
+def _entrywise(ind: str, comment: str, n: int, tmp: str, expr: str, store: str) -> str:
+    """``for i < n: int64_t tmp = expr; store;`` under a comment (Integrate, Mul)."""
+    return (f"{ind}/* {comment} */\n{ind}for (i = 0; i < {n}; ++i) {{\n"
+            f"{ind}    int64_t {tmp} = {expr};\n{ind}    {store};\n{ind}}}\n")
+
+
 def _emit_integrate(e: _Emit, p: IntegratePlan, ind: str) -> None:
     prog, ovf = e.plan.program, e.plan.config.overflow
-    n = prog.sizes[p.state]
     st = _ctype(p.state_q.word)
     r = _fshift(f"(int64_t){_sig(p.rate)}[i]", p.pre_shift)
     inc = _rshift(f"{_lit(p.T_int, 'int64_t')} * {r}", p.shift)
-    e.code.append(
-        f"{ind}/* op {p.uid}: {p.state} += T*{p.rate}, T = {p.T_int} in {p.T_q}, rate "
-        f"{p.rate_q} >> {p.pre_shift}, state {p.state_q} */\n"
-        f"{ind}for (i = 0; i < {n}; ++i) {{\n"
-        f"{ind}    int64_t inc = {inc};\n"
-        f"{ind}    {_sig(p.state)}[i] = ({st}){_fit(f'(int64_t){_sig(p.state)}[i] + inc', p.state_q, ovf)};\n"  # noqa: E501
-        f"{ind}}}\n")
+    fit = _fit(f"(int64_t){_sig(p.state)}[i] + inc", p.state_q, ovf)
+    e.code.append(_entrywise(
+        ind, f"op {p.uid}: {p.state} += T*{p.rate}, T = {p.T_int} in {p.T_q}, rate "
+        f"{p.rate_q} >> {p.pre_shift}, state {p.state_q}", prog.sizes[p.state], "inc", inc,
+        f"{_sig(p.state)}[i] = ({st}){fit}"))
 
 
 def _emit_mul(e: _Emit, p: MulPlan, ind: str) -> None:
     """out[i] = store(fshr(a[i], da) · fshr(b[i], db)) (:mod:`codegen.fixed_mul`); a (1,1)
     operand is read at index 0.  Entry i reads only entry i (or 0): out may alias a or b."""
     prog, ovf = e.plan.program, e.plan.config.overflow
-    n = prog.sizes[p.out]
     ix = {x: "0" if prog.sizes[x] == 1 else "i" for x in (p.a, p.b)}
     a = _fshift(f"(int64_t){_sig(p.a)}[{ix[p.a]}]", p.pre_a)
     b = _fshift(f"(int64_t){_sig(p.b)}[{ix[p.b]}]", p.pre_b)
-    e.code.append(
-        f"{ind}/* op {p.uid}: {p.out} = {p.a} * {p.b}, {p.a_q} >> {p.pre_a} x {p.b_q} >> "
-        f"{p.pre_b} -> {p.out_q} */\n"
-        f"{ind}for (i = 0; i < {n}; ++i) {{\n"
-        f"{ind}    int64_t pr = ({a}) * ({b});\n"
-        f"{ind}    {_sig(p.out)}[i] = ({_ctype(p.out_q.word)}){_store('pr', p.shift, p.out_q, ovf)};\n"  # noqa: E501
-        f"{ind}}}\n")
+    e.code.append(_entrywise(
+        ind, f"op {p.uid}: {p.out} = {p.a} * {p.b}, {p.a_q} >> {p.pre_a} x {p.b_q} >> "
+        f"{p.pre_b} -> {p.out_q}", prog.sizes[p.out], "pr", f"({a}) * ({b})",
+        f"{_sig(p.out)}[i] = ({_ctype(p.out_q.word)}){_store('pr', p.shift, p.out_q, ovf)}"))
 
 
 def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> None:
