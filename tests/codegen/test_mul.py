@@ -120,3 +120,31 @@ def test_fixed_c_bit_exact(target, tmp_path):
 @pytest.mark.parametrize("target", ["c-double", "c-float"])
 def test_float_c_golden(target, tmp_path):
     assert _passes(emit_float_c(_prog(), tmp_path / "o", target, n_vectors=60, seed=4))
+
+
+def test_linearised_product_matches_finite_differences():
+    """controller_jacobian through Mul (b ⊙ da + a ⊙ db at the origin) against central
+    differences of the float64 step in the inputs (the states start at the origin)."""
+    from codegen.linearize import controller_jacobian
+
+    prog = Program((Input("y", 2, 1.0), Input("u", 1, 2.0)), (State("x", np.zeros(2)),),
+                   (Affine("c", (), bias=[2.0, -3.0]), Affine("cu", ((1.0, "u"),), bias=0.5),
+                    Mul("m", "c", "y"), Mul("mu", "m", "cu"),
+                    Affine("x", ((0.5 * np.eye(2), "x"), (np.eye(2), "mu"))),
+                    Mul("o", "x", "cu")), ("o",), 0.01, "q")
+    S, U, names = controller_jacobian(prog, None)
+    assert names == ["x", "y", "u"]
+    h = 1e-6
+    for j, (name, i) in enumerate([("y", 0), ("y", 1), ("u", 0)]):
+        z = {"y": np.zeros(2), "u": np.zeros(1)}
+        rows = []
+        for sgn in (1.0, -1.0):
+            fc = FloatController(prog)
+            z[name] = np.zeros_like(z[name])
+            z[name][i] = sgn * h
+            out = fc.step(**z)
+            rows.append((fc.value("x")[:, 0].copy(), out[:, 0].copy()))
+        dS = (rows[0][0] - rows[1][0]) / (2 * h)
+        dU = (rows[0][1] - rows[1][1]) / (2 * h)
+        np.testing.assert_allclose(S[:, 2 + j], dS, atol=1e-8)
+        np.testing.assert_allclose(U[:, 2 + j], dU, atol=1e-8)
