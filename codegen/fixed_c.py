@@ -68,10 +68,11 @@ Every intermediate is an ``int64_t`` whose bound the plan has verified (products
 complement wrap goes through ``uint64_t`` (defined modulo 2^64); ``around`` takes the remainder
 from the ``uint64_t`` bits.  Signals are stored in the narrowest of int16/int32/int64 holding
 their word.  An Affine computes all rows into a local int64 accumulator before storing (it may
-write one of its own inputs).  Products: term matrices with at most ``UNROLL_NNZ`` non-zeros
-are unrolled over their non-zeros (the δ-MPC's 10×10 dual Hessian included: measured 34 k → 22 k
-host instructions per step at 20 QP iterations, +1.3 KiB flash), denser ones are row loops over a
-``static const`` table;
+write one of its own inputs); a Mul is one loop over the entries: the int64 product of the
+pre-shifted operands, stored like an accumulator (:mod:`codegen.fixed_mul`).  Products: term
+matrices with at most ``UNROLL_NNZ`` non-zeros are unrolled over their non-zeros (the δ-MPC's
+10×10 dual Hessian included: measured 34 k → 22 k host instructions per step at 20 QP
+iterations, +1.3 KiB flash), denser ones are row loops over a ``static const`` table;
 a pre-shifted operand (``pre_shift`` > 0) is shifted once into a local buffer of the narrowest
 type that holds it (int32 when it fits, so the Cortex-M4 multiplies with SMLAL).
 
