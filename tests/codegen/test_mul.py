@@ -148,3 +148,17 @@ def test_linearised_product_matches_finite_differences():
         dU = (rows[0][1] - rows[1][1]) / (2 * h)
         np.testing.assert_allclose(S[:, 2 + j], dS, atol=1e-8)
         np.testing.assert_allclose(U[:, 2 + j], dU, atol=1e-8)
+
+
+def test_plan_describes_the_product_and_its_budget():
+    """Two 32-bit operands exceed the 62-bit product budget by one bit: one pre-shift, on the
+    operand with more magnitude bits; at 24 bits none; the output range defaults to the
+    product of the operand ranges."""
+    prog = Program((Input("a", 1, 1.5), Input("b", 1, 3.0)), (), (Mul("o", "a", "b"),),
+                   ("o",), 0.01, "q")
+    for word, pre in ((32, 1), (24, 0)):
+        plan = plan_fixed(prog, FixedConfig(32, signal_word=word))
+        (d,) = plan.describe()["ops"]
+        assert d["kind"] == "MulPlan" and d["pre_a"] + d["pre_b"] == pre
+        assert plan.ranges["o"] == 4.5
+        assert plan.formats["o"].max_value >= 4.5 * 2  # margin_bits = 1
