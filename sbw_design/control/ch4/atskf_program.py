@@ -161,7 +161,7 @@ def _outer(out: str, v: str, n: int, grp: str) -> list[Any]:
             Mul(out, f"{out}_i", f"{out}_j", group=grp)]
 
 
-def _time_update(z: _Scaled, s: ATSKFSettings, grp: str) -> tuple[list[Any], dict]:
+def _time_update(z: _Scaled, s: ATSKFSettings, grp: str) -> tuple[list[Any], dict[str, float]]:
     """(4-15)…(4-24) in the scaled coordinates: Pgp (P_γ(k+1|k)/κ), sgp, xp, Pbp."""
     A, B, n = z.A, z.B, z.A.shape[0]
     am, aM, k = s.alpha_min, s.alpha_max, z.kappa
@@ -190,7 +190,7 @@ def _time_update(z: _Scaled, s: ATSKFSettings, grp: str) -> tuple[list[Any], dic
     return ops, rp.ranges
 
 
-def _measurement_update(z: _Scaled, b: ATSKFBounds, grp: str) -> tuple[list[Any], dict]:
+def _measurement_update(z: _Scaled, b: ATSKFBounds, grp: str) -> tuple[list[Any], dict[str, float]]:
     """(4-12)…(4-16), (4-21), (4-22), (4-25)…(4-27) with y(k), scaled coordinates."""
     C, n, kc = z.C, z.A.shape[0], z.kappa / z.c
     qC = _linear_map(lambda P: C @ P @ C.T, n)
