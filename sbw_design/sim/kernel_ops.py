@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from codegen.exceptions import ProgramError
 from codegen.floateval import FloatController
 from codegen.program import Affine, Assign, Clamp, Integrate, Loop, Program, QPSolve
 from mpc_qp.active_set import ActiveSetData, active_set_matrices, active_set_solve
@@ -163,8 +164,9 @@ class _Emitter:
                 out.append(f"{ind}{{ double uq; int it; if ({pre}qp_solve(&env[{self.off[op.p]}],"
                            f" &uq, &it) != {pre}OPTIMAL) s->qp_fail += 1; "
                            f"env[{self.off[op.out]}] = uq; }}")
-            else:  # pragma: no cover - Program validates op types
-                raise TypeError(op)
+            else:  # Mul: signal products are in the evaluators and C back ends only
+                raise ProgramError(f"the compiled closed-loop kernel has no {type(op).__name__} "
+                                   "op: run this controller on the python engine")
         return out
 
 
