@@ -54,7 +54,7 @@ import numpy as np
 
 from .exceptions import ProgramError
 from .harness import MEASURED, io_split, pack_loops
-from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve, Step
 from .qp_call_c import is_call, qp_call, qp_files, qp_includes, qp_state_fields
 
 __all__ = ["TARGETS", "Layout", "Segment", "layout_of", "segments_of", "step_function",
@@ -219,6 +219,8 @@ def _eval_ops(ops: tuple[Any, ...], vals: dict[str, Any], sched: Any) -> None:
             vals[op.out] = vals[op.inp]
         elif isinstance(op, Mul):
             vals[op.out] = vals[op.a] * vals[op.b]  # elementwise; a (1,1) side broadcasts
+        elif isinstance(op, Step):  # C: (x >= t ? 1 : 0)
+            vals[op.out] = ca.if_else(vals[op.inp] >= op.threshold, 1.0, 0.0)
         else:  # pragma: no cover - segments_of rejects the rest
             raise ProgramError(f"casadi_c: unsupported op {op!r}")
 

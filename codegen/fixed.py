@@ -82,6 +82,9 @@ Clamp ``out = min(max(inp, lo), hi)``: v = fit(round_shift(inp, Fin − Fout, mo
 Assign ``out ← inp``: v = fit(round_shift(inp, Fin − Fout, mode), Wout) (store_overflow).
 Mul ``out = a ⊙ b`` (two signals): pre-shifts keeping the product below 2^62, the exact
   product, then the store of Affine's step 5 (:mod:`codegen.fixed_mul`).
+Step ``out = (inp ≥ t)``: inp_raw ≥ ⌈t·2^Fin⌉ (the threshold rounded up into inp's format at
+  plan time: the exact test of the represented value, 1 at equality), out_raw = 2^Fout or 0
+  (:mod:`codegen.fixed_step`).
 Integrate ``s ← s + T·r``: r' = floor_shift(r, d) (T_int and d as in step 1);
   inc = round_shift(T_int · r', Ft + Fr − d − Fs, mode) (Ft: T's total fraction bits);
   counted ``underflow`` per element where inc = 0 but r ≠ 0; s = fit(s + inc, Ws) (store_overflow).
@@ -96,12 +99,13 @@ in float64.  A signal written by both kinds of ops is refused (FixedPointError).
 from __future__ import annotations
 
 # the public facade: every name is listed once, in its home module's __all__
-from . import fixed_core, fixed_eval, fixed_explicit, fixed_mul, fixed_plan
+from . import fixed_core, fixed_eval, fixed_explicit, fixed_mul, fixed_plan, fixed_step
 from .fixed_core import *  # noqa: F403
 from .fixed_eval import *  # noqa: F403
 from .fixed_explicit import *  # noqa: F403
 from .fixed_mul import *  # noqa: F403
 from .fixed_plan import *  # noqa: F403
+from .fixed_step import *  # noqa: F403
 
 __all__ = [*fixed_core.__all__, *fixed_plan.__all__, *fixed_explicit.__all__,
-           *fixed_mul.__all__, *fixed_eval.__all__]
+           *fixed_mul.__all__, *fixed_step.__all__, *fixed_eval.__all__]

@@ -1,4 +1,5 @@
-"""C text of the fixed-point ops: integer helpers, Affine/Clamp/Assign/Integrate/Mul emitters.
+"""C text of the fixed-point ops: integer helpers, Affine/Clamp/Assign/Integrate/Mul/Step
+emitters.
 
 The arithmetic is the contract of :mod:`codegen.fixed` (bit-exact with
 :class:`codegen.fixed.FixedController`); :mod:`codegen.fixed_c` assembles the files.
@@ -17,6 +18,7 @@ from .fixed_core import QFormat
 from .fixed_explicit import ExplicitPlan
 from .fixed_mul import MulPlan
 from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, IntegratePlan
+from .fixed_step import StepPlan
 
 __all__ = ["UNROLL_NNZ", "LITERAL_COEFS", "FUSE_ELEMENTWISE"]
 
@@ -382,6 +384,16 @@ def _emit_mul(e: _Emit, p: MulPlan, ind: str) -> None:
         f"{_sig(p.out)}[i] = ({_ctype(p.out_q.word)}){_store('pr', p.shift, p.out_q, ovf)}"))
 
 
+def _emit_step(e: _Emit, p: StepPlan, ind: str) -> None:
+    """out[i] = inp[i] >= t_raw ? 2^Fo : 0 (:mod:`codegen.fixed_step`; t_raw = ⌈t 2^Fi⌉)."""
+    n = e.plan.program.sizes[p.out]
+    e.code.append(
+        f"{ind}/* op {p.uid}: {p.out} = ({p.inp} >= {p.threshold!r}), threshold "
+        f"ceil-quantised into {p.in_q} */\n{ind}for (i = 0; i < {n}; ++i) {{\n"
+        f"{ind}    {_sig(p.out)}[i] = ({_ctype(p.out_q.word)})(((int64_t){_sig(p.inp)}[i] >= "
+        f"{_lit(p.t_raw, 'int64_t')}) ? {p.one} : 0);\n{ind}}}\n")
+
+
 def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> None:
     ind = "    " * (depth + 1)
     for p in ops:
@@ -400,6 +412,8 @@ def _emit_ops(e: _Emit, ops: tuple[Any, ...], depth: int, kvar: str | None) -> N
             _emit_integrate(e, p, ind)
         elif isinstance(p, MulPlan):
             _emit_mul(e, p, ind)
+        elif isinstance(p, StepPlan):
+            _emit_step(e, p, ind)
         elif isinstance(p, ExplicitPlan):
             from .fixed_c_explicit import emit_explicit
 

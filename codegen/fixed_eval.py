@@ -17,8 +17,9 @@ from .fixed_core import COUNTERS, QFormat, _wrap, floor_shift, round_shift
 from .fixed_explicit import ExplicitPlan, explicit_fixed_step
 from .fixed_mul import MulPlan
 from .fixed_plan import AffinePlan, AssignPlan, ClampPlan, FixedPlan, FloatOpPlan, IntegratePlan
+from .fixed_step import StepPlan
 from .floateval import as_input_sequence, loop_closure
-from .program import Affine, Assign, Clamp, Integrate, Mul, QPSolve
+from .program import Affine, Assign, Clamp, Integrate, Mul, QPSolve, Step
 
 __all__ = ["FixedController", "FixedRun", "run_fixed"]
 
@@ -159,6 +160,8 @@ class FixedController:
             return self._compile_integrate(p)
         if isinstance(p, MulPlan):
             return self._compile_mul(p)
+        if isinstance(p, StepPlan):
+            return self._compile_step(p)
         if isinstance(p, ExplicitPlan):
             return self._compile_explicit(p)
         raise FixedPointError(f"unknown plan {p!r}")  # pragma: no cover
@@ -259,6 +262,19 @@ class FixedController:
                 lg(v)
         return f
 
+    def _compile_step(self, p: StepPlan) -> Callable[[], None]:
+        """out = 2^Fo where inp_raw ≥ ⌈t 2^Fi⌉ else 0 (:mod:`codegen.fixed_step`)."""
+        I, o, get = self._I, self._slot[p.out], self._get_int(p.inp)
+        t, one = p.t_raw, np.int64(p.one)
+        lg = self._logger(p.uid, p.out, p.out_q) if self._log_on else None
+
+        def f() -> None:
+            v = np.where(get() >= t, one, np.int64(0)).astype(np.int64)
+            I[o] = v
+            if lg is not None:
+                lg(v)
+        return f
+
     def _compile_integrate(self, p: IntegratePlan) -> Callable[[], None]:
         I = self._I
         k = self._uidx[p.uid]
@@ -321,6 +337,14 @@ class FixedController:
 
             def f() -> None:
                 F[o] = ga() * gb()
+                if lg is not None:
+                    lg(F[o])
+            return f
+        if isinstance(op, Step):
+            o, get, t = slot[op.out], self._get_float(op.inp), op.threshold
+
+            def f() -> None:
+                F[o] = (get() >= t).astype(float)
                 if lg is not None:
                     lg(F[o])
             return f
@@ -456,6 +480,8 @@ def _plan_reads(p: Any) -> tuple[str, ...]:
         return (p.rate, p.state)
     if isinstance(p, MulPlan):
         return (p.a, p.b)
+    if isinstance(p, StepPlan):
+        return (p.inp,)
     if isinstance(p, ExplicitPlan):
         return (p.inp,)
     return ()

@@ -17,7 +17,8 @@ from .exceptions import FixedPointError, Int64OverflowRisk
 from .fixed_core import _LIM, _MAX, FixedConfig, QFormat, round_shift
 from .fixed_explicit import ExplicitPlan, plan_explicit
 from .fixed_mul import MulPlan, plan_mul
-from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve
+from .fixed_step import StepPlan, plan_step
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve, Step
 
 __all__ = [
     "FixedPlan",
@@ -145,6 +146,9 @@ class FixedPlan:
             elif isinstance(p, MulPlan):
                 d.update(out=p.out, a=p.a, b=p.b, a_q=q(p.a_q), b_q=q(p.b_q), out_q=q(p.out_q),
                          pre_a=p.pre_a, pre_b=p.pre_b, shift=p.shift)
+            elif isinstance(p, StepPlan):
+                d.update(out=p.out, inp=p.inp, in_q=q(p.in_q), out_q=q(p.out_q),
+                         threshold=p.threshold, t_raw=p.t_raw, one=p.one)
             elif isinstance(p, ExplicitPlan):
                 d.update(out=p.out, inp=p.inp, in_q=q(p.in_q), out_q=q(p.out_q),
                          planes=int(p.plane_h.shape[0]), laws=p.n_laws, depth=p.depth,
@@ -246,9 +250,11 @@ def _reduce(Mi: np.ndarray, cq: QFormat, in_q: QFormat, rounding: str,
 
 def _signal_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict[str, float]:
     """max |value| per signal: ``ranges`` first, then the program's declared ranges, then
-    (a Mul's output) the product of its operands' ranges (:mod:`codegen.fixed_mul`)."""
+    (a Mul's output) the product of its operands' ranges (:mod:`codegen.fixed_mul`), (a Step's
+    output) 1."""
     rng: dict[str, float] = {}
     muls: dict[str, tuple[str, str]] = {}
+    steps = {f.op.out for f in program.flat() if isinstance(f.op, Step)}
     for f in program.flat():
         if isinstance(f.op, Mul):
             muls.setdefault(f.op.out, (f.op.a, f.op.b))
@@ -258,6 +264,8 @@ def _signal_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict
             v = program.declared_range(n)
         if v is None and n in muls and all(x in rng for x in muls[n]):
             v = rng[muls[n][0]] * rng[muls[n][1]]
+        if v is None and n in steps:
+            v = 1.0
         if v is None:
             raise FixedPointError(f"signal {n!r} has no range: pass ranges= (from a float run) "
                                   f"or declare max_abs")
@@ -411,6 +419,9 @@ def _plan_op(f: Any, program: Program, formats: Mapping[str, QFormat], cfg: Fixe
     if isinstance(op, Mul):
         return plan_mul(uid, op.out, op.a, op.b, formats[op.a], formats[op.b],
                         formats[op.out], where)
+    if isinstance(op, Step):
+        return plan_step(uid, op.out, op.inp, op.threshold, formats[op.inp], formats[op.out],
+                         where)
     if isinstance(op, QPSolve) and getattr(op.solver, "tree", None) is not None:
         return plan_explicit(uid, op, formats[op.p], formats[op.out], cfg)
     if isinstance(op, QPSolve):

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import InputsError
-from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve, Step
 
 __all__ = ["FloatController", "FloatRun", "run_float", "as_input_sequence"]
 
@@ -153,6 +153,11 @@ class FloatController:
 
                 def f(a=a, b=b, w=w) -> None:
                     vals[w] = vals[a] * vals[b]
+            elif isinstance(op, Step):
+                i, w, t = slot[op.inp], slot[op.out], op.threshold
+
+                def f(i=i, w=w, t=t) -> None:
+                    vals[w] = (vals[i] >= t).astype(float)
             elif isinstance(op, Loop):
                 out.append(loop_closure(self._compile(op.body), op.iters, it))
                 continue

@@ -3,7 +3,9 @@
 * :func:`controller_jacobian`: one step of a program as next-state and output rows over
   [states; inputs] (forward mode; a Clamp passes the derivative where its float input lies
   strictly inside the bounds; a Mul a ⊙ b gives b ⊙ da + a ⊙ db with the values at the
-  origin; an explicit-law QP is the affine law of its region at p = 0),
+  origin; a Step (piecewise constant) has derivative 0 and the value of its test at the
+  origin, also at the threshold itself, where it is not differentiable; an explicit-law QP is
+  the affine law of its region at p = 0),
   with the constants of a fixed-point plan's ops replaced by the values they represent.
 * :func:`closed_loop_matrix` / :func:`closed_loop_radius`: with a ZOH plant x⁺ = A_q x + B_q u,
   y = C x, the one-step matrix of the linear loop and its δ-stability (lmi.certificate).
@@ -25,7 +27,7 @@ from lmi.certificate import delta_margin
 from .fixed_explicit import ExplicitPlan
 from .fixed_plan import AffinePlan, FixedPlan, FloatOpPlan, IntegratePlan
 from .harness import MEASURED
-from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve
+from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve, Step
 
 __all__ = ["controller_jacobian", "closed_loop_matrix", "closed_loop_radius", "coefficient",
            "read_gains", "GainTerm"]
@@ -80,7 +82,7 @@ def _origin_law(op: QPSolve, p: Any) -> tuple[np.ndarray, np.ndarray]:
 def _lin_tree(program: Program, plan: FixedPlan | None) -> list[Any]:
     """Op tree for :func:`_controller_jacobian`: ("aff", out, [(Mj, Mv, inp, sched)], bias),
     ("int", state, rate, Tj, Tv), ("clamp", out, inp, lo, hi), ("copy", out, inp),
-    ("mul", out, a, b),
+    ("mul", out, a, b), ("step", out, inp, threshold),
     ("loop", iters, body). ``Mj``/``Tj`` (Jacobian constants) are the represented (quantised)
     values for the fixed-domain ops of ``plan``; ``Mv``/``Tv``, biases and clamp bounds (the
     operating point) are always the program's float64 values."""
@@ -102,6 +104,8 @@ def _lin_tree(program: Program, plan: FixedPlan | None) -> list[Any]:
             return ("copy", op.out, op.inp)
         if isinstance(op, Mul):
             return ("mul", op.out, op.a, op.b)
+        if isinstance(op, Step):
+            return ("step", op.out, op.inp, op.threshold)
         if isinstance(op, QPSolve) and getattr(op.solver, "tree", None) is not None:
             Kj, Kv = _origin_law(op, p)  # the explicit law is affine around the origin
             return ("aff", op.out, [(Kj, Kv, op.p, False)], None)
@@ -174,6 +178,9 @@ def controller_jacobian(program: Program, plan: FixedPlan | None
             elif kind == "mul":  # d(a ⊙ b) = b ⊙ da + a ⊙ db at the operating point
                 a, b = t[2], t[3]
                 J[t[1]], V[t[1]] = V[b] * J[a] + V[a] * J[b], V[a] * V[b]
+            elif kind == "step":  # piecewise constant: derivative 0 (module doc)
+                J[t[1]] = np.zeros_like(J[t[2]])
+                V[t[1]] = (V[t[2]] >= t[3]).astype(float)
             else:
                 it.append(0)
                 for k in range(t[1]):

@@ -22,6 +22,12 @@ group when their own is empty):
 - :class:`Mul` ``out = a ⊙ b`` elementwise product of two signals (a (1,1) signal broadcast over
   the other's size): the one signal × signal op (products of states, e.g. a covariance
   recursion; in fixed point one integer multiply and a rounding shift).
+- :class:`Step` ``out = 1 where inp ≥ threshold else 0`` elementwise, a constant threshold: the
+  one comparison op (a hypothesis test, e.g. the ATSKF alarm h ≥ ε (4-45); a latch is then
+  ``clamp(alarm + step, 0, 1)`` with Affine and Clamp).  Its value is piecewise constant:
+  :mod:`codegen.linearize` gives it derivative 0; in fixed point the raw integer is compared
+  with the threshold rounded up (ceil) into inp's format, which is the exact test of the
+  represented value (at equality, 1).
 - :class:`Loop` ``repeat iters times: body`` (a fixed iteration count; the body is primitive ops).
   The embedded QP solver is expressed this way (see :func:`qp_ops`), so no back end needs to know
   about QPs.
@@ -33,7 +39,6 @@ checked when the :class:`Program` is built (:class:`~codegen.exceptions.ProgramE
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -42,6 +47,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .exceptions import ProgramError
+from .signals import FlatOp, Input, State, _as_column, _as_matrix, _check_name, _frozen
 
 __all__ = [
     "Affine",
@@ -49,6 +55,7 @@ __all__ = [
     "Integrate",
     "Assign",
     "Mul",
+    "Step",
     "Loop",
     "Op",
     "Input",
@@ -60,46 +67,6 @@ __all__ = [
     "QPSolve",
     "expand_qp",
 ]
-
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-def _check_name(name: object, what: str) -> str:
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise ProgramError(f"{what}: {name!r} is not a valid signal name (C identifier)")
-    return name
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float, copy=True)
-    a.setflags(write=False)
-    return a
-
-
-def _as_matrix(M: Any, what: str) -> np.ndarray:
-    """A finite 2-D float matrix (a scalar becomes (1,1)); read-only copy."""
-    a = np.asarray(M, dtype=float)
-    if a.ndim == 0:
-        a = a.reshape(1, 1)
-    if a.ndim != 2 or a.size == 0:
-        raise ProgramError(f"{what}: expected a non-empty 2-D matrix, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ProgramError(f"{what}: matrix has NaN/inf entries")
-    return _frozen(a)
-
-
-def _as_column(v: Any, what: str, allow_inf: bool = False) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.ndim == 0:
-        a = a.reshape(1, 1)
-    elif a.ndim == 1:
-        a = a.reshape(-1, 1)
-    if a.ndim != 2 or a.shape[1] != 1:
-        raise ProgramError(f"{what}: expected a column vector (n,1), got shape {a.shape}")
-    bad = np.isnan(a) if allow_inf else ~np.isfinite(a)
-    if bad.any():
-        raise ProgramError(f"{what}: NaN{'' if allow_inf else '/inf'} entries")
-    return _frozen(a)
 
 
 # --------------------------------------------------------------------------------------------
@@ -258,6 +225,24 @@ class Mul(_Op):
 
 
 @dataclass(frozen=True, eq=False)
+class Step(_Op):
+    """out = 1 where inp ≥ threshold else 0, elementwise (finite scalar threshold)."""
+
+    _reads: ClassVar[tuple[str, ...]] = ("inp",)
+
+    out: str
+    inp: str
+    threshold: float
+
+    def __post_init__(self) -> None:
+        self._check_names()
+        t = float(self.threshold)
+        if not np.isfinite(t):
+            raise ProgramError(f"Step {self.out}: threshold must be finite, got {self.threshold}")
+        object.__setattr__(self, "threshold", t)
+
+
+@dataclass(frozen=True, eq=False)
 class Loop(_Op):
     """Run ``body`` ``iters`` times (fixed count ≥ 1; bounded loop in C)."""
 
@@ -317,8 +302,8 @@ class QPSolve(_Op):
         self._check_names()
 
 
-Op = Affine | Clamp | Integrate | Assign | Mul | Loop | QPSolve
-_OP_TYPES = (Affine, Clamp, Integrate, Assign, Mul, Loop, QPSolve)
+Op = Affine | Clamp | Integrate | Assign | Mul | Step | Loop | QPSolve
+_OP_TYPES = (Affine, Clamp, Integrate, Assign, Mul, Step, Loop, QPSolve)
 
 
 def sub(out: str, a: str, b: str, n: int, group: str = "", label: str = "") -> Affine:
@@ -331,54 +316,6 @@ def sub(out: str, a: str, b: str, n: int, group: str = "", label: str = "") -> A
 # signals and program
 # --------------------------------------------------------------------------------------------
 
-
-@dataclass(frozen=True)
-class Input:
-    """An input signal read each step (e.g. y in rad, r in rad).
-
-    ``max_abs``: the range the fixed-point back ends may assume (sets its Q format).
-    """
-
-    name: str
-    size: int = 1
-    max_abs: float | None = None
-
-    def __post_init__(self) -> None:
-        _check_name(self.name, "Input")
-        if int(self.size) != self.size or self.size < 1:
-            raise ProgramError(f"Input {self.name}: size must be an integer ≥ 1")
-
-
-@dataclass(frozen=True, eq=False)
-class State:
-    """A persistent signal with its initial value ``init`` (n,1)."""
-
-    name: str
-    init: np.ndarray
-    max_abs: float | None = None
-
-    def __post_init__(self) -> None:
-        _check_name(self.name, "State")
-        object.__setattr__(self, "init", _as_column(self.init, f"State {self.name} init"))
-
-    @property
-    def size(self) -> int:
-        return self.init.shape[0]
-
-
-@dataclass(frozen=True)
-class FlatOp:
-    """One primitive op in program order, as the back ends iterate it.
-
-    ``uid``: position path ("3", or "5.1" = body op 1 of the Loop at position 5);
-    ``group``: effective group (inherited from the enclosing Loop when empty);
-    ``loop``: uid of the enclosing Loop or None.
-    """
-
-    uid: str
-    op: Any
-    group: str
-    loop: str | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -508,7 +445,7 @@ class Program:
                 if n != sizes[op.state]:
                     raise ProgramError(f"{where}: rate {op.rate!r} has size {n}, "
                                        f"state {op.state!r} has size {sizes[op.state]}")
-            elif isinstance(op, Assign):
+            elif isinstance(op, (Assign, Step)):
                 n = self._size_of(sizes, defined, op.inp, where)
                 self._write(sizes, defined, order, op.out, n, where)
             elif isinstance(op, Mul):

@@ -24,6 +24,8 @@ Method (documented limits: see :class:`StateBox`)
    - a :class:`~codegen.program.Mul` ``a ⊙ b`` is a symbol on the interval product
      [min, max] of {a_lo, a_hi} × {b_lo, b_hi} of its operands' intervals (sound, widened by
      the rounding allowance of 4.; the correlation of the operands is lost, and ⊤ if either is ⊤);
+   - a :class:`~codegen.program.Step` (a comparison, 0 or 1) is a symbol in [0, 1] whatever its
+     input (also when the input is ⊤);
    - anything a :class:`~codegen.program.Loop` writes is unknown (⊤); ⊤ reaching a state means
      "no bound".
 
@@ -50,7 +52,18 @@ from typing import Any
 import numpy as np
 
 from .exceptions import ProgramError
-from .program import Affine, Assign, Clamp, Integrate, Loop, Mul, Program, QPSolve, expand_qp
+from .program import (
+    Affine,
+    Assign,
+    Clamp,
+    Integrate,
+    Loop,
+    Mul,
+    Program,
+    QPSolve,
+    Step,
+    expand_qp,
+)
 
 __all__ = ["StateBox", "state_box", "UNIT_ROUNDOFF", "interval_product"]
 
@@ -207,6 +220,9 @@ class _Walk:
             f.set(op.out, f.vals[op.inp])
         elif isinstance(op, Mul):
             self.mul(op)
+        elif isinstance(op, Step):  # 0 or 1, whatever its input
+            n = self.prog.sizes[op.out]
+            f.set(op.out, f.fresh(np.zeros(n), np.ones(n)))
         elif isinstance(op, Loop):
             for w in op.writes:
                 f.set(w, None)

@@ -164,7 +164,7 @@ class _Emitter:
                 out.append(f"{ind}{{ double uq; int it; if ({pre}qp_solve(&env[{self.off[op.p]}],"
                            f" &uq, &it) != {pre}OPTIMAL) s->qp_fail += 1; "
                            f"env[{self.off[op.out]}] = uq; }}")
-            else:  # Mul: signal products are in the evaluators and C back ends only
+            else:  # Mul, Step: in the evaluators and C back ends only
                 raise ProgramError(f"the compiled closed-loop kernel has no {type(op).__name__} "
                                    "op: run this controller on the python engine")
         return out
