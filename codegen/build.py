@@ -28,7 +28,9 @@ Tolerances of the golden comparison (|u_C − u_ref| ≤ atol + rtol·|u_ref|, u
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +42,7 @@ from .harness import DEFAULT_PREFIX, MEASURED, harness_files, io_split, template
 from .meta import META_FILE, dump, float_meta
 from .program import Program, QPSolve, expand_qp
 
-__all__ = ["TOLERANCES", "emit_float_c", "golden_inputs", "template"]
+__all__ = ["TOLERANCES", "emit_float_c", "given_inputs", "golden_inputs", "template"]
 
 #: target -> (atol, rtol) of the golden comparison (see the module docstring)
 TOLERANCES = {"c-double": (1e-9, 1e-9), "c-float": (2e-3, 1e-3)}
@@ -69,6 +71,20 @@ def golden_inputs(program: Program, n: int, seed: int) -> dict[str, np.ndarray]:
 
 
 
+
+
+def given_inputs(program: Program, inputs: Mapping[str, Any], n: int) -> dict[str, np.ndarray]:
+    """The first ``n`` samples of every program input from ``inputs`` as (n, size) arrays."""
+    out = {}
+    for x in program.inputs:
+        if x.name not in inputs:
+            raise ProgramError(f"golden inputs: no samples of input {x.name!r}")
+        v = np.asarray(inputs[x.name], dtype=float).reshape(-1, int(x.size))
+        if v.shape[0] < n:
+            raise ProgramError(f"golden inputs: {x.name!r} has {v.shape[0]} samples, "
+                               f"{n} are needed")
+        out[x.name] = v[:n]
+    return out
 
 
 def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str,
@@ -109,7 +125,8 @@ def _golden(program: Program, seq: dict[str, np.ndarray], n: int, target: str,
 
 def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str = "c-double",
                  n_vectors: int = 200, seed: int = 0, qp_iters: int | None = None, *,
-                 prefix: str = DEFAULT_PREFIX, measured: str = MEASURED) -> Path:
+                 prefix: str = DEFAULT_PREFIX, measured: str = MEASURED,
+                 inputs: Mapping[str, Any] | None = None) -> Path:
     """Write the C output directory for ``target`` ("c-double" | "c-float"); returns its path.
 
     ``prefix``: C symbol and file prefix (:func:`codegen.harness.with_prefix`); ``measured``:
@@ -117,7 +134,8 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
 
     A program that still holds a :class:`~codegen.program.QPSolve` is expanded first
     (``expand_qp(program, iters=qp_iters)``); the golden vectors come from that same expanded
-    program.  ``n_vectors`` steps of seeded (``seed``) random inputs, see :func:`golden_inputs`.
+    program.  ``n_vectors`` steps of seeded (``seed``) random inputs, see :func:`golden_inputs`,
+    or of the given ``inputs`` (name → (≥ n_vectors, size), e.g. a recorded run).
     """
     if target not in TARGETS:
         raise ProgramError(f"emit_float_c: target must be one of {', '.join(TARGETS)}, "
@@ -127,7 +145,8 @@ def emit_float_c(program: Program, out_dir: str | os.PathLike[str], target: str 
     if any(isinstance(op, QPSolve) and op.solver is None for op in program.ops):
         program = expand_qp(program, iters=qp_iters)
     em = emit_c(program, target, measured)
-    seq = golden_inputs(program, int(n_vectors), seed)
+    seq = golden_inputs(program, int(n_vectors), seed) if inputs is None else given_inputs(
+        program, inputs, int(n_vectors))
     gh, gc = _golden(program, seq, int(n_vectors), target, measured)
     files = dict(em.files)
     files[META_FILE] = dump(float_meta(program, target, em.real, em.layout.offsets, em.n_env,

@@ -100,7 +100,7 @@ from pathlib import Path
 from typing import Any
 
 from .atomic import write_directory
-from .build import golden_inputs
+from .build import given_inputs, golden_inputs
 from .exceptions import FixedPointError, ProgramError
 from .fixed_c_io import FixedGolden, golden_files, golden_fixed, sources
 from .fixed_c_ops import UNROLL_NNZ
@@ -216,7 +216,7 @@ def emit_fixed_c(program: Program, config: FixedConfig | None,
                  ranges: Mapping[str, float] | None, out_dir: str | os.PathLike[str],
                  target: str = "c-fixed16", n_vectors: int = 200, seed: int = 0,
                  qp_iters: int | None = None, *, prefix: str = DEFAULT_PREFIX,
-                 measured: str = MEASURED) -> Path:
+                 measured: str = MEASURED, inputs: Mapping[str, Any] | None = None) -> Path:
     """Write the fixed-point C output directory for ``target``; returns its path.
 
     ``config`` None → :func:`target_config` (target); ``ranges`` (max |value| per signal, e.g.
@@ -224,13 +224,15 @@ def emit_fixed_c(program: Program, config: FixedConfig | None,
     expanded with ``qp_iters``.  ``prefix``: C symbol and file prefix
     (:func:`codegen.harness.with_prefix`); ``measured``: the input that is the step's ``y``.
     The plan is :func:`fixed_c_plan`; golden vectors are
-    ``n_vectors`` steps of ``golden_inputs(program, n_vectors, seed)`` through the evaluator.
+    ``n_vectors`` steps of ``golden_inputs(program, n_vectors, seed)`` (or of the given
+    ``inputs``, :func:`codegen.build.given_inputs`) through the evaluator.
     """
     if int(n_vectors) != n_vectors or n_vectors < 1:
         raise ProgramError(f"emit_fixed_c: n_vectors must be an integer ≥ 1, got {n_vectors!r}")
     plan = fixed_c_plan(program, config, ranges, target, qp_iters, measured)
     files = sources(plan, target, TARGETS[target], measured)
-    seq = golden_inputs(plan.program, int(n_vectors), seed)
+    seq = (golden_inputs(plan.program, int(n_vectors), seed) if inputs is None
+           else given_inputs(plan.program, inputs, int(n_vectors)))
     g = golden_fixed(plan, seq, measured)
     real = f"int{TARGETS[target]}_t"
     files["sbw_golden.h"], files["sbw_golden.c"] = golden_files(g, target, real)

@@ -250,8 +250,8 @@ def _reduce(Mi: np.ndarray, cq: QFormat, in_q: QFormat, rounding: str,
 
 def _signal_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict[str, float]:
     """max |value| per signal: ``ranges`` first, then the program's declared ranges, then
-    (a Mul's output) the product of its operands' ranges (:mod:`codegen.fixed_mul`), (a Step's
-    output) 1."""
+    (a Mul's output) the product of its operands' ranges (:mod:`codegen.fixed_mul`); a Step's
+    output at least 1 (its values are 0 and 1, also when a run never saw a 1)."""
     rng: dict[str, float] = {}
     muls: dict[str, tuple[str, str]] = {}
     steps = {f.op.out for f in program.flat() if isinstance(f.op, Step)}
@@ -264,8 +264,8 @@ def _signal_ranges(program: Program, ranges: Mapping[str, float] | None) -> dict
             v = program.declared_range(n)
         if v is None and n in muls and all(x in rng for x in muls[n]):
             v = rng[muls[n][0]] * rng[muls[n][1]]
-        if v is None and n in steps:
-            v = 1.0
+        if n in steps:  # 0 or 1: at least 1, whatever a run saw
+            v = max(1.0, 0.0 if v is None else float(v))
         if v is None:
             raise FixedPointError(f"signal {n!r} has no range: pass ranges= (from a float run) "
                                   f"or declare max_abs")

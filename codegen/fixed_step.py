@@ -17,8 +17,9 @@ quantisation of inp).  At equality (t representable in Q(Wi, Fi) and the value e
 the output is 1, as in float64.  Floor rounding of t would instead raise the alarm for values
 up to one LSB below t.
 
-The output range is [0, 1]: without a given or declared range the plan takes max |out| = 1;
-1 must be representable in out's format (checked).
+The output range is [0, 1]: the plan takes max |out| = max(1, any given or declared range)
+(a range measured on a run that never raised the test would be 0); 1 must be representable in
+out's format (checked).
 """
 
 from __future__ import annotations

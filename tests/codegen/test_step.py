@@ -164,3 +164,11 @@ def test_fixed_c_bit_exact(target, tmp_path):
 @pytest.mark.parametrize("target", ["c-double", "c-float"])
 def test_float_c_golden(target, tmp_path):
     assert _passes(emit_float_c(_latch_prog(), tmp_path / "o", target, n_vectors=60, seed=4))
+
+
+def test_a_step_range_from_a_quiet_run_is_raised_to_one():
+    """ranges from a run where the test never fired (max 0) still give a format holding 1."""
+    prog = Program((Input("y", 1, 1.0),), (), (Step("s", "y", 0.5),), ("s",), 0.01, "q")
+    plan = plan_fixed(prog, FixedConfig(16), {"y": 0.2, "s": 0.0})
+    assert plan.ranges["s"] == 1.0
+    assert FixedController(plan).step(y=0.6)[0, 0] == 1.0

@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from codegen.newton import reciprocal_ops
-from codegen.program import Affine, Assign, Clamp, Input, Mul, Program, State
+from codegen.program import Affine, Assign, Clamp, Input, Mul, Program, State, Step
 from sbw_design.errors import InputError
 
 from .atskf import ATSKFModel, ATSKFSettings, ATSKFState, atskf_predict, atskf_step, initial_state
@@ -230,18 +230,29 @@ def _measurement_update(z: _Scaled, b: ATSKFBounds, grp: str) -> tuple[list[Any]
     return ops, {**rs.ranges, **rg.ranges}
 
 
-def _hypothesis(z: _Scaled, L: int, grp: str) -> list[Any]:
+def _hypothesis(z: _Scaled, s: ATSKFSettings, grp: str) -> list[Any]:
     """h(k) = (1/L) Σ_{j=k−L+1..k} γ̂(j|j)²/P_γ(j|j) (4-43): the statistic needs no new
     division, 1/P_γ(k|k) = (1/P_γ(k+1|k)) · S_γ/S̃ from the update's reciprocals (4-16); the
-    window is a delay line of L states (newest first) shifted by one Affine."""
+    window is a delay line of L states (newest first) shifted by one Affine.  The decision
+    h ≥ ε (4-45) is a Step; latched (``s.latch``) al ← clamp(al + step, 0, 1), else al ← step
+    (the state ``al``, 0 or 1), copied to the output word ``alarm``."""
+    L = int(s.window)
     shift = np.eye(L, k=-1)
+    if s.latch:
+        latch = [Affine("al_sum", ((1.0, "al"), (1.0, "hit")), group=grp),
+                 Clamp("al", "al_sum", 0.0, 1.0, group=grp, label="alarm latch")]
+    else:
+        latch = [Assign("al", "hit", group=grp)]
     return [Mul("g2", "g", "g", group=grp),
             Mul("SgS", "Sg", "iS", group=grp),
             Mul("iPg", "iPgp", "SgS", group=grp, label="κ/P_γ(k|k)"),
             Mul("stat", "g2", "iPg", group=grp),
             Affine("hist", ((shift, "hist"), (np.eye(L, 1) / z.kappa, "stat")), group=grp,
                    label="(4-43) window"),
-            Affine("h", ((np.full((1, L), 1.0 / L), "hist"),), group=grp, label="(4-43)")]
+            Affine("h", ((np.full((1, L), 1.0 / L), "hist"),), group=grp, label="(4-43)"),
+            Step("hit", "h", s.threshold, group=grp, label="(4-45) h ≥ ε"),
+            *latch,
+            Assign("alarm", "al", group=grp, label="alarm (an output word, not the state's)")]
 
 
 def atskf_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFBounds,
@@ -255,7 +266,8 @@ def atskf_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFBounds,
     then time-updates before the first measurement, where atskf.py does not).  ``scale``: the
     scaled coordinates (``meta["scaling"]``: c, κ, D); False runs in the model's units.
     ``hypothesis``: also the windowed statistic h (4-43) (output ``h``; L = ``s.window``
-    states ``hist``; the threshold test (4-45) and the latch stay outside the program)."""
+    states ``hist``), the decision h ≥ ε (4-45) (``hit``) and the alarm (output ``alarm``,
+    state ``al``, 0 or 1, latched if ``s.latch``), as atskf.py's ``h`` and ``alarm``."""
     st = initial_state(model, s) if start is None else start
     _check(model, s, st)
     z = _Scaled.of(model, s, bounds, scale)
@@ -273,6 +285,9 @@ def atskf_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFBounds,
         hist = np.zeros(L)
         recent = [float(v[0]) for v in st.stats[::-1]][:L]  # newest first
         hist[:len(recent)] = recent
-        states, hyp = (*states, State("hist", hist)), _hypothesis(z, L, group)
+        states = (*states, State("hist", hist),
+                  State("al", np.array([1.0 if st.alarm else 0.0]), max_abs=1.0))
+        hyp = _hypothesis(z, s, group)
+        r2 = {**r2, "hit": 1.0, "alarm": 1.0, **({"al_sum": 2.0} if s.latch else {})}
     return Program(tuple(ins), states, (*tu, *mu, *hyp), tuple(outputs), T, "q", name,
                    ranges={**r1, **r2}, meta=meta)

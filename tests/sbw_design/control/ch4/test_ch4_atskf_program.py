@@ -4,6 +4,7 @@ step, in float64 and in the generated C (c-double, c-float golden vectors)."""
 from __future__ import annotations
 
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -77,25 +78,36 @@ def test_float_program_equals_reference_step_by_step(s, scale):
     assert st.gamma[0] < -0.3  # the fault was seen: the comparison is not of a still filter
 
 
-@pytest.mark.parametrize("scale", [True, False])
-def test_hypothesis_statistic_equals_reference(scale):
-    """h (4-43) over the window L = 20, relative gap ≤ 1e-9; the alarm h ≥ ε = 5 is raised
-    after the fault at the same sample as atskf.py's."""
+@pytest.mark.parametrize(("scale", "latch"), [(True, True), (False, True), (True, False)])
+def test_hypothesis_statistic_and_alarm_equal_reference(scale, latch):
+    """h (4-43) over the window L = 20, relative gap ≤ 1e-9; the program's alarm (Step h ≥ ε
+    (4-45), latched by clamp(alarm + step, 0, 1), or not latched) equals atskf.py's alarm at
+    every sample; latched, it rises once, after the fault, and stays."""
     us, ws, ys = _data()
-    f = ATSKF(SBW2, S43)
+    s = replace(S43, latch=latch)
+    f = ATSKF(SBW2, s)
     st = f.step(ys[0])
-    prog = atskf_program(SBW2, S43, reference_bounds(SBW2, S43, ys, us, ws), st,
-                         hypothesis=True, outputs=("h",), scale=scale)
+    prog = atskf_program(SBW2, s, reference_bounds(SBW2, s, ys, us, ws), st,
+                         hypothesis=True, outputs=("h", "alarm"), scale=scale)
     fc = FloatController(prog)
-    got, ref = [], []
+    got, ref, al, al_ref = [], [], [], []
     for k in range(1, N):
         st = f.step(ys[k], us[k - 1], ws[k - 1])
-        got.append(float(fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])[0, 0]))
+        h, a = fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
+        got.append(float(h[0, 0]))
         ref.append(float(st.h[0]))
+        al.append(float(a[0, 0]))
+        al_ref.append(1.0 if st.alarm else 0.0)
     got, ref = np.array(got), np.array(ref)
     assert np.max(np.abs(got - ref)) / np.max(ref) <= 1e-9
     assert np.argmax(got >= S43.threshold) == np.argmax(ref >= S43.threshold) > 0
-    assert st.alarm_k == 1 + int(np.argmax(ref >= S43.threshold))
+    assert al == al_ref
+    rises = np.flatnonzero(np.diff(al) > 0)
+    if latch:
+        assert st.alarm_k == 1 + int(np.argmax(ref >= S43.threshold))
+        assert len(rises) == 1 and al[-1] == 1.0 and 1 + rises[0] + 1 > 120
+    else:
+        assert np.any(np.diff(al) < 0) or len(rises) >= 1
 
 
 def test_p_gamma_stays_in_the_affine_branch():
@@ -128,6 +140,28 @@ def test_float_c_golden_vectors(target, tmp_path):
     assert r.returncode == 0 and r.stdout.count("PASS") == 2, r.stdout + r.stderr
 
 
+def _scenario(data) -> dict[str, np.ndarray]:
+    """The run's inputs as golden inputs: y(k), u(k−1), w(k−1) for k = 1 … N−1."""
+    us, ws, ys = data
+    return {"y": ys[1:], "u": us[:-1], "w": ws[:-1]}
+
+
+@pytest.mark.parametrize("target", ["c-double", "c-float"])
+def test_float_c_golden_vectors_with_alarm(target, tmp_path):
+    """The whole FDI component (filter, h, Step, latch) in CasADi C against float64, on the
+    scenario's inputs: the golden alarm is 0 until after the fault at sample 120, then 1."""
+    from codegen.floateval import run_float
+
+    prog, _, data = _fixed_setup()
+    seq = _scenario(data)
+    al = run_float(prog, seq).outputs["alarm"][:, 0]
+    assert al[0] == 0.0 and al[-1] == 1.0 and 119 < int(np.argmax(al)) < N - 2
+    d = emit_float_c(prog, tmp_path / "o", target, n_vectors=N - 1, inputs=seq)
+    r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stdout.count("PASS") == 2, r.stdout + r.stderr
+
+
 def _fixed_setup():
     """The scaled program, its signal ranges (2 × a float run on the data) and the data."""
     from codegen.floateval import FloatController as FC
@@ -135,7 +169,8 @@ def _fixed_setup():
     us, ws, ys = _data()
     st0 = ATSKF(SBW2, S43).step(ys[0])
     prog = atskf_program(SBW2, S43, reference_bounds(SBW2, S43, ys, us, ws), st0, y_max=1.0,
-                         u_max=1.0, w_max=40.0, hypothesis=True, outputs=("gamma", "xhat", "h"))
+                         u_max=1.0, w_max=40.0, hypothesis=True,
+                         outputs=("gamma", "xhat", "h", "alarm"))
     fc = FC(prog, track_ranges=True)
     for k in range(1, N):
         fc.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
@@ -147,9 +182,9 @@ def fixed_setup():
     return _fixed_setup()
 
 
-def _fixed_gap(prog, ranges, data, cfg) -> tuple[float, float, float, int]:
+def _fixed_gap(prog, ranges, data, cfg) -> tuple[float, float, float, int, int]:
     """max |γ̂ − γ̂_ref|, max |x̂ − x̂_ref|, max |h − h_ref| of the integer evaluator against
-    atskf.py, and the overflow count."""
+    atskf.py, the overflow count and the number of samples where the alarms differ."""
     from codegen.fixed import FixedController, plan_fixed
 
     us, ws, ys = data
@@ -157,13 +192,16 @@ def _fixed_gap(prog, ranges, data, cfg) -> tuple[float, float, float, int]:
     f = ATSKF(SBW2, S43)
     f.step(ys[0])
     eg = ex = eh = 0.0
+    n_al = 0
     for k in range(1, N):
         st = f.step(ys[k], us[k - 1], ws[k - 1])
-        g, xh, h = ctl.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
+        g, xh, h, al = ctl.step(y=ys[k], u=us[k - 1], w=ws[k - 1])
+        n_al += int(float(al[0, 0]) != (1.0 if st.alarm else 0.0))
         eg = max(eg, abs(float(g[0, 0]) - float(st.gamma[0])))
         ex = max(ex, float(np.max(np.abs(xh[:, 0] - st.x_hat))))
         eh = max(eh, abs(float(h[0, 0]) - float(st.h[0])))
-    return eg, ex, eh, ctl.counters["overflows"]
+    assert st.alarm  # the run has an alarm: the comparison is not of a quiet filter
+    return eg, ex, eh, ctl.counters["overflows"], n_al
 
 
 @pytest.mark.parametrize(("target", "rounding", "g_tol", "x_tol", "h_tol"),
@@ -179,8 +217,9 @@ def test_fixed_accuracy_against_reference(fixed_setup, target, rounding, g_tol, 
     from codegen.fixed_c import target_config
 
     prog, ranges, data = fixed_setup
-    eg, ex, eh, ovf = _fixed_gap(prog, ranges, data, target_config(target, rounding=rounding))
-    assert ovf == 0
+    eg, ex, eh, ovf, n_al = _fixed_gap(prog, ranges, data,
+                                       target_config(target, rounding=rounding))
+    assert ovf == 0 and n_al == 0
     assert eg <= g_tol and ex <= x_tol and eh <= h_tol, (eg, ex, eh)
 
 
@@ -188,8 +227,9 @@ def test_fixed_accuracy_against_reference(fixed_setup, target, rounding, g_tol, 
 def test_fixed_c_bit_exact(fixed_setup, target, tmp_path):
     from codegen.fixed_c import emit_fixed_c
 
-    prog, ranges, _ = fixed_setup
-    d = emit_fixed_c(prog, None, ranges, tmp_path / "o", target, n_vectors=100, seed=2)
+    prog, ranges, data = fixed_setup
+    d = emit_fixed_c(prog, None, ranges, tmp_path / "o", target, n_vectors=N - 1,
+                     inputs=_scenario(data))
     r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0 and r.stdout.count("0 mismatches") == 2, r.stdout + r.stderr
