@@ -60,6 +60,10 @@ def simulate(
                     typer.Option("--plot", help="Write thesis-style panels (.png, .pdf or "
                                                 ".svg).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    fdi: Annotated[str, typer.Option(
+        "--fdi", help="atskf-mpc's fault detector: python (atskf.py) or program (γ̂, x̂ and the "
+                      "latched alarm from the ATSKF controller program in float64; "
+                      "docs/chapter4.md §8).")] = "python",
     seed: opt.Seed = 0,
     case: Annotated[tuple[Path, str] | None, typer.Option(
         "--case", metavar="DIR CASE_ID", help="Re-run one case of the campaign in DIR exactly "
@@ -82,7 +86,8 @@ def simulate(
     opt.samples(duration, Tv)
     sc = _scenario(scenario, section, fault_channel, p.B.shape[1])
     run = run_controller(p, controller, sc, T=Tv, duration=duration, section=section,
-                         scheme=scheme, gains=g, settings=settings, seed=opt.seed(seed))
+                         scheme=scheme, gains=g, settings=settings, seed=opt.seed(seed),
+                         fdi=fdi)
     with Outputs() as out:
         if out_csv is not None:
             out.text(out_csv, csv_text(run.result))

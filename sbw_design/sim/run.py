@@ -17,6 +17,7 @@ import numpy as np
 from mpc_qp.settings import MPCSettings
 from sbw_design.control.adapter import ProgramController
 from sbw_design.control.controllers import build_program, required_theorem
+from sbw_design.errors import InputError
 from sbw_design.model.delta import c2delta
 from sbw_design.sim.closedloop import RunResult, simulate_loop, summarize
 
@@ -46,15 +47,18 @@ def run_controller(plant: Any, controller: str, scenario: Any, *, T: float, dura
                    section: str = "5.4", scheme: str = "5.4",
                    gains: dict[str, np.ndarray] | None = None,
                    settings: MPCSettings | None = None, qp_solver: str = "daqp",
-                   seed: int = 0, **loop_kw: Any) -> Run:
+                   seed: int = 0, fdi: str = "python", **loop_kw: Any) -> Run:
     """Build ``controller`` (gains designed if not given) and run ``scenario`` (a name of
     ``section``, a fault .toml or a :class:`~sbw_design.sim.faults.Scenario`);
     a Chapter 4 controller (:data:`~sbw_design.control.ch4.factory.CH4_CONTROLLERS`) is built
-    by its factory (``seed``: its swarm's generator)."""
+    by its factory (``seed``: its swarm's generator; ``fdi``: atskf-mpc's filter, "python" or
+    "program")."""
     from sbw_design.control.ch4.factory import CH4_CONTROLLERS, chapter4_controller
 
+    if fdi != "python" and controller not in CH4_CONTROLLERS:
+        raise InputError("--fdi", f"the filter choice is for atskf-mpc, not {controller}")
     if controller in CH4_CONTROLLERS:
-        ctrl: Any = chapter4_controller(controller, plant, T, seed=seed)
+        ctrl: Any = chapter4_controller(controller, plant, T, seed=seed, fdi=fdi)
     else:
         th = required_theorem(controller, scheme)
         if gains is None and th is not None:
@@ -67,5 +71,7 @@ def run_controller(plant: Any, controller: str, scenario: Any, *, T: float, dura
     summ = summarize(res)
     summ["settings"].update({"controller": controller, "scheme": scheme, "T": T,
                              "section": section, "qp_solver": qp_solver})
+    if controller == "atskf-mpc":
+        summ["settings"]["fdi"] = fdi
     return Run(res, summ, controller, scheme, T)
 

@@ -437,15 +437,19 @@ class EffectivenessObserver:
     :meth:`disturbance` (d̂(k) of (4-8)/(4-62)) → the controller computes u(k) →
     :meth:`commit` (u(k) and w(k) = τ_a(k) + τ̂_f(k) for the next update).
     ``known_torque=False`` gives the thesis filter exactly (no τ_a, no friction input).
+    ``make_filter``: model → a filter with :class:`ATSKF`'s interface (``reset``, ``step``,
+    ``state``; e.g. the program filter of :mod:`sbw_design.control.ch4.atskf_loop`); default
+    ATSKF with ``settings``.
     """
 
     def __init__(self, plant: Any, T: float, settings: ATSKFSettings | None = None, *,
-                 known_torque: bool = True, friction: bool = True, v_stick: float = 1e-3
-                 ) -> None:
+                 known_torque: bool = True, friction: bool = True, v_stick: float = 1e-3,
+                 make_filter: Any = None) -> None:
         q = c2delta(plant, T).shift()
         self.A, self.B, self.C, self.T = q.A, q.B, q.C, q.T
         self.model = ATSKFModel.create(q.A, q.B, q.C, q.Bt if known_torque else None, q.T)
-        self.filter = ATSKF(self.model, settings)
+        self.filter = (ATSKF(self.model, settings) if make_filter is None
+                       else make_filter(self.model))
         self.torque = KnownTorque.from_plant(plant, friction, v_stick) if known_torque else None
         self.reset()
 

@@ -32,14 +32,18 @@ CH4_CONTROLLERS: dict[str, str] = {"atskf-mpc": "4.3", "ch4-mpc": "4.3", "smpc-c
                                    "smpc-qp": "4.4"}
 
 
-def chapter4_controller(name: str, plant: Any, T: float, *, seed: int = 0) -> Any:
+def chapter4_controller(name: str, plant: Any, T: float, *, seed: int = 0,
+                        fdi: str = "python") -> Any:
     """A fresh Chapter 4 controller ``name`` for ``plant`` at period ``T`` [s]; the swarm of
-    the SMPC variants draws from ``numpy.random.default_rng(seed)``."""
+    the SMPC variants draws from ``numpy.random.default_rng(seed)``; ``fdi`` (atskf-mpc only):
+    "python" (atskf.py) or "program" (the ATSKF controller program in float64)."""
     if name not in CH4_CONTROLLERS:
         raise InputError("--controller", f"unknown Chapter 4 controller {name!r}; known: "
                          f"{', '.join(CH4_CONTROLLERS)}")
+    if fdi != "python" and name != "atskf-mpc":
+        raise InputError("--fdi", f"the filter choice is for atskf-mpc, not {name}")
     if name == "atskf-mpc":
-        return FDIMPC(plant, T, FDIMPCSettings())
+        return FDIMPC(plant, T, FDIMPCSettings(fdi=fdi))
     if name == "ch4-mpc":
         return FDIMPC(plant, T, conventional_settings())
     s = SMPCSettings() if name == "smpc-cpso" else replace(SMPCSettings(), optimizer="qp")

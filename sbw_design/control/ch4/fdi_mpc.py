@@ -32,7 +32,10 @@ from sbw_design.control.ch4.qp_cache import QPCache
 from sbw_design.errors import InputError
 from sbw_design.thesis.load import settings as thesis_settings
 
-__all__ = ["FDIMPCSettings", "FDIMPC", "conventional_settings", "DEFAULT_FILTER"]
+__all__ = ["FDIMPCSettings", "FDIMPC", "conventional_settings", "DEFAULT_FILTER", "FDI_FILTERS"]
+
+#: where the filter runs: atskf.py, or the ATSKF controller program (docs/chapter4.md §8)
+FDI_FILTERS = ("python", "program")
 
 _TH = thesis_settings("4.3")  # printed limits of §4.3.4.1 (u, Δu, δ_f)
 
@@ -54,7 +57,10 @@ class FDIMPCSettings:
     from the first sample); ``F_min`` lower clip of F̂ in the model (γ ∈ [−1, 0]);
     ``known_torque`` feeds the measured τ_a to the filter and, with ``friction_model``, the
     plant's Coulomb friction (3-8) estimated by :func:`coulomb_friction_estimate` (stick below
-    ``v_stick`` [rad/s]); ``solver`` a mpc_qp solver name.
+    ``v_stick`` [rad/s]); ``solver`` a mpc_qp solver name.  ``fdi``: "python" (atskf.py) or
+    "program": γ̂, x̂, h and the alarm from the ATSKF controller program
+    (:class:`~sbw_design.control.ch4.atskf_loop.ProgramATSKF`; float64, or the bit-true
+    evaluator of ``fdi_target`` with the signal ranges ``fdi_ranges``).
     """
 
     mpc: MPCSettings = MPCSettings(Ny=20, Nu=3, lam=1.0, u_max=float(_TH.u_max or 5.0),
@@ -68,10 +74,17 @@ class FDIMPCSettings:
     use_disturbance: bool = True
     filter: ATSKFSettings = field(default_factory=lambda: DEFAULT_FILTER)
     solver: str = "daqp"
+    fdi: str = "python"
+    fdi_target: str | None = None
+    fdi_ranges: Any = None
 
     def __post_init__(self) -> None:
         if not 0.0 < self.F_min <= 1.0:
             raise InputError("F_min", f"must be in (0, 1], got {self.F_min}")
+        if self.fdi not in FDI_FILTERS:
+            raise InputError("fdi", f"must be one of {', '.join(FDI_FILTERS)}, got {self.fdi!r}")
+        if self.fdi_target is not None and self.fdi != "program":
+            raise InputError("fdi_target", "a fixed-point target needs fdi='program'")
 
 
 def conventional_settings(s: FDIMPCSettings | None = None) -> FDIMPCSettings:
@@ -101,11 +114,22 @@ class FDIMPC:
                  ) -> None:
         self.settings = s = settings or FDIMPCSettings()
         self.observer = EffectivenessObserver(plant, T, s.filter, known_torque=s.known_torque,
-                                              friction=s.friction_model, v_stick=s.v_stick)
+                                              friction=s.friction_model, v_stick=s.v_stick,
+                                              make_filter=self._program_filter())
         self.A, self.B, self.C, self.T = (self.observer.A, self.observer.B, self.observer.C,
                                           self.observer.T)
         self._qp_cache = QPCache(self._build_qp)
         self.reset()
+
+    def _program_filter(self) -> Any:
+        """None (atskf.py) or model → the program filter (``settings.fdi == "program"``)."""
+        s = self.settings
+        if s.fdi == "python":
+            return None
+        from sbw_design.control.ch4.atskf_loop import ProgramATSKF
+
+        return lambda model: ProgramATSKF(model, s.filter, u_max=s.mpc.u_max,
+                                          target=s.fdi_target, ranges=s.fdi_ranges)
 
     def qp_for(self, F_model: float) -> CondensedQP:
         """The Chapter 4 QP on the model with B → B·F̂ (cached by F̂)."""
