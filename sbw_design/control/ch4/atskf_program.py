@@ -5,7 +5,9 @@ u(k−1), w(k−1), then the measurement update with y(k)) for m = p = 1 (one in
 any n; the SbW has n = 2) as :mod:`codegen.program` ops, so the four back ends (float64, fixed
 point, CasADi C, fixed-point C) run the filter.  States: x̄ (n), the n(n+1)/2 unique entries of
 P̄ (row-major upper triangle: p11, p12, p22 for n = 2), σ (n), γ̂ and P_γ; outputs γ̂ and
-x̂ = x̄ + σ γ̂ (4-27) as ``gamma`` and ``xhat`` (``outputs`` may name any other signal).
+x̂ = x̄ + σ γ̂ (4-27) as ``gamma`` and ``xhat`` (``outputs`` may name any other signal); with
+``hypothesis=True`` also h (4-43) (``h``) and the alarm (``alarm``): the decision h ≥ ε (4-45)
+is a :class:`~codegen.program.Step` and the latch al ← clamp(al + step, 0, 1).
 
 Equations (thesis numbers; the same as atskf.py, rearranged where the division-free form needs
 it, all algebraically identical):
