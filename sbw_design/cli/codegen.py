@@ -108,19 +108,31 @@ def controller_options(fn: Callable[..., None]) -> Callable[..., None]:
 
 @controller_options
 def codegen(
-    gains: opt.GainsIn,
     target: Annotated[str, typer.Option("--target", help=", ".join(C_TARGETS))],
     output: Annotated[Path, typer.Option("-o", "--output", help="Output directory.")],
     ctl: ControllerArgs,
+    gains: Annotated[Path | None, typer.Option(
+        "--gains", help="Gain file (must verify); required unless --component.")] = None,
+    component: Annotated[str | None, typer.Option(
+        "--component", help="atskf: the Chapter 4 ATSKF fault detector (filter, statistic "
+                            "(4-43), latched alarm (4-45)) for --plant at --T, no gain file; "
+                            "golden vectors on a §4.3 f1 run of atskf.py.")] = None,
+    T: Annotated[float | None, typer.Option(
+        "--T", help="Sampling period [s] of --component (default 0.01).")] = None,
     vectors: Annotated[int, typer.Option("--vectors", help="Golden vectors (steps).")] = 200,
     seed: opt.Seed = 0,
     force: opt.Force = False,
 ) -> None:
-    """Emit C for a verified gain file: sbw_ctrl.c/.h, golden vectors, harness, Makefile."""
+    """Emit C for a verified gain file (or a --component): sbw_ctrl.c/.h, golden vectors,
+    harness, Makefile."""
     if target not in C_TARGETS:
         raise InputError("--target", f"must be one of {', '.join(C_TARGETS)}, got {target!r}")
     if not 1 <= vectors <= MAX_VECTORS:
         raise InputError("--vectors", f"must lie in 1…{MAX_VECTORS}, got {vectors}")
+    if component is not None or T is not None:
+        return _component(component, gains, ctl, T, target, output, vectors, force)
+    if gains is None:
+        raise InputError("--gains", "a gain file is required (or --component atskf)")
     out = opt.output_dir(output, "--output", force)
     prog, tr, method = ctl.program(gains, target)
     qp_iters, qp_restart = ctl.qp_iters, ctl.qp_restart
@@ -152,6 +164,33 @@ def codegen(
     for note in tr.verification.notes:
         typer.echo(f"note: {note}")
     typer.echo(f"wrote {d} ({target}, {prog.name}, T = {prog.T:g} s{qpd}); "
+               f"run `make -C {d} test`")
+
+
+def _component(component: str | None, gains: Path | None, ctl: ControllerArgs,
+               T: float | None, target: str, output: Path, vectors: int, force: bool) -> None:
+    """``--component atskf``: :mod:`sbw_design.control.ch4.atskf_codegen` for --plant at --T
+    (gain-file and controller options refused)."""
+    from sbw_design.control.ch4.atskf_codegen import atskf_component, emit_atskf_c
+    from sbw_design.model.delta import check_T
+    from sbw_design.model.plant import load_plant
+
+    if component != "atskf":
+        raise InputError("--component" if component is not None else "--T",
+                         f"the only component is atskf, got {component!r}"
+                         if component is not None else "--T is for --component atskf")
+    if gains is not None or ctl.controller is not None or ctl.qp is not None:
+        raise InputError("--component", "atskf is built from --plant and --T, without "
+                                        "--gains, --controller or --qp")
+    Tv = check_T(T, "--T") if T is not None else 0.01
+    out = opt.output_dir(output, "--output", force)
+    c = atskf_component(load_plant(ctl.plant or "sbw2"), Tv)
+    d = emit_atskf_c(c, out, target, vectors, **C_NAMES)
+    typer.echo(f"atskf on the recorded run: max |γ̂ − γ̂_atskf.py| = {c.gaps['gamma']:.1e}, "
+               f"{int(c.gaps['alarm_mismatches'])} alarm mismatches in {len(c.inputs['y'])} "
+               "samples (float64 program)")
+    typer.echo(f"wrote {d} ({target}, {c.program.name}, T = {c.program.T:g} s, "
+               f"{min(vectors, len(c.inputs['y']))} golden vectors from the run); "
                f"run `make -C {d} test`")
 
 
