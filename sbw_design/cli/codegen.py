@@ -14,6 +14,8 @@ the declared ranges and a float run unless ``--qp-box`` is given) or ``fgm``, an
 directory written atomically: ``sbw_ctrl.c/.h``, golden vectors,
 harness and Makefile (``make test`` host + sanitizers, ``make mcu-test`` Cortex-M4 under qemu,
 ``make size``). An existing DIR is replaced only with ``--force`` and untouched on failure.
+``--component atskf --plant P --T T`` (no gain file) writes the Chapter 4 ATSKF fault detector
+instead (:mod:`sbw_design.control.ch4.atskf_codegen`).
 """
 
 from __future__ import annotations

@@ -11,7 +11,9 @@ mpc-cpso      4.4      the Chapter 4 MPC with its move found by chaotic PSO (Cas
 ============  =======  ===========================================================
 
 They are closed-loop objects (``reset``/``step``), not controller programs: they run in the
-Python simulation; code generation covers the Chapter 5 controller programs.
+Python simulation; code generation covers the Chapter 5 controller programs and the ATSKF fault
+detector (``sbw-design codegen --component atskf``), which atskf-mpc can also run as its filter
+(``fdi="program"``).
 """
 
 from __future__ import annotations
