@@ -5,9 +5,7 @@ the kernel's refusal, and the four C back ends against their golden vectors (hos
 
 from __future__ import annotations
 
-import subprocess
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +17,7 @@ from codegen.fixed_c import emit_fixed_c
 from codegen.floateval import FloatController
 from codegen.program import Affine, Clamp, Input, Program, State, Step
 from codegen.ranges import state_box
+from tests.codegen.test_mul import _passes
 
 T_LATCH = 0.3
 
@@ -145,25 +144,18 @@ def test_kernel_refuses_step():
         program_sources(prog)
 
 
-def _passes(d: Path) -> str:
-    r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
-                       timeout=180)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return r.stdout
-
-
-@pytest.mark.parametrize("target", ["c-fixed16", "c-fixed32"])
-def test_fixed_c_bit_exact(target, tmp_path):
-    d = emit_fixed_c(_latch_prog(), None, {"a2": 2.0, "o": 1.0}, tmp_path / "o", target,
-                     n_vectors=60, seed=4)
+@pytest.mark.parametrize("target", ["c-fixed16", "c-fixed32", "c-double", "c-float"])
+def test_c_golden(target, tmp_path):
+    """Fixed C bit-exact with the evaluator (the threshold a ternary on int64), CasADi C
+    within the harness tolerance of float64."""
+    if target.startswith("c-fixed"):
+        d = emit_fixed_c(_latch_prog(), None, {"a2": 2.0, "o": 1.0}, tmp_path / "o", target,
+                         n_vectors=60, seed=4)
+        assert ">= INT64_C(" in (d / "sbw_ctrl.c").read_text()
+    else:
+        d = emit_float_c(_latch_prog(), tmp_path / "o", target, n_vectors=60, seed=4)
     out = _passes(d)
-    assert "bit-exact, 0 mismatches" in out and out.count("PASS") == 2
-    assert ">= INT64_C(" in (d / "sbw_ctrl.c").read_text()
-
-
-@pytest.mark.parametrize("target", ["c-double", "c-float"])
-def test_float_c_golden(target, tmp_path):
-    assert _passes(emit_float_c(_latch_prog(), tmp_path / "o", target, n_vectors=60, seed=4))
+    assert out.count("PASS") == 2 and ("0 mismatches" in out) == target.startswith("c-fixed")
 
 
 def test_a_step_range_from_a_quiet_run_is_raised_to_one():
