@@ -42,7 +42,7 @@ Units: as the model (sbw2: x = [δ̇_f rad/s, δ_f rad], u in V, y in rad); γ d
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -444,7 +444,7 @@ class EffectivenessObserver:
 
     def __init__(self, plant: Any, T: float, settings: ATSKFSettings | None = None, *,
                  known_torque: bool = True, friction: bool = True, v_stick: float = 1e-3,
-                 make_filter: Any = None) -> None:
+                 make_filter: Callable[[ATSKFModel], Any] | None = None) -> None:
         q = c2delta(plant, T).shift()
         self.A, self.B, self.C, self.T = q.A, q.B, q.C, q.T
         self.model = ATSKFModel.create(q.A, q.B, q.C, q.Bt if known_torque else None, q.T)

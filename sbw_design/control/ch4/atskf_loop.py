@@ -129,6 +129,13 @@ class ProgramATSKF:
                                         bool(al[0, 0] >= 0.5))
         return self.state
 
+    @property
+    def overflows(self) -> int:
+        """Overflow count of the bit-true evaluator (0 for float64 or before the first step)."""
+        if self.target is None or self._ctl is None:
+            return 0
+        return int(self._ctl.counters["overflows"])
+
     def float_ranges(self, factor: float = 2.0) -> dict[str, float]:
         """factor × the max |value| of every signal over the float64 run so far (for
         ``ranges`` of a fixed-point target)."""

@@ -56,6 +56,14 @@ def test_float_program_loop_equals_python_loop(python_loop, program_loop):
     assert isinstance(cq.observer.filter, ProgramATSKF)
 
 
+def test_thesis_filter_without_known_torque_on_the_program():
+    """known_torque=False (no w input: the thesis filter): the program loop equals the Python
+    loop as well."""
+    g = _gaps(_loop(FDIMPCSettings(known_torque=False)),
+              _loop(FDIMPCSettings(known_torque=False, fdi="program")))
+    assert g["delta_f"] <= 1e-12 and g["u"] <= 1e-10 and g["gamma"] <= 1e-10, g
+
+
 def test_divisor_ranges_held_on_the_loop(program_loop):
     """S̃ and S_γ of the whole run stay inside the ranges from the u ≡ u_max run, which are
     at least the run's peaks (so the margin covers the loop; no 1/d_max substitution)."""
@@ -72,7 +80,7 @@ def test_fixed32_program_loop_stays_close(program_loop, python_loop):
     g = _gaps(python_loop, fx)
     assert g["delta_f"] <= 5e-5 and g["u"] <= 2e-3 and g["gamma"] <= 0.02, g
     assert fx[1].alarm_time == python_loop[1].alarm_time
-    assert fx[1].observer.filter._ctl.counters["overflows"] == 0
+    assert fx[1].observer.filter.overflows == 0
 
 
 def test_covariance_bounds_do_not_depend_on_y():
