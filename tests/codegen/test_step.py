@@ -164,3 +164,15 @@ def test_a_step_range_from_a_quiet_run_is_raised_to_one():
     plan = plan_fixed(prog, FixedConfig(16), {"y": 0.2, "s": 0.0})
     assert plan.ranges["s"] == 1.0
     assert FixedController(plan).step(y=0.6)[0, 0] == 1.0
+
+
+def test_given_golden_inputs_are_checked():
+    from codegen.build import given_inputs
+
+    prog = _latch_prog()
+    seq = given_inputs(prog, {"y": np.ones((5, 2)), "u": np.zeros(5)}, 4)
+    assert seq["y"].shape == (4, 2) and seq["u"].shape == (4, 1)
+    with pytest.raises(ProgramError, match="no samples of input 'u'"):
+        given_inputs(prog, {"y": np.ones((5, 2))}, 4)
+    with pytest.raises(ProgramError, match="3 samples, 4 are needed"):
+        given_inputs(prog, {"y": np.ones((3, 2)), "u": np.zeros(3)}, 4)
