@@ -299,65 +299,47 @@ class FixedController:
         return f
 
     def _compile_float(self, p: FloatOpPlan) -> Callable[[], None]:
-        op, F, it = p.op, self._F, self._it
-        slot = self._slot
+        op, F = p.op, self._F
+        if isinstance(op, QPSolve) and op.solver is not None:  # a float QP among fixed ops
+            return self._compile_float_qp(op)
+        value = self._float_value(op)
+        o = self._slot[op.writes[0]]
         lg = self._logger(p.uid, op.writes[0], None) if self._log_on else None
+
+        def f() -> None:
+            F[o] = value()
+            if lg is not None:
+                lg(F[o])
+        return f
+
+    def _float_value(self, op: Any) -> Callable[[], np.ndarray]:
+        """The float64 value an op (outside the quantised groups) writes, as a function."""
+        g, it = self._get_float, self._it
         if isinstance(op, Affine):
-            o = slot[op.out]
-            terms = [(self._get_float(n), M, M.ndim == 1) for M, n in op.terms]
+            terms = [(g(n), M, M.ndim == 1) for M, n in op.terms]
             bias = op.bias
 
-            def f() -> None:
+            def affine() -> np.ndarray:
                 acc = bias
                 for get, M, sch in terms:
                     v = M[it[-1]] * get() if sch else M @ get()
                     acc = v if acc is None else acc + v
-                F[o] = acc
-                if lg is not None:
-                    lg(acc)
-            return f
+                return acc
+            return affine
         if isinstance(op, Clamp):
-            o, get, lo, hi = slot[op.out], self._get_float(op.inp), op.lo, op.hi
-
-            def f() -> None:
-                F[o] = np.minimum(np.maximum(get(), lo), hi)
-                if lg is not None:
-                    lg(F[o])
-            return f
+            get, lo, hi = g(op.inp), op.lo, op.hi
+            return lambda: np.minimum(np.maximum(get(), lo), hi)
         if isinstance(op, Assign):
-            o, get = slot[op.out], self._get_float(op.inp)
-
-            def f() -> None:
-                F[o] = get()
-                if lg is not None:
-                    lg(F[o])
-            return f
+            return g(op.inp)
         if isinstance(op, Mul):
-            o, ga, gb = slot[op.out], self._get_float(op.a), self._get_float(op.b)
-
-            def f() -> None:
-                F[o] = ga() * gb()
-                if lg is not None:
-                    lg(F[o])
-            return f
+            ga, gb = g(op.a), g(op.b)
+            return lambda: ga() * gb()
         if isinstance(op, Step):
-            o, get, t = slot[op.out], self._get_float(op.inp), op.threshold
-
-            def f() -> None:
-                F[o] = (get() >= t).astype(float)
-                if lg is not None:
-                    lg(F[o])
-            return f
+            get, t = g(op.inp), op.threshold
+            return lambda: (get() >= t).astype(float)
         if isinstance(op, Integrate):
-            s, get, T = slot[op.state], self._get_float(op.rate), op.T
-
-            def f() -> None:
-                F[s] = F[s] + T * get()
-                if lg is not None:
-                    lg(F[s])
-            return f
-        if isinstance(op, QPSolve) and op.solver is not None:  # a float QP among fixed ops
-            return self._compile_float_qp(op)
+            st, get, T = self._get_float(op.state), g(op.rate), op.T
+            return lambda: st() + T * get()
         raise FixedPointError(f"unknown op {op!r}")  # pragma: no cover
 
     def _compile_float_qp(self, op: QPSolve) -> Callable[[], None]:

@@ -86,6 +86,24 @@ class _Op:
     _reads: ClassVar[tuple[str, ...]] = ()
     _writes: ClassVar[tuple[str, ...]] = ("out",)
     _optional: ClassVar[tuple[str, ...]] = ()
+    _positive: ClassVar[tuple[str, ...]] = ()  # float fields: finite and > 0
+    _finite_fields: ClassVar[tuple[str, ...]] = ()  # float fields: finite
+
+    def __post_init__(self) -> None:
+        self._check_names()
+        for name in self._positive:
+            self._finite(name, positive=True)
+        for name in self._finite_fields:
+            self._finite(name)
+
+    def _finite(self, name: str, positive: bool = False) -> None:
+        """Field ``name`` as a finite float (and > 0 with ``positive``), else ProgramError."""
+        given = getattr(self, name)
+        v = float(given)
+        if not np.isfinite(v) or (positive and v <= 0):
+            raise ProgramError(f"{type(self).__name__} {self.writes[0]}: {name} must be finite"
+                               f"{' and > 0' if positive else ''}, got {given}")
+        object.__setattr__(self, name, v)
 
     def _check_names(self) -> None:
         for f in self._reads + self._writes:
@@ -171,7 +189,7 @@ class Clamp(_Op):
     hi: Any = np.inf
 
     def __post_init__(self) -> None:
-        self._check_names()
+        super().__post_init__()
         lo = _as_column(self.lo, f"Clamp {self.out} lo", allow_inf=True)
         hi = _as_column(self.hi, f"Clamp {self.out} hi", allow_inf=True)
         object.__setattr__(self, "lo", lo)
@@ -184,17 +202,12 @@ class Integrate(_Op):
 
     _reads: ClassVar[tuple[str, ...]] = ("state", "rate")
     _writes: ClassVar[tuple[str, ...]] = ("state",)
+    _positive: ClassVar[tuple[str, ...]] = ("T",)
 
     state: str
     rate: str
     T: float
 
-    def __post_init__(self) -> None:
-        self._check_names()
-        T = float(self.T)
-        if not np.isfinite(T) or T <= 0:
-            raise ProgramError(f"Integrate {self.state}: T must be finite and > 0, got {self.T}")
-        object.__setattr__(self, "T", T)
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,9 +218,6 @@ class Assign(_Op):
 
     out: str
     inp: str
-
-    def __post_init__(self) -> None:
-        self._check_names()
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,26 +230,18 @@ class Mul(_Op):
     a: str
     b: str
 
-    def __post_init__(self) -> None:
-        self._check_names()
-
 
 @dataclass(frozen=True, eq=False)
 class Step(_Op):
     """out = 1 where inp ≥ threshold else 0, elementwise (finite scalar threshold)."""
 
     _reads: ClassVar[tuple[str, ...]] = ("inp",)
+    _finite_fields: ClassVar[tuple[str, ...]] = ("threshold",)
 
     out: str
     inp: str
     threshold: float
 
-    def __post_init__(self) -> None:
-        self._check_names()
-        t = float(self.threshold)
-        if not np.isfinite(t):
-            raise ProgramError(f"Step {self.out}: threshold must be finite, got {self.threshold}")
-        object.__setattr__(self, "threshold", t)
 
 
 @dataclass(frozen=True, eq=False)
@@ -297,9 +299,6 @@ class QPSolve(_Op):
     group: str = field(default="mpc", kw_only=True)
     label: str = field(default="qp: solve condensed QP", kw_only=True)
     solver: Any = None
-
-    def __post_init__(self) -> None:
-        self._check_names()
 
 
 Op = Affine | Clamp | Integrate | Assign | Mul | Step | Loop | QPSolve
