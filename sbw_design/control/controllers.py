@@ -20,7 +20,8 @@ Controllers (inputs y = δ_f [rad], r [rad], τ_a [N·m] measured aligning torqu
   do not bind in normal operation; they make the generated C's state box invariant.
 * ``q-mpc``: the same controller realised with the shift model (A_q = I + T A_δ, L_q = T L, …)
   and the increment-form q-MPC; identical in exact arithmetic.
-* ``classic-mpc``: δ-MPC without fault information (observer with L only, f̂ ≡ 0).
+* ``classic-mpc``: δ-MPC without fault information (observer with L only, f̂ ≡ 0); its
+  observer state is clamped in place to declared limits as the scheme-5.4 observer's is.
 * ``minimax``: §5.5: the scheme-5.4 structure with Theorem 5.3 gains (K, L, H) and the tightened
   QP of :func:`mpc_qp.minimax.tightened` (equal to the nominal QP when only the input is
   constrained, as in the thesis).
@@ -297,8 +298,13 @@ def _scheme53_ops(pt: _Parts, gains: dict[str, np.ndarray], meta: dict[str, Any]
         theta_term: tuple[Any, ...] = (pt.fo, "fh", pt.sc, 1.0 if pt.operator == "q" else 0.0)
         meta["gain_terms"].update(Gamma=(pt.fo, "e", -pt.sc, 0.0),
                                   theta=theta_term + (("scalar",) if d.q > 1 else ()))
+    observer = pt.observer_ops("u", fterm, frate, d.q)
+    # classic MPC: its observer update has ρ(|M|) > 1 (no axis-aligned box is one-step
+    # invariant), so x̂ gets declared limits as the scheme-5.4 observer does
+    lims = (pt.state_limits("u", (states[0],), [pt.e_op(), *observer], "observer")
+            if not fault_info else [])
     ops = [pt.e_op(), Affine("p", tuple(p_terms), group="mpc", label="p = [x̂; u_prev; r; f̂]"),
-           QPSolve("u", "p", pt.qp, hold="u_prev"), *pt.observer_ops("u", fterm, frate, d.q),
+           QPSolve("u", "p", pt.qp, hold="u_prev"), *observer, *lims,
            Assign("u_prev", "u", group="mpc")]
     return states, ops
 

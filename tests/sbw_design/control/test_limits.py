@@ -1,12 +1,13 @@
-"""Declared state limits of the scheme-5.4 controllers (sbw_design.control.limits).
+"""Declared state limits of the MPC controllers (sbw_design.control.limits).
 
-The limits are in-place clamps of the nominal model and observer states.  Checked against
+The limits are in-place clamps of the nominal model and observer states (scheme 5.4: δ-MPC,
+q-MPC, minimax) or of the observer state (classic MPC).  Checked against
 things they do not compute themselves: (1) a float run of the controller with adversarial
 random inputs anywhere in their declared ranges never brings a reachability-limited entry past
 half its limit (the limit is 2 × the codegen.ranges bound, so the bound itself is tested);
-(2) the thesis closed-loop scenarios give the same trajectories bit for bit with and without
-the limits (they never bind in normal operation); (3) the nominal angle, which no bound holds,
-gets the physical limit 2 × ANGLE_MAX.
+(2) the thesis closed-loop scenarios (section 5.4) give the same trajectories bit for bit with
+and without the limits (they never bind in normal operation); (3) the nominal angle, which no
+bound holds, gets the physical limit 2 × ANGLE_MAX.
 """
 
 from __future__ import annotations
@@ -28,13 +29,20 @@ from sbw_design.sim.faults import scenario_names
 from sbw_design.sim.run import design_gains
 
 T = 0.01
-LIMITED = ("xn", "xh", "fh")
+#: controller → (theorem of its gains, the states it limits)
+LIMITED = {"delta-mpc": ("5.2", ("xn", "xh", "fh")), "q-mpc": ("5.2", ("xn", "xh", "fh")),
+           "minimax": ("5.3", ("xn", "xh", "fh")), "classic-mpc": ("5.2", ("xh",))}
 
 
-@pytest.fixture(scope="module")
-def program():
+@pytest.fixture(scope="module", params=sorted(LIMITED))
+def program(request: pytest.FixtureRequest):
     p = builtin("sbw2")
-    return build_program("delta-mpc", c2delta(p, T), design_gains("5.2", p, T))
+    theorem = LIMITED[request.param][0]
+    return build_program(request.param, c2delta(p, T), design_gains(theorem, p, T))
+
+
+def _limited(prog) -> tuple[str, ...]:
+    return LIMITED[prog.meta["controller"]][1]
 
 
 def _is_limit(prog, op) -> bool:
@@ -54,8 +62,9 @@ def _without_limits(prog):
 
 def test_every_nominal_and_observer_state_is_limited(program) -> None:
     lim = _limits(program)
-    assert set(lim) == set(LIMITED)
-    assert lim["xn"][1] == pytest.approx(MARGIN * ANGLE_MAX)  # the unbounded angle
+    assert set(lim) == set(_limited(program))
+    if "xn" in lim:
+        assert lim["xn"][1] == pytest.approx(MARGIN * ANGLE_MAX)  # the unbounded angle
     ops = [op for op in program.ops if _is_limit(program, op)]
     assert all(np.array_equal(np.asarray(op.lo), -np.asarray(op.hi)) for op in ops)
 
@@ -73,9 +82,10 @@ def test_random_inputs_in_range_stay_within_half_the_reachability_limits(program
         ctl.step(y=[y], r=[rng.uniform(-ANGLE_MAX, ANGLE_MAX)], tau=[tau])
         for n in lim:
             peak[n] = np.maximum(peak[n], np.abs(ctl.value(n)[:, 0]))
-    for n in ("xh", "fh"):
+    for n in set(_limited(program)) - {"xn"}:
         assert np.all(peak[n] <= lim[n] / MARGIN), (n, peak[n], lim[n])
-    assert peak["xn"][0] <= lim["xn"][0] / MARGIN
+    if "xn" in lim:
+        assert peak["xn"][0] <= lim["xn"][0] / MARGIN
     assert np.all(peak["xh"] > 0.05 * lim["xh"])  # the inputs did excite the observer
 
 
@@ -87,4 +97,5 @@ def test_limits_never_bind_in_the_thesis_scenarios(program, name: str) -> None:
             for prog in (program, _without_limits(program))]
     assert np.array_equal(runs[0].u, runs[1].u)
     assert np.array_equal(runs[0].delta_f, runs[1].delta_f)
-    assert np.array_equal(runs[0].fault_estimate, runs[1].fault_estimate)
+    # classic MPC has no fault estimate (NaN throughout)
+    assert np.array_equal(runs[0].fault_estimate, runs[1].fault_estimate, equal_nan=True)
