@@ -2,7 +2,8 @@
 
 The statement-by-statement twin of :func:`mpc_qp.explicit.explicit_eval` (the node
 hyperplanes are stored once each and indexed from the nodes; the values are the tree's, so the
-arithmetic is the same).  :func:`explicit_source` returns the C text appended to the solver.
+arithmetic is the same; the move is clamped to the tree's first-move box, ``tree.move``).
+:func:`explicit_source` returns the C text appended to the solver.
 """
 
 from __future__ import annotations
@@ -16,6 +17,18 @@ from mpc_qp.explicit import ExplicitTree
 
 __all__ = ["explicit_source"]
 
+#: the law's move clamped to the first-move box (twin of mpc_qp.explicit.MoveBox.clamp);
+#: EX_MOVE = [du_min, du_max, u_min, u_max]
+_MOVE = Template("""\
+    up = p[${P}EX_IUP];
+    lo = up + ${P}EX_MOVE[0];
+    hi = up + ${P}EX_MOVE[1];
+    acc = (acc < lo) ? lo : acc;
+    acc = (acc > hi) ? hi : acc;
+    acc = (acc < ${P}EX_MOVE[2]) ? ${P}EX_MOVE[2] : acc;
+    acc = (acc > ${P}EX_MOVE[3]) ? ${P}EX_MOVE[3] : acc;
+""")
+
 _EXPLICIT = Template("""\
 
 /* explicit law: box test, search tree, affine law (twin of mpc_qp.explicit.explicit_eval) */
@@ -27,7 +40,7 @@ ${TABLES}
 int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
 {
     int k, d, code, law, q;
-    ${P}real acc;
+    ${P}real acc${MOVE_DECL};
     if (p == 0 || u_out == 0) { return ${P}EX_OUTSIDE; }
     *u_out = ${P}ZERO;
     for (k = 0; k < ${P}NP; ++k) {
@@ -46,7 +59,8 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
     if (law >= ${P}EX_NL) { return ${P}EX_NO_REGION; }
     acc = ${P}ZERO;
     for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}LAW_K[law][k] * p[k]; }
-    *u_out = acc + ${P}LAW_K0[law];
+    acc = acc + ${P}LAW_K0[law];
+${MOVE}    *u_out = acc;
     return ${P}EX_OK;
 }
 """)
@@ -74,8 +88,16 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
         _table(f"{P}LAW_K", K, f"{P}real", real),
         _table(f"{P}LAW_K0", k0, f"{P}real", real),
     ])
+    mv = tree.move
+    move, decl = "", ""
+    if mv is not None:
+        tabs += f"#define {P}EX_IUP {int(mv.i_uprev)}\n" + _table(
+            f"{P}EX_MOVE", np.array([mv.du_min, mv.du_max, mv.u_min, mv.u_max]), f"{P}real",
+            real)
+        move, decl = _MOVE.substitute(P=P), ", up, lo, hi"
     return {"P": P, "NN": str(max(nn, 1) if nn else 0), "NL": str(tree.n_laws),
-            "DEPTH": str(tree.depth), "ROOT": str(int(tree.root)), "TABLES": tabs}
+            "DEPTH": str(tree.depth), "ROOT": str(int(tree.root)), "TABLES": tabs,
+            "MOVE": move, "MOVE_DECL": decl}
 
 
 

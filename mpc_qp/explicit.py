@@ -25,14 +25,15 @@ enumeration with pruning, Tøndel, Johansen & Bemporad 2003 for the search tree)
   the QP infeasible and get the pseudo-law "none".
 
 Evaluation (:func:`explicit_eval`, twin of the emitted C): box test, at most ``depth`` inner
-products of length np, one affine law.  Statuses: "ok", "outside_box" (also NaN) and
-"no_region" (infeasible parameter, or an unresolved cell): the caller falls back to the
-online solver.  Where it blows up: the candidate count Σ_{k ≤ nz} C(nr, k) 2^k (12 585 for
-nz = 5, nr = 10) and the number of regions grow combinatorially with Nu (and with output rows);
-the enumeration costs one or two small LPs per surviving candidate.  Measured on the motor
-δ-MPC at T = 0.01 (np = 6, loaded host): Nu = 2: 41 regions, 4 s; Nu = 3: 83, 20 s; Nu = 4:
-145 regions (3 277 sets visited, 5 128 LPs), 13 s; Nu = 5: 223 regions (13 661 sets, 21 506
-LPs), 408 s; the search tree then adds about as much again.
+products of length np, one affine law, its move clamped to the first-move box
+(:class:`MoveBox`: only rounding is removed inside a region).  Statuses: "ok", "outside_box"
+(also NaN) and "no_region" (infeasible parameter, or an unresolved cell): the caller falls
+back to the online solver.  Where it blows up: the candidate count Σ_{k ≤ nz} C(nr, k) 2^k
+(12 585 for nz = 5, nr = 10) and the number of regions grow combinatorially with Nu (and with
+output rows); the enumeration costs one or two small LPs per surviving candidate.  Measured on
+the motor δ-MPC at T = 0.01 (np = 6, loaded host): Nu = 2: 41 regions, 4 s; Nu = 3: 83, 20 s;
+Nu = 4: 145 regions (3 277 sets visited, 5 128 LPs), 13 s; Nu = 5: 223 regions (13 661 sets,
+21 506 LPs), 408 s; the search tree then adds about as much again.
 """
 
 from __future__ import annotations
@@ -47,8 +48,8 @@ from .condensed import CondensedQP
 from .exceptions import ExplicitTooLarge, QPParameterError
 from .polytope import chebyshev, feasible_with_equalities, normalise, vertices
 
-__all__ = ["Region", "ExplicitTree", "explicit_mpc", "explicit_eval", "enumerate_regions",
-           "EXPLICIT_STATUS_CODES", "ExplicitTooLarge"]
+__all__ = ["Region", "MoveBox", "ExplicitTree", "explicit_mpc", "explicit_eval",
+           "enumerate_regions", "EXPLICIT_STATUS_CODES", "ExplicitTooLarge"]
 
 #: status string -> integer code returned by the emitted C evaluator
 EXPLICIT_STATUS_CODES = {"ok": 0, "outside_box": 1, "no_region": 2}
@@ -75,6 +76,38 @@ class Region:
 
 
 @dataclass(frozen=True)
+class MoveBox:
+    """The first-move box of a single-input QP the law's move is clamped to: with u_prev =
+    p[``i_uprev``], u = clamp(clamp(u, u_prev + du_min, u_prev + du_max), u_min, u_max) (the
+    amplitude limits win, as in the online solver's infeasible case).  Inactive inside a
+    region up to rounding (the exact law satisfies these rows); it keeps the emitted C's move
+    within [u_min, u_max] for every parameter in the box, which ``codegen.prove`` needs."""
+
+    i_uprev: int
+    u_min: float
+    u_max: float
+    du_min: float
+    du_max: float
+
+    @staticmethod
+    def of(data: ActiveSetData) -> MoveBox | None:
+        """The box of ``data``'s input (None unless there is exactly one input)."""
+        if data.m != 1:
+            return None
+        return MoveBox(int(data.i_uprev), float(data.u_min[0]), float(data.u_max[0]),
+                       float(data.du_min[0]), float(data.du_max[0]))
+
+    def clamp(self, u: float, p: list[float]) -> float:
+        """The clamped move (twin of the emitted C, same operation order)."""
+        up = p[self.i_uprev]
+        a, b = up + self.du_min, up + self.du_max
+        u = a if u < a else u
+        u = b if u > b else u
+        u = self.u_min if u < self.u_min else u
+        return self.u_max if u > self.u_max else u
+
+
+@dataclass(frozen=True)
 class ExplicitTree:
     """Explicit law with its search tree (raw p coordinates).
 
@@ -83,7 +116,9 @@ class ExplicitTree:
     law −code − 1 (law ``n_laws`` = none); ``root`` the code of the root; ``law_K`` (nl, np),
     ``law_k`` (nl,): u = K·p + k; ``depth``: longest root-to-leaf path in nodes;
     ``regions``: the critical regions found; ``n_unresolved``: cells the tree could not split
-    (evaluated as "no_region"); ``offline_s``: wall time of the whole construction [s].
+    (evaluated as "no_region"); ``offline_s``: wall time of the whole construction [s];
+    ``move``: the first-move box the law's move is clamped to (:class:`MoveBox`; None: no
+    clamp).
     """
 
     p_min: np.ndarray
@@ -98,6 +133,7 @@ class ExplicitTree:
     regions: tuple[Region, ...]
     n_unresolved: int
     offline_s: float
+    move: MoveBox | None = None
 
     n_laws = property(lambda self: int(self.law_K.shape[0]), doc="distinct affine laws")
     n_nodes = property(lambda self: int(self.node_h.shape[0]), doc="search-tree nodes")
@@ -471,11 +507,13 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     return ExplicitTree(p_min=box.lo, p_max=box.hi, node_h=Hr, node_c=cr,
                         node_next=np.array(tb.next, dtype=int).reshape(nn, 2), root=root,
                         law_K=law_K, law_k=law_k, depth=tb.depth, regions=tuple(regions),
-                        n_unresolved=tb.unresolved, offline_s=time.perf_counter() - t0)
+                        n_unresolved=tb.unresolved, offline_s=time.perf_counter() - t0,
+                        move=MoveBox.of(data))
 
 
 def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
-    """u = K_law·p + k_law at the leaf of p (twin of the emitted C; NaN u unless "ok")."""
+    """u = K_law·p + k_law at the leaf of p, clamped to ``tree.move`` (twin of the emitted C;
+    NaN u unless "ok")."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     npar = tree.p_min.shape[0]
     if len(pc) != npar:
@@ -497,4 +535,5 @@ def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
     acc = 0.0
     for k in range(npar):
         acc = acc + float(tree.law_K[law, k]) * pc[k]
-    return acc + float(tree.law_k[law]), "ok"
+    u = acc + float(tree.law_k[law])
+    return (u if tree.move is None else tree.move.clamp(u, pc)), "ok"

@@ -169,3 +169,33 @@ def test_saturation_is_mirrored_and_inactive_on_reachable_parameters(tmp_path):
         a, b = active_set_solve(d, p), active_set_solve(fl, p)
         assert (a.status, a.iterations) == (b.status, b.iterations)
         assert np.array_equal(np.asarray(a.u), np.asarray(b.u))
+
+
+def test_explicit_move_clamp_is_mirrored(tmp_path):
+    """The explicit law's first-move clamp (mpc_qp.explicit.MoveBox) of the C and of the twin:
+    with a move box far tighter than the QP's (so the clamp binds on most parameters) the
+    double C still equals the twin to 1e-12 and every move is inside the tightened box; with
+    the tree's own box the clamp removes at most rounding (1e-9 V) from the law's move."""
+    from dataclasses import replace
+
+    T = mh.TS[1]
+    d, tree = mh.motor_solver(T), mh.motor_tree(T)
+    assert tree.move is not None and tree.move.u_max == float(d.u_max[0])
+    tight = replace(tree, move=replace(tree.move, u_min=-0.3, u_max=0.4, du_min=-0.2,
+                                       du_max=0.25))
+    exe = c_harness.build(emit_qp_c(d, tight, prefix="tm_", real="double"), "tm_", tmp_path,
+                          "h")
+    P = _params(T)
+    c = c_harness.run(exe, P, 2)
+    bound = 0
+    for p, a in zip(P, c, strict=True):
+        u, status = explicit_eval(tight, p)
+        assert a[0] == EXPLICIT_STATUS_CODES[status]
+        if status != "ok":
+            continue
+        assert abs(a[2] - u) <= 1e-12
+        assert -0.3 <= a[2] <= 0.4
+        free, _ = explicit_eval(replace(tree, move=None), p)
+        bound += int(free != u)
+        assert abs(explicit_eval(tree, p)[0] - free) <= 1e-9
+    assert bound > 100
