@@ -28,10 +28,11 @@ box (a simulation range): one step from that box is still analysed, but the verd
 "proven".
 
 A state the step clamps in place (a declared state limit, ``state_limits`` of the metadata:
-the nominal model and observer of the scheme-5.4 δ-MPC, :mod:`sbw_design.control.limits`) has
-the limit as its box, invariant by construction; the claim names these limits, since the
-proven program is the one with them (they do not bind for inputs in range, except the nominal
-angle's, a physical limit of twice the steering range: see that module).
+the nominal model and observer of the scheme-5.4 MPCs, the observer of classic MPC,
+:mod:`sbw_design.control.limits`) has the limit as its box, invariant by construction; the
+claim names these limits, since the proven program is the one with them (they do not bind for
+inputs in range, except the nominal angle's, a physical limit of twice the steering range: see
+that module).
 
 The generated exact QP solver (``sbw_qpN_qp.c``) keeps a work storage between calls (the
 factor the warm start reuses): static, outside the state struct.  Its ``prove_havoc`` hook

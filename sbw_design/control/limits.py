@@ -1,12 +1,13 @@
-"""Declared limits of the scheme-5.4 controller states (nominal model, observer).
+"""Declared limits of the MPC controller states (nominal model, observer).
 
 Scheme 5.4 (thesis §5.4) runs two linear subsystems inside the controller step: the nominal
 model δx = A x + B u_nom + B_t τ_a (5-38) driven by the nominal MPC's move, and the
 fault-estimation observer (5-40) driven by y, u_f and τ_a.  The generated C is proven free of
 runtime errors (``sbw-design prove``) by showing that one step maps a box of states into
 itself; the step clamps every state of these two subsystems to the limits computed here, so the
-box is invariant by construction.  The limits are chosen so that they do not bind in normal
-operation:
+box is invariant by construction.  Classic MPC (no fault information, no nominal model) limits
+its observer state the same way (its update has ρ(|M|) = 1.1 > 1: no plain box is one-step
+invariant).  The limits are chosen so that they do not bind in normal operation:
 
 * an entry whose subsystem, with its inputs anywhere in their declared ranges (|u| ≤ u_max,
   |y| ≤ ANGLE_MAX, |τ_a| ≤ TAU_MAX), has a bound from :func:`codegen.ranges.state_box` (the

@@ -24,6 +24,69 @@ def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def gains53(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Theorem 5.3 gains (K, L, H): what the minimax controller reads."""
+    out = tmp_path_factory.mktemp("gains") / "k53.json"
+    r = run_cli("synth", "--theorem", "5.3", "--plant", "sbw2", "--T", "0.01", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+#: controller → the states its float C limits in place (sbw_design.control.limits)
+LIMITED = {"q-mpc": {"xn", "xh", "fh"}, "minimax": {"xn", "xh", "fh"}, "classic-mpc": {"xh"}}
+
+
+@pytest.mark.parametrize("target", ["c-double", "c-float", "c-fixed16", "c-fixed32"])
+@pytest.mark.parametrize("controller", sorted(LIMITED))
+def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains53: Path,
+                                              controller: str, target: str) -> None:
+    """q-MPC, minimax and classic MPC with each target's default QP realisation: 0 alarms,
+    every statement of the step reached, under 2 min; on the float targets the box is shown
+    invariant with the declared limits of the nominal model and observer (classic MPC: the
+    observer, whose update has ρ(|M|) = 1.1) named in the claim."""
+    d = tmp_path / f"{controller}-{target}"
+    g = gains53 if controller == "minimax" else gains
+    r = run_cli("codegen", "--gains", str(g), "--target", target, "--controller", controller,
+                "-o", str(d))
+    assert r.returncode == 0, r.stderr
+    res = prove(d)
+    assert res.controller.startswith(controller)
+    assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
+    assert res.verdict == "proven", res.reasons
+    assert res.step_coverage == 1.0 and res.seconds < 120
+    if target.startswith("c-fixed"):
+        return
+    a = res.assumptions
+    assert all(b["source"] == "bound" for b in a["state_box"])
+    assert set(a["state_limits"]) == LIMITED[controller]
+    assert res.checks and all(c["shown"] for c in res.checks)
+    assert any("declared state limits" in c for c in res.claims), res.claims
+
+
+#: the explicit law's parameter box for sbw2, p = [x; u_prev; r; f̂; τ_a] (about the box the
+#: fixed-point targets take by default: 4 × a float run's largest |x|, declared ranges else)
+EXPLICIT_BOX = "-27:27,-3.6:3.6,-2.5:2.5,-0.8:0.8,-1:1,-400:400"
+
+
+@pytest.mark.parametrize("target", ["c-double", "c-float"])
+def test_cli_delta_mpc_explicit_qp_float_is_proven(tmp_path: Path, gains: Path,
+                                                   target: str) -> None:
+    """``--qp explicit`` on the float targets: the law's move is clamped to the first-move
+    box in the C (and its twin), so the move, and with it un_prev, stays in its box; outside
+    the law's box the online solver serves the step (its storage joins the induction)."""
+    d = tmp_path / target
+    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), "--qp",
+                "explicit", "--qp-box", EXPLICIT_BOX)
+    assert r.returncode == 0, r.stderr
+    assert "EX_MOVE" in (d / "sbw_qp0_qp.c").read_text(encoding="utf-8")
+    res = prove(d)
+    assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
+    assert res.verdict == "proven", res.reasons
+    assert res.step_coverage == 1.0 and res.seconds < 120
+    assert set(res.assumptions["state_limits"]) == {"xn", "xh", "fh"}
+
+
 @pytest.mark.parametrize("target", ["c-fixed16", "c-float"])
 def test_cli_delta_mpc(tmp_path: Path, gains: Path, target: str) -> None:
     d = tmp_path / target
