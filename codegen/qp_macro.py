@@ -33,12 +33,14 @@ def qp_ops(data: Any, p: str, out: str, *, prefix: str = "qp_", group: str = "mp
         Loop iters:  w = (1+β_k) y − β_k y_old;  y_old ← y;  t = Gm w − c;
                      s = clamp(t, lo, hi);  y = t − s
         u1 = clamp(Ku_p p + Ku_y y, u_min, u_max)
-        d  = clamp(u1 − u_prev, du_min, du_max);   u = u_prev + d
+        d  = clamp(u1 − u_prev, du_min, du_max);   u = clamp(u_prev + d, u_min, u_max)
 
-    (y, t, s have nr entries, one per two-sided constraint row.)  The last two clamps equal the
+    (y, t, s have nr entries, one per two-sided constraint row.)  The clamps equal the
     single clamp onto [max(u_min, u_prev+du_min), min(u_max, u_prev+du_max)] of
     ``embedded_solve`` whenever u_min ≤ u_prev ≤ u_max and du_min ≤ 0 ≤ du_max (always the
-    case when u_prev is the previous, clamped move).
+    case when u_prev is the previous, clamped move).  The last one removes only rounding (u
+    lies between u_prev and u1 in exact arithmetic); it keeps u within [u_min, u_max] in the
+    rounded arithmetic too, which the proof of u_prev's range (``codegen.prove``) needs.
     Signals created: ``{prefix}c, {prefix}y, {prefix}yo, {prefix}w, {prefix}t, {prefix}s,
     {prefix}u1, {prefix}d``.
     """
@@ -77,6 +79,7 @@ def qp_ops(data: Any, p: str, out: str, *, prefix: str = "qp_", group: str = "mp
         Affine(d, ((Im, u1), (-e, p)), group=group, label="qp: du = u − u_prev"),
         Clamp(d, d, data.du_min, data.du_max, group=group, label="qp: du in [du_min, du_max]"),
         Affine(out, ((e, p), (Im, d)), group=group, label="qp: u = u_prev + du"),
+        Clamp(out, out, data.u_min, data.u_max, group=group, label="qp: u in [u_min, u_max]"),
     ]
 
 

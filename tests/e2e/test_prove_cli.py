@@ -3,11 +3,13 @@ Ny = 20, Nu = 4, 40 QP iterations)."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
 import pytest
 
+from codegen.meta import META_FILE
 from codegen.prove import prove
 from tests.conftest import run_cli
 
@@ -87,20 +89,18 @@ def test_cli_delta_mpc_explicit_qp_float_is_proven(tmp_path: Path, gains: Path,
     assert set(res.assumptions["state_limits"]) == {"xn", "xh", "fh"}
 
 
-@pytest.mark.parametrize("target", ["c-fixed16", "c-float"])
-def test_cli_delta_mpc(tmp_path: Path, gains: Path, target: str) -> None:
+@pytest.mark.parametrize("target", ["c-fixed16", "c-double", "c-float"])
+def test_cli_delta_mpc_fast_gradient_is_proven(tmp_path: Path, gains: Path, target: str) -> None:
+    """``--qp fgm``: the last move u = clamp(u_prev + du, u_min, u_max) keeps un_prev in its
+    box (EVA's intervals cannot see that u_prev + du lies between u_prev and u1)."""
     d = tmp_path / target
-    qp = ["--qp", "fgm"] if target == "c-float" else []  # the fast-gradient QP
-    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), *qp)
+    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), "--qp",
+                "fgm")
     assert r.returncode == 0, r.stderr
     res = prove(d)
     assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
-    if target == "c-fixed16":
-        assert res.verdict == "proven", res.reasons
-    else:  # the fast gradient's last move: EVA cannot carry its hull bound on un_prev
-        assert res.verdict.startswith("not proven")
-        assert any("box invariance not shown for un_prev" in x for x in res.reasons), res.reasons
-        assert not any("no bound for" in x for x in res.reasons), res.reasons
+    assert res.verdict == "proven", res.reasons
+    assert res.step_coverage == 1.0 and res.seconds < 120
 
 
 @pytest.mark.parametrize("target", ["c-double", "c-float"])
@@ -130,8 +130,9 @@ def test_cli_delta_mpc_exact_qp_float_is_proven(tmp_path: Path, gains: Path, tar
 
 
 def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
-    """``sbw-design prove``: 0 when proven (pd, c-fixed32), 4 when not (δ-MPC c-float with
-    the fast-gradient QP), 2 for a directory codegen did not write."""
+    """``sbw-design prove``: 0 when proven (pd, c-fixed32), 4 when not (δ-MPC c-float whose
+    metadata's box for un_prev was shrunk below the move range), 2 for a directory codegen
+    did not write."""
     d = tmp_path / "pd"
     assert run_cli("codegen", "--gains", str(gains), "--target", "c-fixed32", "--controller",
                    "pd", "-o", str(d)).returncode == 0
@@ -141,8 +142,13 @@ def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
     f = tmp_path / "float"
     assert run_cli("codegen", "--gains", str(gains), "--target", "c-float", "--qp", "fgm", "-o",
                    str(f)).returncode == 0
+    meta = json.loads((f / META_FILE).read_text(encoding="utf-8"))
+    box = meta["state_box"]["states"]["un_prev"]
+    box["lo"], box["hi"] = [0.1 * v for v in box["lo"]], [0.1 * v for v in box["hi"]]
+    (f / META_FILE).write_text(json.dumps(meta), encoding="utf-8")
     r = run_cli("prove", str(f))
     assert r.returncode == 4 and "not proven" in r.stdout + r.stderr
+    assert "box invariance not shown for un_prev" in r.stdout + r.stderr
     r = run_cli("prove", str(tmp_path))
     assert r.returncode == 2 and "not a directory written by sbw-design codegen" in r.stderr
     assert "Traceback" not in r.stderr
