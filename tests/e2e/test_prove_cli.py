@@ -18,21 +18,23 @@ pytestmark = [pytest.mark.slow,
                                  reason="frama-c not installed (Debian package frama-c-base)")]
 
 
-@pytest.fixture(scope="module")
-def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("gains") / "k52.json"
-    r = run_cli("synth", "--theorem", "5.2", "--plant", "sbw2", "--T", "0.01", "-o", str(out))
+def _synth(tmp_path_factory: pytest.TempPathFactory, theorem: str) -> Path:
+    """A gain file of ``theorem`` for sbw2 at T = 0.01 s (``sbw-design synth``)."""
+    out = tmp_path_factory.mktemp("gains") / f"k{theorem.replace('.', '')}.json"
+    r = run_cli("synth", "--theorem", theorem, "--plant", "sbw2", "--T", "0.01", "-o", str(out))
     assert r.returncode == 0, r.stderr
     return out
+
+
+@pytest.fixture(scope="module")
+def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _synth(tmp_path_factory, "5.2")
 
 
 @pytest.fixture(scope="module")
 def gains53(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Theorem 5.3 gains (K, L, H): what the minimax controller reads."""
-    out = tmp_path_factory.mktemp("gains") / "k53.json"
-    r = run_cli("synth", "--theorem", "5.3", "--plant", "sbw2", "--T", "0.01", "-o", str(out))
-    assert r.returncode == 0, r.stderr
-    return out
+    return _synth(tmp_path_factory, "5.3")
 
 
 #: controller → the states its float C limits in place (sbw_design.control.limits)
