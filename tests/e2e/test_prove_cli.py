@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from codegen.meta import META_FILE
-from codegen.prove import prove
+from codegen.prove import ProofResult, prove
 from tests.conftest import run_cli
 
 pytestmark = [pytest.mark.slow,
@@ -49,12 +49,8 @@ def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains
     every statement of the step reached, under 2 min; on the float targets the box is shown
     invariant with the declared limits of the nominal model and observer (classic MPC: the
     observer, whose update has ρ(|M|) = 1.1) named in the claim."""
-    d = tmp_path / f"{controller}-{target}"
-    g = gains53 if controller == "minimax" else gains
-    r = run_cli("codegen", "--gains", str(g), "--target", target, "--controller", controller,
-                "-o", str(d))
-    assert r.returncode == 0, r.stderr
-    res = prove(d)
+    res = _codegen_prove(tmp_path / f"{controller}-{target}", gains, gains53, controller,
+                         target)
     assert res.controller.startswith(controller)
     assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
     assert res.verdict == "proven", res.reasons
@@ -70,36 +66,47 @@ def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains
 
 #: the explicit law's parameter box for sbw2, p = [x; u_prev; r; f̂; τ_a] (about the box the
 #: fixed-point targets take by default: 4 × a float run's largest |x|, declared ranges else)
-EXPLICIT_BOX = "-27:27,-3.6:3.6,-2.5:2.5,-0.8:0.8,-1:1,-400:400"
+EXPLICIT_BOX = {"delta-mpc": "-27:27,-3.6:3.6,-2.5:2.5,-0.8:0.8,-1:1,-400:400",
+                "classic-mpc": "-49:49,-2.2:2.2,-2.5:2.5,-0.8:0.8,-1:1,-400:400"}
+MPC = ("delta-mpc", "q-mpc", "classic-mpc", "minimax")
+
+
+def _codegen_prove(d: Path, gains: Path, gains53: Path, controller: str, target: str,
+                   *qp: str) -> ProofResult:
+    """``sbw-design codegen`` of ``controller`` for ``target`` (extra ``qp`` options) into
+    ``d``, then the proof of the directory."""
+    g = gains53 if controller == "minimax" else gains
+    r = run_cli("codegen", "--gains", str(g), "--target", target, "--controller", controller,
+                "-o", str(d), *qp)
+    assert r.returncode == 0, r.stderr
+    return prove(d)
 
 
 @pytest.mark.parametrize("target", ["c-double", "c-float"])
-def test_cli_delta_mpc_explicit_qp_float_is_proven(tmp_path: Path, gains: Path,
-                                                   target: str) -> None:
+@pytest.mark.parametrize("controller", MPC)
+def test_cli_explicit_qp_float_is_proven(tmp_path: Path, gains: Path, gains53: Path,
+                                         controller: str, target: str) -> None:
     """``--qp explicit`` on the float targets: the law's move is clamped to the first-move
     box in the C (and its twin), so the move, and with it un_prev, stays in its box; outside
     the law's box the online solver serves the step (its storage joins the induction)."""
     d = tmp_path / target
-    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), "--qp",
-                "explicit", "--qp-box", EXPLICIT_BOX)
-    assert r.returncode == 0, r.stderr
+    box = EXPLICIT_BOX.get(controller, EXPLICIT_BOX["delta-mpc"])
+    res = _codegen_prove(d, gains, gains53, controller, target, "--qp", "explicit",
+                         "--qp-box", box)
     assert "EX_MOVE" in (d / "sbw_qp0_qp.c").read_text(encoding="utf-8")
-    res = prove(d)
     assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
     assert res.verdict == "proven", res.reasons
     assert res.step_coverage == 1.0 and res.seconds < 120
-    assert set(res.assumptions["state_limits"]) == {"xn", "xh", "fh"}
+    assert set(res.assumptions["state_limits"]) == LIMITED.get(controller, {"xn", "xh", "fh"})
 
 
-@pytest.mark.parametrize("target", ["c-fixed16", "c-double", "c-float"])
-def test_cli_delta_mpc_fast_gradient_is_proven(tmp_path: Path, gains: Path, target: str) -> None:
+@pytest.mark.parametrize(("controller", "target"), [
+    *((c, t) for c in MPC for t in ("c-double", "c-float")), ("delta-mpc", "c-fixed16")])
+def test_cli_fast_gradient_is_proven(tmp_path: Path, gains: Path, gains53: Path,
+                                     controller: str, target: str) -> None:
     """``--qp fgm``: the last move u = clamp(u_prev + du, u_min, u_max) keeps un_prev in its
     box (EVA's intervals cannot see that u_prev + du lies between u_prev and u1)."""
-    d = tmp_path / target
-    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), "--qp",
-                "fgm")
-    assert r.returncode == 0, r.stderr
-    res = prove(d)
+    res = _codegen_prove(tmp_path / target, gains, gains53, controller, target, "--qp", "fgm")
     assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
     assert res.verdict == "proven", res.reasons
     assert res.step_coverage == 1.0 and res.seconds < 120
