@@ -3,12 +3,14 @@ Ny = 20, Nu = 4, 40 QP iterations)."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
 import pytest
 
-from codegen.prove import prove
+from codegen.meta import META_FILE
+from codegen.prove import ProofResult, prove
 from tests.conftest import run_cli
 
 pytestmark = [pytest.mark.slow,
@@ -16,28 +18,98 @@ pytestmark = [pytest.mark.slow,
                                  reason="frama-c not installed (Debian package frama-c-base)")]
 
 
-@pytest.fixture(scope="module")
-def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("gains") / "k52.json"
-    r = run_cli("synth", "--theorem", "5.2", "--plant", "sbw2", "--T", "0.01", "-o", str(out))
+def _synth(tmp_path_factory: pytest.TempPathFactory, theorem: str) -> Path:
+    """A gain file of ``theorem`` for sbw2 at T = 0.01 s (``sbw-design synth``)."""
+    out = tmp_path_factory.mktemp("gains") / f"k{theorem.replace('.', '')}.json"
+    r = run_cli("synth", "--theorem", theorem, "--plant", "sbw2", "--T", "0.01", "-o", str(out))
     assert r.returncode == 0, r.stderr
     return out
 
 
-@pytest.mark.parametrize("target", ["c-fixed16", "c-float"])
-def test_cli_delta_mpc(tmp_path: Path, gains: Path, target: str) -> None:
-    d = tmp_path / target
-    qp = ["--qp", "fgm"] if target == "c-float" else []  # the fast-gradient QP
-    r = run_cli("codegen", "--gains", str(gains), "--target", target, "-o", str(d), *qp)
+@pytest.fixture(scope="module")
+def gains(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _synth(tmp_path_factory, "5.2")
+
+
+@pytest.fixture(scope="module")
+def gains53(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Theorem 5.3 gains (K, L, H): what the minimax controller reads."""
+    return _synth(tmp_path_factory, "5.3")
+
+
+#: controller → the states its float C limits in place (sbw_design.control.limits)
+LIMITED = {"q-mpc": {"xn", "xh", "fh"}, "minimax": {"xn", "xh", "fh"}, "classic-mpc": {"xh"}}
+
+
+@pytest.mark.parametrize("target", ["c-double", "c-float", "c-fixed16", "c-fixed32"])
+@pytest.mark.parametrize("controller", sorted(LIMITED))
+def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains53: Path,
+                                              controller: str, target: str) -> None:
+    """q-MPC, minimax and classic MPC with each target's default QP realisation: 0 alarms,
+    every statement of the step reached, under 2 min; on the float targets the box is shown
+    invariant with the declared limits of the nominal model and observer (classic MPC: the
+    observer, whose update has ρ(|M|) = 1.1) named in the claim."""
+    res = _codegen_prove(tmp_path / f"{controller}-{target}", gains, gains53, controller,
+                         target)
+    assert res.controller.startswith(controller)
+    assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
+    assert res.verdict == "proven", res.reasons
+    assert res.step_coverage == 1.0 and res.seconds < 120
+    if target.startswith("c-fixed"):
+        return
+    a = res.assumptions
+    assert all(b["source"] == "bound" for b in a["state_box"])
+    assert set(a["state_limits"]) == LIMITED[controller]
+    assert res.checks and all(c["shown"] for c in res.checks)
+    assert any("declared state limits" in c for c in res.claims), res.claims
+
+
+#: the explicit law's parameter box for sbw2, p = [x; u_prev; r; f̂; τ_a] (about the box the
+#: fixed-point targets take by default: 4 × a float run's largest |x|, declared ranges else)
+EXPLICIT_BOX = {"delta-mpc": "-27:27,-3.6:3.6,-2.5:2.5,-0.8:0.8,-1:1,-400:400",
+                "classic-mpc": "-49:49,-2.2:2.2,-2.5:2.5,-0.8:0.8,-1:1,-400:400"}
+MPC = ("delta-mpc", "q-mpc", "classic-mpc", "minimax")
+
+
+def _codegen_prove(d: Path, gains: Path, gains53: Path, controller: str, target: str,
+                   *qp: str) -> ProofResult:
+    """``sbw-design codegen`` of ``controller`` for ``target`` (extra ``qp`` options) into
+    ``d``, then the proof of the directory."""
+    g = gains53 if controller == "minimax" else gains
+    r = run_cli("codegen", "--gains", str(g), "--target", target, "--controller", controller,
+                "-o", str(d), *qp)
     assert r.returncode == 0, r.stderr
-    res = prove(d)
+    return prove(d)
+
+
+@pytest.mark.parametrize("target", ["c-double", "c-float"])
+@pytest.mark.parametrize("controller", MPC)
+def test_cli_explicit_qp_float_is_proven(tmp_path: Path, gains: Path, gains53: Path,
+                                         controller: str, target: str) -> None:
+    """``--qp explicit`` on the float targets: the law's move is clamped to the first-move
+    box in the C (and its twin), so the move, and with it un_prev, stays in its box; outside
+    the law's box the online solver serves the step (its storage joins the induction)."""
+    d = tmp_path / target
+    box = EXPLICIT_BOX.get(controller, EXPLICIT_BOX["delta-mpc"])
+    res = _codegen_prove(d, gains, gains53, controller, target, "--qp", "explicit",
+                         "--qp-box", box)
+    assert "EX_MOVE" in (d / "sbw_qp0_qp.c").read_text(encoding="utf-8")
+    assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
+    assert res.verdict == "proven", res.reasons
+    assert res.step_coverage == 1.0 and res.seconds < 120
+    assert set(res.assumptions["state_limits"]) == LIMITED.get(controller, {"xn", "xh", "fh"})
+
+
+@pytest.mark.parametrize(("controller", "target"), [
+    *((c, t) for c in MPC for t in ("c-double", "c-float")), ("delta-mpc", "c-fixed16")])
+def test_cli_fast_gradient_is_proven(tmp_path: Path, gains: Path, gains53: Path,
+                                     controller: str, target: str) -> None:
+    """``--qp fgm``: the last move u = clamp(u_prev + du, u_min, u_max) keeps un_prev in its
+    box (EVA's intervals cannot see that u_prev + du lies between u_prev and u1)."""
+    res = _codegen_prove(tmp_path / target, gains, gains53, controller, target, "--qp", "fgm")
     assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
-    if target == "c-fixed16":
-        assert res.verdict == "proven", res.reasons
-    else:  # the fast gradient's last move: EVA cannot carry its hull bound on un_prev
-        assert res.verdict.startswith("not proven")
-        assert any("box invariance not shown for un_prev" in x for x in res.reasons), res.reasons
-        assert not any("no bound for" in x for x in res.reasons), res.reasons
+    assert res.verdict == "proven", res.reasons
+    assert res.step_coverage == 1.0 and res.seconds < 120
 
 
 @pytest.mark.parametrize("target", ["c-double", "c-float"])
@@ -67,8 +139,9 @@ def test_cli_delta_mpc_exact_qp_float_is_proven(tmp_path: Path, gains: Path, tar
 
 
 def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
-    """``sbw-design prove``: 0 when proven (pd, c-fixed32), 4 when not (δ-MPC c-float with
-    the fast-gradient QP), 2 for a directory codegen did not write."""
+    """``sbw-design prove``: 0 when proven (pd, c-fixed32), 4 when not (δ-MPC c-float whose
+    metadata's box for un_prev was shrunk below the move range), 2 for a directory codegen
+    did not write."""
     d = tmp_path / "pd"
     assert run_cli("codegen", "--gains", str(gains), "--target", "c-fixed32", "--controller",
                    "pd", "-o", str(d)).returncode == 0
@@ -78,8 +151,13 @@ def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
     f = tmp_path / "float"
     assert run_cli("codegen", "--gains", str(gains), "--target", "c-float", "--qp", "fgm", "-o",
                    str(f)).returncode == 0
+    meta = json.loads((f / META_FILE).read_text(encoding="utf-8"))
+    box = meta["state_box"]["states"]["un_prev"]
+    box["lo"], box["hi"] = [0.1 * v for v in box["lo"]], [0.1 * v for v in box["hi"]]
+    (f / META_FILE).write_text(json.dumps(meta), encoding="utf-8")
     r = run_cli("prove", str(f))
     assert r.returncode == 4 and "not proven" in r.stdout + r.stderr
+    assert "box invariance not shown for un_prev" in r.stdout + r.stderr
     r = run_cli("prove", str(tmp_path))
     assert r.returncode == 2 and "not a directory written by sbw-design codegen" in r.stderr
     assert "Traceback" not in r.stderr
