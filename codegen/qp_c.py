@@ -43,6 +43,7 @@ from mpc_qp.explicit import ExplicitTree
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
+from .qp_c_unroll import acc_a, scan, unrolled
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -355,7 +356,10 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
         ${P}lam_star(dhi, dlo, lam);
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
-            ${P}remove_row(blk);
+            /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, last first */
+            for (i = ${P}nw() - 1; i >= 0; --i) {
+                if (lam[i] < ${P}ZERO && w->mu[i] == ${P}ZERO) { ${P}remove_row(i); }
+            }
             continue;
         }
         n = ${P}nw();
@@ -519,35 +523,6 @@ void ${P}qp_reset(void)
 }
 """)
 
-def _unrolled(P: str, npar: int, m: int) -> dict[str, str]:
-    """The fixed-length sums over p written out (same operation order as the loops of the
-    Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the unconstrained first
-    move uunc_i = KUP[i]·p for each input i = 0 … m−1), and the range test."""
-    ep = "".join(f"        acc = acc + {P}E[j][{k}] * p[{k}];\n" for k in range(npar))
-    kup = "".join(
-        f"    acc = {P}ZERO;\n"
-        + "".join(f"    acc = acc + {P}KUP[{i}][{k}] * p[{k}];\n" for k in range(npar))
-        + f"    uunc[{i}] = acc;\n" for i in range(m))
-    chk = " && ".join(f"p[{k}] >= -{P}PLIM && p[{k}] <= {P}PLIM" for k in range(npar))
-    return {"EP": ep, "KUPS": kup, "PCHECK": chk}
-
-
-def _acc_a(P: str, nr: int) -> str:
-    """a += y_i Ĝ[r_i, :] written out over the nr rows (one statement per row, as the loop)."""
-    return "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
-
-
-def _scan(nr: int) -> str:
-    """The most-violated scan over the rows j = 0 … nr−1 written out (same tests, same order:
-    the upper side before the lower side, a strictly larger violation wins)."""
-    return "".join(
-        f"    if (!w->inw[{j}]) {{\n        vhi = -a[{j}] - dhi[{j}];\n"
-        f"        vlo = dlo[{j}] + a[{j}];\n"
-        f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = 1; }}\n"
-        f"        if (vlo > best) {{ best = vlo; rb = {j}; sb = -1; }}\n    }}\n"
-        for j in range(nr))
-
-
 def _check_prefix(prefix: str) -> None:
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix):
         raise ProgramError(f"qp_c: prefix {prefix!r} is not a C identifier start")
@@ -582,12 +557,12 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
-    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr), SCAN=scan(data.nr),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
+    src += "\n" + _SOLVE.substitute(P=P, **unrolled(P, data.np_, data.m))
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

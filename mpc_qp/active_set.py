@@ -28,7 +28,9 @@ the final optimality check):
    and try to add j again (with its multiplier t); nothing blocking means the dual is
    unbounded, i.e. the QP is infeasible;
 2. else solve Ĝ_W μ* = −d̂_W; if some μ*_i < 0 step μ ← μ + α(μ* − μ) to the first blocking
-   entry and remove it; else μ = μ*, find the most violated row (primal residual on the
+   entry and remove it, together with every other entry with μ*_i < 0 and μ_i = 0 (they
+   block at the same step; dropping an entry whose μ_i is 0 leaves the dual point as it is);
+   else μ = μ*, find the most violated row (primal residual on the
    scaled rows > ``tol_primal``; none: optimal) and add it (μ_j = 0), or mark it pending if
    it is dependent on W.
 
@@ -63,8 +65,10 @@ operation order and the guards of the C emitted by ``codegen.qp_c``, so the C do
 reproduces it to the last bits (the C test checks 1e-12).  Nothing in the hot path uses numpy.
 Warm start with μ = 0 (dual feasible) on the previous working set: from the previous result its
 factor is reused (the C keeps it in static storage), from a bare list of (row, side) the set
-is re-factored row by row (dependent rows skipped); entries whose μ* < 0 are then dropped one
-per iteration.
+is re-factored row by row (dependent rows skipped); the entries whose μ* < 0 are then all
+dropped in the first iteration (μ = 0 on each of them, a zero dual step), where they used to
+be dropped one per iteration (the worst closed-loop steps of the δ-MPC FTC, whose warm set
+had turned wholly wrong, took 3–4 iterations more).
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """

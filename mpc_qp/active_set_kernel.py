@@ -242,6 +242,18 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
     return blk
 
 
+def _drop_blocking(wk: _Work, lam: list[float], nz: int, eps_dep: float) -> None:
+    """After a dual step: remove every entry with μ*_i < 0 and μ_i = 0, last index first.
+
+    The blocking entry is one of them (its μ was set to 0); the others block at the same
+    step (a zero step from μ_i = 0, e.g. every entry of a warm start with μ*_i < 0), and
+    dropping an entry whose μ_i is 0 leaves the dual point unchanged.
+    """
+    for i in range(wk.nw - 1, -1, -1):
+        if lam[i] < 0.0 and wk.mu[i] == 0.0:
+            _remove_row(wk, i, nz, eps_dep)
+
+
 def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
     """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order)."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
@@ -316,7 +328,7 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         blk = _dual_step(wk, lam)
         if blk >= 0:
-            _remove_row(wk, blk, nz, data.eps_dep)
+            _drop_blocking(wk, lam, nz, data.eps_dep)
             continue
         for i in range(wk.nw):
             wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0

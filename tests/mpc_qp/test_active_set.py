@@ -201,3 +201,31 @@ def test_calibrate_cap_bounds_the_measured_worst_case():
     d2 = with_cap(d, cap)
     for p in box_samples(rng, 100):
         assert active_set_solve(d2, p).status == "optimal"
+
+
+def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
+    """A warm set whose μ* is negative in every entry (the solution's rows with the sides
+    flipped) is dropped at once: the solve is then the cold solve plus one iteration, with
+    the cold answer's bits (one removal per iteration took len(W) − 1 iterations more)."""
+    from mpc_qp.active_set_kernel import _add_row, _lam_star, _params, _Work
+
+    d = _data(motor_delta_qp(0.01))
+    G = d.G.tolist()
+    found = 0
+    for p in box_samples(np.random.default_rng(7), 200):
+        cold = active_set_solve(d, p)
+        W = [(r, -s) for r, s in cold.active]
+        if len(W) < 3:
+            continue
+        wk = _Work(d.nz, d.nr, d.sat)
+        _, dhi, dlo = _params(d, p)
+        if not all(_add_row(wk, G, r, s, 0.0, d.nz, d.eps_dep) for r, s in W):
+            continue
+        if not all(v < 0.0 for v in _lam_star(wk, dhi, dlo, d.nz, d.eps_dep)[:len(W)]):
+            continue
+        warm = active_set_solve(d, p, warm=W)
+        assert warm.status == cold.status == "optimal"
+        assert warm.iterations == cold.iterations + 1
+        assert warm.u == cold.u
+        found += 1
+    assert found >= 5
