@@ -43,7 +43,7 @@ from mpc_qp.explicit import ExplicitTree
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
-from .qp_c_unroll import acc_a, scan, unrolled
+from .qp_c_unroll import acc_a, add_solve, lam_solves, scan, unrolled
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -179,16 +179,9 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
+    int i;
     ${P}real acc, dn;
-    for (i = 0; i < n; ++i) {
-        acc = ${P}gram(w->wr[i], w->wsd[i], row, side);
-        for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * w->y[k]; }
-        acc = ${P}sat(acc);
-        w->y[i] = acc;
-        w->l[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(acc / w->D[i]) : ${P}ZERO;
-    }
-    dn = ${P}G[row][row];
+${ADD_FWD}    dn = ${P}G[row][row];
     for (i = 0; i < n; ++i) { dn = dn - w->l[i] * w->y[i]; }
     if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
     for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
@@ -241,21 +234,13 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
+    int i;
     ${P}real acc;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
-    for (i = 0; i < n; ++i) {
-        acc = (w->wsd[i] > 0) ? -dhi[w->wr[i]] : dlo[w->wr[i]];
-        for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * x[k]; }
-        x[i] = ${P}sat(acc);
+${LAM_FWD}    for (i = 0; i < n; ++i) {
+        x[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(x[i] / w->D[i]) : ${P}ZERO;
     }
-    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(x[i] / w->D[i]) : ${P}ZERO; }
-    for (i = n - 1; i >= 0; --i) {
-        acc = x[i];
-        for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * x[k]; }
-        x[i] = ${P}sat(acc);
-    }
-}
+${LAM_BACK}}
 
 /* most violated (row, side) above TOL_PRIMAL; row -1 if none */
 static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside)
@@ -558,6 +543,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr), SCAN=scan(data.nr),
+                             ADD_FWD=add_solve(P, data.nz), **lam_solves(P, data.nz),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),

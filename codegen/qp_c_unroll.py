@@ -33,3 +33,32 @@ def scan(nr: int) -> str:
         f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = 1; }}\n"
         f"        if (vlo > best) {{ best = vlo; rb = {j}; sb = -1; }}\n    }}\n"
         for j in range(nr))
+
+
+def lam_solves(P: str, nz: int) -> dict[str, str]:
+    """The two triangular solves of lam_star written out for i = 0 … nz−1 (each entry under
+    ``if (n > i)``, each term of the back solve under ``if (n > k)``): the loops' terms in the
+    loops' order (k = 0 … i−1 forward, k = i+1 … n−1 backward), so the same bits."""
+    fwd = "".join(
+        f"    if (n > {i}) {{\n"
+        f"        acc = (w->wsd[{i}] > 0) ? -dhi[w->wr[{i}]] : dlo[w->wr[{i}]];\n"
+        + "".join(f"        acc = acc - w->L[{i}][{k}] * x[{k}];\n" for k in range(i))
+        + f"        x[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz))
+    back = "".join(
+        f"    if (n > {i}) {{\n        acc = x[{i}];\n"
+        + "".join(f"        if (n > {k}) {{ acc = acc - w->L[{k}][{i}] * x[{k}]; }}\n"
+                  for k in range(i + 1, nz))
+        + f"        x[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz - 1, -1, -1))
+    return {"LAM_FWD": fwd, "LAM_BACK": back}
+
+
+def add_solve(P: str, nz: int) -> str:
+    """The forward solve L y = ĝ of add_row written out for i = 0 … nz−1 (under ``if (n >
+    i)``; terms k = 0 … i−1 in the loop's order), with y_i and l_i = y_i / D_i stored."""
+    return "".join(
+        f"    if (n > {i}) {{\n"
+        f"        acc = {P}gram(w->wr[{i}], w->wsd[{i}], row, side);\n"
+        + "".join(f"        acc = acc - w->L[{i}][{k}] * w->y[{k}];\n" for k in range(i))
+        + f"        acc = {P}sat(acc);\n        w->y[{i}] = acc;\n"
+        f"        w->l[{i}] = (w->D[{i}] > {P}EPS_DEP) ? {P}sat(acc / w->D[{i}]) : {P}ZERO;\n"
+        "    }\n" for i in range(nz))
