@@ -247,7 +247,7 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, rb = -1, sb = 0;
+    int i, lw, rb = -1, sb = 0;
     ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;

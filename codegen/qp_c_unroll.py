@@ -25,13 +25,16 @@ def acc_a(P: str, nr: int) -> str:
 
 
 def scan(nr: int) -> str:
-    """The most-violated scan over the rows j = 0 … nr−1 written out (same tests, same order:
-    the upper side before the lower side, a strictly larger violation wins)."""
+    """The most-violated scan over the rows j = 0 … nr−1 written out, one comparison with the
+    best so far per row: the larger side v = max(vhi, vlo) (the lower side only if strictly
+    larger), taken if v > best.  The twin's two tests (upper side first, then the lower side
+    against the updated best, a strictly larger violation wins) pick the same (row, side)."""
     return "".join(
         f"    if (!w->inw[{j}]) {{\n        vhi = -a[{j}] - dhi[{j}];\n"
         f"        vlo = dlo[{j}] + a[{j}];\n"
-        f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = 1; }}\n"
-        f"        if (vlo > best) {{ best = vlo; rb = {j}; sb = -1; }}\n    }}\n"
+        "        lw = vlo > vhi;\n"
+        "        vhi = lw ? vlo : vhi;\n"
+        f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = lw ? -1 : 1; }}\n    }}\n"
         for j in range(nr))
 
 
