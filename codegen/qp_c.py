@@ -242,8 +242,9 @@ ${LAM_FWD}    for (i = 0; i < n; ++i) {
     }
 ${LAM_BACK}}
 
-/* most violated (row, side) above TOL_PRIMAL; row -1 if none */
-static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside)
+/* most violated (row, side) above TOL_PRIMAL and its violation; row -1 if none */
+static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside,
+                              ${P}real *viol)
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
@@ -258,6 +259,28 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
 ${ACC_A}    }
 ${SCAN}    *brow = rb;
     *bside = sb;
+    *viol = best;
+}
+
+/* mu* after appending row j (entry m) to a set whose mu was its mu*: c = L^{-T} l,
+ * t = v_j / D_m, mu*_W = mu_W - t c, mu*_j = t (Goldfarb & Idnani 1983) */
+static void ${P}lam_added(${P}real viol, ${P}real *x)
+{
+    const ${P}work *w = &${P}wk;
+    int m = ${P}nw() - 1;
+    int i, k;
+    ${P}real c[${P}NZ] = {${P}ZERO};
+    ${P}real acc, t;
+    for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
+    if (m < 0) { return; }
+    for (i = m - 1; i >= 0; --i) {
+        acc = w->l[i];
+        for (k = i + 1; k < m; ++k) { acc = acc - w->L[k][i] * c[k]; }
+        c[i] = ${P}sat(acc);
+    }
+    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
+    for (i = 0; i < m; ++i) { x[i] = ${P}sat(w->mu[i] - t * c[i]); }
+    x[m] = t;
 }
 
 /* dependent pending row: c = L^{-T} l, first blocking entry; returns it (or -1) and t */
@@ -323,8 +346,10 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
     ${P}real lam[${P}NZ] = {${P}ZERO};
     ${P}real pmu = ${P}ZERO;
     ${P}real t = ${P}ZERO;
+    ${P}real viol = ${P}ZERO;
     int prow = -1;
     int pside = 0;
+    int added = 0;
     int it, i, blk, n;
     for (it = 0; it < ${P}MAXIT; ++it) {
         if (prow >= 0) {
@@ -338,7 +363,12 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;
         }
-        ${P}lam_star(dhi, dlo, lam);
+        if (added) {
+            ${P}lam_added(viol, lam);
+        } else {
+            ${P}lam_star(dhi, dlo, lam);
+        }
+        added = 0;
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
             /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, last first */
@@ -349,13 +379,16 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
         }
         n = ${P}nw();
         for (i = 0; i < n; ++i) { w->mu[i] = (lam[i] > ${P}ZERO) ? lam[i] : ${P}ZERO; }
-        ${P}most_violated(dhi, dlo, &prow, &pside);
+        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
         if (prow < 0) {
             *iters = it + 1;
             return ${P}OPTIMAL;
         }
         pmu = ${P}ZERO;
-        if (${P}add_row(prow, pside, pmu)) { prow = -1; }
+        if (${P}add_row(prow, pside, pmu)) {
+            prow = -1;
+            added = 1;
+        }
     }
     *iters = ${P}MAXIT;
     return ${P}CAP;

@@ -32,7 +32,9 @@ the final optimality check):
    block at the same step; dropping an entry whose μ_i is 0 leaves the dual point as it is);
    else μ = μ*, find the most violated row (primal residual on the
    scaled rows > ``tol_primal``; none: optimal) and add it (μ_j = 0), or mark it pending if
-   it is dependent on W.
+   it is dependent on W.  The μ* of the next pass after such an add needs no new solve: with
+   Ĝ_W c = ĝ_j (one back substitution with the l of the add), μ*_j = v_j / D_j (v_j the
+   violation found) and μ*_W = μ_W − μ*_j c (Goldfarb & Idnani's step, full length).
 
 The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  With m inputs the first move u = u(t_k) =
 u_z z + u_p p ∈ R^m (thesis (5-36)/(5-69) per input; z sample-major) is u = ku_p p − Σ_i s_i μ_i

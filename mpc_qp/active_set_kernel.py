@@ -156,8 +156,9 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
 
 
 def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
-                   nr: int, tol: float) -> tuple[int, int]:
-    """(row, side) of the largest scaled violation above ``tol``; (−1, 0) if none.
+                   nr: int, tol: float) -> tuple[int, int, float]:
+    """(row, side, violation) of the largest scaled violation above ``tol``; (−1, 0, tol) if
+    none.
 
     Row values â_j w = −a_j with a = Σ_i (s_i μ_i) Ĝ[r_i, :] accumulated over i (one
     contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).
@@ -184,7 +185,27 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
             best = vlo
             brow = j
             bside = -1
-    return brow, bside
+    return brow, bside, best
+
+
+def _lam_added(wk: _Work, viol: float, nz: int, eps_dep: float) -> list[float]:
+    """μ* of W after appending row j (last entry m) to a W whose μ was its own μ*, without a
+    new solve: Ĝ_W c = ĝ_j (c = L⁻ᵀ l, l of the append), μ*_j = t = v_j / D_m with v_j the
+    violation of row j, μ*_W = μ_W − t c (Goldfarb & Idnani 1983)."""
+    m = wk.nw - 1
+    s = wk.sat
+    c = [0.0] * nz
+    for i in range(m - 1, -1, -1):
+        acc = wk.l[i]
+        for k in range(i + 1, m):
+            acc = acc - wk.L[k][i] * c[k]
+        c[i] = _clamp(acc, -s, s)
+    t = _clamp(viol / wk.D[m], -s, s) if wk.D[m] > eps_dep else 0.0
+    x = [0.0] * nz
+    for i in range(m):
+        x[i] = _clamp(wk.mu[i] - t * c[i], -s, s)
+    x[m] = t
+    return x
 
 
 def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
@@ -315,6 +336,8 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
     prow = -1
     pside = 0
     pmu = 0.0
+    viol = 0.0
+    added = 0
     for it in range(max_iter):
         if prow >= 0:
             blk, t = _null_step(wk, nz, data.tol_ratio)
@@ -325,17 +348,22 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
                 prow = -1
             continue
-        lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
+        if added:
+            lam = _lam_added(wk, viol, nz, data.eps_dep)
+        else:
+            lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
+        added = 0
         blk = _dual_step(wk, lam)
         if blk >= 0:
             _drop_blocking(wk, lam, nz, data.eps_dep)
             continue
         for i in range(wk.nw):
             wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0
-        prow, pside = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
+        prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
         if prow < 0:
             return "optimal", it + 1
         pmu = 0.0
         if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
             prow = -1
+            added = 1
     return "cap", max_iter

@@ -229,3 +229,36 @@ def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
         assert warm.u == cold.u
         found += 1
     assert found >= 5
+
+
+def test_mu_star_after_an_add_matches_a_new_solve():
+    """The μ* formed after an add (back substitution with the add's l, t = v_j / D_j) is the
+    μ* of a fresh solve on the grown set (1e-9 relative), along greedy adds from W = ∅."""
+    from mpc_qp.active_set_kernel import (
+        _add_row,
+        _lam_added,
+        _lam_star,
+        _most_violated,
+        _params,
+        _Work,
+    )
+
+    d = _data(motor_delta_qp(0.1))
+    G = d.G.tolist()
+    checked = 0
+    for p in box_samples(np.random.default_rng(3), 50):
+        wk = _Work(d.nz, d.nr, d.sat)
+        _, dhi, dlo = _params(d, p)
+        for _ in range(d.nz):
+            lam = _lam_star(wk, dhi, dlo, d.nz, d.eps_dep)
+            if any(v < 0.0 for v in lam[:wk.nw]):
+                break
+            wk.mu[:wk.nw] = lam[:wk.nw]
+            row, side, viol = _most_violated(wk, G, dhi, dlo, d.nr, d.tol_primal)
+            if row < 0 or not _add_row(wk, G, row, side, 0.0, d.nz, d.eps_dep):
+                break
+            new = _lam_added(wk, viol, d.nz, d.eps_dep)
+            ref = _lam_star(wk, dhi, dlo, d.nz, d.eps_dep)
+            assert np.allclose(new, ref, rtol=1e-9, atol=1e-9 * max(1.0, max(map(abs, ref))))
+            checked += 1
+    assert checked >= 50
