@@ -268,17 +268,12 @@ static void ${P}lam_added(${P}real viol, ${P}real *x)
 {
     const ${P}work *w = &${P}wk;
     int m = ${P}nw() - 1;
-    int i, k;
+    int i;
     ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, t;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
     if (m < 0) { return; }
-    for (i = m - 1; i >= 0; --i) {
-        acc = w->l[i];
-        for (k = i + 1; k < m; ++k) { acc = acc - w->L[k][i] * c[k]; }
-        c[i] = ${P}sat(acc);
-    }
-    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
+${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
     for (i = 0; i < m; ++i) { x[i] = ${P}sat(w->mu[i] - t * c[i]); }
     x[m] = t;
 }
@@ -288,17 +283,12 @@ static int ${P}null_step(${P}real *t_out)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
+    int i;
     int blk = -1;
     ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, r, m;
     ${P}real t = ${P}ZERO;
-    for (i = n - 1; i >= 0; --i) {
-        acc = w->l[i];
-        for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * c[k]; }
-        c[i] = ${P}sat(acc);
-    }
-    for (i = 0; i < n; ++i) {
+${NULL_BACK}    for (i = 0; i < n; ++i) {
         if (c[i] > ${P}TOL_RATIO) {
             r = w->mu[i] / c[i];
             if (blk < 0 || r < t) { blk = i; t = r; }

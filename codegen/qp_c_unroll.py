@@ -38,21 +38,31 @@ def scan(nr: int) -> str:
         for j in range(nr))
 
 
+def back_solve(P: str, nz: int, n: str, x: str, init: str) -> str:
+    """Lᵀ x = b written out for i = nz−1 … 0: x_i = sat(b_i − Σ_{k>i} L[k][i] x_k), entry i
+    under ``if (n > i)``, each term under ``if (n > k)`` (the loop's terms, k = i+1 … n−1 in
+    order); ``init`` is b_i with ``{i}`` for the index."""
+    return "".join(
+        f"    if ({n} > {i}) {{\n        acc = {init.format(i=i)};\n"
+        + "".join(f"        if ({n} > {k}) {{ acc = acc - w->L[{k}][{i}] * {x}[{k}]; }}\n"
+                  for k in range(i + 1, nz))
+        + f"        {x}[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz - 1, -1, -1))
+
+
 def lam_solves(P: str, nz: int) -> dict[str, str]:
     """The two triangular solves of lam_star written out for i = 0 … nz−1 (each entry under
     ``if (n > i)``, each term of the back solve under ``if (n > k)``): the loops' terms in the
-    loops' order (k = 0 … i−1 forward, k = i+1 … n−1 backward), so the same bits."""
+    loops' order (k = 0 … i−1 forward, k = i+1 … n−1 backward), so the same bits; and the
+    back solves c = L⁻ᵀ l of lam_added (over the m entries before the appended one) and of
+    null_step."""
     fwd = "".join(
         f"    if (n > {i}) {{\n"
         f"        acc = (w->wsd[{i}] > 0) ? -dhi[w->wr[{i}]] : dlo[w->wr[{i}]];\n"
         + "".join(f"        acc = acc - w->L[{i}][{k}] * x[{k}];\n" for k in range(i))
         + f"        x[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz))
-    back = "".join(
-        f"    if (n > {i}) {{\n        acc = x[{i}];\n"
-        + "".join(f"        if (n > {k}) {{ acc = acc - w->L[{k}][{i}] * x[{k}]; }}\n"
-                  for k in range(i + 1, nz))
-        + f"        x[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz - 1, -1, -1))
-    return {"LAM_FWD": fwd, "LAM_BACK": back}
+    return {"LAM_FWD": fwd, "LAM_BACK": back_solve(P, nz, "n", "x", "x[{i}]"),
+            "ADDED_BACK": back_solve(P, nz - 1, "m", "c", "w->l[{i}]"),
+            "NULL_BACK": back_solve(P, nz, "n", "c", "w->l[{i}]")}
 
 
 def add_solve(P: str, nz: int) -> str:
