@@ -238,7 +238,7 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
     ${P}real acc;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
 ${LAM_FWD}    for (i = 0; i < n; ++i) {
-        x[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(x[i] / w->D[i]) : ${P}ZERO;
+        x[i] = (w->D[i] > ${P}EPS_DEP) ? x[i] / w->D[i] : ${P}ZERO; /* saturated below */
     }
 ${LAM_BACK}}
 

@@ -146,7 +146,7 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
             acc = acc - wk.L[i][k] * x[k]
         x[i] = _clamp(acc, -s, s)
     for i in range(n):
-        x[i] = _clamp(x[i] / wk.D[i], -s, s) if wk.D[i] > eps_dep else 0.0
+        x[i] = x[i] / wk.D[i] if wk.D[i] > eps_dep else 0.0  # saturated by the back solve
     for i in range(n - 1, -1, -1):
         acc = x[i]
         for k in range(i + 1, n):
