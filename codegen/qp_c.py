@@ -43,7 +43,7 @@ from mpc_qp.explicit import ExplicitTree
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
-from .qp_c_unroll import acc_a, add_solve, lam_solves, scan, unrolled
+from .qp_c_unroll import acc_a, add_solve, lam_solves, scan, short_loops, unrolled
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -179,13 +179,10 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i;
     ${P}real acc, dn;
 ${ADD_FWD}    dn = ${P}G[row][row];
-    for (i = 0; i < n; ++i) { dn = dn - w->l[i] * w->y[i]; }
-    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
-    for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
-    w->D[n] = ${P}sat(dn);
+${ADD_DN}    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
+${ADD_COPY}    w->D[n] = ${P}sat(dn);
     w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
@@ -274,8 +271,7 @@ static void ${P}lam_added(${P}real viol, ${P}real *x)
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
     if (m < 0) { return; }
 ${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
-    for (i = 0; i < m; ++i) { x[i] = ${P}sat(w->mu[i] - t * c[i]); }
-    x[m] = t;
+${ADDED_STEP}    x[m] = t;
 }
 
 /* dependent pending row: c = L^{-T} l, first blocking entry; returns it (or -1) and t */
@@ -310,23 +306,11 @@ static int ${P}dual_step(const ${P}real *lam)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i;
     int blk = -1;
     ${P}real amin = ${P}ONE;
     ${P}real den, r, m;
-    for (i = 0; i < n; ++i) {
-        if (lam[i] < ${P}ZERO) {
-            den = w->mu[i] - lam[i];
-            r = (den > ${P}DEN_MIN) ? ${P}clamp(w->mu[i] / den, ${P}ZERO, ${P}ONE) : ${P}ZERO;
-            if (blk < 0 || r < amin || (r == amin && lam[i] < lam[blk])) { blk = i; amin = r; }
-        }
-    }
-    if (blk < 0) { return -1; }
-    for (i = 0; i < n; ++i) {
-        m = w->mu[i] + amin * (lam[i] - w->mu[i]);
-        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
-    }
-    w->mu[blk] = ${P}ZERO;
+${DS_RATIO}    if (blk < 0) { return -1; }
+${DS_STEP}    w->mu[blk] = ${P}ZERO;
     return blk;
 }
 
@@ -368,8 +352,7 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             continue;
         }
         n = ${P}nw();
-        for (i = 0; i < n; ++i) { w->mu[i] = (lam[i] > ${P}ZERO) ? lam[i] : ${P}ZERO; }
-        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
+${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
         if (prow < 0) {
             *iters = it + 1;
             return ${P}OPTIMAL;
@@ -567,6 +550,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     num = lambda v: _num(v, real)  # noqa: E731
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr), SCAN=scan(data.nr),
                              ADD_FWD=add_solve(P, data.nz), **lam_solves(P, data.nz),
+                             **short_loops(P, data.nz),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),

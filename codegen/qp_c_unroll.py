@@ -75,3 +75,31 @@ def add_solve(P: str, nz: int) -> str:
         + f"        acc = {P}sat(acc);\n        w->y[{i}] = acc;\n"
         f"        w->l[{i}] = (w->D[{i}] > {P}EPS_DEP) ? {P}sat(acc / w->D[{i}]) : {P}ZERO;\n"
         "    }\n" for i in range(nz))
+
+
+def guarded(nz: int, n: str, body: str, indent: str = "    ") -> str:
+    """``for (i = 0; i < n; ++i) { body }`` written out for i = 0 … nz−1, each copy under
+    ``if (n > i)`` (``{i}`` in ``body`` is the index): the loop's statements in its order."""
+    return "".join(f"{indent}if ({n} > {i}) {{ {body.replace('{i}', str(i))} }}\n"
+                   for i in range(nz))
+
+
+def short_loops(P: str, nz: int) -> dict[str, str]:
+    """The short loops over the working set written out (``guarded``): the dual step's ratio
+    test and step, the μ = max(μ*, 0) copy, lam_added's step and
+    add_row's pivot and new factor row."""
+    ratio = (f"if (lam[{{i}}] < {P}ZERO) {{ den = w->mu[{{i}}] - lam[{{i}}]; "
+             f"r = (den > {P}DEN_MIN) ? {P}clamp(w->mu[{{i}}] / den, {P}ZERO, {P}ONE) : "
+             f"{P}ZERO; if (blk < 0 || r < amin || (r == amin && lam[{{i}}] < lam[blk])) "
+             "{ blk = {i}; amin = r; } }")
+    step = (f"m = w->mu[{{i}}] + amin * (lam[{{i}}] - w->mu[{{i}}]); "
+            f"w->mu[{{i}}] = (m > {P}ZERO) ? {P}sat(m) : {P}ZERO;")
+    return {
+        "DS_RATIO": guarded(nz, "n", ratio),
+        "DS_STEP": guarded(nz, "n", step),
+        "MU_COPY": guarded(nz, "n", f"w->mu[{{i}}] = (lam[{{i}}] > {P}ZERO) ? lam[{{i}}] : "
+                                     f"{P}ZERO;", "        "),
+        "ADDED_STEP": guarded(nz - 1, "m", f"x[{{i}}] = {P}sat(w->mu[{{i}}] - t * c[{{i}}]);"),
+        "ADD_DN": guarded(nz, "n", "dn = dn - w->l[{i}] * w->y[{i}];"),
+        "ADD_COPY": guarded(nz, "n", "w->L[n][{i}] = w->l[{i}];"),
+    }
