@@ -43,7 +43,15 @@ from mpc_qp.explicit import ExplicitTree
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
-from .qp_c_unroll import acc_a, add_solve, lam_solves, scan, short_loops, unrolled
+from .qp_c_unroll import (
+    acc_a,
+    add_solve,
+    lam_solves,
+    rank_one,
+    scan,
+    short_loops,
+    unrolled,
+)
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -196,7 +204,7 @@ static void ${P}remove_row(int k)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, c, j, r;
+    int i, c;
     ${P}real v[${P}NZ] = {${P}ZERO};
     ${P}real alpha, pj, dn, beta;
     if (k < 0 || k >= n || n > ${P}NZ) { return; }
@@ -212,18 +220,7 @@ static void ${P}remove_row(int k)
         for (c = k; c < i; ++c) { w->L[i][c] = w->L[i + 1][c + 1]; }
     }
     n = n - 1;
-    for (j = k; j < n; ++j) {
-        pj = v[j];
-        dn = w->D[j] + alpha * pj * pj;
-        beta = (dn > ${P}EPS_DEP) ? ${P}sat(pj * alpha / dn) : ${P}ZERO;
-        alpha = (dn > ${P}EPS_DEP) ? ${P}sat(w->D[j] * alpha / dn) : alpha;
-        w->D[j] = ${P}sat(dn);
-        for (r = j + 1; r < n; ++r) {
-            v[r] = ${P}sat(v[r] - pj * w->L[r][j]);
-            w->L[r][j] = ${P}sat(w->L[r][j] + beta * v[r]);
-        }
-    }
-    w->nw = n;
+${RANK_ONE}    w->nw = n;
 }
 
 /* x = -G_W^{-1} d_W */
@@ -245,16 +242,12 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, lw, rb = -1, sb = 0;
+    int lw, rb = -1, sb = 0;
     ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
     const ${P}real *g;
-    for (i = 0; i < n; ++i) {
-        yi = (w->wsd[i] > 0) ? w->mu[i] : -w->mu[i];
-        g = ${P}G[w->wr[i]];
-${ACC_A}    }
-${SCAN}    *brow = rb;
+${ACC_A}${SCAN}    *brow = rb;
     *bside = sb;
     *viol = best;
 }
@@ -548,9 +541,9 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
-    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr), SCAN=scan(data.nr),
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr, data.nz), SCAN=scan(data.nr),
                              ADD_FWD=add_solve(P, data.nz), **lam_solves(P, data.nz),
-                             **short_loops(P, data.nz),
+                             **short_loops(P, data.nz), RANK_ONE=rank_one(P, data.nz),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),

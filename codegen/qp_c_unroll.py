@@ -19,9 +19,34 @@ def unrolled(P: str, npar: int, m: int) -> dict[str, str]:
     return {"EP": ep, "KUPS": kup, "PCHECK": chk}
 
 
-def acc_a(P: str, nr: int) -> str:
-    """a += y_i Ĝ[r_i, :] written out over the nr rows (one statement per row, as the loop)."""
-    return "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
+def acc_a(P: str, nr: int, nz: int) -> str:
+    """a = Σ_i y_i Ĝ[r_i, :] written out: entry i (under ``if (n > i)``, i = 0 … nz−1 in
+    order) adds y_i Ĝ[r_i, j] to each a_j, one statement per row, as the loops."""
+    rows = "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
+    return "".join(
+        f"    if (n > {i}) {{\n"
+        f"        yi = (w->wsd[{i}] > 0) ? w->mu[{i}] : -w->mu[{i}];\n"
+        f"        g = {P}G[w->wr[{i}]];\n{rows}    }}\n" for i in range(nz))
+
+
+def rank_one(P: str, nz: int) -> str:
+    """remove_row's rank-one update written out: column j = 0 … nz−2 under ``if (k <= j &&
+    n > j)``, its rows r = j+1 … under ``if (n > r)`` (the loops' statements in order)."""
+    out = []
+    for j in range(nz - 1):
+        rows = "".join(
+            f"        if (n > {r}) {{\n"
+            f"            v[{r}] = {P}sat(v[{r}] - pj * w->L[{r}][{j}]);\n"
+            f"            w->L[{r}][{j}] = {P}sat(w->L[{r}][{j}] + beta * v[{r}]);\n"
+            "        }\n" for r in range(j + 1, nz - 1))
+        out.append(
+            f"    if (k <= {j} && n > {j}) {{\n"
+            f"        pj = v[{j}];\n"
+            f"        dn = w->D[{j}] + alpha * pj * pj;\n"
+            f"        beta = (dn > {P}EPS_DEP) ? {P}sat(pj * alpha / dn) : {P}ZERO;\n"
+            f"        alpha = (dn > {P}EPS_DEP) ? {P}sat(w->D[{j}] * alpha / dn) : alpha;\n"
+            f"        w->D[{j}] = {P}sat(dn);\n{rows}    }}\n")
+    return "".join(out)
 
 
 def scan(nr: int) -> str:
