@@ -188,18 +188,25 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
     return brow, bside, best
 
 
+def _solve_lt(wk: _Work, n: int, nz: int) -> list[float]:
+    """c = L⁻ᵀ l over the first n entries of W (l of the last add; Ĝ_W c = ĝ of its row)."""
+    s = wk.sat
+    c = [0.0] * nz
+    for i in range(n - 1, -1, -1):
+        acc = wk.l[i]
+        for k in range(i + 1, n):
+            acc = acc - wk.L[k][i] * c[k]
+        c[i] = _clamp(acc, -s, s)
+    return c
+
+
 def _lam_added(wk: _Work, viol: float, nz: int, eps_dep: float) -> list[float]:
     """μ* of W after appending row j (last entry m) to a W whose μ was its own μ*, without a
     new solve: Ĝ_W c = ĝ_j (c = L⁻ᵀ l, l of the append), μ*_j = t = v_j / D_m with v_j the
     violation of row j, μ*_W = μ_W − t c (Goldfarb & Idnani 1983)."""
     m = wk.nw - 1
     s = wk.sat
-    c = [0.0] * nz
-    for i in range(m - 1, -1, -1):
-        acc = wk.l[i]
-        for k in range(i + 1, m):
-            acc = acc - wk.L[k][i] * c[k]
-        c[i] = _clamp(acc, -s, s)
+    c = _solve_lt(wk, m, nz)
     t = _clamp(viol / wk.D[m], -s, s) if wk.D[m] > eps_dep else 0.0
     x = [0.0] * nz
     for i in range(m):
@@ -216,12 +223,7 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
     """
     n = wk.nw
     s = wk.sat
-    c = [0.0] * nz
-    for i in range(n - 1, -1, -1):
-        acc = wk.l[i]
-        for k in range(i + 1, n):
-            acc = acc - wk.L[k][i] * c[k]
-        c[i] = _clamp(acc, -s, s)
+    c = _solve_lt(wk, n, nz)
     blk = -1
     t = 0.0
     for i in range(n):
