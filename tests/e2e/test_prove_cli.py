@@ -94,8 +94,8 @@ def test_injected_nonfinite_in_the_qp_solver_is_reported_at_its_line(tmp_path: P
                    str(d)).returncode == 0
     qp = d / "sbw_qp0_qp.c"
     src = qp.read_text(encoding="utf-8").splitlines()
-    at = next(i for i, s in enumerate(src) if "m = w->mu[i] + amin" in s)
-    src.insert(at, "        m = w->mu[i] / (w->mu[i] - lam[i]);")
+    at = next(i for i, s in enumerate(src) if "m = w->mu[0] + amin" in s)  # the dual step
+    src.insert(at, "    m = w->mu[0] / (w->mu[0] - lam[0]);")
     qp.write_text("\n".join(src) + "\n", encoding="utf-8")
     res = prove(d)
     assert res.verdict.startswith("not proven"), res.verdict
