@@ -43,6 +43,15 @@ from mpc_qp.explicit import ExplicitTree
 from .exceptions import ProgramError
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
+from .qp_c_unroll import (
+    acc_a,
+    add_solve,
+    lam_solves,
+    rank_one,
+    scan,
+    short_loops,
+    unrolled,
+)
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
 
@@ -178,20 +187,10 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
     ${P}real acc, dn;
-    for (i = 0; i < n; ++i) {
-        acc = ${P}gram(w->wr[i], w->wsd[i], row, side);
-        for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * w->y[k]; }
-        acc = ${P}sat(acc);
-        w->y[i] = acc;
-        w->l[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(acc / w->D[i]) : ${P}ZERO;
-    }
-    dn = ${P}G[row][row];
-    for (i = 0; i < n; ++i) { dn = dn - w->l[i] * w->y[i]; }
-    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
-    for (i = 0; i < n; ++i) { w->L[n][i] = w->l[i]; }
-    w->D[n] = ${P}sat(dn);
+${ADD_FWD}    dn = ${P}G[row][row];
+${ADD_DN}    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
+${ADD_COPY}    w->D[n] = ${P}sat(dn);
     w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
@@ -205,7 +204,7 @@ static void ${P}remove_row(int k)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, c, j, r;
+    int i, c;
     ${P}real v[${P}NZ] = {${P}ZERO};
     ${P}real alpha, pj, dn, beta;
     if (k < 0 || k >= n || n > ${P}NZ) { return; }
@@ -221,18 +220,7 @@ static void ${P}remove_row(int k)
         for (c = k; c < i; ++c) { w->L[i][c] = w->L[i + 1][c + 1]; }
     }
     n = n - 1;
-    for (j = k; j < n; ++j) {
-        pj = v[j];
-        dn = w->D[j] + alpha * pj * pj;
-        beta = (dn > ${P}EPS_DEP) ? ${P}sat(pj * alpha / dn) : ${P}ZERO;
-        alpha = (dn > ${P}EPS_DEP) ? ${P}sat(w->D[j] * alpha / dn) : alpha;
-        w->D[j] = ${P}sat(dn);
-        for (r = j + 1; r < n; ++r) {
-            v[r] = ${P}sat(v[r] - pj * w->L[r][j]);
-            w->L[r][j] = ${P}sat(w->L[r][j] + beta * v[r]);
-        }
-    }
-    w->nw = n;
+${RANK_ONE}    w->nw = n;
 }
 
 /* x = -G_W^{-1} d_W */
@@ -240,38 +228,43 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
+    int i;
     ${P}real acc;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
-    for (i = 0; i < n; ++i) {
-        acc = (w->wsd[i] > 0) ? -dhi[w->wr[i]] : dlo[w->wr[i]];
-        for (k = 0; k < i; ++k) { acc = acc - w->L[i][k] * x[k]; }
-        x[i] = ${P}sat(acc);
+${LAM_FWD}    for (i = 0; i < n; ++i) {
+        x[i] = (w->D[i] > ${P}EPS_DEP) ? x[i] / w->D[i] : ${P}ZERO; /* saturated below */
     }
-    for (i = 0; i < n; ++i) { x[i] = (w->D[i] > ${P}EPS_DEP) ? ${P}sat(x[i] / w->D[i]) : ${P}ZERO; }
-    for (i = n - 1; i >= 0; --i) {
-        acc = x[i];
-        for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * x[k]; }
-        x[i] = ${P}sat(acc);
-    }
-}
+${LAM_BACK}}
 
-/* most violated (row, side) above TOL_PRIMAL; row -1 if none */
-static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside)
+/* most violated (row, side) above TOL_PRIMAL and its violation; row -1 if none */
+static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside,
+                              ${P}real *viol)
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, rb = -1, sb = 0;
+    int lw, rb = -1, sb = 0;
     ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
     const ${P}real *g;
-    for (i = 0; i < n; ++i) {
-        yi = (w->wsd[i] > 0) ? w->mu[i] : -w->mu[i];
-        g = ${P}G[w->wr[i]];
-${ACC_A}    }
-${SCAN}    *brow = rb;
+${ACC_A}${SCAN}    *brow = rb;
     *bside = sb;
+    *viol = best;
+}
+
+/* mu* after appending row j (entry m) to a set whose mu was its mu*: c = L^{-T} l,
+ * t = v_j / D_m, mu*_W = mu_W - t c, mu*_j = t (Goldfarb & Idnani 1983) */
+static void ${P}lam_added(${P}real viol, ${P}real *x)
+{
+    const ${P}work *w = &${P}wk;
+    int m = ${P}nw() - 1;
+    int i;
+    ${P}real c[${P}NZ] = {${P}ZERO};
+    ${P}real acc, t;
+    for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
+    if (m < 0) { return; }
+${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
+${ADDED_STEP}    x[m] = t;
 }
 
 /* dependent pending row: c = L^{-T} l, first blocking entry; returns it (or -1) and t */
@@ -279,17 +272,12 @@ static int ${P}null_step(${P}real *t_out)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k;
+    int i;
     int blk = -1;
     ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, r, m;
     ${P}real t = ${P}ZERO;
-    for (i = n - 1; i >= 0; --i) {
-        acc = w->l[i];
-        for (k = i + 1; k < n; ++k) { acc = acc - w->L[k][i] * c[k]; }
-        c[i] = ${P}sat(acc);
-    }
-    for (i = 0; i < n; ++i) {
+${NULL_BACK}    for (i = 0; i < n; ++i) {
         if (c[i] > ${P}TOL_RATIO) {
             r = w->mu[i] / c[i];
             if (blk < 0 || r < t) { blk = i; t = r; }
@@ -311,23 +299,11 @@ static int ${P}dual_step(const ${P}real *lam)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i;
     int blk = -1;
     ${P}real amin = ${P}ONE;
     ${P}real den, r, m;
-    for (i = 0; i < n; ++i) {
-        if (lam[i] < ${P}ZERO) {
-            den = w->mu[i] - lam[i];
-            r = (den > ${P}DEN_MIN) ? ${P}clamp(w->mu[i] / den, ${P}ZERO, ${P}ONE) : ${P}ZERO;
-            if (blk < 0 || r < amin || (r == amin && lam[i] < lam[blk])) { blk = i; amin = r; }
-        }
-    }
-    if (blk < 0) { return -1; }
-    for (i = 0; i < n; ++i) {
-        m = w->mu[i] + amin * (lam[i] - w->mu[i]);
-        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
-    }
-    w->mu[blk] = ${P}ZERO;
+${DS_RATIO}    if (blk < 0) { return -1; }
+${DS_STEP}    w->mu[blk] = ${P}ZERO;
     return blk;
 }
 
@@ -337,8 +313,10 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
     ${P}real lam[${P}NZ] = {${P}ZERO};
     ${P}real pmu = ${P}ZERO;
     ${P}real t = ${P}ZERO;
+    ${P}real viol = ${P}ZERO;
     int prow = -1;
     int pside = 0;
+    int added = 0;
     int it, i, blk, n;
     for (it = 0; it < ${P}MAXIT; ++it) {
         if (prow >= 0) {
@@ -352,21 +330,31 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;
         }
-        ${P}lam_star(dhi, dlo, lam);
+        if (added) {
+            ${P}lam_added(viol, lam);
+        } else {
+            ${P}lam_star(dhi, dlo, lam);
+        }
+        added = 0;
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
-            ${P}remove_row(blk);
+            /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, last first */
+            for (i = ${P}nw() - 1; i >= 0; --i) {
+                if (lam[i] < ${P}ZERO && w->mu[i] == ${P}ZERO) { ${P}remove_row(i); }
+            }
             continue;
         }
         n = ${P}nw();
-        for (i = 0; i < n; ++i) { w->mu[i] = (lam[i] > ${P}ZERO) ? lam[i] : ${P}ZERO; }
-        ${P}most_violated(dhi, dlo, &prow, &pside);
+${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
         if (prow < 0) {
             *iters = it + 1;
             return ${P}OPTIMAL;
         }
         pmu = ${P}ZERO;
-        if (${P}add_row(prow, pside, pmu)) { prow = -1; }
+        if (${P}add_row(prow, pside, pmu)) {
+            prow = -1;
+            added = 1;
+        }
     }
     *iters = ${P}MAXIT;
     return ${P}CAP;
@@ -519,35 +507,6 @@ void ${P}qp_reset(void)
 }
 """)
 
-def _unrolled(P: str, npar: int, m: int) -> dict[str, str]:
-    """The fixed-length sums over p written out (same operation order as the loops of the
-    Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the unconstrained first
-    move uunc_i = KUP[i]·p for each input i = 0 … m−1), and the range test."""
-    ep = "".join(f"        acc = acc + {P}E[j][{k}] * p[{k}];\n" for k in range(npar))
-    kup = "".join(
-        f"    acc = {P}ZERO;\n"
-        + "".join(f"    acc = acc + {P}KUP[{i}][{k}] * p[{k}];\n" for k in range(npar))
-        + f"    uunc[{i}] = acc;\n" for i in range(m))
-    chk = " && ".join(f"p[{k}] >= -{P}PLIM && p[{k}] <= {P}PLIM" for k in range(npar))
-    return {"EP": ep, "KUPS": kup, "PCHECK": chk}
-
-
-def _acc_a(P: str, nr: int) -> str:
-    """a += y_i Ĝ[r_i, :] written out over the nr rows (one statement per row, as the loop)."""
-    return "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
-
-
-def _scan(nr: int) -> str:
-    """The most-violated scan over the rows j = 0 … nr−1 written out (same tests, same order:
-    the upper side before the lower side, a strictly larger violation wins)."""
-    return "".join(
-        f"    if (!w->inw[{j}]) {{\n        vhi = -a[{j}] - dhi[{j}];\n"
-        f"        vlo = dlo[{j}] + a[{j}];\n"
-        f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = 1; }}\n"
-        f"        if (vlo > best) {{ best = vlo; rb = {j}; sb = -1; }}\n    }}\n"
-        for j in range(nr))
-
-
 def _check_prefix(prefix: str) -> None:
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix):
         raise ProgramError(f"qp_c: prefix {prefix!r} is not a C identifier start")
@@ -582,12 +541,14 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
-    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=_acc_a(P, data.nr), SCAN=_scan(data.nr),
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr, data.nz), SCAN=scan(data.nr),
+                             ADD_FWD=add_solve(P, data.nz), **lam_solves(P, data.nz),
+                             **short_loops(P, data.nz), RANK_ONE=rank_one(P, data.nz),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **_unrolled(P, data.np_, data.m))
+    src += "\n" + _SOLVE.substitute(P=P, **unrolled(P, data.np_, data.m))
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

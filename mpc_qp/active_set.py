@@ -28,9 +28,13 @@ the final optimality check):
    and try to add j again (with its multiplier t); nothing blocking means the dual is
    unbounded, i.e. the QP is infeasible;
 2. else solve Ĝ_W μ* = −d̂_W; if some μ*_i < 0 step μ ← μ + α(μ* − μ) to the first blocking
-   entry and remove it; else μ = μ*, find the most violated row (primal residual on the
+   entry and remove it, together with every other entry with μ*_i < 0 and μ_i = 0 (they
+   block at the same step; dropping an entry whose μ_i is 0 leaves the dual point as it is);
+   else μ = μ*, find the most violated row (primal residual on the
    scaled rows > ``tol_primal``; none: optimal) and add it (μ_j = 0), or mark it pending if
-   it is dependent on W.
+   it is dependent on W.  The μ* of the next pass after such an add needs no new solve: with
+   Ĝ_W c = ĝ_j (one back substitution with the l of the add), μ*_j = v_j / D_j (v_j the
+   violation found) and μ*_W = μ_W − μ*_j c (Goldfarb & Idnani's step, full length).
 
 The slacks never need w: â_j w = −Σ_i s_i μ_i Ĝ[j, r_i].  With m inputs the first move u = u(t_k) =
 u_z z + u_p p ∈ R^m (thesis (5-36)/(5-69) per input; z sample-major) is u = ku_p p − Σ_i s_i μ_i
@@ -63,8 +67,10 @@ operation order and the guards of the C emitted by ``codegen.qp_c``, so the C do
 reproduces it to the last bits (the C test checks 1e-12).  Nothing in the hot path uses numpy.
 Warm start with μ = 0 (dual feasible) on the previous working set: from the previous result its
 factor is reused (the C keeps it in static storage), from a bare list of (row, side) the set
-is re-factored row by row (dependent rows skipped); entries whose μ* < 0 are then dropped one
-per iteration.
+is re-factored row by row (dependent rows skipped); the entries whose μ* < 0 are then all
+dropped in the first iteration (μ = 0 on each of them, a zero dual step), where they used to
+be dropped one per iteration (the worst closed-loop steps of the δ-MPC FTC, whose warm set
+had turned wholly wrong, took 3–4 iterations more).
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """

@@ -146,7 +146,7 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
             acc = acc - wk.L[i][k] * x[k]
         x[i] = _clamp(acc, -s, s)
     for i in range(n):
-        x[i] = _clamp(x[i] / wk.D[i], -s, s) if wk.D[i] > eps_dep else 0.0
+        x[i] = x[i] / wk.D[i] if wk.D[i] > eps_dep else 0.0  # saturated by the back solve
     for i in range(n - 1, -1, -1):
         acc = x[i]
         for k in range(i + 1, n):
@@ -156,8 +156,9 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
 
 
 def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
-                   nr: int, tol: float) -> tuple[int, int]:
-    """(row, side) of the largest scaled violation above ``tol``; (−1, 0) if none.
+                   nr: int, tol: float) -> tuple[int, int, float]:
+    """(row, side, violation) of the largest scaled violation above ``tol``; (−1, 0, tol) if
+    none.
 
     Row values â_j w = −a_j with a = Σ_i (s_i μ_i) Ĝ[r_i, :] accumulated over i (one
     contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).
@@ -184,7 +185,34 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
             best = vlo
             brow = j
             bside = -1
-    return brow, bside
+    return brow, bside, best
+
+
+def _solve_lt(wk: _Work, n: int, nz: int) -> list[float]:
+    """c = L⁻ᵀ l over the first n entries of W (l of the last add; Ĝ_W c = ĝ of its row)."""
+    s = wk.sat
+    c = [0.0] * nz
+    for i in range(n - 1, -1, -1):
+        acc = wk.l[i]
+        for k in range(i + 1, n):
+            acc = acc - wk.L[k][i] * c[k]
+        c[i] = _clamp(acc, -s, s)
+    return c
+
+
+def _lam_added(wk: _Work, viol: float, nz: int, eps_dep: float) -> list[float]:
+    """μ* of W after appending row j (last entry m) to a W whose μ was its own μ*, without a
+    new solve: Ĝ_W c = ĝ_j (c = L⁻ᵀ l, l of the append), μ*_j = t = v_j / D_m with v_j the
+    violation of row j, μ*_W = μ_W − t c (Goldfarb & Idnani 1983)."""
+    m = wk.nw - 1
+    s = wk.sat
+    c = _solve_lt(wk, m, nz)
+    t = _clamp(viol / wk.D[m], -s, s) if wk.D[m] > eps_dep else 0.0
+    x = [0.0] * nz
+    for i in range(m):
+        x[i] = _clamp(wk.mu[i] - t * c[i], -s, s)
+    x[m] = t
+    return x
 
 
 def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
@@ -195,12 +223,7 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
     """
     n = wk.nw
     s = wk.sat
-    c = [0.0] * nz
-    for i in range(n - 1, -1, -1):
-        acc = wk.l[i]
-        for k in range(i + 1, n):
-            acc = acc - wk.L[k][i] * c[k]
-        c[i] = _clamp(acc, -s, s)
+    c = _solve_lt(wk, n, nz)
     blk = -1
     t = 0.0
     for i in range(n):
@@ -240,6 +263,18 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
         wk.mu[i] = _clamp(m, -wk.sat, wk.sat) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk
+
+
+def _drop_blocking(wk: _Work, lam: list[float], nz: int, eps_dep: float) -> None:
+    """After a dual step: remove every entry with μ*_i < 0 and μ_i = 0, last index first.
+
+    The blocking entry is one of them (its μ was set to 0); the others block at the same
+    step (a zero step from μ_i = 0, e.g. every entry of a warm start with μ*_i < 0), and
+    dropping an entry whose μ_i is 0 leaves the dual point unchanged.
+    """
+    for i in range(wk.nw - 1, -1, -1):
+        if lam[i] < 0.0 and wk.mu[i] == 0.0:
+            _remove_row(wk, i, nz, eps_dep)
 
 
 def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
@@ -303,6 +338,8 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
     prow = -1
     pside = 0
     pmu = 0.0
+    viol = 0.0
+    added = 0
     for it in range(max_iter):
         if prow >= 0:
             blk, t = _null_step(wk, nz, data.tol_ratio)
@@ -313,17 +350,22 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
                 prow = -1
             continue
-        lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
+        if added:
+            lam = _lam_added(wk, viol, nz, data.eps_dep)
+        else:
+            lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
+        added = 0
         blk = _dual_step(wk, lam)
         if blk >= 0:
-            _remove_row(wk, blk, nz, data.eps_dep)
+            _drop_blocking(wk, lam, nz, data.eps_dep)
             continue
         for i in range(wk.nw):
             wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0
-        prow, pside = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
+        prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
         if prow < 0:
             return "optimal", it + 1
         pmu = 0.0
         if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
             prow = -1
+            added = 1
     return "cap", max_iter
