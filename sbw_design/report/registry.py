@@ -19,6 +19,7 @@ from sbw_design.report.sections import (
     theorems,
     wordlength,
 )
+from sbw_design.report.shared import CODEGEN_CONTROLLERS
 from sbw_design.report.shared import tasks as shared_design_tasks
 
 __all__ = ["sections", "tasks"]
@@ -52,7 +53,7 @@ def _shared(quick: bool) -> list[Task]:
     that the generated-C sections use, and the per-target builds."""
     cdirs = {("delta-mpc", t) for t in codegen.targets(quick)} | set(prove.runs(quick))
     # (tasks() keeps only the shared tasks some part needs)
-    out = [t for t in shared_design_tasks(quick, ("delta-mpc", "pd"))
+    out = [t for t in shared_design_tasks(quick, tuple(CODEGEN_CONTROLLERS))
            if not t.name.startswith("cdir:")
            or tuple(t.name.split(":")[1:]) in cdirs]
     return out + codegen.shared_tasks(quick) + chapter4.shared_tasks(quick)

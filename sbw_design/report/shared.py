@@ -36,7 +36,9 @@ __all__ = ["design_grid", "designs", "design_key", "gains_of", "prepare_from", "
 THEOREMS = ("5.1", "5.2", "5.3")
 C_TARGETS = ("c-double", "c-float", "c-fixed16", "c-fixed32")
 #: controllers the generated-C sections build: label -> ``sbw-design codegen`` arguments
-CODEGEN_CONTROLLERS: dict[str, tuple[str, ...]] = {"delta-mpc": (), "pd": ("--controller", "pd")}
+CODEGEN_CONTROLLERS: dict[str, tuple[str, ...]] = {
+    "delta-mpc": (), "q-mpc": ("--controller", "q-mpc"),
+    "classic-mpc": ("--controller", "classic-mpc"), "pd": ("--controller", "pd")}
 
 
 def design_key(plant: str, T: float) -> str:

@@ -24,17 +24,19 @@ from sbw_design.report.shared import C_TARGETS
 ID = "prove"
 TITLE = "Generated C proven free of runtime errors (Frama-C EVA)"
 WHERE = "#prove"
-LABELS = {"delta-mpc": "δ-MPC (scheme 5.4)", "pd": "PD"}
+LABELS = {"delta-mpc": "δ-MPC (scheme 5.4)", "q-mpc": "shift-operator MPC (scheme 5.4)",
+          "classic-mpc": "classic MPC", "pd": "PD"}
 #: CPU seconds of one proof (measured on the thesis controllers, Frama-C 25)
-WEIGHTS = {"delta-mpc": {"c-double": 8.0, "c-float": 9.0, "c-fixed16": 15.0,
-                         "c-fixed32": 8.0}, "pd": dict.fromkeys(C_TARGETS, 0.6)}
+_MPC = {"c-double": 9.0, "c-float": 9.0, "c-fixed16": 2.0, "c-fixed32": 2.0}
+WEIGHTS = {"delta-mpc": _MPC, "q-mpc": _MPC, "classic-mpc": _MPC,
+           "pd": dict.fromkeys(C_TARGETS, 0.6)}
 
 
 def runs(quick: bool) -> tuple[tuple[str, str], ...]:
     """(controller, target) of every proof."""
     if quick:
         return (("delta-mpc", "c-fixed16"), ("delta-mpc", "c-float"), ("pd", "c-fixed32"))
-    return tuple((c, t) for c in ("delta-mpc", "pd") for t in C_TARGETS)
+    return tuple((c, t) for c in LABELS for t in C_TARGETS)
 
 
 def _claim(controller: str, target: str) -> str:
@@ -106,11 +108,13 @@ def render(data: Mapping[str, Any]) -> list[Block]:
     """Verdict table, one statement per run, the rerun commands."""
     done = {k: v for k, v in data.items() if not v.get("skipped")}
     out: list[Block] = [Para(
-        "Each generated directory (the δ-MPC FTC of §5.4 and the PD law, sbw2, T = 0.01 s, "
-        "repaired Theorem 5.2 gains, 40 QP iterations) is analysed by Frama-C EVA through a "
+        "Each generated directory (the δ-MPC FTC of §5.4, its shift-operator twin, classic MPC "
+        "and the PD law, sbw2, T = 0.01 s, repaired Theorem 5.2 gains, each target's default "
+        "QP realisation; the minimax controller needs Theorem 5.3 gains and is proven by "
+        "benchmarks/prove_times.py) is analysed by Frama-C EVA through a "
         "generated driver (codegen/prove.py): signed overflow, value-changing conversions, "
         "shifts of negative values, invalid memory accesses, uninitialised reads and "
-        "non-finite floats are alarms. On the float δ-MPC targets the program proven is the one "
+        "non-finite floats are alarms. On the float MPC targets the program proven is the one "
         "with its declared state limits (in-place clamps of the nominal model (5-38) and the "
         "observer (5-40) states, sbw_design/control/limits.py; they make the state box "
         "invariant by construction and do not bind in the thesis scenarios), and the exact "
