@@ -9,11 +9,12 @@
    CPUs this process may use) or connects to ``scheduler`` (``tcp://host:port``);
 4. designs the gains the remaining cases need, once per (plant, T, theorem), before any case
    is scattered (:mod:`sbw_design.campaign.designs`);
-5. submits batches of cases of one grid point (Dask task key = hash of the case ids, so the
-   task is pure: if a worker dies, the scheduler re-runs its tasks elsewhere) through a
-   sliding window of in-flight tasks, and hands every finished batch to a :class:`Writer`
-   that appends Parquet parts (:mod:`sbw_design.campaign.store`) every ``flush_rows`` rows
-   or ``flush_seconds`` s, skipping ids already written;
+5. submits batches of consecutive cases, sized by :class:`~sbw_design.campaign.batching.
+   BatchPlanner` to about ``task_seconds`` of work each (Dask task key = hash of the case
+   ids, so the task is pure: if a worker dies, the scheduler re-runs its tasks elsewhere),
+   through a sliding window of in-flight tasks, and hands every finished batch to a
+   :class:`Writer` that appends Parquet parts (:mod:`sbw_design.campaign.store`) every
+   ``flush_rows`` rows or ``flush_seconds`` s, skipping ids already written;
 6. on Ctrl-C (KeyboardInterrupt) flushes what has arrived and shuts the cluster down; at the
    end merges the parts (:func:`~sbw_design.campaign.store.compact`).
 """
@@ -35,6 +36,7 @@ from typing import Any
 
 from codegen.atomic import write_text
 from sbw_design.campaign import store
+from sbw_design.campaign.batching import BatchPlanner
 from sbw_design.campaign.case import CaseDef, enumerate_cases
 from sbw_design.campaign.designs import design_all
 from sbw_design.campaign.runner import CellResources, resources_for, run_batch
@@ -42,7 +44,7 @@ from sbw_design.campaign.spec import CampaignSpec
 from sbw_design.design.gainfile import tool_version
 from sbw_design.errors import InputError, SbwError
 
-__all__ = ["ExecOptions", "Outcome", "Writer", "run_campaign", "make_batches", "campaign_lock",
+__all__ = ["ExecOptions", "Outcome", "Writer", "run_campaign", "campaign_lock",
            "default_workers", "CampaignIncomplete"]
 
 
@@ -56,14 +58,16 @@ class CampaignIncomplete(SbwError):
 class ExecOptions:
     """How to execute: ``scheduler`` address (None: a LocalCluster of ``workers`` processes;
     with an address, ``workers`` is how many workers to wait for), ``batch`` cases per task
-    (None: automatic), ``retry_failed`` re-runs failed cases, flush policy [rows, s],
-    ``window`` in-flight tasks (None: 4 per worker thread)."""
+    (None: automatic, tasks of about ``task_seconds`` of work), ``retry_failed`` re-runs
+    failed cases, flush policy [rows, s], ``window`` in-flight tasks (None: 4 per worker
+    thread)."""
 
     scheduler: str | None = None
     workers: int | None = None
     batch: int | None = None
+    task_seconds: float = 0.5
     retry_failed: bool = False
-    flush_rows: int = 256
+    flush_rows: int = 4096
     flush_seconds: float = 5.0
     window: int | None = None
 
@@ -104,21 +108,6 @@ def campaign_lock(out_dir: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)
-
-
-def make_batches(cases: list[CaseDef], size: int) -> list[list[CaseDef]]:
-    """Consecutive chunks of ≤ ``size`` cases of one grid point each, in case order."""
-    out: list[list[CaseDef]] = []
-    for c in cases:
-        if out and len(out[-1]) < size and out[-1][0].cell_id == c.cell_id:
-            out[-1].append(c)
-        else:
-            out.append([c])
-    return out
-
-
-def _auto_batch(n_todo: int, threads: int) -> int:
-    return max(1, min(32, n_todo // max(1, 8 * threads)))
 
 
 class Writer:
@@ -192,33 +181,36 @@ def _write_manifest(spec: CampaignSpec, out_dir: Path, n_cases: int) -> None:
     write_text(out_dir / "campaign.json", json.dumps(data, indent=2, default=str) + "\n")
 
 
-def _submit_all(client: Any, batches: list[list[CaseDef]], res: dict[str, CellResources],
+def _submit_all(client: Any, planner: BatchPlanner, res: dict[str, CellResources],
                 window: int, writer: Writer, tick: Callable[[int], None]) -> int:
-    """Run the batches through a window of in-flight tasks; returns the number of lost cases."""
+    """Run the planner's batches through a window of in-flight tasks; returns the number of
+    lost cases."""
     from dask.distributed import as_completed
 
-    pending = iter(batches)
-    sizes: dict[str, int] = {}
+    batches: dict[str, list[CaseDef]] = {}
     ac = as_completed()
 
     def submit_next() -> None:
-        b = next(pending, None)
-        if b is not None:
+        b = planner.next_batch()
+        if b:
             key = _batch_key(b)
-            sizes[key] = len(b)
-            ac.add(client.submit(run_batch, b, res[b[0].cell_id], key=key, pure=False))
+            batches[key] = b
+            cells = {c.cell_id: res[c.cell_id] for c in b}
+            ac.add(client.submit(run_batch, b, cells, key=key, pure=False))
 
     for _ in range(window):
         submit_next()
     lost = 0
     for fut in ac:
+        b = batches.pop(fut.key)
         try:
             rows = fut.result()
         except Exception as exc:  # noqa: BLE001 - infrastructure failure: cases stay missing
-            lost += sizes[fut.key]
+            lost += len(b)
             logging.getLogger("sbw_design.campaign").warning("task %s lost: %s", fut.key, exc)
-            tick(sizes[fut.key])
+            tick(len(b))
         else:
+            planner.observe(rows, b)
             writer.add(rows)
             tick(len(rows))
         fut.release()
@@ -263,14 +255,16 @@ def run_campaign(spec: CampaignSpec, out_dir: str | Path, opts: ExecOptions | No
         writer = Writer(out, spec.name, known, opts.flush_rows, opts.flush_seconds)
         with _client(opts) as (client, threads):  # connect first: a bad address fails fast
             res = _resources(todo, out, log)
-            size = opts.batch or _auto_batch(len(todo), threads)
-            batches = make_batches(todo, size)
+            planner = BatchPlanner(todo, threads, task_seconds=opts.task_seconds,
+                                   size=opts.batch)
             window = opts.window or 4 * threads
-            log(f"{len(batches)} tasks of ≤ {size} cases on {threads} worker thread(s)")
+            log(f"{len(todo)} cases in tasks of "
+                + (f"{opts.batch} cases" if opts.batch else f"≈ {opts.task_seconds:g} s")
+                + f" on {threads} worker thread(s)")
             if progress is not None:
                 progress.start(len(todo))
             try:
-                lost = _submit_all(client, batches, res, window, writer,
+                lost = _submit_all(client, planner, res, window, writer,
                                    progress.advance if progress is not None else (lambda n: None))
             finally:
                 writer.flush()

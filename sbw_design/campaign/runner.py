@@ -31,6 +31,7 @@ import os
 import socket
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -64,7 +65,8 @@ _MEMO: dict[tuple[str, str], Any] = {}
 @dataclass(frozen=True)
 class CellResources:
     """What the cases of one grid point share: the nominal plant, the base scenario (section
-    applied) and the gain file text (or the design error). Shipped with every batch."""
+    applied) and the gain file text (or the design error). Shipped with every batch that
+    holds cases of the grid point."""
 
     plant: Any
     scenario: Scenario
@@ -216,6 +218,8 @@ def _version() -> str:
     return tool_version()
 
 
-def run_batch(cases: list[CaseDef], res: CellResources) -> list[dict[str, Any]]:
-    """The rows of a batch of cases of one grid point (the Dask task)."""
-    return [run_case(c, res) for c in cases]
+def run_batch(cases: list[CaseDef],
+              res: Mapping[str, CellResources]) -> list[dict[str, Any]]:
+    """The rows of a batch of cases (the Dask task); ``res``: the resources of every grid
+    point in the batch, by ``cell_id``."""
+    return [run_case(c, res[c.cell_id]) for c in cases]

@@ -7,7 +7,7 @@ import math
 import pandas as pd
 
 from sbw_design.campaign import store
-from sbw_design.campaign.execute import Writer, make_batches
+from sbw_design.campaign.execute import Writer
 
 
 def row(case_id: str, t: float, mae: float = 0.1, **kw):
@@ -70,13 +70,3 @@ def test_writer_skips_ids_already_written_and_flushes_by_count(tmp_path):
     df = store.read_results(tmp_path)
     assert sorted(df["case_id"]) == ["a", "b", "c"] and set(df["campaign"]) == {"camp"}
     assert (w.ok, w.failed) == (2, 1)
-
-
-def test_batches_hold_cases_of_one_grid_point():
-    class C:
-        def __init__(self, cell):
-            self.cell_id = cell
-
-    cs = [C("x")] * 5 + [C("y")] * 2
-    sizes = [(len(b), b[0].cell_id) for b in make_batches(cs, 2)]
-    assert sizes == [(2, "x"), (2, "x"), (1, "x"), (2, "y")]
