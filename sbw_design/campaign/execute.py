@@ -6,7 +6,8 @@
 2. enumerates the cases and drops those with a row already (resume; ``retry_failed`` re-runs
    the failed ones too);
 3. starts a ``LocalCluster`` (processes, one thread each, ``workers`` of them; default: the
-   CPUs this process may use) or connects to ``scheduler`` (``tcp://host:port``);
+   CPUs this process may use; Dask's statistical profiler off, there is no dashboard to show
+   it) or connects to ``scheduler`` (``tcp://host:port``);
 4. designs the gains the remaining cases need, once per (plant, T, theorem), before any case
    is scattered (:mod:`sbw_design.campaign.designs`);
 5. submits batches of consecutive cases, sized by :class:`~sbw_design.campaign.batching.
@@ -143,9 +144,19 @@ class Writer:
         self.last = time.monotonic()
 
 
+#: Dask settings of the local cluster's workers (the nannies pass them on to the worker
+#: processes): no statistical profiler (it samples every thread's stack every 10 ms for a
+#: dashboard there is none of), and glibc's default heap trimming instead of Dask's
+#: ``MALLOC_TRIM_THRESHOLD_=65536``, which hands the heap back to the OS after every case and
+#: page-faults it in again for the next (measured 25 % on a 10 s, 1 ms compiled-kernel case)
+_LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+
+
 @contextmanager
 def _client(opts: ExecOptions) -> Iterator[tuple[Any, int]]:
     """A Dask client and the number of worker threads."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if opts.scheduler:
@@ -160,8 +171,9 @@ def _client(opts: ExecOptions) -> Iterator[tuple[Any, int]]:
             client.close()
         return
     n = opts.workers or default_workers()
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    with dask.config.set(_LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
         yield client, n
