@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from sbw_design.campaign.case import CaseDef
+from sbw_design.campaign.memo import BoundedMemo
 from sbw_design.design.gainfile import gainfile_from_dict, read_gainfile, write_gainfile
 from sbw_design.errors import SbwError, VerificationFailed
 from sbw_design.model.plant import load_plant
@@ -29,8 +29,8 @@ from sbw_design.model.plant import load_plant
 __all__ = ["Design", "gains_dir", "design_all", "verified_gains", "load_case_plant",
            "design_file_name"]
 
-_LOCK = threading.Lock()
-_VERIFIED: dict[str, dict[str, np.ndarray]] = {}
+#: verified gains (or why they failed) by the SHA-256 of the gain file's text, on the worker
+_VERIFIED = BoundedMemo(32)
 
 
 @dataclass(frozen=True)
@@ -111,17 +111,15 @@ def verified_gains(text: str) -> dict[str, np.ndarray]:
     file); VerificationFailed when the certificate does not hold."""
     from sbw_design.design.synth import verify_gainfile
 
-    sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
-    with _LOCK:
-        got = _VERIFIED.get(sha)
-    if got is not None:
-        return got
-    gf = gainfile_from_dict(json.loads(text))
-    cert = verify_gainfile(gf)
-    if not cert.holds:
-        raise VerificationFailed(f"gain file (Theorem {gf.theorem}, T = {gf.T:g} s): "
-                                 "certificate does not hold: " + "; ".join(cert.reasons))
-    gains = {k: np.asarray(v, dtype=float) for k, v in gf.gains.items()}
-    with _LOCK:
-        _VERIFIED[sha] = gains
-    return gains
+    def build() -> dict[str, np.ndarray] | str:
+        gf = gainfile_from_dict(json.loads(text))
+        cert = verify_gainfile(gf)
+        if not cert.holds:  # remembered too: every case of the grid point fails the same way
+            return (f"gain file (Theorem {gf.theorem}, T = {gf.T:g} s): certificate does not "
+                    "hold: " + "; ".join(cert.reasons))
+        return {k: np.asarray(v, dtype=float) for k, v in gf.gains.items()}
+
+    got = _VERIFIED.get(hashlib.sha256(text.encode("utf-8")).hexdigest(), build)
+    if isinstance(got, str):
+        raise VerificationFailed(got)
+    return got

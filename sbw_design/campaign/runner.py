@@ -29,7 +29,6 @@ import json
 import math
 import os
 import socket
-import threading
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -41,6 +40,7 @@ from codegen.program import Program, expand_qp
 from mpc_qp.settings import MPCSettings
 from sbw_design.campaign.case import CaseDef, Draws, draws, perturb_plant, perturb_scenario
 from sbw_design.campaign.designs import Design, load_case_plant, verified_gains
+from sbw_design.campaign.memo import BoundedMemo
 from sbw_design.control.adapter import LoopController, ProgramController
 from sbw_design.control.controllers import build_program
 from sbw_design.design.gainfile import tool_version
@@ -58,8 +58,9 @@ __all__ = ["CellResources", "resources_for", "run_case", "run_batch", "simulate_
 #: metric columns of a result row (NaN when not defined, e.g. no fault estimate)
 METRIC_COLUMNS = ("mae", "rmse", "sd", "steering_performance", "fe_rmse", "detection_time",
                   "detection_delay", "u_max_abs", "du_max_abs")
-_LOCK = threading.Lock()
-_MEMO: dict[tuple[str, str], Any] = {}
+#: programs, expanded programs, compiled kernels and fixed-point ranges of this worker, by
+#: (kind, content key); bounded, so a long-lived worker serving many campaigns stays small
+_MEMO = BoundedMemo(64)
 
 
 @dataclass(frozen=True)
@@ -85,12 +86,7 @@ def resources_for(case: CaseDef, designs: dict[Any, Design]) -> CellResources:
 
 
 def _memo(kind: str, key: str, build: Any) -> Any:
-    with _LOCK:
-        if (kind, key) in _MEMO:
-            return _MEMO[(kind, key)]
-    value = build()
-    with _LOCK:
-        return _MEMO.setdefault((kind, key), value)
+    return _MEMO.get((kind, key), build)
 
 
 #: A float or fixed-point program evaluator as a closed-loop controller: the one adapter of
@@ -112,8 +108,14 @@ def _program(case: CaseDef, res: CellResources) -> Program:
 def _pkey(case: CaseDef, res: CellResources) -> str:
     """Memo key of the controller program: its definition and the gain file's content (a
     long-lived worker may serve campaigns with different gain files)."""
-    g = hashlib.sha256((res.gain_text or "").encode("utf-8")).hexdigest()[:20]
-    return f"{case.program_id}:{g}"
+    return f"{case.program_id}:{_digest(res.gain_text or '')}"
+
+
+@functools.lru_cache(maxsize=16)
+def _digest(text: str) -> str:
+    """First 20 hex digits of the SHA-256 of ``text`` (a gain file, the same for every case
+    of a grid point: hashed once, not twice per case)."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:20]
 
 
 def _base_program(case: CaseDef, res: CellResources) -> Program:
