@@ -15,6 +15,7 @@ a zero spread still consumes its draw, so changing one spread never moves the ot
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Mapping
@@ -96,12 +97,14 @@ class CaseDef:
             d["seed"] = self.seed
         return d
 
-    @property
+    @functools.cached_property
     def case_id(self) -> str:
-        """Stable id: first 20 hex digits of the SHA-256 of :meth:`canonical`."""
+        """Stable id: first 20 hex digits of the SHA-256 of :meth:`canonical` (computed once
+        per instance: the case is frozen, and the planner, the writer and the worker ask for
+        it many times)."""
         return _sha(self.canonical())[:_ID_HEX]
 
-    @property
+    @functools.cached_property
     def cell_id(self) -> str:
         """Id of the grid point (the case without its seed)."""
         return _sha(self.canonical(with_seed=False))[:_ID_HEX]
@@ -112,7 +115,7 @@ class CaseDef:
         th = self.theorem
         return None if th is None else (self.plant_ref, self.T, th)
 
-    @property
+    @functools.cached_property
     def program_id(self) -> str:
         """Id of the controller program (design + controller + settings + QP method)."""
         keys = ("plant", "controller", "scheme", "T", "Ny", "Nu", "lam", "qp", "qp_iters",
