@@ -71,14 +71,20 @@ def _cell(v: Any, typ: pa.DataType) -> Any:
     return v.item() if hasattr(v, "item") else v
 
 
+def _column(values: list[Any], typ: pa.DataType) -> pa.Array:
+    """One column as :func:`_cell` defines its values, converted by pyarrow in one call (NaN
+    is null except in float columns); value by value only when pyarrow refuses the list (a
+    pandas NA in a float or string column)."""
+    try:
+        return pa.array(values, type=typ, from_pandas=not pa.types.is_floating(typ))
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        return pa.array([_cell(v, typ) for v in values], type=typ)
+
+
 def _table(rows: Iterable[Mapping[str, Any]]) -> pa.Table:
-    cols: dict[str, list[Any]] = {c: [] for c in COLUMNS}
-    types = {c: SCHEMA.field(c).type for c in COLUMNS}
-    for r in rows:
-        for c in COLUMNS:
-            cols[c].append(_cell(r.get(c), types[c]))
-    return pa.table({c: pa.array(v, type=SCHEMA.field(c).type) for c, v in cols.items()},
-                    schema=SCHEMA)
+    rows = list(rows)
+    return pa.table({c: _column([r.get(c) for r in rows], SCHEMA.field(c).type)
+                     for c in COLUMNS}, schema=SCHEMA)
 
 
 def write_part(out_dir: str | Path, rows: list[Mapping[str, Any]]) -> Path | None:

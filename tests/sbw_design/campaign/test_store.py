@@ -70,3 +70,21 @@ def test_writer_skips_ids_already_written_and_flushes_by_count(tmp_path):
     df = store.read_results(tmp_path)
     assert sorted(df["case_id"]) == ["a", "b", "c"] and set(df["campaign"]) == {"camp"}
     assert (w.ok, w.failed) == (2, 1)
+
+
+def test_columns_converted_at_once_equal_the_value_by_value_conversion():
+    import numpy as np
+    import pyarrow as pa
+
+    mixed = [row("a", 1.0, bits=np.int64(16), qp_failures=math.nan, false_alarm=np.bool_(True),
+                  mae=np.float64(0.5), fx_overflows=pd.NA),
+             row("b", 2.0, bits=pd.NA, false_alarm=math.nan, rmse=pd.NA, status=pd.NA),
+             {"case_id": "c", "finished_at": 3.0}]  # missing columns are null
+    got = store._table(mixed)
+    for c in store.COLUMNS:
+        typ = store.SCHEMA.field(c).type
+        want = pa.array([store._cell(r.get(c), typ) for r in mixed], type=typ).to_pylist()
+        have = got.column(c).to_pylist()
+        assert [repr(v) for v in have] == [repr(v) for v in want], c  # repr: nan == nan
+    assert math.isnan(got.column("fe_rmse")[0].as_py())  # NaN stays NaN in float columns
+    assert got.column("qp_failures")[0].as_py() is None  # and is null in integer ones
