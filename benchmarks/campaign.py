@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/campaign.py [--quick] [--json]
+    python benchmarks/campaign.py [--quick] [--json] [--repeat N] [--campaign-only]
 
 Prints a markdown table (or JSON). Cases:
 
@@ -13,19 +13,28 @@ Prints a markdown table (or JSON). Cases:
   twin), ``python-fgm`` = with the expanded fixed-iteration QP, ``c-exact`` / ``c-fgm`` = the
   compiled kernel (:func:`sbw_design.sim.kernel.simulate_kernel`) with either QP
   (compilation excluded, cache warm);
-* ``cases_per_s/<n>w``: a campaign of identical-cost cases (engine c, exact QP, δ-MPC,
-  T = 1 ms) on a
-  LocalCluster of n = 1, 2 worker processes, the steady-state rate over the second half of
-  the results (cluster start, worker imports, kernel loading, design and summary excluded),
-  and the scaling efficiency rate(2) / (2 · rate(1));
+* ``cases_per_s/<n>w``: a campaign of 4 000 identical-cost cases (engine c, exact QP,
+  δ-MPC, 10 s at T = 1 ms, the run length of the campaign file example in docs/formats.md:
+  10 000 samples, ≈ 2 ms each in ``run_case``; 600 cases of 2 s with ``--quick``) run by
+  :func:`sbw_design.campaign.execute.run_campaign` with the options ``sbw-design campaign``
+  uses by default (automatic task sizing), on a LocalCluster of n = 1, 2 worker processes;
+  the steady-state rate over the second half of the results (cluster start,
+  worker imports, kernel loading, design and summary excluded; the tail of the campaign, its
+  last and shortest tasks, included), and the scaling efficiency rate(2) / (2 · rate(1));
 * ``overhead_per_case``: (campaign time per case on 1 worker − plain loop time per case) for
   the same cases, the plain loop being :func:`sbw_design.campaign.runner.run_case` over them in
-  this process (warm); in ms and in % of the plain per-case time. It includes the CPU the
-  client, the scheduler and the worker's own threads take from the one core the worker runs
-  on; ``dask_share_per_case`` is the part of the campaign's wall time per case not spent in
-  ``run_case`` on the worker (scheduling, transfer, writing the results).
+  this process (warm: program built and kernel loaded first); in ms and in % of the plain
+  per-case time. It includes the CPU the client, the scheduler and the worker's own threads
+  take from the one core the worker runs on; ``dask_share_per_case`` is the part of the
+  campaign's wall time per case not spent in ``run_case`` on the worker (scheduling,
+  transfer, writing the results).
 
-Numbers depend on the machine and its load (the load average is printed with them).
+The plain loop, the 1-worker and the 2-worker campaign are measured one after the other,
+``--repeat`` times (default 3; other work on the machine comes and goes), and each figure is
+the median over the rounds; the details give every round.
+
+Numbers depend on the machine and its load (the load average is printed with them, and
+``load_average_before`` is the one at the start).
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -171,52 +181,69 @@ class _Clock:
         return (n_end - n_mid) / (t_end - t_mid)
 
 
-def campaign_rates(quick: bool) -> list[dict[str, Any]]:
-    """Cases/s on 1 and 2 local workers, and the overhead against a plain loop."""
-    from sbw_design.campaign.case import enumerate_cases
+def _campaign_round(spec: Any, cases: list[Any], tmp: Path, k: int) -> dict[str, float]:
+    """One round: the plain loop, then the campaign on 1 and on 2 workers."""
     from sbw_design.campaign.designs import design_all
     from sbw_design.campaign.execute import ExecOptions, run_campaign
     from sbw_design.campaign.runner import resources_for, run_case
     from sbw_design.campaign.store import read_results
 
-    spec = _spec(24 if quick else 96, 1.0 if quick else 2.0)
+    res = resources_for(cases[0], design_all(cases, tmp / "plain"))
+    run_case(cases[0], res)  # warm: program, kernel library
+    t0 = time.perf_counter()
+    for c in cases:
+        run_case(c, res)
+    got = {"plain": len(cases) / (time.perf_counter() - t0)}
+    for n in (1, 2):
+        clock, out = _Clock(), tmp / f"r{k}-w{n}"
+        run_campaign(spec, out, ExecOptions(workers=n), progress=clock, log=lambda s: None)
+        df = read_results(out).sort_values("finished_at")
+        got[f"rate{n}"] = clock.rate()
+        got[f"busy{n}"] = float(df["runtime_s"].iloc[len(df) // 2:].mean())  # in the worker
+        got[f"tasks{n}"] = len(clock.marks) - 1
+    return got
+
+
+def campaign_rates(quick: bool, repeat: int = 3) -> list[dict[str, Any]]:
+    """Cases/s on 1 and 2 local workers, and the overhead against a plain loop."""
+    from sbw_design.campaign.case import enumerate_cases
+
+    spec = _spec(600 if quick else 4000, 2.0 if quick else 10.0)
     cases = enumerate_cases(spec)
-    rows, rate, busy = [], {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for n in (1, 2):
-            clock = _Clock()
-            out = Path(tmp) / f"w{n}"
-            run_campaign(spec, out, ExecOptions(workers=n, batch=4), progress=clock,
-                         log=lambda s: None)
-            rate[n] = clock.rate()
-            df = read_results(out).sort_values("finished_at")
-            busy[n] = float(df["runtime_s"].iloc[len(df) // 2:].mean())  # in the worker
-            rows.append({"case": f"cases_per_s/{n}w", "value": rate[n], "unit": "cases/s",
-                         "details": f"{len(cases)} cases of {spec.fixed['duration']:g} s at "
-                                    f"T = 1 ms (engine c), {n} worker process(es); run_case "
-                                    f"took {1e3 * busy[n]:.1f} ms per case on a worker"})
-        designs = design_all(cases, Path(tmp) / "w1")
-        res = resources_for(cases[0], designs)
-        run_case(cases[0], res)  # warm: program, kernel library
-        t0 = time.perf_counter()
-        for c in cases:
-            run_case(c, res)
-        plain = (time.perf_counter() - t0) / len(cases)
-    eff = rate[2] / (2 * rate[1])
-    per = 1.0 / rate[1]
-    rows.append({"case": "scaling_efficiency", "value": 100 * eff, "unit": "%",
-                 "details": "rate(2 workers) / (2 · rate(1 worker)); below 100 % while the "
-                            "per-case run_case time on a worker grows with the worker count "
-                            "(the cores are not free: see the load average)"})
-    rows.append({"case": "plain_loop", "value": 1.0 / plain, "unit": "cases/s",
-                 "details": "run_case over the same cases in this process (no Dask)"})
+        rounds = [_campaign_round(spec, cases, Path(tmp), k) for k in range(repeat)]
+    med = {key: statistics.median(r[key] for r in rounds) for key in rounds[0]}
+    effs = [r["rate2"] / (2 * r["rate1"]) for r in rounds]
+    overs = [r["plain"] / r["rate1"] - 1 for r in rounds]
+
+    def each(values: list[float], fmt: str) -> str:
+        return ", ".join(format(v, fmt) for v in values)
+
+    rows = []
+    for n in (1, 2):
+        rows.append({"case": f"cases_per_s/{n}w", "value": med[f"rate{n}"], "unit": "cases/s",
+                     "details": f"{len(cases)} cases of {spec.fixed['duration']:g} s at "
+                                f"T = 1 ms (engine c), {n} worker process(es), "
+                                f"{med[f'tasks{n}']:.0f} tasks; rounds: "
+                                f"{each([r[f'rate{n}'] for r in rounds], '.0f')}; run_case "
+                                f"took {1e3 * med[f'busy{n}']:.2f} ms per case on a worker"})
+    per, plain = 1.0 / med["rate1"], 1.0 / med["plain"]
+    rows.append({"case": "scaling_efficiency", "value": 100 * statistics.median(effs),
+                 "unit": "%", "details": "rate(2 workers) / (2 · rate(1 worker)), median of "
+                                         f"the rounds: {each([100 * e for e in effs], '.1f')} "
+                                         "(the cores are not free: see the load average)"})
+    rows.append({"case": "plain_loop", "value": med["plain"], "unit": "cases/s",
+                 "details": "run_case over the same cases in this process (no Dask); rounds: "
+                            + each([r["plain"] for r in rounds], ".0f")})
     rows.append({"case": "overhead_per_case", "value": 1e3 * (per - plain), "unit": "ms",
-                 "details": f"{100 * (per - plain) / plain:.1f} % of the plain per-case time "
-                            f"{1e3 * plain:.1f} ms (1 worker vs plain loop)"})
-    rows.append({"case": "dask_share_per_case", "value": 1e3 * (per - busy[1]), "unit": "ms",
-                 "details": f"{100 * (per - busy[1]) / per:.1f} % of the campaign's per-case "
+                 "details": f"{100 * statistics.median(overs):.1f} % of the plain per-case "
+                            f"time {1e3 * plain:.2f} ms (1 worker vs plain loop, median of "
+                            f"the rounds: {each([100 * o for o in overs], '.1f')} %)"})
+    busy = med["busy1"]
+    rows.append({"case": "dask_share_per_case", "value": 1e3 * (per - busy), "unit": "ms",
+                 "details": f"{100 * (per - busy) / per:.1f} % of the campaign's per-case "
                             f"wall time not spent in run_case on the worker (which took "
-                            f"{1e3 * busy[1]:.1f} ms there)"})
+                            f"{1e3 * busy:.2f} ms there)"})
     return rows
 
 
@@ -232,12 +259,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases, shorter runs")
     ap.add_argument("--json", action="store_true", help="print JSON instead of markdown")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of the campaign figures "
+                                                           "(the median is reported)")
+    ap.add_argument("--campaign-only", action="store_true",
+                    help="only the campaign figures (cases/s, scaling, overhead)")
     args = ap.parse_args(argv)
     os.environ.setdefault("SBW_KERNEL_CACHE", str(Path(tempfile.gettempdir())
                                                   / "sbw-bench-kernels"))
-    rows = (steps_per_second(args.quick) + steps_with_limits_active(args.quick)
-            + campaign_rates(args.quick))
+    load0 = os.getloadavg()
+    rows = [] if args.campaign_only else (steps_per_second(args.quick)
+                                          + steps_with_limits_active(args.quick))
+    rows += campaign_rates(args.quick, max(1, args.repeat))
     load = os.getloadavg()
+    rows.append({"case": "load_average_before", "value": load0[0], "unit": "",
+                 "details": "1, 5, 15 min: " + " ".join(f"{v:.2f}" for v in load0)})
     if args.json:
         print(json.dumps({"load_avg": load, "cores": os.cpu_count(), "results": rows}))
     else:
