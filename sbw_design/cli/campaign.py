@@ -75,7 +75,8 @@ def campaign(
         "--workers", help="Local worker processes (default: the CPUs); with --scheduler: "
                           "workers to wait for.")] = None,
     batch: Annotated[int | None, typer.Option(
-        "--batch", help="Cases per Dask task (default: automatic).")] = None,
+        "--batch", help="Cases per Dask task (default: automatic, about 0.5 s of work "
+                        "per task).")] = None,
     retry_failed: Annotated[bool, typer.Option(
         "--retry-failed", help="Also re-run cases recorded with an error.")] = False,
     no_summary: Annotated[bool, typer.Option(
