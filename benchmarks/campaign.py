@@ -201,6 +201,7 @@ def _campaign_round(spec: Any, cases: list[Any], tmp: Path, k: int) -> dict[str,
         got[f"rate{n}"] = clock.rate()
         got[f"busy{n}"] = float(df["runtime_s"].iloc[len(df) // 2:].mean())  # in the worker
         got[f"tasks{n}"] = len(clock.marks) - 1
+    got["load"] = os.getloadavg()[0]
     return got
 
 
@@ -235,6 +236,9 @@ def campaign_rates(quick: bool, repeat: int = 3) -> list[dict[str, Any]]:
     rows.append({"case": "plain_loop", "value": med["plain"], "unit": "cases/s",
                  "details": "run_case over the same cases in this process (no Dask); rounds: "
                             + each([r["plain"] for r in rounds], ".0f")})
+    rows.append({"case": "load_average_rounds", "value": med["load"], "unit": "",
+                 "details": "1-min load average at the end of each round: "
+                            + each([r["load"] for r in rounds], ".2f")})
     rows.append({"case": "overhead_per_case", "value": 1e3 * (per - plain), "unit": "ms",
                  "details": f"{100 * statistics.median(overs):.1f} % of the plain per-case "
                             f"time {1e3 * plain:.2f} ms (1 worker vs plain loop, median of "
