@@ -18,9 +18,10 @@ Prints a markdown table (or JSON). Cases:
   10 000 samples, ≈ 2 ms each in ``run_case``; 600 cases of 2 s with ``--quick``) run by
   :func:`sbw_design.campaign.execute.run_campaign` with the options ``sbw-design campaign``
   uses by default (automatic task sizing), on a LocalCluster of n = 1, 2 worker processes;
-  the steady-state rate over the second half of the results (cluster start,
-  worker imports, kernel loading, design and summary excluded; the tail of the campaign, its
-  last and shortest tasks, included), and the scaling efficiency rate(2) / (2 · rate(1));
+  the steady-state rate over the second half of the results, timed per case by the
+  ``finished_at`` of its row (cluster start, worker imports, kernel loading, design and
+  summary excluded; the tail of the campaign, its last and shortest tasks, included), and
+  the scaling efficiency rate(2) / (2 · rate(1));
 * ``overhead_per_case``: (campaign time per case on 1 worker − plain loop time per case) for
   the same cases, the plain loop being :func:`sbw_design.campaign.runner.run_case` over them in
   this process (warm: program built and kernel loaded first); in ms and in % of the plain
@@ -157,28 +158,30 @@ def _spec(n_seeds: int, duration: float) -> Any:
 
 
 class _Clock:
-    """Progress hook recording when results arrive; :meth:`rate` is the steady-state rate
-    over the second half of the cases (worker start-up, imports, kernel loading excluded)."""
+    """Progress hook counting the batches that arrive (one :meth:`advance` per task)."""
 
     def __init__(self) -> None:
-        self.marks: list[tuple[float, int]] = []
-        self.done = 0
+        self.tasks = 0
 
     def start(self, total: int) -> None:
-        self.marks = [(time.perf_counter(), 0)]
+        self.tasks = 0
 
     def advance(self, n: int) -> None:
-        self.done += n
-        self.marks.append((time.perf_counter(), self.done))
+        self.tasks += 1
 
     def stop(self) -> None:
         pass
 
-    def rate(self) -> float:
-        half = self.done / 2
-        t_mid, n_mid = next((t, n) for t, n in self.marks if n >= half)
-        t_end, n_end = self.marks[-1]
-        return (n_end - n_mid) / (t_end - t_mid)
+
+def steady_rate(finished_at: Any) -> float:
+    """Cases/s over the second half of the cases, by the time each case finished on its
+    worker (``finished_at``). Per case, not per arriving task: with several workers, a task
+    that arrives just after the midpoint holds cases run before it, and counting it whole
+    would credit the second half with them (up to one task per other worker: +12 % with 2
+    workers and tasks of 1/8 of a half)."""
+    t = sorted(float(v) for v in finished_at)
+    half = len(t) // 2
+    return (len(t) - 1 - half) / (t[-1] - t[half])
 
 
 def _campaign_round(spec: Any, cases: list[Any], tmp: Path, k: int) -> dict[str, float]:
@@ -198,9 +201,9 @@ def _campaign_round(spec: Any, cases: list[Any], tmp: Path, k: int) -> dict[str,
         clock, out = _Clock(), tmp / f"r{k}-w{n}"
         run_campaign(spec, out, ExecOptions(workers=n), progress=clock, log=lambda s: None)
         df = read_results(out).sort_values("finished_at")
-        got[f"rate{n}"] = clock.rate()
+        got[f"rate{n}"] = steady_rate(df["finished_at"])
         got[f"busy{n}"] = float(df["runtime_s"].iloc[len(df) // 2:].mean())  # in the worker
-        got[f"tasks{n}"] = len(clock.marks) - 1
+        got[f"tasks{n}"] = clock.tasks
     got["load"] = os.getloadavg()[0]
     return got
 
