@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -18,6 +19,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from sbw_design.cli import options as opt
 from sbw_design.errors import InputError
 
 
@@ -63,38 +65,47 @@ class RichProgress:
             self.bar = None
 
 
+@dataclass(frozen=True)
+class RunArgs:
+    """How ``campaign`` runs the cases (each field is the option of the same name)."""
+
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Address of a running Dask scheduler (tcp://host:port); default: "
+                            "a local cluster.")] = None
+    workers: Annotated[int | None, typer.Option(
+        "--workers", help="Local worker processes (default: the CPUs); with --scheduler: "
+                          "workers to wait for.")] = None
+    batch: Annotated[int | None, typer.Option(
+        "--batch", help="Cases per Dask task (default: automatic, about 0.5 s of work "
+                        "per task).")] = None
+    retry_failed: Annotated[bool, typer.Option(
+        "--retry-failed", help="Also re-run cases recorded with an error.")] = False
+    no_summary: Annotated[bool, typer.Option(
+        "--no-summary", help="Skip summary.md/summary.html.")] = False
+    flush_seconds: Annotated[float, typer.Option(
+        "--flush-seconds", help="Write a results part at least this often [s] (an "
+                                "interrupted campaign loses at most this much).")] = 5.0
+
+
+@opt.option_group(RunArgs, "run")
 def campaign(
     spec_path: Annotated[Path, typer.Argument(metavar="SPEC.toml",
                                               help="Campaign spec (docs/formats.md).")],
     out_dir: Annotated[Path, typer.Option("-o", "--out", help="Campaign directory: results, "
                                           "gains, summary (re-run to resume).")],
-    scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", help="Address of a running Dask scheduler (tcp://host:port); default: "
-                            "a local cluster.")] = None,
-    workers: Annotated[int | None, typer.Option(
-        "--workers", help="Local worker processes (default: the CPUs); with --scheduler: "
-                          "workers to wait for.")] = None,
-    batch: Annotated[int | None, typer.Option(
-        "--batch", help="Cases per Dask task (default: automatic, about 0.5 s of work "
-                        "per task).")] = None,
-    retry_failed: Annotated[bool, typer.Option(
-        "--retry-failed", help="Also re-run cases recorded with an error.")] = False,
-    no_summary: Annotated[bool, typer.Option(
-        "--no-summary", help="Skip summary.md/summary.html.")] = False,
-    flush_seconds: Annotated[float, typer.Option(
-        "--flush-seconds", help="Write a results part at least this often [s] (an "
-                                "interrupted campaign loses at most this much).")] = 5.0,
+    run: RunArgs,
 ) -> None:
     """Run every case of a campaign spec (grid × seeds) on Dask; results in DIR."""
     from sbw_design.campaign.execute import CampaignIncomplete, ExecOptions, run_campaign
     from sbw_design.campaign.spec import read_spec
     from sbw_design.campaign.summary import write_summary
 
-    for flag, v in (("--workers", workers), ("--batch", batch)):
+    for flag, v in (("--workers", run.workers), ("--batch", run.batch)):
         if v is not None and v < 1:
             raise InputError(flag, f"must be an integer >= 1, got {v}")
-    if not (flush_seconds >= 0 and flush_seconds < float("inf")):
-        raise InputError("--flush-seconds", f"must be a finite number >= 0, got {flush_seconds}")
+    if not (run.flush_seconds >= 0 and run.flush_seconds < float("inf")):
+        raise InputError("--flush-seconds",
+                         f"must be a finite number >= 0, got {run.flush_seconds}")
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError("-o", f"{out_dir} exists and is not a directory")
     spec = read_spec(spec_path)
@@ -104,11 +115,11 @@ def campaign(
         tmp = out_dir / ".spec.toml.tmp"
         shutil.copyfile(spec_path, tmp)
         tmp.replace(out_dir / "spec.toml")
-    opts = ExecOptions(scheduler=scheduler, workers=workers, batch=batch,
-                       retry_failed=retry_failed, flush_seconds=flush_seconds)
+    opts = ExecOptions(scheduler=run.scheduler, workers=run.workers, batch=run.batch,
+                       retry_failed=run.retry_failed, flush_seconds=run.flush_seconds)
     outcome = run_campaign(spec, out_dir, opts, progress=RichProgress(console),
                            log=lambda s: console.print(s, markup=False, highlight=False))
-    if not no_summary:
+    if not run.no_summary:
         md, _ = write_summary(spec, out_dir)
         console.print(f"summary: {md} (and summary.html)", markup=False, highlight=False)
     rate = outcome.ran / outcome.seconds if outcome.seconds > 0 else 0.0

@@ -20,12 +20,9 @@ instead (:mod:`sbw_design.control.ch4.atskf_codegen`).
 
 from __future__ import annotations
 
-import functools
-import inspect
-from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
@@ -86,26 +83,8 @@ class ControllerArgs:
                                  self.qp_cap), nothing)
 
 
-def controller_options(fn: Callable[..., None]) -> Callable[..., None]:
-    """Give the typer command ``fn(..., ctl: ControllerArgs, ...)`` the options of
-    :class:`ControllerArgs` in place of ``ctl`` (declared once, here); it receives them as one
-    ``ctl``."""
-    sig = inspect.signature(fn, eval_str=True)
-    hints = inspect.get_annotations(ControllerArgs, eval_str=True)
-    own = list(sig.parameters.values())
-    cut = list(sig.parameters).index("ctl")
-    shared = [inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
-                                default=f.default, annotation=hints[f.name])
-              for f in fields(ControllerArgs)]
-    names = [f.name for f in fields(ControllerArgs)]
-
-    @functools.wraps(fn)
-    def command(**kw: Any) -> None:
-        fn(ctl=ControllerArgs(**{k: kw.pop(k) for k in names}), **kw)
-
-    command.__signature__ = sig.replace(  # type: ignore[attr-defined]
-        parameters=[*own[:cut], *shared, *own[cut + 1:]])
-    return command
+#: the decorator giving a command the options of :class:`ControllerArgs` as one ``ctl``
+controller_options = opt.option_group(ControllerArgs, "ctl")
 
 
 @controller_options

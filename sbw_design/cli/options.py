@@ -7,7 +7,11 @@ the library's types and raise :class:`~sbw_design.errors.InputError` naming the 
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
+from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -51,6 +55,31 @@ GainsIn = Annotated[Path, typer.Option("--gains", help="Gain file (must verify).
 Force = Annotated[bool, typer.Option("--force", help="Replace an existing output directory.")]
 AsJson = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
 Seed = Annotated[int, typer.Option("--seed", help="Seed of the random draws (≥ 0).")]
+
+
+def option_group(cls: type, param: str) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """Decorator: the typer command ``fn(..., <param>: cls, ...)`` gets the fields of the
+    dataclass ``cls`` (each annotated as a typer option) as its options in place of ``param``,
+    and receives them as one ``cls`` instance, so a group of options several commands share is
+    declared once."""
+    hints = inspect.get_annotations(cls, eval_str=True)
+    names = [f.name for f in fields(cls)]
+    group = [inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD,
+                               default=f.default, annotation=hints[f.name]) for f in fields(cls)]
+
+    def wrap(fn: Callable[..., None]) -> Callable[..., None]:
+        sig = inspect.signature(fn, eval_str=True)
+        own = list(sig.parameters.values())
+        cut = list(sig.parameters).index(param)
+
+        @functools.wraps(fn)
+        def command(**kw: Any) -> None:
+            fn(**{param: cls(**{k: kw.pop(k) for k in names})}, **kw)
+
+        command.__signature__ = sig.replace(  # type: ignore[attr-defined]
+            parameters=[*own[:cut], *group, *own[cut + 1:]])
+        return command
+    return wrap
 
 
 def mpc_settings(Ny: int = 20, Nu: int = 4, lam: float = 1.0, u_max: Any = 2.5,
