@@ -37,13 +37,16 @@ The three inverses (P_γ(k+1|k), m×m; S̃ and S_γ, p×p) are Newton–Schulz i
 (:func:`codegen.matrix_ops.spd_inverse_ops`) over declared eigenvalue ranges: P_γ(k+1|k) ∈
 [α_min + λ_min(Q_γ), α_max + λ_max(Q_γ)] exactly; S̃, S_γ ≥ λ_min(R) with upper bounds measured
 by :func:`vector_reference_bounds` on a run of atskf.py (× margin).  Fixed point would need the
-scaled coordinates of the scalar program; they are not built here (the builder is float only).
+scaled coordinates of the scalar program where the covariances are far below 1 (sbw2's
+R = 1e-8); they are not built here.  In the model's units c-fixed32 runs the 3-state test model
+(R ~ 1e-6) with no overflow; c-fixed16 is refused (:func:`emit_vector_fixed_c`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -63,7 +66,8 @@ from sbw_design.errors import InputError
 
 from .atskf import ATSKFModel, ATSKFSettings, ATSKFState, atskf_predict, atskf_step, initial_state
 
-__all__ = ["ATSKFVectorBounds", "atskf_vector_program", "vector_reference_bounds"]
+__all__ = ["ATSKFVectorBounds", "atskf_vector_program", "emit_vector_fixed_c",
+           "vector_reference_bounds"]
 
 TOL = 1e-12
 
@@ -256,3 +260,17 @@ def atskf_vector_program(model: ATSKFModel, s: ATSKFSettings, bounds: ATSKFVecto
     ranges = {"hit": 1.0, "alarms": 1.0, "alarm": 1.0, "al_sum": 2.0} if hypothesis else {}
     return Program(tuple(ins), _states(st, s, hypothesis), tuple(ops), tuple(outputs), T,
                    "q", name, ranges=ranges, meta=meta)
+
+
+def emit_vector_fixed_c(program: Program, ranges: Mapping[str, float], out_dir: str | Path,
+                        target: str = "c-fixed32", **kw: Any) -> Path:
+    """Fixed-point C of the vector program (:func:`codegen.fixed_c.emit_fixed_c`, keywords
+    passed on); c-fixed16 is refused: unscaled, its 16-bit words overflow (870 overflows and
+    γ̂ off by 0.21 on the 3-state test run)."""
+    from codegen.fixed_c import emit_fixed_c
+
+    if target != "c-fixed32":
+        raise InputError("target", f"{target}: the vector-γ ATSKF program runs in the model's "
+                                   "units, whose covariances overflow 16-bit words; use "
+                                   "c-fixed32")
+    return emit_fixed_c(program, None, ranges, out_dir, target, **kw)

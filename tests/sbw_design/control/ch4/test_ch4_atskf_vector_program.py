@@ -20,6 +20,7 @@ from sbw_design.control.ch4.atskf_program import atskf_program, reference_bounds
 from sbw_design.control.ch4.atskf_vector_program import (
     ATSKFVectorBounds,
     atskf_vector_program,
+    emit_vector_fixed_c,
     vector_reference_bounds,
 )
 from sbw_design.errors import InputError
@@ -165,3 +166,54 @@ def test_float_c_golden_vectors_on_the_scenario(target, tmp_path):
     r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0 and r.stdout.count("PASS") == 2, r.stdout + r.stderr
+
+
+@pytest.fixture(scope="module")
+def fixed_setup():
+    """The program with h and the alarms, its signal ranges (2 × a float run) and the data."""
+    f, prog, (us, ys) = _program(("gamma", "xhat", "h", "alarms"))
+    fc = FloatController(prog, track_ranges=True)
+    for k in range(1, N):
+        fc.step(y=ys[k], u=us[k - 1])
+    return prog, {n: 2.0 * v for n, v in fc.ranges().items()}, (us, ys)
+
+
+@pytest.mark.parametrize(("rounding", "g_tol", "x_tol", "h_tol"),
+                         [("floor", 1e-4, 5e-6, 0.03), ("around", 1e-4, 1e-5, 0.02)])
+def test_fixed32_accuracy_against_reference(fixed_setup, rounding, g_tol, x_tol, h_tol):
+    """c-fixed32 (model units) against atskf.py: γ̂ within 3.2e-5 (floor) / 2.4e-5 (around),
+    x̂ within 1.3e-6 / 3.4e-6, h within 0.011 / 0.007 of a peak of 51; no overflow and the
+    per-input alarms equal at every sample."""
+    from codegen.fixed import FixedController, plan_fixed
+    from codegen.fixed_c import target_config
+
+    prog, ranges, (us, ys) = fixed_setup
+    ctl = FixedController(plan_fixed(prog, target_config("c-fixed32", rounding=rounding),
+                                     ranges))
+    f = ATSKF(MIMO, SV)
+    f.step(ys[0])
+    eg = ex = eh = 0.0
+    n_al = 0
+    for k in range(1, N):
+        st = f.step(ys[k], us[k - 1])
+        g, xh, h, al = (v[:, 0] for v in ctl.step(y=ys[k], u=us[k - 1]))
+        eg = max(eg, float(np.max(np.abs(g - st.gamma))))
+        ex = max(ex, float(np.max(np.abs(xh - st.x_hat))))
+        eh = max(eh, float(np.max(np.abs(h - st.h))))
+        n_al += int(list(al > 0.5) != list(st.alarms))
+    assert st.alarm and ctl.counters["overflows"] == 0 and n_al == 0
+    assert eg <= g_tol and ex <= x_tol and eh <= h_tol, (eg, ex, eh)
+
+
+@pytest.mark.slow
+def test_fixed32_c_bit_exact_and_fixed16_refused(fixed_setup, tmp_path):
+    """c-fixed32 C bit-exact with the evaluator on the scenario (host and sanitizer builds,
+    ~17 s); c-fixed16 refused with the reason."""
+    prog, ranges, (us, ys) = fixed_setup
+    d = emit_vector_fixed_c(prog, ranges, tmp_path / "o", "c-fixed32", n_vectors=N - 1,
+                            inputs={"y": ys[1:], "u": us[:-1]})
+    r = subprocess.run(["make", "-s", "test"], cwd=d, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0 and r.stdout.count("0 mismatches") == 2, r.stdout + r.stderr
+    with pytest.raises(InputError, match="16-bit"):
+        emit_vector_fixed_c(prog, ranges, tmp_path / "p", "c-fixed16")
