@@ -28,6 +28,18 @@ class _Counts:
     arr: np.ndarray  # (n_ops, len(COUNTERS))
 
 
+def _stored(env: list[Any], slot: int, value: Callable[[], np.ndarray],
+            log: Callable[[np.ndarray], None] | None) -> Callable[[], None]:
+    """The closure of an op that writes ``value()`` into ``env[slot]`` (and logs it)."""
+
+    def f() -> None:
+        v = value()
+        env[slot] = v
+        if log is not None:
+            log(v)
+    return f
+
+
 class FixedController:
     """Compiled integer evaluator of a :class:`FixedPlan` (``reset()``, ``step(...)``).
 
@@ -254,26 +266,17 @@ class FixedController:
         da, db, sh, oq = p.pre_a, p.pre_b, p.shift, p.out_q
         lg = self._logger(p.uid, p.out, oq) if self._log_on else None
 
-        def f() -> None:
+        def value() -> np.ndarray:
             a, b = ga(), gb()
-            v = store((a >> da if da else a) * (b >> db if db else b), sh, oq, k)
-            I[o] = v
-            if lg is not None:
-                lg(v)
-        return f
+            return store((a >> da if da else a) * (b >> db if db else b), sh, oq, k)
+        return _stored(I, o, value, lg)
 
     def _compile_step(self, p: StepPlan) -> Callable[[], None]:
         """out = 2^Fo where inp_raw ≥ ⌈t 2^Fi⌉ else 0 (:mod:`codegen.fixed_step`)."""
         I, o, get = self._I, self._slot[p.out], self._get_int(p.inp)
         t, one = p.t_raw, np.int64(p.one)
         lg = self._logger(p.uid, p.out, p.out_q) if self._log_on else None
-
-        def f() -> None:
-            v = np.where(get() >= t, one, np.int64(0)).astype(np.int64)
-            I[o] = v
-            if lg is not None:
-                lg(v)
-        return f
+        return _stored(I, o, lambda: np.where(get() >= t, one, np.int64(0)).astype(np.int64), lg)
 
     def _compile_integrate(self, p: IntegratePlan) -> Callable[[], None]:
         I = self._I
@@ -302,15 +305,8 @@ class FixedController:
         op, F = p.op, self._F
         if isinstance(op, QPSolve) and op.solver is not None:  # a float QP among fixed ops
             return self._compile_float_qp(op)
-        value = self._float_value(op)
-        o = self._slot[op.writes[0]]
         lg = self._logger(p.uid, op.writes[0], None) if self._log_on else None
-
-        def f() -> None:
-            F[o] = value()
-            if lg is not None:
-                lg(F[o])
-        return f
+        return _stored(F, self._slot[op.writes[0]], self._float_value(op), lg)
 
     def _float_value(self, op: Any) -> Callable[[], np.ndarray]:
         """The float64 value an op (outside the quantised groups) writes, as a function."""

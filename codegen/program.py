@@ -209,7 +209,6 @@ class Integrate(_Op):
     T: float
 
 
-
 @dataclass(frozen=True, eq=False)
 class Assign(_Op):
     """out ← inp (copy; re-quantised into out's format in fixed point)."""

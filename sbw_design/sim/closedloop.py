@@ -316,7 +316,7 @@ def run_figure(res: RunResult, title: str | None = None) -> Any:
             a.plot(t, y, style, label=label)
         a.set_ylabel(ylabel)
         a.set_title(ttl)
-        if len(series) > 1:
+        if a in (ax[0, 0], ax[0, 1]):  # the fault and tracking panels carry a legend
             a.legend(loc="best")
     for a in ax[1]:
         a.set_xlabel("t [s]")
