@@ -2,9 +2,10 @@
 
 Statement for statement :func:`codegen.fixed_explicit.explicit_fixed_step`: clip p onto the
 box (status 1), walk the tree with one exact int64 inner product per node, then one affine law
-(or hold u_prev: status 2), fit and limit u; the status goes to ``s->qp_status``.  Tables are
-``static const`` arrays of the narrowest type holding their integers (planes and gains int32
-at c-fixed16: the products are 32×32→64 multiply-accumulates, SMLAL on a Cortex-M4).
+limited to the rate box around u_prev (or hold u_prev: status 2), fit and limit u; the status
+goes to ``s->qp_status``.  Tables are ``static const`` arrays of the narrowest type holding
+their integers (planes and gains int32 at c-fixed16: the products are 32×32→64
+multiply-accumulates, SMLAL on a Cortex-M4).
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ def emit_explicit(e: _Emit, p: ExplicitPlan, ind: str, overflow: str) -> None:
     e.code.append(f"""{ind}{{ /* {head} */
 {ind}    {pt} pc[{n}];
 {ind}    int code = {p.root}, d, law, st = 0;
-{ind}    int64_t a;
+{ind}    int64_t a, up;
 {ind}    for (i = 0; i < {n}; ++i) {{
 {ind}        {pt} v = {_sig(p.inp)}[i];
 {ind}        if (v < {k['lo']}[i]) {{ v = {k['lo']}[i]; st = 1; }}
@@ -92,13 +93,16 @@ def emit_explicit(e: _Emit, p: ExplicitPlan, ind: str, overflow: str) -> None:
 {ind}        code = {k['nx']}[2 * code + (a <= {k['c']}[q] ? 0 : 1)];
 {ind}    }}
 {ind}    law = -code - 1;
+{ind}    up = {hold};
 {ind}    if (law < 0 || law >= {p.n_laws}) {{  /* code >= 0: depth exhausted */
 {ind}        st = 2;
-{ind}        a = {hold};
+{ind}        a = up;
 {ind}    }} else {{
 {ind}        a = {k['k0']}[law];
 {ind}        for (i = 0; i < {n}; ++i) a += (int64_t){k['k']}[law * {n} + i] * (int64_t)pc[i];
 {ind}        a = {law_v};
+{ind}        if (a < up + {_lit(p.du_lo, 'int64_t')}) a = up + {_lit(p.du_lo, 'int64_t')};
+{ind}        if (a > up + {_lit(p.du_hi, 'int64_t')}) a = up + {_lit(p.du_hi, 'int64_t')};
 {ind}    }}
 {ind}    a = {_fit('a', p.out_q, overflow)};
 {ind}    if (a < {_lit(p.u_lo, 'int64_t')}) a = {_lit(p.u_lo, 'int64_t')};

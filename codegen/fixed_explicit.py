@@ -28,9 +28,12 @@ move signal in Q(Wu, Fu); W = the config's coefficient ``word``)
 3. Node test: S = Σ_j H_qj p_j, child 0 iff S ≤ C_q, C_q = ⌊c_q 2^(F_q + Fp)⌋ (clipped to
    ±(2^62 − 1)).  For an integer S, S ≤ ⌊x⌋ ⇔ S ≤ x: the threshold is exact, only the
    quantised normal (and p's own quantisation) moves a point across a plane.
-4. Law l: acc = Σ_j K_lj p_j + k_l, k_l = R(k 2^(F_l + Fp)); u = fit(round_shift(acc, F_l + Fp −
-   Fu), Wu) (counted: store_overflow), then min/max with [u_min, u_max] quantised inward into
-   u's format (counted: clamp_active).
+4. Law l: acc = Σ_j K_lj p_j + k_l, k_l = R(k 2^(F_l + Fp)); v = round_shift(acc, F_l + Fp −
+   Fu) is limited to the rate box [up + du_lo, up + du_hi] (up = round_shift(p_uprev, Fp −
+   Fu), du_lo/du_hi the rate limits quantised inward into u's format; the float law's
+   first-move clamp, which a clipped law needs, see mpc_qp.explicit), u = fit(v, Wu)
+   (counted: store_overflow), then min/max with [u_min, u_max] quantised inward (counted, with
+   the rate limit: clamp_active).
 5. No region (the infeasible pseudo-law or an unresolved cell): status 2 ("no_region"), u =
    the u_prev entry of the (clipped) p brought into u's format and limited to [u_min, u_max]:
    the previous move is held.
@@ -75,7 +78,8 @@ class ExplicitPlan:
     ≥ 0 nodes, < 0 leaf −law − 1); ``law_K`` (nl, np), ``law_k`` (nl,), ``law_shift`` (nl,):
     the laws and their store shifts F_l + Fp − Fu; ``u_lo``/``u_hi``: the input limits in u's
     format; ``i_uprev``: index of u_prev in p, ``hold_shift`` = Fp − Fu; ``coef_bits``: Wc;
-    ``col_shift`` (np,): ls_j; ``tree``: the float law it realises.
+    ``col_shift`` (np,): ls_j; ``du_lo``/``du_hi``: the rate limits in u's format;
+    ``tree``: the float law it realises.
     """
 
     uid: str
@@ -103,6 +107,8 @@ class ExplicitPlan:
     coef_bits: int
     col_shift: np.ndarray
     rounding: str
+    du_lo: int
+    du_hi: int
     tree: Any
 
     @property
@@ -194,11 +200,13 @@ def plan_explicit(uid: str, op: Any, in_q: QFormat, out_q: QFormat,
     i_up = qp.slice_of("u_prev").start
     ulo = int(out_q.to_int(np.array([qp.u_min]).reshape(-1)[:1], "ceil", "saturate")[0])
     uhi = int(out_q.to_int(np.array([qp.u_max]).reshape(-1)[:1], "floor", "saturate")[0])
+    dlo = int(out_q.to_int(np.array([qp.du_min]).reshape(-1)[:1], "ceil", "saturate")[0])
+    dhi = int(out_q.to_int(np.array([qp.du_max]).reshape(-1)[:1], "floor", "saturate")[0])
     return ExplicitPlan(
         uid, op.out, op.p, in_q, out_q, lo, hi, Hq, Cq, hf,
         np.asarray(which, dtype=np.int64).reshape(-1), tree.node_next.reshape(nn, 2),
         int(tree.root), int(tree.depth), Kq, k0, kf, sh, ulo, uhi, int(i_up),
-        in_q.frac - out_q.frac, bits, ls, cfg.rounding, tree)
+        in_q.frac - out_q.frac, bits, ls, cfg.rounding, dlo, dhi, tree)
 
 
 def _fit(v: int, q: QFormat, overflow: str) -> tuple[int, bool]:
@@ -229,14 +237,17 @@ def explicit_fixed_step(p: ExplicitPlan, praw: Any, overflow: str = "saturate"
         code = int(p.node_next[code, 0 if s <= int(p.plane_c[q]) else 1])
     law = -code - 1
     cnt = {"store_overflow": 0, "clamp_active": 0}
+    up = int(round_shift(np.array([x[p.i_uprev]], dtype=np.int64), p.hold_shift,
+                         p.rounding)[0])
     if code >= 0 or law >= p.n_laws:
         status = EXPLICIT_FIXED_STATUS["no_region"]
-        v = int(round_shift(np.array([x[p.i_uprev]], dtype=np.int64), p.hold_shift,
-                            p.rounding)[0])
+        v = up
     else:
         acc = int(p.law_k[law]) + sum(int(k) * v for k, v in zip(p.law_K[law], x, strict=True))
-        v = int(round_shift(np.array([acc], dtype=np.int64), int(p.law_shift[law]),
+        a = int(round_shift(np.array([acc], dtype=np.int64), int(p.law_shift[law]),
                             p.rounding)[0])
+        v = min(max(a, up + p.du_lo), up + p.du_hi)
+        cnt["clamp_active"] += int(v != a)
     v, ov = _fit(v, p.out_q, overflow)
     cnt["store_overflow"] += int(ov)
     c = min(max(v, p.u_lo), p.u_hi)
@@ -257,11 +268,14 @@ def error_bound(p: ExplicitPlan) -> float:
     sc = np.ldexp(1.0, p.col_shift.astype(int))
     dK = _lsb(p.law_frac)[:, None] * sc[None, :]
     e_law = float(np.max(dK @ pm + _lsb(p.law_frac + p.in_q.frac)))
-    e_law += float(_lsb(np.array([p.out_q.frac]))[0])
+    # one LSB of u for the store, two more for the rate box (up's rounding, du's inward
+    # rounding; a clamp moves by at most the largest change of its value and bounds)
+    e_law += 3.0 * float(_lsb(np.array([p.out_q.frac]))[0])
     if not p.plane_h.size:
         return e_law
     dH = _lsb(p.plane_frac)[:, None] * sc[None, :]
     Hf = np.ldexp(p.plane_h.astype(float), -p.plane_frac[:, None].astype(int))
     eps = dH @ pm / np.maximum(np.linalg.norm(Hf, axis=1), 1e-300)
-    lip = float(np.max(np.linalg.norm(p.tree.law_K, axis=1))) if p.n_laws else 0.0
+    # the clamped law's gradient: a law's, or a rate bound's (u_prev's entry, norm 1)
+    lip = max(float(np.max(np.linalg.norm(p.tree.law_K, axis=1))) if p.n_laws else 0.0, 1.0)
     return e_law + 2.0 * lip * float(np.max(eps))

@@ -62,7 +62,8 @@ def _represented_terms(op: Affine, p: AffinePlan) -> list[np.ndarray]:
 
 def _origin_law(op: QPSolve, p: Any) -> tuple[np.ndarray, np.ndarray]:
     """(represented, float) gain row of the explicit law of ``op`` in the region of p = 0
-    (clipped onto the box); zero for the infeasible pseudo-law.  ``p``: its ExplicitPlan or
+    (clipped onto the box); zero for the infeasible pseudo-law; a bound's gradient where the
+    first-move clamp is active.  ``p``: its ExplicitPlan or
     None (float)."""
     tree = op.solver.tree
     x = np.clip(np.zeros(tree.p_min.shape), tree.p_min, tree.p_max)
@@ -74,6 +75,13 @@ def _origin_law(op: QPSolve, p: Any) -> tuple[np.ndarray, np.ndarray]:
         z = np.zeros((1, x.size))
         return z, z
     K = tree.law_K[law].reshape(1, -1)
+    mv = tree.move
+    u = float(K[0] @ x) + float(tree.law_k[law])
+    if mv is not None and mv.clamp(u, list(x)) != u:  # a clipped law: the bound's gradient
+        g = np.zeros((1, x.size))
+        if mv.clamp(u, list(x)) not in (mv.u_min, mv.u_max):
+            g[0, mv.i_uprev] = 1.0
+        return g, g
     if isinstance(p, ExplicitPlan):
         return np.ldexp(p.law_K[law].astype(float), -int(p.law_frac[law])).reshape(1, -1), K
     return K, K

@@ -19,14 +19,21 @@ enumeration with pruning, Tøndel, Johansen & Bemporad 2003 for the search tree)
 * Merging: regions with the same first-move law (max |ΔK|·half-width + |Δk| ≤ ``tol_law``,
   input units) share one law; only u is stored.
 * Point location: a binary search tree over hyperplanes h·p ≤ c chosen among region facets
-  (the one minimising the larger child, counted in regions whose part inside the node cell
-  is full dimensional, tested on the vertices of region ∩ cell); a leaf is a cell where all
-  regions share one law.  Parameters with u_prev outside [u_min − du_max, u_max − du_min] make
-  the QP infeasible and get the pseudo-law "none".
+  (the one minimising the larger child, counted in law classes, then in regions, whose part
+  inside the node cell is full dimensional, tested on the vertices of region ∩ cell); a leaf
+  is a cell where one law serves every region.  With one input the evaluated move is clamped
+  to the first-move box (:class:`MoveBox`), so a law also serves a region whose move sits on
+  a bound of that box (u_max or u_prev + du_max, likewise below) when it lies beyond that
+  bound at every vertex of the region's part in the cell (clipping, Kvasnica & Fikar 2012,
+  "Clipping-based complexity reduction in explicit MPC"); the laws on one bound form one
+  class.  On the δ-MPC FTC (Ny 20, Nu 4) this cut the tree from 857 to 306 nodes at
+  T = 0.01 and from 6 188 to 1 428 at T = 0.1.  Parameters with u_prev outside
+  [u_min − du_max, u_max − du_min] make the QP infeasible and get the pseudo-law "none".
 
 Evaluation (:func:`explicit_eval`, twin of the emitted C): box test, at most ``depth`` inner
 products of length np, one affine law, its move clamped to the first-move box
-(:class:`MoveBox`: only rounding is removed inside a region).  Statuses: "ok", "outside_box"
+(:class:`MoveBox`: inside a region it removes only rounding, or puts a clipped law onto its
+bound).  Statuses: "ok", "outside_box"
 (also NaN) and "no_region" (infeasible parameter, or an unresolved cell): the caller falls
 back to the online solver.  Where it blows up: the candidate count Σ_{k ≤ nz} C(nr, k) 2^k
 (12 585 for nz = 5, nr = 10) and the number of regions grow combinatorially with Nu (and with
@@ -46,7 +53,8 @@ import numpy as np
 from .active_set import NO_BOUND, ActiveSetData, active_set_matrices
 from .condensed import CondensedQP
 from .exceptions import ExplicitTooLarge, QPParameterError
-from .polytope import chebyshev, feasible_with_equalities, normalise, vertices
+from .explicit_tree import Clip, ScaledBox, TreeBuilder, tree_items
+from .polytope import chebyshev, feasible_with_equalities, vertices
 
 __all__ = ["Region", "MoveBox", "ExplicitTree", "explicit_mpc", "explicit_eval",
            "enumerate_regions", "EXPLICIT_STATUS_CODES", "ExplicitTooLarge"]
@@ -79,9 +87,11 @@ class Region:
 class MoveBox:
     """The first-move box of a single-input QP the law's move is clamped to: with u_prev =
     p[``i_uprev``], u = clamp(clamp(u, u_prev + du_min, u_prev + du_max), u_min, u_max) (the
-    amplitude limits win, as in the online solver's infeasible case).  Inactive inside a
-    region up to rounding (the exact law satisfies these rows); it keeps the emitted C's move
-    within [u_min, u_max] for every parameter in the box, which ``codegen.prove`` needs."""
+    amplitude limits win, as in the online solver's infeasible case).  The exact law of a
+    region satisfies these rows, so the clamp is inactive there up to rounding, except where
+    the tree serves a region on a bound with a clipped neighbour's law (module doc): there it
+    gives the bound.  It keeps the emitted C's move within [u_min, u_max] for every parameter
+    in the box, which ``codegen.prove`` needs."""
 
     i_uprev: int
     u_min: float
@@ -158,30 +168,6 @@ class ExplicitTree:
 # --------------------------------------------------------------------------------------------
 
 
-class _Box:
-    """p = centre + half ⊙ p̃, p̃ ∈ [−1, 1]^np."""
-
-    def __init__(self, p_min: np.ndarray, p_max: np.ndarray) -> None:
-        self.lo = np.asarray(p_min, dtype=float).reshape(-1)
-        self.hi = np.asarray(p_max, dtype=float).reshape(-1)
-        if self.lo.shape != self.hi.shape or not np.all(self.hi > self.lo):
-            raise QPParameterError("explicit: need p_min < p_max entrywise (same length)")
-        self.c = 0.5 * (self.lo + self.hi)
-        self.h = 0.5 * (self.hi - self.lo)
-        n = self.c.size
-        self.A = np.vstack([np.eye(n), -np.eye(n)])
-        self.b = np.ones(2 * n)
-
-    def to_scaled(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rows A p ≤ b in p̃ (then unit-normalised)."""
-        An, bn, _ = normalise(A * self.h[None, :], b - A @ self.c)
-        return An, bn
-
-    def to_raw(self, A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        Ar = A / self.h[None, :]
-        return Ar, b + Ar @ self.c
-
-
 def _law(data: ActiveSetData, W: tuple[tuple[int, int], ...]):
     """Affine μ(p), slack-row and u/z laws of working set W (None if Ĝ_W is not PD)."""
     idx = np.array([r for r, _ in W], dtype=int)
@@ -220,7 +206,7 @@ def _region_rows(data: ActiveSetData, idx, Mmu, mmu, Mw, mw) -> tuple[np.ndarray
     return np.vstack(rows), np.concatenate(rhs)
 
 
-def _primal_feasible(data: ActiveSetData, Ahat: np.ndarray, W, box: _Box) -> bool:
+def _primal_feasible(data: ActiveSetData, Ahat: np.ndarray, W, box: ScaledBox) -> bool:
     """Exists (w, p̃ ∈ [−1,1]) with the rows of W at equality and every row satisfied?"""
     nz, npar = data.nz, data.np_
     Eh = data.E * box.h[None, :]
@@ -237,7 +223,8 @@ def _primal_feasible(data: ActiveSetData, Ahat: np.ndarray, W, box: _Box) -> boo
     return feasible_with_equalities(Aeq, beq, Aub, bub)
 
 
-def _make_region(data: ActiveSetData, W, box: _Box, r_min: float) -> tuple[Region | None, bool]:
+def _make_region(data: ActiveSetData, W, box: ScaledBox, r_min: float
+                 ) -> tuple[Region | None, bool]:
     """(region or None, LICQ holds)."""
     law = _law(data, W)
     if law is None:
@@ -271,7 +258,7 @@ def enumerate_regions(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | No
     if data.m != 1:
         raise QPParameterError(f"explicit law: built for one input; this QP has {data.m} "
                                "(use the online active-set solver)")
-    box = _Box(p_min, p_max)
+    box = ScaledBox(p_min, p_max)
     if box.c.size != data.np_:
         raise QPParameterError(f"explicit: box has {box.c.size} entries, p has {data.np_}")
     Ahat = qp.A_in[data.rows[:, 0]] * data.row_scale[:, None]
@@ -312,7 +299,7 @@ def enumerate_regions(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | No
     return regions, cnt
 
 
-def _unconstrained_region(data: ActiveSetData, box: _Box, r_min: float) -> Region | None:
+def _unconstrained_region(data: ActiveSetData, box: ScaledBox, r_min: float) -> Region | None:
     """W = ∅: z = Zp p where every row holds."""
     lo = np.flatnonzero(data.dlo0 > -0.5 * NO_BOUND)
     A = np.vstack([-data.E, data.E[lo]])
@@ -336,7 +323,7 @@ def _unconstrained_region(data: ActiveSetData, box: _Box, r_min: float) -> Regio
 # --------------------------------------------------------------------------------------------
 
 
-def _merge_laws(regions: list[Region], box: _Box, tol_law: float
+def _merge_laws(regions: list[Region], box: ScaledBox, tol_law: float
                 ) -> tuple[list[Region], np.ndarray, np.ndarray]:
     """Give every region the index of its u-law (equal within ``tol_law`` over the box)."""
     Ks: list[np.ndarray] = []
@@ -358,7 +345,7 @@ def _merge_laws(regions: list[Region], box: _Box, tol_law: float
     return out, np.array(Ks).reshape(len(Ks), box.c.size), np.array(ks)
 
 
-def _infeasible_pseudo(data: ActiveSetData, box: _Box, law: int) -> list[Region]:
+def _infeasible_pseudo(data: ActiveSetData, box: ScaledBox, law: int) -> list[Region]:
     """Parts of the box with u_prev outside [u_min − du_max, u_max − du_min] (QP infeasible)."""
     out = []
     npar = box.c.size
@@ -379,110 +366,6 @@ def _infeasible_pseudo(data: ActiveSetData, box: _Box, law: int) -> list[Region]
     return out
 
 
-@dataclass(frozen=True)
-class _Item:
-    """The part of region ``reg`` inside a node cell: scaled H-rep and vertices."""
-
-    reg: int
-    law: int
-    A: np.ndarray
-    b: np.ndarray
-    V: np.ndarray
-
-
-def _clip(it: _Item, h: np.ndarray, c: float, r_min: float) -> _Item | None:
-    """it ∩ {h·x ≤ c} (None if not full dimensional or Qhull fails on it)."""
-    A = np.vstack([it.A, h[None, :]])
-    b = np.concatenate([it.b, [c]])
-    ch = chebyshev(A, b)
-    if not ch.radius > r_min:
-        return None
-    vt = vertices(A, b, ch.center)
-    if vt is None:
-        return _Item(it.reg, it.law, A, b, it.V)  # keep the unclipped vertices: conservative
-    return _Item(it.reg, it.law, A[vt[1]], b[vt[1]], vt[0])
-
-
-class _TreeBuilder:
-    """Greedy search-tree construction over region facets (see module docstring)."""
-
-    def __init__(self, facets: list[tuple[np.ndarray, np.ndarray]], none_law: int,
-                 tol_v: float, r_min: float, max_depth: int) -> None:
-        self.facets = facets
-        self.none_law = none_law
-        self.tol_v, self.r_min, self.max_depth = tol_v, r_min, max_depth
-        self.h: list[np.ndarray] = []
-        self.c: list[float] = []
-        self.next: list[list[int]] = []
-        self.depth = 0
-        self.unresolved = 0
-
-    def _candidates(self, items: list[_Item]) -> tuple[np.ndarray, np.ndarray]:
-        Hs = np.vstack([self.facets[it.reg][0] for it in items])
-        cs = np.concatenate([self.facets[it.reg][1] for it in items])
-        key = np.round(np.hstack([Hs, cs[:, None]]), 9)
-        _, first = np.unique(key, axis=0, return_index=True)
-        return Hs[first], cs[first]
-
-    def _score(self, items: list[_Item], Hs: np.ndarray, cs: np.ndarray):
-        nl = np.zeros(len(cs), dtype=int)
-        nr = np.zeros(len(cs), dtype=int)
-        for it in items:
-            s = it.V @ Hs.T - cs[None, :]
-            nl += s.min(axis=0) < -self.tol_v
-            nr += s.max(axis=0) > self.tol_v
-        return nl, nr
-
-    def build(self, items: list[_Item], depth: int) -> int:
-        """Child code of the subtree for ``items`` (the regions meeting this cell)."""
-        laws = {it.law for it in items}
-        if len(laws) <= 1:
-            self.depth = max(self.depth, depth)
-            return -(laws.pop() + 1) if laws else -(self.none_law + 1)
-        Hs, cs = self._candidates(items)
-        nl, nr = self._score(items, Hs, cs)
-        ok = (nl < len(items)) & (nr < len(items))
-        if depth >= self.max_depth or not np.any(ok):
-            self.unresolved += 1
-            self.depth = max(self.depth, depth)
-            return -(self.none_law + 1)
-        score = np.where(ok, np.maximum(nl, nr) * 4 * len(items) + nl + nr, np.iinfo(int).max)
-        j = int(np.argmin(score))
-        h, c = Hs[j], float(cs[j])
-        node = len(self.h)
-        self.h.append(h)
-        self.c.append(c)
-        self.next.append([0, 0])
-        for side, (hh, cc) in enumerate(((h, c), (-h, -c))):
-            child = []
-            for it in items:
-                s = it.V @ hh - cc
-                if s.max() <= self.tol_v:
-                    child.append(it)  # entirely on this side
-                elif s.min() < -self.tol_v:
-                    cl = _clip(it, hh, cc, self.r_min)
-                    if cl is not None:
-                        child.append(cl)
-            self.next[node][side] = self.build(child, depth + 1)
-        return node
-
-
-def _items(regions: list[Region], box: _Box) -> tuple[list[_Item], list]:
-    items = []
-    facets = []
-    for i, r in enumerate(regions):
-        As, bs = box.to_scaled(r.A, r.b)
-        ch = chebyshev(As, bs)
-        vt = vertices(As, bs, ch.center)
-        if vt is None:
-            raise QPParameterError(f"explicit: no vertices for region {i} (radius {ch.radius})")
-        As, bs = As[vt[1]], bs[vt[1]]
-        inner = ~((np.abs(As).max(axis=1) > 1 - 1e-12) & (np.abs(bs - 1.0) < 1e-12))
-        facets.append((As[inner], bs[inner]))
-        items.append(_Item(i, r.law, As, bs, vt[0]))
-    return items, facets
-
-
 def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = None,
                  r_min: float = 1e-7, tol_law: float = 1e-9, max_depth: int = 64,
                  max_regions: int | None = None) -> ExplicitTree:
@@ -493,13 +376,15 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     """
     t0 = time.perf_counter()
     data = active_set_matrices(qp) if data is None else data
-    box = _Box(p_min, p_max)
+    box = ScaledBox(p_min, p_max)
     regions, _ = enumerate_regions(qp, box.lo, box.hi, data=data, r_min=r_min,
                                    max_regions=max_regions)
     regions, law_K, law_k = _merge_laws(regions, box, tol_law)
     regions += _infeasible_pseudo(data, box, law_K.shape[0])
-    items, facets = _items(regions, box)
-    tb = _TreeBuilder(facets, law_K.shape[0], 1e-9, r_min, max_depth)
+    items, facets = tree_items(regions, box)
+    mv = MoveBox.of(data)
+    clip = None if mv is None else Clip(mv, law_K, law_k, box, tol_law)
+    tb = TreeBuilder(facets, law_K.shape[0], 1e-9, r_min, max_depth, clip)
     root = tb.build(items, 0)
     nn = len(tb.h)
     Hs = np.array(tb.h).reshape(nn, box.c.size)
@@ -508,7 +393,7 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
                         node_next=np.array(tb.next, dtype=int).reshape(nn, 2), root=root,
                         law_K=law_K, law_k=law_k, depth=tb.depth, regions=tuple(regions),
                         n_unresolved=tb.unresolved, offline_s=time.perf_counter() - t0,
-                        move=MoveBox.of(data))
+                        move=mv)
 
 
 def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:

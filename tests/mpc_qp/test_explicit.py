@@ -132,6 +132,37 @@ def test_neighbouring_laws_agree_on_shared_facets(T):
     assert checked >= 10
 
 
+def _leaf_law(tree, p) -> int:
+    """The law index of the leaf holding p (a walk of the tree written here, not the
+    module's)."""
+    code = tree.root
+    while code >= 0:
+        code = int(tree.node_next[code, 0 if tree.node_h[code] @ p <= tree.node_c[code] else 1])
+    return -code - 1
+
+
+def test_clipped_laws_serve_bound_regions_exactly():
+    """Where a leaf's law, unclamped, lies beyond the first-move box (the tree serves a region
+    on a bound with a neighbour's law), the clamped move is the online optimum and the
+    interior-point solver's; such leaves exist (the clipping is used)."""
+    from mpc_qp.solvers import solve
+
+    clipped = 0
+    for T in TS:
+        qp, d, tree = _tree(T)
+        for p in box_samples(np.random.default_rng(13), 1500):
+            law = _leaf_law(tree, p)
+            raw = float(tree.law_K[law] @ p + tree.law_k[law])
+            u, status = explicit_eval(tree, p)
+            if status != "ok" or abs(raw - u) < 1e-3:
+                continue
+            clipped += 1
+            assert abs(u - active_set_solve(d, p).u) <= 1e-9
+            if clipped % 25 == 1:
+                assert abs(u - solve(qp, p, "clarabel").u) <= 5e-5
+    assert clipped > 50
+
+
 def test_outside_box_and_nan_are_reported():
     _, _, tree = _tree(0.01)
     p = 0.5 * (P_MIN + P_MAX)
