@@ -312,19 +312,22 @@ def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
     if shutil.which("valgrind") is None:
         raise RuntimeError("controller_step_instructions: valgrind is not installed")
     ctrl = controller(sz)
-    fig = "≤ 20 000 instructions per step"
+    # the figure set for the fast gradient before the exact QP existed (the defaults are now
+    # active-set for c-double and the explicit law for c-fixed16: their rows are qp_exact_m4
+    # and c-fixed16-explicit)
+    fig = "≤ 20 000 instructions per step (fast gradient)"
     res = []
     out = tmp / "cg_double"
     _emit(ctrl, out)
     n, how = _instructions(ctrl, out, sz.callgrind_steps)
-    res.append(Result("controller_step_instructions/c-double", n, None, None, "instructions",
+    res.append(Result("controller_step_instructions/c-double-fgm", n, None, None, "instructions",
                       None, fig, bool(n <= 20000),
                       "one sbw_ctrl_step of the CasADi c-double C (fast-gradient QP), host "
                       "x86-64; " + how, {"qp_iters": _iters(sz), "qp_restart": _restart()}))
     outf = tmp / "cg_fixed16"
     emit_fixed_c(ctrl.expanded, None, _ranges(ctrl), outf, target="c-fixed16", n_vectors=2)
     n16, how16 = _instructions(ctrl, outf, sz.callgrind_steps)
-    res.append(Result("controller_step_instructions/c-fixed16", n16, None, None,
+    res.append(Result("controller_step_instructions/c-fixed16-fgm", n16, None, None,
                       "instructions", None, fig, bool(n16 <= 20000),
                       "one sbw_ctrl_step of the fixed-point C from codegen.fixed_c.emit_fixed_c"
                       "(target='c-fixed16', its default config, fast-gradient QP), host x86-64; "

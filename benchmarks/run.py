@@ -16,9 +16,10 @@ and reports the median; ``speedup`` = peer / ours for times (> 1: ours is faster
   active-set solver (``active-set``, the float targets' default) or the fixed-iteration dual
   fast gradient (``fgm``), vs OSQP, DAQP and Clarabel through their Python APIs on the
   identical QPs (the parameters p of the same run); peer = the fastest.
-* ``controller_step_instructions/<target>``: instructions per step of the generated C under
-  ``valgrind --tool=callgrind`` (host build), c-double and c-fixed16 (fast-gradient QP), and
-  ``c-fixed16-explicit``: the worst step of c-fixed16 with the QP as the fixed-point explicit law.
+* ``controller_step_instructions/<target>-<qp>``: instructions per step of the generated C
+  under ``valgrind --tool=callgrind`` (host build): ``c-double-fgm`` and ``c-fixed16-fgm``
+  with the fast-gradient QP (``--qp fgm``), and ``c-fixed16-explicit``: the worst step of
+  c-fixed16 with the QP as the fixed-point explicit law (its default).
 * ``fixed_point_eval``: :class:`codegen.fixed.FixedController` vs the same plan evaluated with
   fxpmath (benchmarks/fxpmath_peer.py); raw integers checked equal before the ratio is reported.
 * ``qp_exact/...``: the exact QP in C (the generated dual active-set solver and explicit law)

@@ -175,7 +175,8 @@ def test_explicit_move_clamp_is_mirrored(tmp_path):
     """The explicit law's first-move clamp (mpc_qp.explicit.MoveBox) of the C and of the twin:
     with a move box far tighter than the QP's (so the clamp binds on most parameters) the
     double C still equals the twin to 1e-12 and every move is inside the tightened box; with
-    the tree's own box the clamp removes at most rounding (1e-9 V) from the law's move."""
+    the tree's own box the clamped move is the online optimum (1e-9 V), whether the clamp
+    removes only rounding or puts a clipped law onto its bound."""
     from dataclasses import replace
 
     T = mh.TS[1]
@@ -197,5 +198,5 @@ def test_explicit_move_clamp_is_mirrored(tmp_path):
         assert -0.3 <= a[2] <= 0.4
         free, _ = explicit_eval(replace(tree, move=None), p)
         bound += int(free != u)
-        assert abs(explicit_eval(tree, p)[0] - free) <= 1e-9
+        assert abs(explicit_eval(tree, p)[0] - active_set_solve(d, p).u) <= 1e-9
     assert bound > 100
