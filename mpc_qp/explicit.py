@@ -53,7 +53,7 @@ import numpy as np
 from .active_set import NO_BOUND, ActiveSetData, active_set_matrices
 from .condensed import CondensedQP
 from .exceptions import ExplicitTooLarge, QPParameterError
-from .explicit_tree import Clip, ScaledBox, TreeBuilder, tree_items
+from .explicit_tree import Clip, ScaledBox, TreeBuilder, share_subtrees, tree_items
 from .polytope import chebyshev, feasible_with_equalities, vertices
 
 __all__ = ["Region", "MoveBox", "ExplicitTree", "explicit_mpc", "explicit_eval",
@@ -389,8 +389,10 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     nn = len(tb.h)
     Hs = np.array(tb.h).reshape(nn, box.c.size)
     Hr, cr = box.to_raw(Hs, np.array(tb.c, dtype=float))
-    return ExplicitTree(p_min=box.lo, p_max=box.hi, node_h=Hr, node_c=cr,
-                        node_next=np.array(tb.next, dtype=int).reshape(nn, 2), root=root,
+    Hr, cr, nxt, root = share_subtrees(Hr, cr, np.array(tb.next, dtype=int).reshape(nn, 2),
+                                       root)
+    return ExplicitTree(p_min=box.lo, p_max=box.hi, node_h=Hr, node_c=cr, node_next=nxt,
+                        root=root,
                         law_K=law_K, law_k=law_k, depth=tb.depth, regions=tuple(regions),
                         n_unresolved=tb.unresolved, offline_s=time.perf_counter() - t0,
                         move=mv)

@@ -15,7 +15,7 @@ from .polytope import chebyshev, normalise, vertices
 if TYPE_CHECKING:
     from .explicit import MoveBox, Region
 
-__all__ = ["ScaledBox", "Clip", "TreeBuilder", "tree_items"]
+__all__ = ["ScaledBox", "Clip", "TreeBuilder", "tree_items", "share_subtrees"]
 
 
 class ScaledBox:
@@ -207,3 +207,22 @@ def tree_items(regions: list[Region], box: ScaledBox) -> tuple[list[_Item], list
         facets.append((As[inner], bs[inner]))
         items.append(_Item(i, r.law, As, bs, vt[0]))
     return items, facets
+
+
+def share_subtrees(h: np.ndarray, c: np.ndarray, nxt: np.ndarray, root: int
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The tree as a DAG: equal subtrees (the same plane, bit for bit, over equal children)
+    stored once.  Nodes are numbered parents before children (as :class:`TreeBuilder` makes
+    them), so one pass from the last node up finds every repeat; the walk and every child
+    code stay as they were for each point."""
+    canon: dict[tuple[bytes, int, int], int] = {}
+    to = np.arange(len(c))
+    for i in range(len(c) - 1, -1, -1):
+        kids = [int(to[k]) if k >= 0 else int(k) for k in nxt[i]]
+        to[i] = canon.setdefault((h[i].tobytes() + c[i:i + 1].tobytes(), *kids), i)
+    keep = np.unique(to)
+    new = np.full(len(c), -1)
+    new[keep] = np.arange(len(keep))
+    code = lambda k: int(new[to[k]]) if k >= 0 else int(k)  # noqa: E731
+    nx = np.array([[code(k) for k in nxt[i]] for i in keep], dtype=int).reshape(-1, 2)
+    return h[keep], c[keep], nx, code(root)

@@ -211,3 +211,26 @@ def test_without_torque_five_parameters():
     for p in box_samples(np.random.default_rng(13), 1000, P_MIN[:5], P_MAX[:5]):
         u, status = explicit_eval(tree, p)
         assert status == "ok" and abs(u - active_set_solve(d, p).u) <= 1e-9
+
+
+def test_shared_subtrees_route_every_point_as_the_tree():
+    """share_subtrees on a tree whose two halves repeat one subtree (planes x1 ≤ 0 and
+    x1 ≤ 0.5 under x0 ≤ 0 and x0 > 0): 5 nodes become 3, and every grid point reaches the
+    same leaf through the DAG as through the tree."""
+    from mpc_qp.explicit_tree import share_subtrees
+
+    e0, e1 = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    h = np.array([e0, e1, e1, e1, e1])
+    c = np.array([0.0, 0.0, 0.5, 0.0, 0.5])
+    nxt = np.array([[1, 3], [-1, 2], [-2, -3], [-1, 4], [-2, -3]])
+
+    def walk(h, c, nxt, code, p):
+        while code >= 0:
+            code = int(nxt[code, 0 if h[code] @ p <= c[code] else 1])
+        return code
+
+    h2, c2, n2, r2 = share_subtrees(h, c, nxt, 0)
+    assert len(c2) == 3 and n2[r2, 0] == n2[r2, 1]
+    for p in np.stack(np.meshgrid(np.linspace(-1, 1, 9), np.linspace(-1, 1, 9)), -1
+                      ).reshape(-1, 2):
+        assert walk(h2, c2, n2, r2, p) == walk(h, c, nxt, 0, p)
