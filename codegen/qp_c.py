@@ -47,6 +47,7 @@ from .qp_c_unroll import (
     acc_a,
     add_solve,
     lam_solves,
+    loop_vars,
     rank_one,
     scan,
     short_loops,
@@ -187,7 +188,7 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    ${P}real acc, dn;
+${ADD_VARS}    ${P}real acc, dn;
 ${ADD_FWD}    dn = ${P}G[row][row];
 ${ADD_DN}    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
 ${ADD_COPY}    w->D[n] = ${P}sat(dn);
@@ -229,7 +230,7 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
     int i;
-    ${P}real acc;
+${LAM_VARS}    ${P}real acc;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
 ${LAM_FWD}    for (i = 0; i < n; ++i) {
         x[i] = (w->D[i] > ${P}EPS_DEP) ? x[i] / w->D[i] : ${P}ZERO; /* saturated below */
@@ -243,7 +244,7 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
     int lw, rb = -1, sb = 0;
-    ${P}real a[${P}NR] = {${P}ZERO};
+${MV_VARS}    ${P}real a[${P}NR] = {${P}ZERO};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
     const ${P}real *g;
@@ -259,7 +260,7 @@ static void ${P}lam_added(${P}real viol, ${P}real *x)
     const ${P}work *w = &${P}wk;
     int m = ${P}nw() - 1;
     int i;
-    ${P}real c[${P}NZ] = {${P}ZERO};
+${ADDED_VARS}    ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, t;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
     if (m < 0) { return; }
@@ -273,7 +274,7 @@ static int ${P}null_step(${P}real *t_out)
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
     int i;
-    int blk = -1;
+${NULL_VARS}    int blk = -1;
     ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, r, m;
     ${P}real t = ${P}ZERO;
@@ -299,7 +300,7 @@ static int ${P}dual_step(const ${P}real *lam)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int blk = -1;
+${DS_VARS}    int blk = -1;
     ${P}real amin = ${P}ONE;
     ${P}real den, r, m;
 ${DS_RATIO}    if (blk < 0) { return -1; }
@@ -435,7 +436,7 @@ int ${P}qp_solve_ws(const ${P}real *p, ${P}ws *ws, ${P}real *u_out, int *iters_o
     int iters = 0;
     if (p == 0 || ws == 0 || u_out == 0 || iters_out == 0) { return ${P}BAD_INPUT; }
     *iters_out = 0;
-    if (!(${PCHECK})) {
+${PCHECK}    if (!ok) {
         ws->n = 0;
         ws->key = 0;
         for (q = 0; q < ${P}NM; ++q) { u_out[q] = ${P}clamp(${P}ZERO, ${P}UMIN[q], ${P}UMAX[q]); }
@@ -541,14 +542,16 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
-    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr, data.nz), SCAN=scan(data.nr),
-                             ADD_FWD=add_solve(P, data.nz), **lam_solves(P, data.nz),
-                             **short_loops(P, data.nz), RANK_ONE=rank_one(P, data.nz),
+    rolled = tree is not None  # beside an explicit law the solver is only the fallback: small
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr, data.nz, rolled),
+                             SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
+                             **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
+                             RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **unrolled(P, data.np_, data.m))
+    src += "\n" + _SOLVE.substitute(P=P, **unrolled(P, data.np_, data.m, rolled))
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

@@ -1,72 +1,110 @@
-"""The fixed-length loops of the emitted QP solver (codegen.qp_c) written out statement by
-statement, in the operation order of the Python twin (mpc_qp.active_set_kernel)."""
+"""The fixed-length loops of the emitted QP solver (codegen.qp_c), in the operation order of
+the Python twin (mpc_qp.active_set_kernel), in two forms.
+
+Written out (``rolled=False``): statement by statement, each copy under the guard of its
+index (``if (n > i)``), no loop overhead; :func:`codegen.qp_c.emit_qp_c` emits this fast form
+when the online solver is the whole controller.  Rolled (``rolled=True``): plain ``for``
+loops bounded by a constant or by n, m clamped to [0, NZ], the same statements in the same
+order over the same indices (so the same bits in double); emitted beside an explicit law,
+where the solver is only the fallback outside the law's box and its flash matters more than
+its speed.  Each helper returns either text; :func:`loop_vars` declares the loop variables
+that only the rolled form uses."""
 
 from __future__ import annotations
 
-__all__ = ["acc_a", "scan", "unrolled"]
+__all__ = ["acc_a", "add_solve", "lam_solves", "loop_vars", "rank_one", "scan", "short_loops",
+           "unrolled"]
 
 
-def unrolled(P: str, npar: int, m: int) -> dict[str, str]:
-    """The fixed-length sums over p written out (same operation order as the loops of the
-    Python twin: acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the unconstrained first
-    move uunc_i = KUP[i]·p for each input i = 0 … m−1), and the range test."""
+def loop_vars(rolled: bool) -> dict[str, str]:
+    """Declarations of the rolled loops' index variables per C function (none written out;
+    remove_row and qp_solve_ws reuse indices they declare anyway)."""
+    names = {"ADD_VARS": "i, k", "LAM_VARS": "k", "MV_VARS": "i, j", "ADDED_VARS": "k",
+             "NULL_VARS": "k", "DS_VARS": "i"}
+    return {key: f"    int {v};\n" if rolled else "" for key, v in names.items()}
+
+
+def unrolled(P: str, npar: int, m: int, rolled: bool = False) -> dict[str, str]:
+    """The fixed-length sums over p (acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the
+    unconstrained first move uunc_i = KUP[i]·p for each input i = 0 … m−1), and the range
+    test ``ok`` (every −PLIM ≤ p_k ≤ PLIM; false on NaN).  Rolled: k is ``i``, the input
+    ``q``."""
+    if rolled:
+        ep = f"        for (i = 0; i < {P}NP; ++i) {{ acc = acc + {P}E[j][i] * p[i]; }}\n"
+        kup = (f"    for (q = 0; q < {P}NM; ++q) {{\n        acc = {P}ZERO;\n"
+               f"        for (i = 0; i < {P}NP; ++i) {{ acc = acc + {P}KUP[q][i] * p[i]; }}\n"
+               "        uunc[q] = acc;\n    }\n")
+        chk = (f"    ok = 1;\n    for (i = 0; i < {P}NP; ++i) {{\n"
+               f"        ok = ok && p[i] >= -{P}PLIM && p[i] <= {P}PLIM;\n    }}\n")
+        return {"EP": ep, "KUPS": kup, "PCHECK": chk}
     ep = "".join(f"        acc = acc + {P}E[j][{k}] * p[{k}];\n" for k in range(npar))
     kup = "".join(
         f"    acc = {P}ZERO;\n"
         + "".join(f"    acc = acc + {P}KUP[{i}][{k}] * p[{k}];\n" for k in range(npar))
         + f"    uunc[{i}] = acc;\n" for i in range(m))
     chk = " && ".join(f"p[{k}] >= -{P}PLIM && p[{k}] <= {P}PLIM" for k in range(npar))
-    return {"EP": ep, "KUPS": kup, "PCHECK": chk}
+    return {"EP": ep, "KUPS": kup, "PCHECK": f"    ok = {chk};\n"}
 
 
-def acc_a(P: str, nr: int, nz: int) -> str:
-    """a = Σ_i y_i Ĝ[r_i, :] written out: entry i (under ``if (n > i)``, i = 0 … nz−1 in
-    order) adds y_i Ĝ[r_i, j] to each a_j, one statement per row, as the loops."""
+def acc_a(P: str, nr: int, nz: int, rolled: bool = False) -> str:
+    """a = Σ_i y_i Ĝ[r_i, :]: entry i (i = 0 … n−1 in order) adds y_i Ĝ[r_i, j] to each a_j
+    (j = 0 … nr−1).  Written out: entry i under ``if (n > i)``, one statement per row."""
+    head = ("        yi = (w->wsd[{i}] > 0) ? w->mu[{i}] : -w->mu[{i}];\n"
+            f"        g = {P}G[w->wr[{{i}}]];\n")
+    if rolled:
+        return (f"    for (i = 0; i < n; ++i) {{\n{head.format(i='i')}"
+                f"        for (j = 0; j < {P}NR; ++j) {{ a[j] = a[j] + yi * g[j]; }}\n    }}\n")
     rows = "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
-    return "".join(
-        f"    if (n > {i}) {{\n"
-        f"        yi = (w->wsd[{i}] > 0) ? w->mu[{i}] : -w->mu[{i}];\n"
-        f"        g = {P}G[w->wr[{i}]];\n{rows}    }}\n" for i in range(nz))
+    return "".join(f"    if (n > {i}) {{\n{head.format(i=i)}{rows}    }}\n" for i in range(nz))
 
 
-def rank_one(P: str, nz: int) -> str:
-    """remove_row's rank-one update written out: column j = 0 … nz−2 under ``if (k <= j &&
-    n > j)``, its rows r = j+1 … under ``if (n > r)`` (the loops' statements in order)."""
+def rank_one(P: str, nz: int, rolled: bool = False) -> str:
+    """remove_row's rank-one update over the columns j = k … n−1 (n after the decrement, at
+    most nz−1) and in each the rows r = j+1 … n−1.  Written out: column j = 0 … nz−2 under
+    ``if (k <= j && n > j)``, its rows r = j+1 … nz−2 under ``if (n > r)``.  Rolled: j is
+    ``i``, r is ``c`` (remove_row's own indices)."""
+    col = (f"        pj = v[{{j}}];\n        dn = w->D[{{j}}] + alpha * pj * pj;\n"
+           f"        beta = (dn > {P}EPS_DEP) ? {P}sat(pj * alpha / dn) : {P}ZERO;\n"
+           f"        alpha = (dn > {P}EPS_DEP) ? {P}sat(w->D[{{j}}] * alpha / dn) : alpha;\n"
+           f"        w->D[{{j}}] = {P}sat(dn);\n")
+    row = (f"v[{{r}}] = {P}sat(v[{{r}}] - pj * w->L[{{r}}][{{j}}]);\n"
+           f"{{ind}}w->L[{{r}}][{{j}}] = {P}sat(w->L[{{r}}][{{j}}] + beta * v[{{r}}]);\n")
+    if rolled:
+        return (f"    for (i = k; i < n; ++i) {{\n{col.format(j='i')}"
+                "        for (c = i + 1; c < n; ++c) {\n"
+                f"            {row.format(r='c', j='i', ind='            ')}        }}\n    }}\n")
     out = []
     for j in range(nz - 1):
-        rows = "".join(
-            f"        if (n > {r}) {{\n"
-            f"            v[{r}] = {P}sat(v[{r}] - pj * w->L[{r}][{j}]);\n"
-            f"            w->L[{r}][{j}] = {P}sat(w->L[{r}][{j}] + beta * v[{r}]);\n"
-            "        }\n" for r in range(j + 1, nz - 1))
-        out.append(
-            f"    if (k <= {j} && n > {j}) {{\n"
-            f"        pj = v[{j}];\n"
-            f"        dn = w->D[{j}] + alpha * pj * pj;\n"
-            f"        beta = (dn > {P}EPS_DEP) ? {P}sat(pj * alpha / dn) : {P}ZERO;\n"
-            f"        alpha = (dn > {P}EPS_DEP) ? {P}sat(w->D[{j}] * alpha / dn) : alpha;\n"
-            f"        w->D[{j}] = {P}sat(dn);\n{rows}    }}\n")
+        rows = "".join(f"        if (n > {r}) {{\n            "
+                       f"{row.format(r=r, j=j, ind='            ')}        }}\n"
+                       for r in range(j + 1, nz - 1))
+        out.append(f"    if (k <= {j} && n > {j}) {{\n{col.format(j=j)}{rows}    }}\n")
     return "".join(out)
 
 
-def scan(nr: int) -> str:
-    """The most-violated scan over the rows j = 0 … nr−1 written out, one comparison with the
-    best so far per row: the larger side v = max(vhi, vlo) (the lower side only if strictly
-    larger), taken if v > best.  The twin's two tests (upper side first, then the lower side
-    against the updated best, a strictly larger violation wins) pick the same (row, side)."""
-    return "".join(
-        f"    if (!w->inw[{j}]) {{\n        vhi = -a[{j}] - dhi[{j}];\n"
-        f"        vlo = dlo[{j}] + a[{j}];\n"
-        "        lw = vlo > vhi;\n"
-        "        vhi = lw ? vlo : vhi;\n"
-        f"        if (vhi > best) {{ best = vhi; rb = {j}; sb = lw ? -1 : 1; }}\n    }}\n"
-        for j in range(nr))
+def scan(P: str, nr: int, rolled: bool = False) -> str:
+    """The most-violated scan over the rows j = 0 … nr−1, one comparison with the best so far
+    per row: the larger side v = max(vhi, vlo) (the lower side only if strictly larger),
+    taken if v > best.  The twin's two tests (upper side first, then the lower side against
+    the updated best, a strictly larger violation wins) pick the same (row, side)."""
+    body = ("    if (!w->inw[{j}]) {{\n        vhi = -a[{j}] - dhi[{j}];\n"
+            "        vlo = dlo[{j}] + a[{j}];\n        lw = vlo > vhi;\n"
+            "        vhi = lw ? vlo : vhi;\n"
+            "        if (vhi > best) {{ best = vhi; rb = {j}; sb = lw ? -1 : 1; }}\n    }}\n")
+    if rolled:
+        inner = "".join("    " + ln + "\n" for ln in body.format(j="j").splitlines())
+        return f"    for (j = 0; j < {P}NR; ++j) {{\n{inner}    }}\n"
+    return "".join(body.format(j=j) for j in range(nr))
 
 
-def back_solve(P: str, nz: int, n: str, x: str, init: str) -> str:
-    """Lᵀ x = b written out for i = nz−1 … 0: x_i = sat(b_i − Σ_{k>i} L[k][i] x_k), entry i
-    under ``if (n > i)``, each term under ``if (n > k)`` (the loop's terms, k = i+1 … n−1 in
-    order); ``init`` is b_i with ``{i}`` for the index."""
+def back_solve(P: str, nz: int, n: str, x: str, init: str, rolled: bool = False) -> str:
+    """Lᵀ x = b for i = n−1 … 0: x_i = sat(b_i − Σ_{k>i} L[k][i] x_k), the terms k = i+1 …
+    n−1 in order; ``init`` is b_i with ``{i}`` for the index.  Written out for i = nz−1 … 0:
+    entry i under ``if (n > i)``, each term under ``if (n > k)``."""
+    if rolled:
+        return (f"    for (i = {n} - 1; i >= 0; --i) {{\n        acc = {init.format(i='i')};\n"
+                f"        for (k = i + 1; k < {n}; ++k) {{ acc = acc - w->L[k][i] * {x}[k]; }}\n"
+                f"        {x}[i] = {P}sat(acc);\n    }}\n")
     return "".join(
         f"    if ({n} > {i}) {{\n        acc = {init.format(i=i)};\n"
         + "".join(f"        if ({n} > {k}) {{ acc = acc - w->L[{k}][{i}] * {x}[{k}]; }}\n"
@@ -74,57 +112,64 @@ def back_solve(P: str, nz: int, n: str, x: str, init: str) -> str:
         + f"        {x}[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz - 1, -1, -1))
 
 
-def lam_solves(P: str, nz: int) -> dict[str, str]:
-    """The two triangular solves of lam_star written out for i = 0 … nz−1 (each entry under
-    ``if (n > i)``, each term of the back solve under ``if (n > k)``): the loops' terms in the
-    loops' order (k = 0 … i−1 forward, k = i+1 … n−1 backward), so the same bits; and the
-    back solves c = L⁻ᵀ l of lam_added (over the m entries before the appended one) and of
-    null_step."""
-    fwd = "".join(
-        f"    if (n > {i}) {{\n"
-        f"        acc = (w->wsd[{i}] > 0) ? -dhi[w->wr[{i}]] : dlo[w->wr[{i}]];\n"
-        + "".join(f"        acc = acc - w->L[{i}][{k}] * x[{k}];\n" for k in range(i))
-        + f"        x[{i}] = {P}sat(acc);\n    }}\n" for i in range(nz))
-    return {"LAM_FWD": fwd, "LAM_BACK": back_solve(P, nz, "n", "x", "x[{i}]"),
-            "ADDED_BACK": back_solve(P, nz - 1, "m", "c", "w->l[{i}]"),
-            "NULL_BACK": back_solve(P, nz, "n", "c", "w->l[{i}]")}
-
-
-def add_solve(P: str, nz: int) -> str:
-    """The forward solve L y = ĝ of add_row written out for i = 0 … nz−1 (under ``if (n >
-    i)``; terms k = 0 … i−1 in the loop's order), with y_i and l_i = y_i / D_i stored."""
+def fwd_solve(nz: int, init: str, x: str, tail: str, rolled: bool = False) -> str:
+    """L y = b for i = 0 … n−1: acc = b_i − Σ_{k<i} L[i][k] x_k (terms k = 0 … i−1 in
+    order), then the statements ``tail``; ``init`` and ``tail`` with ``{i}`` for the index.
+    Written out for i = 0 … nz−1, entry i under ``if (n > i)``."""
+    if rolled:
+        return (f"    for (i = 0; i < n; ++i) {{\n        acc = {init.format(i='i')};\n"
+                f"        for (k = 0; k < i; ++k) {{ acc = acc - w->L[i][k] * {x}[k]; }}\n"
+                f"{tail.format(i='i')}    }}\n")
     return "".join(
-        f"    if (n > {i}) {{\n"
-        f"        acc = {P}gram(w->wr[{i}], w->wsd[{i}], row, side);\n"
-        + "".join(f"        acc = acc - w->L[{i}][{k}] * w->y[{k}];\n" for k in range(i))
-        + f"        acc = {P}sat(acc);\n        w->y[{i}] = acc;\n"
-        f"        w->l[{i}] = (w->D[{i}] > {P}EPS_DEP) ? {P}sat(acc / w->D[{i}]) : {P}ZERO;\n"
-        "    }\n" for i in range(nz))
+        f"    if (n > {i}) {{\n        acc = {init.format(i=i)};\n"
+        + "".join(f"        acc = acc - w->L[{i}][{k}] * {x}[{k}];\n" for k in range(i))
+        + f"{tail.format(i=i)}    }}\n" for i in range(nz))
 
 
-def guarded(nz: int, n: str, body: str, indent: str = "    ") -> str:
-    """``for (i = 0; i < n; ++i) { body }`` written out for i = 0 … nz−1, each copy under
-    ``if (n > i)`` (``{i}`` in ``body`` is the index): the loop's statements in its order."""
+def lam_solves(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
+    """The two triangular solves of lam_star (forward, then back) and the back solves c =
+    L⁻ᵀ l of lam_added (over the m entries before the appended one) and of null_step."""
+    fwd = fwd_solve(nz, "(w->wsd[{i}] > 0) ? -dhi[w->wr[{i}]] : dlo[w->wr[{i}]]", "x",
+                    f"        x[{{i}}] = {P}sat(acc);\n", rolled)
+    return {"LAM_FWD": fwd, "LAM_BACK": back_solve(P, nz, "n", "x", "x[{i}]", rolled),
+            "ADDED_BACK": back_solve(P, nz - 1, "m", "c", "w->l[{i}]", rolled),
+            "NULL_BACK": back_solve(P, nz, "n", "c", "w->l[{i}]", rolled)}
+
+
+def add_solve(P: str, nz: int, rolled: bool = False) -> str:
+    """The forward solve L y = ĝ of add_row, with y_i and l_i = y_i / D_i stored."""
+    tail = (f"        acc = {P}sat(acc);\n        w->y[{{i}}] = acc;\n"
+            f"        w->l[{{i}}] = (w->D[{{i}}] > {P}EPS_DEP) ? {P}sat(acc / w->D[{{i}}]) : "
+            f"{P}ZERO;\n")
+    return fwd_solve(nz, f"{P}gram(w->wr[{{i}}], w->wsd[{{i}}], row, side)", "w->y", tail,
+                     rolled)
+
+
+def guarded(nz: int, n: str, body: str, indent: str = "    ", rolled: bool = False) -> str:
+    """``for (i = 0; i < n; ++i) { body }`` (``{i}`` in ``body`` is the index); written out
+    for i = 0 … nz−1, each copy under ``if (n > i)``: the loop's statements in its order."""
+    if rolled:
+        return f"{indent}for (i = 0; i < {n}; ++i) {{ {body.replace('{i}', 'i')} }}\n"
     return "".join(f"{indent}if ({n} > {i}) {{ {body.replace('{i}', str(i))} }}\n"
                    for i in range(nz))
 
 
-def short_loops(P: str, nz: int) -> dict[str, str]:
-    """The short loops over the working set written out (``guarded``): the dual step's ratio
-    test and step, the μ = max(μ*, 0) copy, lam_added's step and
-    add_row's pivot and new factor row."""
+def short_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
+    """The short loops over the working set (``guarded``): the dual step's ratio test and
+    step, the μ = max(μ*, 0) copy, lam_added's step and add_row's pivot and new factor row."""
     ratio = (f"if (lam[{{i}}] < {P}ZERO) {{ den = w->mu[{{i}}] - lam[{{i}}]; "
              f"r = (den > {P}DEN_MIN) ? {P}clamp(w->mu[{{i}}] / den, {P}ZERO, {P}ONE) : "
              f"{P}ZERO; if (blk < 0 || r < amin || (r == amin && lam[{{i}}] < lam[blk])) "
              "{ blk = {i}; amin = r; } }")
     step = (f"m = w->mu[{{i}}] + amin * (lam[{{i}}] - w->mu[{{i}}]); "
             f"w->mu[{{i}}] = (m > {P}ZERO) ? {P}sat(m) : {P}ZERO;")
+    mu = f"w->mu[{{i}}] = (lam[{{i}}] > {P}ZERO) ? lam[{{i}}] : {P}ZERO;"
     return {
-        "DS_RATIO": guarded(nz, "n", ratio),
-        "DS_STEP": guarded(nz, "n", step),
-        "MU_COPY": guarded(nz, "n", f"w->mu[{{i}}] = (lam[{{i}}] > {P}ZERO) ? lam[{{i}}] : "
-                                     f"{P}ZERO;", "        "),
-        "ADDED_STEP": guarded(nz - 1, "m", f"x[{{i}}] = {P}sat(w->mu[{{i}}] - t * c[{{i}}]);"),
-        "ADD_DN": guarded(nz, "n", "dn = dn - w->l[{i}] * w->y[{i}];"),
-        "ADD_COPY": guarded(nz, "n", "w->L[n][{i}] = w->l[{i}];"),
+        "DS_RATIO": guarded(nz, "n", ratio, rolled=rolled),
+        "DS_STEP": guarded(nz, "n", step, rolled=rolled),
+        "MU_COPY": guarded(nz, "n", mu, "        ", rolled),
+        "ADDED_STEP": guarded(nz - 1, "m", f"x[{{i}}] = {P}sat(w->mu[{{i}}] - t * c[{{i}}]);",
+                              rolled=rolled),
+        "ADD_DN": guarded(nz, "n", "dn = dn - w->l[{i}] * w->y[{i}];", rolled=rolled),
+        "ADD_COPY": guarded(nz, "n", "w->L[n][{i}] = w->l[{i}];", rolled=rolled),
     }
