@@ -44,6 +44,8 @@ def _params(T: float) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def builds(tmp_path_factory):
+    """(T, real) → the build with the explicit law (its online solver rolled); (T, real,
+    "unrolled") → the online solver alone (written out)."""
     out = {}
     for T in mh.TS:
         d, tree = mh.motor_solver(T), mh.motor_tree(T)
@@ -51,6 +53,8 @@ def builds(tmp_path_factory):
         for real in ("double", "float"):
             src = emit_qp_c(d, tree, prefix="tq_", real=real)
             out[T, real] = c_harness.build(src, "tq_", wd / real, f"h_{real}")
+        src = emit_qp_c(d, None, prefix="tq_")
+        out[T, "double", "unrolled"] = c_harness.build(src, "tq_", wd / "unrolled", "h_u")
     return out
 
 
@@ -67,6 +71,9 @@ def _twin(T, P, warm_chain, max_iter=None):
 @pytest.mark.parametrize("T", mh.TS)
 @pytest.mark.parametrize("mode", [0, 1])
 def test_double_c_equals_python_twin(builds, T, mode):
+    """The online solver of the explicit build (rolled loops) and of the solver-only build
+    (written out) against the twin, cold and warm, on parameters inside and outside the law's
+    box (there the controller falls back to it); the two C forms agree bit for bit."""
     P = _params(T)
     c = c_harness.run(builds[T, "double"], P, mode)
     py = _twin(T, P, warm_chain=mode == 1)
@@ -74,6 +81,10 @@ def test_double_c_equals_python_twin(builds, T, mode):
     err = max(abs(a[2] - b[2]) for a, b in zip(c, py, strict=True))
     assert err <= 1e-12
     assert sum(r[0] == STATUS_CODES["infeasible"] for r in c) > 0  # u_prev beyond ±2.7 V
+    tree = mh.motor_tree(T)
+    outside = np.any((P < tree.p_min) | (P > tree.p_max), axis=1)
+    assert np.sum(outside & [r[0] == STATUS_CODES["optimal"] for r in c]) > 50
+    assert c_harness.run(builds[T, "double", "unrolled"], P, mode) == c
 
 
 @pytest.mark.parametrize("T", mh.TS)
