@@ -11,6 +11,10 @@ written before it is read; under ``__FRAMAC__`` the work-storage hooks of
 external symbol starts with ``prefix``.  The code is the statement-by-statement twin of
 ``mpc_qp.active_set.active_set_solve`` / ``mpc_qp.explicit.explicit_eval``: with ``double``
 (and no FMA contraction, the GCC default for ``-std=c99`` on x86-64) it returns the same bits.
+The solver's fixed-length loops (:mod:`codegen.qp_c_unroll`) are written out statement by
+statement when the solver is the whole law (fast); with a tree they are plain bounded loops
+(same statements, same order, same bits): there the solver is only the fallback outside the
+law's box, and its flash matters more than its speed.
 
 API (``P`` = prefix; the header documents each call)::
 
