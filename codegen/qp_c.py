@@ -236,10 +236,7 @@ static void ${P}lam_star(const ${P}real *dhi, const ${P}real *dlo, ${P}real *x)
     int i;
 ${LAM_VARS}    ${P}real acc;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
-${LAM_FWD}    for (i = 0; i < n; ++i) {
-        x[i] = (w->D[i] > ${P}EPS_DEP) ? x[i] / w->D[i] : ${P}ZERO; /* saturated below */
-    }
-${LAM_BACK}}
+${LAM_FWD}${LAM_BACK}}
 
 /* most violated (row, side) above TOL_PRIMAL and its violation; row -1 if none */
 static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *brow, int *bside,
