@@ -52,10 +52,10 @@ from .qp_c_unroll import (
     add_solve,
     lam_solves,
     loop_vars,
+    param_loops,
     rank_one,
     scan,
     short_loops,
-    unrolled,
 )
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
@@ -552,7 +552,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **unrolled(P, data.np_, data.m, rolled))
+    src += "\n" + _SOLVE.substitute(P=P, **param_loops(P, data.np_, data.m, rolled))
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

@@ -5,15 +5,16 @@ Written out (``rolled=False``): statement by statement, each copy under the guar
 index (``if (n > i)``), no loop overhead; :func:`codegen.qp_c.emit_qp_c` emits this fast form
 when the online solver is the whole controller.  Rolled (``rolled=True``): plain ``for``
 loops bounded by a constant or by n, m clamped to [0, NZ], the same statements in the same
-order over the same indices (so the same bits in double); emitted beside an explicit law,
+order over the same indices (lam_star's D⁻¹ scaling inside its back solve, see
+:func:`lam_solves`), so the same bits in double; emitted beside an explicit law,
 where the solver is only the fallback outside the law's box and its flash matters more than
 its speed.  Each helper returns either text; :func:`loop_vars` declares the loop variables
 that only the rolled form uses."""
 
 from __future__ import annotations
 
-__all__ = ["acc_a", "add_solve", "lam_solves", "loop_vars", "rank_one", "scan", "short_loops",
-           "unrolled"]
+__all__ = ["acc_a", "add_solve", "lam_solves", "loop_vars", "param_loops", "rank_one", "scan",
+           "short_loops"]
 
 
 def loop_vars(rolled: bool) -> dict[str, str]:
@@ -24,7 +25,7 @@ def loop_vars(rolled: bool) -> dict[str, str]:
     return {key: f"    int {v};\n" if rolled else "" for key, v in names.items()}
 
 
-def unrolled(P: str, npar: int, m: int, rolled: bool = False) -> dict[str, str]:
+def param_loops(P: str, npar: int, m: int, rolled: bool = False) -> dict[str, str]:
     """The fixed-length sums over p (acc = 0, then acc = acc + c_k p_k for k = 0 … np−1; the
     unconstrained first move uunc_i = KUP[i]·p for each input i = 0 … m−1), and the range
     test ``ok`` (every −PLIM ≤ p_k ≤ PLIM; false on NaN).  Rolled: k is ``i``, the input
