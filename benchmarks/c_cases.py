@@ -332,7 +332,7 @@ def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
                       "one sbw_ctrl_step of the fixed-point C from codegen.fixed_c.emit_fixed_c"
                       "(target='c-fixed16', its default config, fast-gradient QP), host x86-64; "
                       + how16, {"qp_iters": _iters(sz), "qp_restart": _restart()}))
-    res.append(_explicit16(ctrl, tmp))
+    res += _explicit16(ctrl, tmp)
     return res
 
 
@@ -340,9 +340,10 @@ def case_instructions(sz: Sizes, tmp: Path) -> list[Result]:
 EXPLICIT_STEPS = 200
 
 
-def _explicit16(ctrl: Ctrl, tmp: Path) -> Result:
+def _explicit16(ctrl: Ctrl, tmp: Path) -> list[Result]:
     """Worst step of c-fixed16 with the QP as the fixed-point explicit law (codegen.fixed_qp,
-    box from the declared ranges and a float run: what ``sbw-design codegen`` emits)."""
+    box from the declared ranges and a float run: what ``sbw-design codegen`` emits), on the
+    host (callgrind) and on the Cortex-M4 (qemu -icount)."""
     from codegen.fixed_c import emit_fixed_c
     from codegen.fixed_qp import fixed_qp_program
     from codegen.measure import callgrind_per_step
@@ -353,14 +354,45 @@ def _explicit16(ctrl: Ctrl, tmp: Path) -> Result:
     per = callgrind_per_step(out)
     worst = float(max(per))
     info = prog.meta["qp_explicit"][0]
-    return Result("controller_step_instructions/c-fixed16-explicit", worst, None, None,
-                  "instructions", None, "≤ 5 000 instructions per step (worst step)",
-                  bool(worst <= 5000),
-                  f"worst sbw_ctrl_step over {EXPLICIT_STEPS} golden vectors of the fixed-point "
-                  "C (target='c-fixed16', QP as the explicit law in integers), host x86-64; "
-                  "codegen.measure.callgrind_per_step -O2",
-                  {"mean": sum(per) / len(per), "regions": info["regions"],
-                   "laws": info["laws"], "nodes": info["nodes"], "depth": info["depth"]})
+    m4 = _m4_per_step(out, EXPLICIT_STEPS)
+    sizes = {"regions": info["regions"], "laws": info["laws"], "nodes": info["nodes"],
+             "depth": info["depth"]}
+    how = f"over {EXPLICIT_STEPS} golden vectors of the fixed-point C (target='c-fixed16', QP as "
+    return [Result("controller_step_instructions/c-fixed16-explicit", worst, None, None,
+                   "instructions", None, "≤ 5 000 instructions per step (worst step)",
+                   bool(worst <= 5000),
+                   f"worst sbw_ctrl_step {how}the explicit law in integers), host x86-64; "
+                   "codegen.measure.callgrind_per_step -O2",
+                   {"mean": sum(per) / len(per), **sizes}),
+            Result("controller_step_m4/c-fixed16-explicit", float(m4.max()), None, None,
+                   "instructions", None, "≤ 5 000 instructions per step (worst step)",
+                   bool(m4.max() <= 5000),
+                   f"worst sbw_ctrl_step {how}the explicit law in integers), Cortex-M4 under "
+                   "qemu -icount (benchmarks/c/bench_ctrl.c, moves equal to the golden ones)",
+                   {"median": float(np.median(m4)), **sizes})]
+
+
+def _m4_per_step(d: Path, n: int) -> np.ndarray:
+    """Cortex-M4 instructions of each sbw_ctrl_step of the fixed-point directory ``d`` under
+    qemu -icount (benchmarks/c/bench_ctrl.c with raw golden inputs; benchmarks/qp_build.py's
+    M4 build and run); raises if the image's moves differ from the golden outputs."""
+    import re
+
+    from benchmarks.qp_build import _parse, build_m4, qemu_run
+
+    m4d = d / "m4_bench"
+    m4d.mkdir()
+    srcs = [Path(__file__).parent / "c" / "bench_ctrl.c", d / "sbw_ctrl.c", d / "sbw_golden.c"]
+    elf, _ = build_m4(m4d, srcs, ["-DBENCH_GOLDEN_RAW"], [d])
+    _, _, u, ins, _ = _parse(qemu_run(elf, m4d), n)
+    body = re.search(r"sbw_golden_u\[[^]]*\]\s*=\s*\{([^}]*)\}",
+                     (d / "sbw_golden.c").read_text())
+    if body is None:
+        raise RuntimeError("controller_step_instructions: no sbw_golden_u in sbw_golden.c")
+    gold = np.array([float(v) for v in body.group(1).replace("\n", " ").split(",") if v.strip()])
+    if not np.array_equal(u, gold[:n]):
+        raise RuntimeError("controller_step_instructions: the M4 moves differ from the golden")
+    return ins
 
 
 # --------------------------------------------------------------------------------- fixed point
