@@ -29,8 +29,10 @@ from benchmarks.run import fixed_equal  # noqa: E402
 REQUIRED = ("case", "ours", "peer", "peer_value", "unit", "speedup")
 MACHINE = ("cpu", "cores", "python", "numpy", "cvxpy", "clarabel", "osqp", "daqp", "casadi",
            "gcc")
-CASE_PREFIXES = ("lmi_theorem52", "qp_step", "controller_step_instructions/c-double",
-                 "controller_step_instructions/c-fixed16", "fixed_point_eval", "simulate_")
+CASE_PREFIXES = ("lmi_theorem52", "qp_step", "controller_step_instructions/c-double-fgm",
+                 "controller_step_instructions/c-fixed16-fgm",
+                 "controller_step_instructions/c-fixed16-explicit",
+                 "controller_step_m4/c-fixed16-explicit", "fixed_point_eval", "simulate_")
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +78,10 @@ def test_smoke_cases_measured_something(smoke):
     assert fgm["details"]["c_move_vs_python_embedded_max_abs_u"] < 1e-9
     assert fgm["details"]["c_whole_step_vs_python_reference_max_abs_u"] < 1e-9
     assert exact["details"]["max_abs_u_vs_clarabel"] < 1e-6
-    dbl = by["controller_step_instructions/c-double"]
+    dbl = by["controller_step_instructions/c-double-fgm"]
     assert dbl["ours"] is None or dbl["ours"] > 100
+    m4 = by["controller_step_m4/c-fixed16-explicit"]
+    assert m4["ours"] > 100 and m4["details"]["median"] <= m4["ours"]
     sim = next(r for c, r in by.items() if c.startswith("simulate_"))
     assert sim["details"]["max_abs_u_difference"] < 1e-3
 
