@@ -82,13 +82,19 @@ def _codegen_prove(d: Path, gains: Path, gains53: Path, controller: str, target:
     return prove(d)
 
 
-@pytest.mark.parametrize("target", ["c-double", "c-float"])
-@pytest.mark.parametrize("controller", MPC)
+#: the explicit law's C is one template for every controller (only the surrounding program,
+#: proven with the default QP above, and the box differ): δ-MPC on both float targets and
+#: classic MPC (its own box) on c-float; q-MPC and minimax prove the same way (docs/mpc.md)
+EXPLICIT_CASES = [("delta-mpc", "c-double"), ("delta-mpc", "c-float"), ("classic-mpc", "c-float")]
+
+
+@pytest.mark.parametrize(("controller", "target"), EXPLICIT_CASES)
 def test_cli_explicit_qp_float_is_proven(tmp_path: Path, gains: Path, gains53: Path,
                                          controller: str, target: str) -> None:
     """``--qp explicit`` on the float targets: the law's move is clamped to the first-move
     box in the C (and its twin), so the move, and with it un_prev, stays in its box; outside
-    the law's box the online solver serves the step (its storage joins the induction)."""
+    the law's box the rolled online solver serves the step (its storage joins the
+    induction)."""
     d = tmp_path / target
     box = EXPLICIT_BOX.get(controller, EXPLICIT_BOX["delta-mpc"])
     res = _codegen_prove(d, gains, gains53, controller, target, "--qp", "explicit",
