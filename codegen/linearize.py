@@ -77,9 +77,10 @@ def _origin_law(op: QPSolve, p: Any) -> tuple[np.ndarray, np.ndarray]:
     K = tree.law_K[law].reshape(1, -1)
     mv = tree.move
     u = float(K[0] @ x) + float(tree.law_k[law])
-    if mv is not None and mv.clamp(u, list(x)) != u:  # a clipped law: the bound's gradient
+    uc = u if mv is None else mv.clamp(u, list(x))
+    if uc != u:  # a clipped law: the bound's gradient
         g = np.zeros((1, x.size))
-        if mv.clamp(u, list(x)) not in (mv.u_min, mv.u_max):
+        if uc not in (mv.u_min, mv.u_max):
             g[0, mv.i_uprev] = 1.0
         return g, g
     if isinstance(p, ExplicitPlan):

@@ -27,8 +27,10 @@ enumeration with pruning, Tøndel, Johansen & Bemporad 2003 for the search tree)
   bound at every vertex of the region's part in the cell (clipping, Kvasnica & Fikar 2012,
   "Clipping-based complexity reduction in explicit MPC"); the laws on one bound form one
   class.  On the δ-MPC FTC (Ny 20, Nu 4) this cut the tree from 857 to 306 nodes at
-  T = 0.01 and from 6 188 to 1 428 at T = 0.1.  Parameters with u_prev outside
-  [u_min − du_max, u_max − du_min] make the QP infeasible and get the pseudo-law "none".
+  T = 0.01 and from 6 188 to 1 428 at T = 0.1; storing equal subtrees once
+  (:func:`mpc_qp.explicit_tree.share_subtrees`) then leaves 252 and 1 079.  Parameters
+  with u_prev outside [u_min − du_max, u_max − du_min] make the QP infeasible and get the
+  pseudo-law "none".
 
 Evaluation (:func:`explicit_eval`, twin of the emitted C): box test, at most ``depth`` inner
 products of length np, one affine law, its move clamped to the first-move box
@@ -332,9 +334,7 @@ def _merge_laws(regions: list[Region], box: ScaledBox, tol_law: float
     for r in regions:
         hit = -1
         for i, (K, k) in enumerate(zip(Ks, ks, strict=True)):
-            kc = k + float(K @ box.c)
-            if (float(np.abs((r.K - K) * box.h).sum()) + abs(r.k + float(r.K @ box.c) - kc)
-                    <= tol_law):
+            if box.law_gap(r.K, r.k, K, k) <= tol_law:
                 hit = i
                 break
         if hit < 0:

@@ -41,6 +41,12 @@ class ScaledBox:
         Ar = A / self.h[None, :]
         return Ar, b + Ar @ self.c
 
+    def law_gap(self, K1: np.ndarray, k1: float, K2: np.ndarray, k2: float) -> float:
+        """Largest |(K1 − K2)·p + k1 − k2| over the box, bounded as Σ|ΔK|·half + |Δ(k + K·c)|
+        (input units): laws closer than a tolerance are one law."""
+        return (float(np.abs((K1 - K2) * self.h).sum())
+                + abs(k1 + float(K1 @ self.c) - k2 - float(K2 @ self.c)))
+
 
 @dataclass(frozen=True)
 class _Item:
@@ -81,8 +87,7 @@ class Clip:
         self.side = np.zeros(K.shape[0] + 1, dtype=int)  # the last: the pseudo-law "none"
         for i in range(K.shape[0]):
             for g, g0, sd in bounds:
-                gs, gk = g * box.h, g0 + float(g @ box.c)
-                if float(np.abs(self.Ks[i] - gs).sum()) + abs(self.ks[i] - gk) <= tol:
+                if box.law_gap(K[i], float(k[i]), g, g0) <= tol:
                     self.side[i] = sd
         self.tol = tol
 
