@@ -259,9 +259,10 @@ def _limits(qp: CondensedQP) -> dict[str, float | np.ndarray]:
 #: The embedded method's defaults, the one place they are set (codegen.program.expand_qp, the
 #: ``sbw-design codegen``/``step`` CLI, the word-length study's ``--law embedded`` and
 #: benchmarks/run.py use them): 40 iterations with a momentum restart every 10.  Measured on
-#: the δ-MPC FTC (sbw2, Ny = 20, Nu = 4; reports/codegen-figures.md): move within 2e-6 V of
-#: Clarabel at T = 0.01 and 3e-12 V at T = 0.001; at T = 0.1 up to 0.4 V when the Δu limits
-#: bind with large multipliers (give more iterations there).  Plain FISTA (restart None, for
+#: the δ-MPC FTC (sbw2, Ny = 20, Nu = 4; reports/qp-benchmarks.md, c-float controller on its
+#: golden inputs against the exact QP): move within 1.2e-5 V at T = 0.01 and 3.1e-5 V at
+#: T = 0.001; at T = 0.1 up to 0.19 V when the Δu limits bind with large multipliers (give
+#: more iterations there).  Plain FISTA (restart None, for
 #: which :func:`embedded_bound` holds) needs ~300 iterations for |u − u*| ≤ 1e-4 at T ≤ 0.01.
 DEFAULT_ITERS = 40
 DEFAULT_RESTART = 10
