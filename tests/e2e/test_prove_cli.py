@@ -42,13 +42,16 @@ LIMITED = {"q-mpc": {"xn", "xh", "fh"}, "minimax": {"xn", "xh", "fh"}, "classic-
 
 
 @pytest.mark.parametrize("target", ["c-double", "c-float", "c-fixed16", "c-fixed32"])
-@pytest.mark.parametrize("controller", sorted(LIMITED))
+@pytest.mark.parametrize("controller", ["minimax"])
 def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains53: Path,
                                               controller: str, target: str) -> None:
-    """q-MPC, minimax and classic MPC with each target's default QP realisation: 0 alarms,
-    every statement of the step reached, under 2 min; on the float targets the box is shown
-    invariant with the declared limits of the nominal model and observer (classic MPC: the
-    observer, whose update has ρ(|M|) = 1.1) named in the claim."""
+    """Minimax (Theorem 5.3 gains) with each target's default QP realisation: 0 alarms, every
+    statement of the step reached, under 2 min; on the float targets the box is shown
+    invariant with the declared limits of the nominal model and observer named in the claim.
+    δ-MPC, q-MPC, classic MPC (whose claim names only the observer, update ρ(|M|) = 1.1) and
+    PD are proven on all four targets by the report the README's first command writes, and
+    tests/e2e/test_readme.py holds each of those proofs (verdict, alarms, coverage, claims)
+    to the committed report's."""
     res = _codegen_prove(tmp_path / f"{controller}-{target}", gains, gains53, controller,
                          target)
     assert res.controller.startswith(controller)
@@ -66,9 +69,7 @@ def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains
 
 #: the explicit law's parameter box for sbw2, p = [x; u_prev; r; f̂; τ_a] (about the box the
 #: fixed-point targets take by default: 4 × a float run's largest |x|, declared ranges else)
-EXPLICIT_BOX = {"delta-mpc": "-27:27,-3.6:3.6,-2.5:2.5,-0.8:0.8,-1:1,-400:400",
-                "classic-mpc": "-49:49,-2.2:2.2,-2.5:2.5,-0.8:0.8,-1:1,-400:400"}
-MPC = ("delta-mpc", "q-mpc", "classic-mpc", "minimax")
+EXPLICIT_BOX = "-27:27,-3.6:3.6,-2.5:2.5,-0.8:0.8,-1:1,-400:400"
 
 
 def _codegen_prove(d: Path, gains: Path, gains53: Path, controller: str, target: str,
@@ -83,9 +84,9 @@ def _codegen_prove(d: Path, gains: Path, gains53: Path, controller: str, target:
 
 
 #: the explicit law's C is one template for every controller (only the surrounding program,
-#: proven with the default QP above, and the box differ): δ-MPC on both float targets and
-#: classic MPC (its own box) on c-float; q-MPC and minimax prove the same way (docs/mpc.md)
-EXPLICIT_CASES = [("delta-mpc", "c-double"), ("delta-mpc", "c-float"), ("classic-mpc", "c-float")]
+#: proven with its default QP by the report or above, and the box differ): δ-MPC on both
+#: float targets; the other controllers prove the same way (docs/mpc.md)
+EXPLICIT_CASES = [("delta-mpc", "c-double"), ("delta-mpc", "c-float")]
 
 
 @pytest.mark.parametrize(("controller", "target"), EXPLICIT_CASES)
@@ -96,9 +97,8 @@ def test_cli_explicit_qp_float_is_proven(tmp_path: Path, gains: Path, gains53: P
     the law's box the rolled online solver serves the step (its storage joins the
     induction)."""
     d = tmp_path / target
-    box = EXPLICIT_BOX.get(controller, EXPLICIT_BOX["delta-mpc"])
     res = _codegen_prove(d, gains, gains53, controller, target, "--qp", "explicit",
-                         "--qp-box", box)
+                         "--qp-box", EXPLICIT_BOX)
     assert "EX_MOVE" in (d / "sbw_qp0_qp.c").read_text(encoding="utf-8")
     assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
     assert res.verdict == "proven", res.reasons
@@ -107,23 +107,27 @@ def test_cli_explicit_qp_float_is_proven(tmp_path: Path, gains: Path, gains53: P
 
 
 @pytest.mark.parametrize(("controller", "target"), [
-    *((c, t) for c in MPC for t in ("c-double", "c-float")), ("delta-mpc", "c-fixed16")])
+    ("delta-mpc", "c-double"), ("delta-mpc", "c-float"), ("delta-mpc", "c-fixed16"),
+    ("minimax", "c-float")])
 def test_cli_fast_gradient_is_proven(tmp_path: Path, gains: Path, gains53: Path,
                                      controller: str, target: str) -> None:
     """``--qp fgm``: the last move u = clamp(u_prev + du, u_min, u_max) keeps un_prev in its
-    box (EVA's intervals cannot see that u_prev + du lies between u_prev and u1)."""
+    box (EVA's intervals cannot see that u_prev + du lies between u_prev and u1).  The fast
+    gradient's C is one template; δ-MPC on three targets and minimax (its own QP form) cover
+    it, and the q-MPC and classic MPC programs are proven with their default QP."""
     res = _codegen_prove(tmp_path / target, gains, gains53, controller, target, "--qp", "fgm")
     assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
     assert res.verdict == "proven", res.reasons
     assert res.step_coverage == 1.0 and res.seconds < 120
 
 
-@pytest.mark.parametrize("target", ["c-double", "c-float"])
+@pytest.mark.parametrize("target", ["c-float"])
 def test_cli_delta_mpc_exact_qp_float_is_proven(tmp_path: Path, gains: Path, target: str) -> None:
     """The default float directory (exact active-set QP, thesis sizes): 0 alarms, every
     statement of the step reached, the box shown invariant (the nominal model and observer by
     their declared limits) and the QP work storage shown to stay in its set; the proof states
-    the input ranges, the state box and the limits it assumed."""
+    the input ranges, the state box and the limits it assumed (c-float here; the report
+    proves c-double too, held to the committed report by tests/e2e/test_readme.py)."""
     d = tmp_path / target
     assert run_cli("codegen", "--gains", str(gains), "--target", target, "-o",
                    str(d)).returncode == 0

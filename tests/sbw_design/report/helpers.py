@@ -69,11 +69,21 @@ def check_report(out: Path, *, quick: bool) -> dict[str, Any]:
 
 
 def check_committed_is_current(fresh: dict[str, Any], committed_dir: Path) -> None:
-    """The committed report was written by this code: same schema, version, sections and the
-    same set of claims as a fresh full run (their numbers may differ in solve timings)."""
+    """The committed report was written by this code: same schema, version, sections, the
+    same claims with the same outcomes (PASS, FAIL, SKIPPED) as a fresh full run, and the same
+    proofs of the generated C: each program's verdict, alarms, step coverage and stated
+    claims (which name the state limits the proof assumed).  Numbers may differ in solve
+    timings."""
     committed = json.loads((committed_dir / "results.json").read_text(encoding="utf-8"))
     assert committed["quick"] is False
     for key in ("schema", "tool_version"):
         assert committed[key] == fresh[key], key
     assert list(committed["sections"]) == list(fresh["sections"])
-    assert {c["claim"] for c in committed["checks"]} == {c["claim"] for c in fresh["checks"]}
+    outcome = {c["claim"]: c["status"] for c in fresh["checks"]}
+    assert {c["claim"]: c["status"] for c in committed["checks"]} == outcome
+    proofs = fresh["sections"]["prove"]["data"]
+    assert proofs and all(p["verdict"] == "proven" and p["alarms"] == []
+                          and p["step_coverage"] == 1.0 for p in proofs.values()), proofs
+    keep = ("verdict", "alarms", "step_coverage", "claims")
+    assert ({k: {f: p[f] for f in keep} for k, p in committed["sections"]["prove"]["data"].items()}
+            == {k: {f: p[f] for f in keep} for k, p in proofs.items()})
