@@ -45,6 +45,7 @@ from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
+from .qp_c_chain import chain_source
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
 from .qp_c_unroll import (
@@ -309,7 +310,8 @@ ${DS_STEP}    w->mu[blk] = ${P}ZERO;
     return blk;
 }
 
-static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
+${CHAIN}
+static int ${P}iterate(const ${P}real *p, const ${P}real *dhi, const ${P}real *dlo, int *iters)
 {
     ${P}work *w = &${P}wk;
     ${P}real lam[${P}NZ] = {${P}ZERO};
@@ -338,6 +340,8 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
             ${P}lam_star(dhi, dlo, lam);
         }
         added = 0;
+        /* a first pass not optimal at once: switch to the chain warm set (unless W is it) */
+        if (it == 0 && ${P}any_neg(lam) && ${P}switch_chain(p)) { continue; }
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
             /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, last first */
@@ -351,6 +355,10 @@ ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
         if (prow < 0) {
             *iters = it + 1;
             return ${P}OPTIMAL;
+        }
+        if (it == 0 && ${P}switch_chain(p)) {
+            prow = -1;
+            continue;
         }
         pmu = ${P}ZERO;
         if (${P}add_row(prow, pside, pmu)) {
@@ -474,7 +482,7 @@ ${KUPS}    if (!ok) {
         for (j = 0; j < ${P}NR; ++j) { w->inw[j] = 0; }
         ${P}warm_start(ws);
     }
-    status = ${P}iterate(dhi, dlo, &iters);
+    status = ${P}iterate(p, dhi, dlo, &iters);
     *iters_out = iters;
     if (status != ${P}OPTIMAL) {
         ws->n = 0;
@@ -548,6 +556,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
+                             CHAIN=chain_source(data, P, real, _table),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),

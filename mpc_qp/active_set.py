@@ -72,6 +72,17 @@ dropped in the first iteration (μ = 0 on each of them, a zero dual step), where
 be dropped one per iteration (the worst closed-loop steps of the δ-MPC FTC, whose warm set
 had turned wholly wrong, took 3–4 iterations more).
 
+Chain warm set (``ActiveSetData.chain_s``, ``chain_rows``; the u/Δu rows of every input sample,
+the usual MPC rows): the unconstrained optimum's input samples s_k = u(t_{k+j}) are clipped one
+after the other, s_k to [max(u_min, s_{k−1} + du_min), min(u_max, s_{k−1} + du_max)] (s_{−1} =
+u_prev, per input), and the rows where a clip binds (the u row where its bound is the tighter,
+else the Δu row, on that side) form a set, one row per sample at most, so never dependent.  A
+first pass that does not end optimal (some μ* < 0 on the warm set, or a violated row) replaces W
+by that set (re-factored, μ = 0) instead of its dual step or add, unless W is that set already;
+a cold call (W = ∅) thus starts from it after its first pass too.  On the δ-MPC FTC the rows
+of the answer then change one or two at a time from that set where the previous step's set
+needed up to 14 iterations (its rows changing side one by one, or all dropped at once).
+
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """
 
@@ -166,6 +177,12 @@ class ActiveSetData:
     first_input: np.ndarray
     #: saturation of the stored iterates (active_set_kernel.SATURATION of the C real type)
     sat: float = SATURATION["double"]
+    #: chain warm set (module docstring): ``chain_s`` (nch, np) the input samples of the
+    #: unconstrained optimum, s = chain_s p, row k·m + i = u_i(t_{k+j}) (nch = (Nu+1)·m);
+    #: ``chain_rows`` (nch, 2) the two-sided rows of u_i and of Δu_i at that sample (side +1
+    #: the max bound); nch = 0 (rows not recognised): no chain warm set
+    chain_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    chain_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
 
     m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
     nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
@@ -232,6 +249,7 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
     Uzi = np.linalg.inv(qp.U_z)
     hold = np.kron(np.ones((qp.Nu + 1, 1)), np.eye(m))  # U = [u; u; …] (sample-major)
     kind, inp = _first_kinds(qp, iu)
+    chain_s, chain_rows = _chain_tables(qp, pairs, Z0)
     nc = qp.nc
     return ActiveSetData(
         G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=qp.u_z @ Z0 + qp.u_p,
@@ -241,7 +259,7 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
         du_min=lim["du_min"], du_max=lim["du_max"], tol_primal=float(tol_primal),
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
         max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
-        first_kind=kind, first_input=inp)
+        first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows)
 
 
 def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -271,6 +289,28 @@ def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return kind, inp
 
 
+def _chain_tables(qp: CondensedQP, pairs: list[tuple[int, int]], Z0: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(chain_s, chain_rows) of the chain warm set: the unconstrained samples U_z Z0 + U_p and,
+    per sample k and input i, the two-sided rows "u_max[k(,i)]"/"u_min[…]" and
+    "du_max[…]"/"du_min[…]" (upper row first), checked to act on that sample (A row = U_z row
+    resp. dU_z row); a QP without all of them gets empty tables (no chain warm set)."""
+    m, n1 = qp.m, qp.Nu + 1
+    by_upper = {qp.row_labels[u]: (j, lo) for j, (u, lo) in enumerate(pairs)
+                if u < len(qp.row_labels)}
+    rows = np.zeros((n1 * m, 2), dtype=int)
+    for k in range(n1):
+        for i in range(m):
+            sfx = f"[{k}]" if m == 1 else f"[{k},{i}]"
+            for c, (name, A) in enumerate((("u", qp.U_z), ("du", qp.dU_z))):
+                j, lo = by_upper.get(f"{name}_max{sfx}", (-1, -1))
+                if (j < 0 or lo < 0 or qp.row_labels[lo] != f"{name}_min{sfx}"
+                        or not np.allclose(qp.A_in[pairs[j][0]], A[k * m + i])):
+                    return np.zeros((0, qp.np_)), np.zeros((0, 2), dtype=int)
+                rows[k * m + i, c] = j
+    return qp.U_z @ Z0 + qp.U_p, rows
+
+
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
     """A copy of ``data`` with another iteration cap (≥ 1)."""
     if max_iter < 1:
@@ -298,7 +338,7 @@ def active_set_solve(data: ActiveSetData, p,
     if not all(lo1[i] <= hi1[i] for i in range(data.m)):
         return _fallback(data, pc, _clamp_box(u_unc, a, b, data), "infeasible", 0)
     wk = _warm_work(data, warm)
-    status, iters = _iterate(data, wk, dhi, dlo, cap)
+    status, iters = _iterate(data, wk, dhi, dlo, cap, pc)
     if status == "infeasible":
         return _fallback(data, pc, _clamp_box(u_unc, a, b, data), status, iters)
     if status != "optimal":

@@ -330,9 +330,63 @@ def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> list[float]:
     return out
 
 
+def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
+    """The chain warm set: per sample k (and input i, k outer), the unconstrained sample
+    s = chain_s[k·m+i]·p (sum in p order) clipped to [max(u_min, s⁻ + du_min), min(u_max,
+    s⁻ + du_max)] with s⁻ the previous clipped sample (u_prev at k = 0); where the clip binds,
+    the u row (its bound is the tighter, ties included) or else the Δu row, on that side."""
+    m = data.m
+    prev = [pc[data.i_uprev + i] for i in range(m)]
+    out = []
+    for c in range(data.chain_s.shape[0]):
+        i = c % m
+        cs = data.chain_s[c]
+        acc = 0.0
+        for k in range(data.np_):
+            acc = acc + float(cs[k]) * pc[k]
+        ua = prev[i] + float(data.du_min[i])
+        ub = prev[i] + float(data.du_max[i])
+        umin, umax = float(data.u_min[i]), float(data.u_max[i])
+        lo = umin if umin > ua else ua
+        hi = umax if umax < ub else ub
+        if acc > hi:
+            acc = hi
+            out.append((int(data.chain_rows[c][0 if umax <= ub else 1]), 1))
+        elif acc < lo:
+            acc = lo
+            out.append((int(data.chain_rows[c][0 if umin >= ua else 1]), -1))
+        prev[i] = acc
+    return out
+
+
+def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list[float]) -> int:
+    """Replace W by the chain warm set (re-factored, μ = 0) unless it is W already (same rows
+    and sides, any order) or there is none (nch = 0); returns 1 if W was replaced."""
+    if data.chain_s.shape[0] == 0:
+        return 0
+    ch = _chain_set(data, pc)
+    want = [0] * data.nr
+    for row, side in ch:
+        want[row] = side
+    same = len(ch) == wk.nw
+    for i in range(wk.nw):
+        if want[wk.wr[i]] != wk.ws[i]:
+            same = False
+    if same:
+        return 0
+    wk.nw = 0
+    wk.inw = [0] * data.nr
+    for row, side in ch:
+        _add_row(wk, G, row, side, 0.0, data.nz, data.eps_dep)
+    return 1
+
+
 def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
-             max_iter: int) -> tuple[str, int]:
-    """The dual active-set loop (module docstring, steps 1–2); returns (status, iterations)."""
+             max_iter: int, pc: list[float]) -> tuple[str, int]:
+    """The dual active-set loop (module docstring, steps 1–2); returns (status, iterations).
+
+    A first pass that does not end optimal (some μ* < 0, or a violated row) switches to the
+    chain warm set (:func:`_switch_chain`) instead of stepping, unless W is that set."""
     nz, nr = data.nz, data.nr
     G = data.G.tolist()
     prow = -1
@@ -355,6 +409,9 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         else:
             lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         added = 0
+        if it == 0 and any(lam[i] < 0.0 for i in range(wk.nw)) and \
+                _switch_chain(data, wk, G, pc):
+            continue
         blk = _dual_step(wk, lam)
         if blk >= 0:
             _drop_blocking(wk, lam, nz, data.eps_dep)
@@ -364,6 +421,9 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
         if prow < 0:
             return "optimal", it + 1
+        if it == 0 and _switch_chain(data, wk, G, pc):
+            prow = -1
+            continue
         pmu = 0.0
         if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
             prow = -1

@@ -16,6 +16,8 @@ Tolerances:
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -205,11 +207,15 @@ def test_calibrate_cap_bounds_the_measured_worst_case():
 
 def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
     """A warm set whose μ* is negative in every entry (the solution's rows with the sides
-    flipped) is dropped at once: the solve is then the cold solve plus one iteration, with
-    the cold answer's bits (one removal per iteration took len(W) − 1 iterations more)."""
+    flipped) is dropped at once: without the chain warm set the solve is then the cold solve
+    plus one iteration, with the cold answer's bits (one removal per iteration took
+    len(W) − 1 iterations more); with it, W is replaced by the chain set in that iteration,
+    where the cold solve's first pass puts it too (the same count and bits)."""
     from mpc_qp.active_set_kernel import _add_row, _lam_star, _params, _Work
 
-    d = _data(motor_delta_qp(0.01))
+    dc = _data(motor_delta_qp(0.01))
+    assert dc.chain_s.shape[0] == dc.nz  # one row per input sample
+    d = replace(dc, chain_s=np.zeros((0, dc.np_)), chain_rows=np.zeros((0, 2), dtype=int))
     G = d.G.tolist()
     found = 0
     for p in box_samples(np.random.default_rng(7), 200):
@@ -227,6 +233,8 @@ def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
         assert warm.status == cold.status == "optimal"
         assert warm.iterations == cold.iterations + 1
         assert warm.u == cold.u
+        cw, cc = active_set_solve(dc, p, warm=W), active_set_solve(dc, p)
+        assert (cw.iterations, cw.u) == (cc.iterations, cc.u)
         found += 1
     assert found >= 5
 
