@@ -45,7 +45,7 @@ from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
-from .qp_c_chain import chain_source
+from .qp_c_chain import chain_source, drop_source
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
 from .qp_c_unroll import (
@@ -321,8 +321,8 @@ static int ${P}iterate(const ${P}real *p, const ${P}real *dhi, const ${P}real *d
     int prow = -1;
     int pside = 0;
     int added = 0;
-    int it, i, blk, n;
-    for (it = 0; it < ${P}MAXIT; ++it) {
+    int it, blk, n;
+${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
         if (prow >= 0) {
             blk = ${P}null_step(&t);
             if (blk < 0) {
@@ -341,14 +341,10 @@ static int ${P}iterate(const ${P}real *p, const ${P}real *dhi, const ${P}real *d
         }
         added = 0;
         /* a first pass not optimal at once: switch to the chain warm set (unless W is it) */
-        if (it == 0 && ${P}any_neg(lam) && ${P}switch_chain(p)) { continue; }
+        if (it == 0 && ${P}any_neg(lam) && ${P}switch_chain(p, 0)) { continue; }
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
-            /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, last first */
-            for (i = ${P}nw() - 1; i >= 0; --i) {
-                if (lam[i] < ${P}ZERO && w->mu[i] == ${P}ZERO) { ${P}remove_row(i); }
-            }
-            continue;
+${DROP}            continue;
         }
         n = ${P}nw();
 ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
@@ -356,7 +352,7 @@ ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
             *iters = it + 1;
             return ${P}OPTIMAL;
         }
-        if (it == 0 && ${P}switch_chain(p)) {
+        if (it == 0 && ${P}switch_chain(p, 1)) {
             prow = -1;
             continue;
         }
@@ -556,7 +552,9 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
-                             CHAIN=chain_source(data, P, real, _table),
+                             CHAIN=chain_source(data, P, real, _table), DROP=drop_source(data, P),
+                             ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
+                                        else ""),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),

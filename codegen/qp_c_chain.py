@@ -17,7 +17,7 @@ import numpy as np
 
 from mpc_qp.active_set import ActiveSetData
 
-__all__ = ["chain_source"]
+__all__ = ["chain_source", "drop_source"]
 
 _ANY_NEG = Template("""\
 /* some lam_i < 0 over the working set? */
@@ -36,8 +36,9 @@ _SWITCH = Template("""\
 /* replace W by the chain warm set (mu = 0) unless it is W already: per sample c (input q), the
  * unconstrained sample clipped to [max(UMIN, s + DUMIN), min(UMAX, s + DUMAX)], s the previous
  * clipped sample of that input (u_prev first); where the clip binds, the u row (its bound the
- * tighter) or the du row of that sample, on that side.  1 if W was replaced. */
-static int ${P}switch_chain(const ${P}real *p)
+ * tighter) or the du row of that sample, on that side; with grow a non-empty W within that set
+ * is kept as well.  1 if W was replaced. */
+static int ${P}switch_chain(const ${P}real *p, int grow)
 {
     ${P}work *w = &${P}wk;
     int want[${P}NR];
@@ -77,7 +78,7 @@ static int ${P}switch_chain(const ${P}real *p)
         }
         prev[q] = acc;
     }
-    same = (m == n);
+    same = (m == n) || (grow && n > 0);
     for (k = 0; k < n; ++k) {
         if (want[w->wr[k]] != w->wsd[k]) { same = 0; }
     }
@@ -91,9 +92,10 @@ static int ${P}switch_chain(const ${P}real *p)
 
 _NO_CHAIN = Template("""\
 /* no chain warm set for this QP (its rows are not the u/du rows of every sample) */
-static int ${P}switch_chain(const ${P}real *p)
+static int ${P}switch_chain(const ${P}real *p, int grow)
 {
     (void)p;
+    (void)grow;
     return 0;
 }
 """)
@@ -110,3 +112,17 @@ def chain_source(data: ActiveSetData, P: str, real: str,
     tabs = (f"#define {P}NCH {nch}\n" + table(f"{P}CHS", data.chain_s, f"{P}real", real)
             + table(f"{P}CHR", data.chain_rows, "int", real))
     return tabs + text + _SWITCH.substitute(P=P)
+
+
+def drop_source(data: ActiveSetData, P: str) -> str:
+    """The removal after a blocking dual step: with the chain warm set only the blocking entry
+    (a wholly wrong warm set is replaced by the chain set instead); without it every entry
+    with lam < 0 and mu = 0 (they block at the same step), last first."""
+    if data.chain_s.shape[0] > 0:
+        return f"            {P}remove_row(blk);\n"
+    return ("            /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, "
+            "last first */\n"
+            f"            for (i = {P}nw() - 1; i >= 0; --i) {{\n"
+            f"                if (lam[i] < {P}ZERO && w->mu[i] == {P}ZERO) "
+            f"{{ {P}remove_row(i); }}\n"
+            "            }\n")

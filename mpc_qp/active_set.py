@@ -78,10 +78,13 @@ after the other, s_k to [max(u_min, s_{k−1} + du_min), min(u_max, s_{k−1} + 
 u_prev, per input), and the rows where a clip binds (the u row where its bound is the tighter,
 else the Δu row, on that side) form a set, one row per sample at most, so never dependent.  A
 first pass that does not end optimal (some μ* < 0 on the warm set, or a violated row) replaces W
-by that set (re-factored, μ = 0) instead of its dual step or add, unless W is that set already;
-a cold call (W = ∅) thus starts from it after its first pass too.  On the δ-MPC FTC the rows
-of the answer then change one or two at a time from that set where the previous step's set
-needed up to 14 iterations (its rows changing side one by one, or all dropped at once).
+by that set (re-factored, μ = 0) instead of its dual step or add, unless W is that set already
+or, after a violated row, a non-empty W within it (the adds then grow it); a cold call (W = ∅)
+thus starts from it after its first pass too.  With the chain set a blocking dual step removes
+its blocking entry only (a wholly wrong warm set is replaced instead; without it every entry
+with μ* < 0 and μ = 0 is dropped, as above).  On the δ-MPC FTC the answer then differs from
+that set in one or two rows where the previous step's set needed up to 14 iterations (its rows
+changing side one by one, or all dropped at once).
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """

@@ -359,16 +359,18 @@ def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
     return out
 
 
-def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list[float]) -> int:
+def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list[float],
+                  grow: int) -> int:
     """Replace W by the chain warm set (re-factored, μ = 0) unless it is W already (same rows
-    and sides, any order) or there is none (nch = 0); returns 1 if W was replaced."""
+    and sides, any order), or with ``grow`` contains a non-empty W (the dual method then adds
+    the rest), or there is none (nch = 0); returns 1 if W was replaced."""
     if data.chain_s.shape[0] == 0:
         return 0
     ch = _chain_set(data, pc)
     want = [0] * data.nr
     for row, side in ch:
         want[row] = side
-    same = len(ch) == wk.nw
+    same = len(ch) == wk.nw or (grow and wk.nw > 0)
     for i in range(wk.nw):
         if want[wk.wr[i]] != wk.ws[i]:
             same = False
@@ -386,7 +388,8 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
     """The dual active-set loop (module docstring, steps 1–2); returns (status, iterations).
 
     A first pass that does not end optimal (some μ* < 0, or a violated row) switches to the
-    chain warm set (:func:`_switch_chain`) instead of stepping, unless W is that set."""
+    chain warm set (:func:`_switch_chain`) instead of stepping, unless W is that set (or,
+    after a violated row, a non-empty part of it)."""
     nz, nr = data.nz, data.nr
     G = data.G.tolist()
     prow = -1
@@ -410,18 +413,21 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         added = 0
         if it == 0 and any(lam[i] < 0.0 for i in range(wk.nw)) and \
-                _switch_chain(data, wk, G, pc):
+                _switch_chain(data, wk, G, pc, 0):
             continue
         blk = _dual_step(wk, lam)
         if blk >= 0:
-            _drop_blocking(wk, lam, nz, data.eps_dep)
+            if data.chain_s.shape[0] > 0:  # with the chain warm set: the blocking entry only
+                _remove_row(wk, blk, nz, data.eps_dep)
+            else:
+                _drop_blocking(wk, lam, nz, data.eps_dep)
             continue
         for i in range(wk.nw):
             wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0
         prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
         if prow < 0:
             return "optimal", it + 1
-        if it == 0 and _switch_chain(data, wk, G, pc):
+        if it == 0 and _switch_chain(data, wk, G, pc, 1):
             prow = -1
             continue
         pmu = 0.0
