@@ -340,10 +340,10 @@ ${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
             ${P}lam_star(dhi, dlo, lam);
         }
         added = 0;
-        /* a first pass not optimal at once: switch to the chain warm set (unless W is it) */
-        if (it == 0 && ${P}any_neg(lam) && ${P}switch_chain(p, 0)) { continue; }
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
+            /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) */
+            if (it == 0 && ${P}switch_chain(p, 0)) { continue; }
 ${DROP}            continue;
         }
         n = ${P}nw();

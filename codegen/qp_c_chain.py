@@ -19,19 +19,6 @@ from mpc_qp.active_set import ActiveSetData
 
 __all__ = ["chain_source", "drop_source"]
 
-_ANY_NEG = Template("""\
-/* some lam_i < 0 over the working set? */
-static int ${P}any_neg(const ${P}real *lam)
-{
-    int i, k = 0;
-    int n = ${P}nw();
-    for (i = 0; i < n; ++i) {
-        if (lam[i] < ${P}ZERO) { k = 1; }
-    }
-    return k;
-}
-""")
-
 _SWITCH = Template("""\
 /* replace W by the chain warm set (mu = 0) unless it is W already: per sample c (input q), the
  * unconstrained sample clipped to [max(UMIN, s + DUMIN), min(UMAX, s + DUMAX)], s the previous
@@ -103,15 +90,14 @@ static int ${P}switch_chain(const ${P}real *p, int grow)
 
 def chain_source(data: ActiveSetData, P: str, real: str,
                  table: Callable[[str, np.ndarray, str, str], str]) -> str:
-    """The C text (tables, ``P_any_neg`` and ``P_switch_chain``) for ``data``; ``table`` is
+    """The C text (tables and ``P_switch_chain``) for ``data``; ``table`` is
     codegen.qp_c's table emitter (name, array, C type, real)."""
     nch = int(data.chain_s.shape[0])
-    text = _ANY_NEG.substitute(P=P)
     if nch == 0:
-        return text + _NO_CHAIN.substitute(P=P)
+        return _NO_CHAIN.substitute(P=P)
     tabs = (f"#define {P}NCH {nch}\n" + table(f"{P}CHS", data.chain_s, f"{P}real", real)
             + table(f"{P}CHR", data.chain_rows, "int", real))
-    return tabs + text + _SWITCH.substitute(P=P)
+    return tabs + _SWITCH.substitute(P=P)
 
 
 def drop_source(data: ActiveSetData, P: str) -> str:

@@ -412,11 +412,10 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         else:
             lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         added = 0
-        if it == 0 and any(lam[i] < 0.0 for i in range(wk.nw)) and \
-                _switch_chain(data, wk, G, pc, 0):
-            continue
         blk = _dual_step(wk, lam)
-        if blk >= 0:
+        if blk >= 0:  # some μ* < 0: a first pass switches to the chain set (μ dropped with W)
+            if it == 0 and _switch_chain(data, wk, G, pc, 0):
+                continue
             if data.chain_s.shape[0] > 0:  # with the chain warm set: the blocking entry only
                 _remove_row(wk, blk, nz, data.eps_dep)
             else:
