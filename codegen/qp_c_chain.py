@@ -24,7 +24,7 @@ _SWITCH = Template("""\
  * unconstrained sample clipped to [max(UMIN, s + DUMIN), min(UMAX, s + DUMAX)], s the previous
  * clipped sample of that input (u_prev first); where the clip binds, the u row (its bound the
  * tighter) or the du row of that sample, on that side; with grow a non-empty W within that set
- * is kept as well.  1 if W was replaced. */
+ * is kept as well.  1 if W was replaced (its leading entries shared with the set kept). */
 static int ${P}switch_chain(const ${P}real *p, int grow)
 {
     ${P}work *w = &${P}wk;
@@ -33,7 +33,7 @@ static int ${P}switch_chain(const ${P}real *p, int grow)
     int cside[${P}NCH];
     ${P}real prev[${P}NM];
     ${P}real acc, ua, ub, lo, hi;
-    int c, k, q, same;
+    int c, k, q, same, keep;
     int m = 0;
     int n = ${P}nw();
     for (k = 0; k < ${P}NR; ++k) { want[k] = 0; }
@@ -70,9 +70,14 @@ static int ${P}switch_chain(const ${P}real *p, int grow)
         if (want[w->wr[k]] != w->wsd[k]) { same = 0; }
     }
     if (same) { return 0; }
-    w->nw = 0;
-    for (k = 0; k < ${P}NR; ++k) { w->inw[k] = 0; }
-    for (k = 0; k < m; ++k) { (void)${P}add_row(crow[k], cside[k], ${P}ZERO); }
+    /* the leading entries W shares with the set keep their factor rows (mu = 0) */
+    for (keep = 0; keep < n && keep < m; ++keep) {
+        if (w->wr[keep] != crow[keep] || w->wsd[keep] != cside[keep]) { break; }
+        w->mu[keep] = ${P}ZERO;
+    }
+    for (k = keep; k < n; ++k) { w->inw[w->wr[k]] = 0; }
+    w->nw = keep;
+    for (k = keep; k < m; ++k) { (void)${P}add_row(crow[k], cside[k], ${P}ZERO); }
     return 1;
 }
 """)

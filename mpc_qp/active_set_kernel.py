@@ -361,9 +361,10 @@ def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
 
 def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list[float],
                   grow: int) -> int:
-    """Replace W by the chain warm set (re-factored, μ = 0) unless it is W already (same rows
-    and sides, any order), or with ``grow`` contains a non-empty W (the dual method then adds
-    the rest), or there is none (nch = 0); returns 1 if W was replaced."""
+    """Replace W by the chain warm set (re-factored after the leading entries W shares with
+    it, μ = 0) unless it is W already (same rows and sides, any order), or with ``grow``
+    contains a non-empty W (the dual method then adds the rest), or there is none (nch = 0);
+    returns 1 if W was replaced."""
     if data.chain_s.shape[0] == 0:
         return 0
     ch = _chain_set(data, pc)
@@ -376,9 +377,14 @@ def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list
             same = False
     if same:
         return 0
-    wk.nw = 0
-    wk.inw = [0] * data.nr
-    for row, side in ch:
+    keep = 0  # the leading entries W shares with the set keep their factor rows (μ = 0)
+    while keep < wk.nw and keep < len(ch) and (wk.wr[keep], wk.ws[keep]) == ch[keep]:
+        wk.mu[keep] = 0.0
+        keep += 1
+    for i in range(keep, wk.nw):
+        wk.inw[wk.wr[i]] = 0
+    wk.nw = keep
+    for row, side in ch[keep:]:
         _add_row(wk, G, row, side, 0.0, data.nz, data.eps_dep)
     return 1
 
