@@ -43,6 +43,7 @@ from mpc_qp.active_set import (
     active_set_matrices,
     active_set_solve,
     saturation,
+    without_chain,
 )
 from mpc_qp.exceptions import QPParameterError
 
@@ -183,6 +184,7 @@ def embed_qp(program: Program, method: str, real: str, *, box: Sequence[Any] | N
             info.append({"regions": len(t.regions), "laws": t.n_laws, "nodes": t.n_nodes,
                          "depth": t.depth, "unresolved": t.n_unresolved,
                          "offline_s": t.offline_s})
+            data = without_chain(data)  # the online fallback beside the law: flash first
         ops.append(replace(op, solver=EmbeddedQP(method, data, t, real)))
     meta = {**program.meta, "qp_method": method, "qp_cap": cap, "qp_explicit": info}
     return replace(program, ops=tuple(ops), meta=meta)
@@ -248,6 +250,8 @@ def embedded_solution(qp: Any, p: Any, method: str = "active-set", real: str = "
         raise ProgramError(f"qp: method must be one of {', '.join(QP_METHODS)}, got {method!r}")
     pc = qp.check_p(p)
     data = solver_data(qp, real, cap)
+    if method == "explicit":  # the online fallback beside the law, as embed_qp has it
+        data = without_chain(data)
     r = active_set_solve(data, pc)
     u, status = r.u, r.status
     if method == "explicit":

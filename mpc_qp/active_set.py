@@ -114,8 +114,8 @@ from .exceptions import QPParameterError
 from .solvers import _pair_rows
 
 __all__ = ["ActiveSetData", "ActiveSetResult", "active_set_matrices", "active_set_solve",
-           "calibrate_cap", "with_cap", "NO_BOUND", "P_LIMIT", "STATUS_CODES", "DEN_MIN",
-           "SATURATION", "saturation"]
+           "calibrate_cap", "with_cap", "without_chain", "NO_BOUND", "P_LIMIT", "STATUS_CODES",
+           "DEN_MIN", "SATURATION", "saturation"]
 
 #: stands for ±∞ on an unpaired row (finite so that float32 C tables can hold it)
 NO_BOUND = 1e30
@@ -312,6 +312,12 @@ def _chain_tables(qp: CondensedQP, pairs: list[tuple[int, int]], Z0: np.ndarray
                     return np.zeros((0, qp.np_)), np.zeros((0, 2), dtype=int)
                 rows[k * m + i, c] = j
     return qp.U_z @ Z0 + qp.U_p, rows
+
+
+def without_chain(data: ActiveSetData) -> ActiveSetData:
+    """A copy of ``data`` without the chain warm set (the earlier warm-start rule; smaller C,
+    e.g. for the fallback beside an explicit law)."""
+    return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int))
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
