@@ -28,6 +28,7 @@ from mpc_qp.active_set import (
     active_set_solve,
     calibrate_cap,
     with_cap,
+    without_chain,
 )
 from mpc_qp.exceptions import QPParameterError
 from mpc_qp.solvers import solve
@@ -136,6 +137,39 @@ def test_warm_start_same_answer_fewer_iterations(T):
         warm_it += rw.iterations
         prev = rw
     assert warm_it <= cold_it
+
+
+@pytest.mark.parametrize("T", TS)
+def test_chain_warm_set_same_answer_no_more_iterations(T):
+    """The chain warm set: at most one row per input sample, and along a closed loop and on
+    box samples (cold) the answer of the solver without it (1e-9 V) in no more iterations at
+    worst."""
+    from mpc_qp.active_set_kernel import _chain_set, _params
+
+    qp = motor_delta_qp(T)
+    d = _data(qp)
+    d0 = without_chain(d)
+    P = closed_loop_params(qp, T, 300, seed=9,
+                           solve=lambda p, w: (lambda r: (r.u, r.active))(
+                               active_set_solve(d, p, warm=w)))
+    worst = {"chain": 0, "none": 0}
+    for name, data in (("chain", d), ("none", d0)):
+        prev = None
+        for p in P:
+            r = active_set_solve(data, p, warm=prev)
+            assert r.status == "optimal"
+            assert abs(r.u - active_set_solve(d0, p).u) <= 1e-9
+            worst[name] = max(worst[name], r.iterations)
+            prev = r
+    for p in box_samples(np.random.default_rng(8), 200):
+        sample = {int(r): c for c, pair in enumerate(d.chain_rows) for r in pair}
+        rows = [r for r, _ in _chain_set(d, _params(d, p)[0])]
+        assert len({sample[r] for r in rows}) == len(rows)
+        rc, rn = active_set_solve(d, p), active_set_solve(d0, p)
+        assert rc.status == rn.status
+        if rc.status == "optimal":
+            assert abs(rc.u - rn.u) <= 1e-9
+    assert worst["chain"] <= worst["none"]
 
 
 def test_warm_start_garbage_is_ignored():
