@@ -45,6 +45,7 @@ from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
+from .qp_c_chain import chain_source, drop_source
 from .qp_c_explicit import explicit_source
 from .qp_c_prove import prove_hooks
 from .qp_c_unroll import (
@@ -309,7 +310,8 @@ ${DS_STEP}    w->mu[blk] = ${P}ZERO;
     return blk;
 }
 
-static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
+${CHAIN}
+static int ${P}iterate(const ${P}real *p, const ${P}real *dhi, const ${P}real *dlo, int *iters)
 {
     ${P}work *w = &${P}wk;
     ${P}real lam[${P}NZ] = {${P}ZERO};
@@ -319,8 +321,8 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
     int prow = -1;
     int pside = 0;
     int added = 0;
-    int it, i, blk, n;
-    for (it = 0; it < ${P}MAXIT; ++it) {
+    int it, blk, n;
+${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
         if (prow >= 0) {
             blk = ${P}null_step(&t);
             if (blk < 0) {
@@ -340,17 +342,19 @@ static int ${P}iterate(const ${P}real *dhi, const ${P}real *dlo, int *iters)
         added = 0;
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
-            /* every entry with lam < 0 and mu = 0 blocks (blk is one): drop them, last first */
-            for (i = ${P}nw() - 1; i >= 0; --i) {
-                if (lam[i] < ${P}ZERO && w->mu[i] == ${P}ZERO) { ${P}remove_row(i); }
-            }
-            continue;
+            /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) */
+            if (it == 0 && ${P}switch_chain(p, 0)) { continue; }
+${DROP}            continue;
         }
         n = ${P}nw();
 ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
         if (prow < 0) {
             *iters = it + 1;
             return ${P}OPTIMAL;
+        }
+        if (it == 0 && ${P}switch_chain(p, 1)) {
+            prow = -1;
+            continue;
         }
         pmu = ${P}ZERO;
         if (${P}add_row(prow, pside, pmu)) {
@@ -474,7 +478,7 @@ ${KUPS}    if (!ok) {
         for (j = 0; j < ${P}NR; ++j) { w->inw[j] = 0; }
         ${P}warm_start(ws);
     }
-    status = ${P}iterate(dhi, dlo, &iters);
+    status = ${P}iterate(p, dhi, dlo, &iters);
     *iters_out = iters;
     if (status != ${P}OPTIMAL) {
         ws->n = 0;
@@ -548,6 +552,9 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
+                             CHAIN=chain_source(data, P, real, _table), DROP=drop_source(data, P),
+                             ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
+                                        else ""),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),

@@ -16,6 +16,8 @@ Tolerances:
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -26,6 +28,7 @@ from mpc_qp.active_set import (
     active_set_solve,
     calibrate_cap,
     with_cap,
+    without_chain,
 )
 from mpc_qp.exceptions import QPParameterError
 from mpc_qp.solvers import solve
@@ -136,6 +139,39 @@ def test_warm_start_same_answer_fewer_iterations(T):
     assert warm_it <= cold_it
 
 
+@pytest.mark.parametrize("T", TS)
+def test_chain_warm_set_same_answer_no_more_iterations(T):
+    """The chain warm set: at most one row per input sample, and along a closed loop and on
+    box samples (cold) the answer of the solver without it (1e-9 V) in no more iterations at
+    worst."""
+    from mpc_qp.active_set_kernel import _chain_set, _params
+
+    qp = motor_delta_qp(T)
+    d = _data(qp)
+    d0 = without_chain(d)
+    P = closed_loop_params(qp, T, 300, seed=9,
+                           solve=lambda p, w: (lambda r: (r.u, r.active))(
+                               active_set_solve(d, p, warm=w)))
+    worst = {"chain": 0, "none": 0}
+    for name, data in (("chain", d), ("none", d0)):
+        prev = None
+        for p in P:
+            r = active_set_solve(data, p, warm=prev)
+            assert r.status == "optimal"
+            assert abs(r.u - active_set_solve(d0, p).u) <= 1e-9
+            worst[name] = max(worst[name], r.iterations)
+            prev = r
+    for p in box_samples(np.random.default_rng(8), 200):
+        sample = {int(r): c for c, pair in enumerate(d.chain_rows) for r in pair}
+        rows = [r for r, _ in _chain_set(d, _params(d, p)[0])]
+        assert len({sample[r] for r in rows}) == len(rows)
+        rc, rn = active_set_solve(d, p), active_set_solve(d0, p)
+        assert rc.status == rn.status
+        if rc.status == "optimal":
+            assert abs(rc.u - rn.u) <= 1e-9
+    assert worst["chain"] <= worst["none"]
+
+
 def test_warm_start_garbage_is_ignored():
     d = _data(motor_delta_qp(0.01))
     p = np.array([5.0, 1.0, 2.4, -2.0, 0.1, 0.3])
@@ -205,11 +241,15 @@ def test_calibrate_cap_bounds_the_measured_worst_case():
 
 def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
     """A warm set whose μ* is negative in every entry (the solution's rows with the sides
-    flipped) is dropped at once: the solve is then the cold solve plus one iteration, with
-    the cold answer's bits (one removal per iteration took len(W) − 1 iterations more)."""
+    flipped) is dropped at once: without the chain warm set the solve is then the cold solve
+    plus one iteration, with the cold answer's bits (one removal per iteration took
+    len(W) − 1 iterations more); with it, W is replaced by the chain set in that iteration,
+    where the cold solve's first pass puts it too (the same count and bits)."""
     from mpc_qp.active_set_kernel import _add_row, _lam_star, _params, _Work
 
-    d = _data(motor_delta_qp(0.01))
+    dc = _data(motor_delta_qp(0.01))
+    assert dc.chain_s.shape[0] == dc.nz  # one row per input sample
+    d = replace(dc, chain_s=np.zeros((0, dc.np_)), chain_rows=np.zeros((0, 2), dtype=int))
     G = d.G.tolist()
     found = 0
     for p in box_samples(np.random.default_rng(7), 200):
@@ -227,6 +267,8 @@ def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
         assert warm.status == cold.status == "optimal"
         assert warm.iterations == cold.iterations + 1
         assert warm.u == cold.u
+        cw, cc = active_set_solve(dc, p, warm=W), active_set_solve(dc, p)
+        assert (cw.iterations, cw.u) == (cc.iterations, cc.u)
         found += 1
     assert found >= 5
 
