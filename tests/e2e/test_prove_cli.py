@@ -46,8 +46,11 @@ LIMITED = {"q-mpc": {"xn", "xh", "fh"}, "minimax": {"xn", "xh", "fh"}, "classic-
 def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains53: Path,
                                               controller: str, target: str) -> None:
     """Minimax (Theorem 5.3 gains) with each target's default QP realisation: 0 alarms, every
-    statement of the step reached, under 2 min; on the float targets the box is shown
-    invariant with the declared limits of the nominal model and observer named in the claim.
+    statement of the step reached, under 2 min; on the float targets (exact active-set QP)
+    the box is shown invariant with the declared limits of the nominal model and observer
+    named in the claim and the QP work storage shown to stay in its set, and the proof states
+    the input ranges, the state box (a limited state's box is its limit) and the limits it
+    assumed.
     δ-MPC, q-MPC, classic MPC (whose claim names only the observer, update ρ(|M|) = 1.1) and
     PD are proven on all four targets by the report the README's first command writes, and
     tests/e2e/test_readme.py holds each of those proofs (verdict, alarms, coverage, claims)
@@ -64,7 +67,14 @@ def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains
     assert all(b["source"] == "bound" for b in a["state_box"])
     assert set(a["state_limits"]) == LIMITED[controller]
     assert res.checks and all(c["shown"] for c in res.checks)
-    assert any("declared state limits" in c for c in res.claims), res.claims
+    assert {ch["channel"] for ch in a["inputs"]} == {"y[0]", "r[0]", "tau[0]"}
+    assert a["qp_work_storage"] and "sbw_qp0_" in a["qp_work_storage"][0]
+    assert any("declared state limits" in c and "QP work-storage" in c
+               for c in res.claims), res.claims
+    # the box of a limited state is its limit (rounded outward), by construction
+    box = {b["state"]: b for b in a["state_box"]}
+    hi = a["state_limits"]["xn"]["hi"][1]
+    assert hi <= box["xn[1]"]["hi"] <= hi * (1 + 1e-5)
 
 
 #: the explicit law's parameter box for sbw2, p = [x; u_prev; r; f̂; τ_a] (about the box the
@@ -119,33 +129,6 @@ def test_cli_fast_gradient_is_proven(tmp_path: Path, gains: Path, gains53: Path,
     assert res.alarms == [], [(a.file, a.line, a.kind) for a in res.alarms]
     assert res.verdict == "proven", res.reasons
     assert res.step_coverage == 1.0 and res.seconds < 120
-
-
-@pytest.mark.parametrize("target", ["c-float"])
-def test_cli_delta_mpc_exact_qp_float_is_proven(tmp_path: Path, gains: Path, target: str) -> None:
-    """The default float directory (exact active-set QP, thesis sizes): 0 alarms, every
-    statement of the step reached, the box shown invariant (the nominal model and observer by
-    their declared limits) and the QP work storage shown to stay in its set; the proof states
-    the input ranges, the state box and the limits it assumed (c-float here; the report
-    proves c-double too, held to the committed report by tests/e2e/test_readme.py)."""
-    d = tmp_path / target
-    assert run_cli("codegen", "--gains", str(gains), "--target", target, "-o",
-                   str(d)).returncode == 0
-    res = prove(d)
-    assert res.alarms == [], [(a.file, a.line, a.kind, a.property) for a in res.alarms]
-    assert res.verdict == "proven", res.reasons
-    assert res.step_coverage == 1.0 and res.seconds < 120
-    assert res.checks and all(c["shown"] for c in res.checks)
-    a = res.assumptions
-    assert {ch["channel"] for ch in a["inputs"]} == {"y[0]", "r[0]", "tau[0]"}
-    assert all(b["source"] == "bound" for b in a["state_box"])
-    assert set(a["state_limits"]) == {"xn", "xh", "fh"}
-    assert a["qp_work_storage"] and "sbw_qp0_" in a["qp_work_storage"][0]
-    assert any("declared state limits" in c and "QP work-storage" in c for c in res.claims)
-    # the box of a limited state is its limit (rounded outward), by construction
-    box = {b["state"]: b for b in a["state_box"]}
-    hi = a["state_limits"]["xn"]["hi"][1]
-    assert hi <= box["xn[1]"]["hi"] <= hi * (1 + 1e-5)
 
 
 def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
