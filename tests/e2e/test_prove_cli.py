@@ -41,12 +41,13 @@ def gains53(tmp_path_factory: pytest.TempPathFactory) -> Path:
 LIMITED = {"q-mpc": {"xn", "xh", "fh"}, "minimax": {"xn", "xh", "fh"}, "classic-mpc": {"xh"}}
 
 
-@pytest.mark.parametrize("target", ["c-double", "c-float", "c-fixed16", "c-fixed32"])
+@pytest.mark.parametrize("target", ["c-float", "c-fixed16", "c-fixed32"])
 @pytest.mark.parametrize("controller", ["minimax"])
 def test_cli_other_mpc_controllers_are_proven(tmp_path: Path, gains: Path, gains53: Path,
                                               controller: str, target: str) -> None:
     """Minimax (Theorem 5.3 gains) with each target's default QP realisation: 0 alarms, every
-    statement of the step reached, under 2 min; on the float targets (exact active-set QP)
+    statement of the step reached, under 2 min (c-double, the same C in double, is proven in
+    the benchmarks' prove_time rows); on c-float (exact active-set QP)
     the box is shown invariant with the declared limits of the nominal model and observer
     named in the claim and the QP work storage shown to stay in its set, and the proof states
     the input ranges, the state box (a limited state's box is its limit) and the limits it
@@ -93,10 +94,10 @@ def _codegen_prove(d: Path, gains: Path, gains53: Path, controller: str, target:
     return prove(d)
 
 
-#: the explicit law's C is one template for every controller (only the surrounding program,
-#: proven with its default QP by the report or above, and the box differ): δ-MPC on both
-#: float targets; the other controllers prove the same way (docs/mpc.md)
-EXPLICIT_CASES = [("delta-mpc", "c-double"), ("delta-mpc", "c-float")]
+#: the explicit law's C is one template for every controller and both float types (only the
+#: surrounding program, proven with its default QP by the report or above, the real type and
+#: the box differ): δ-MPC on c-float; the others prove the same way (docs/mpc.md)
+EXPLICIT_CASES = [("delta-mpc", "c-float")]
 
 
 @pytest.mark.parametrize(("controller", "target"), EXPLICIT_CASES)
@@ -159,10 +160,11 @@ def test_prove_command_exit_codes(tmp_path: Path, gains: Path) -> None:
 def test_injected_nonfinite_in_the_qp_solver_is_reported_at_its_line(tmp_path: Path,
                                                                       gains: Path) -> None:
     """The proof of the exact-QP directory can fail: an unguarded division inserted into the
-    generated solver is reported at its line."""
+    generated solver is reported at its line (a short horizon, Ny = 6, Nu = 1: the same
+    solver template, a fifth of the analysis time)."""
     d = tmp_path / "bug"
-    assert run_cli("codegen", "--gains", str(gains), "--target", "c-double", "-o",
-                   str(d)).returncode == 0
+    assert run_cli("codegen", "--gains", str(gains), "--target", "c-double", "--Ny", "6",
+                   "--Nu", "1", "-o", str(d)).returncode == 0
     qp = d / "sbw_qp0_qp.c"
     src = qp.read_text(encoding="utf-8").splitlines()
     at = next(i for i, s in enumerate(src) if "m = w->mu[0] + amin" in s)  # the dual step
