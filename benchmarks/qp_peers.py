@@ -171,7 +171,9 @@ def qp_rows(case: FTCCase, tree: Any, csrc: Path, wd: Path, n_m4: int) -> list[R
     for name, kind, mode, seq in plans:
         P = seqs[seq]
         tag = f"{kind}{mode}{seq}"
-        d = {real: solver_data(case.qp, real) for real in ("double", "float")}
+        # the explicit rows' fallback is the one codegen emits beside the law (no chain set)
+        how = "explicit" if mode == 2 else "active-set"
+        d = {real: solver_data(case.qp, real, method=how) for real in ("double", "float")}
         tr = tree if mode == 2 else None
         h = _one(kind, case, P, mode, "double", wd / f"h_{tag}", False, d["double"], tr, csrc)
         m = _one(kind, case, P[:n_m4], mode, "float", wd / f"m_{tag}", True, d["float"], tr,

@@ -82,8 +82,12 @@ class TwinStep:
     explicit: bool
 
 
-def solver_data(qp: Any, real: str, cap: int | None = None) -> ActiveSetData:
+def solver_data(qp: Any, real: str, cap: int | None = None, method: str = "active-set"
+                ) -> ActiveSetData:
     """Active-set constants of ``qp`` with the tolerances the C of type ``real`` uses.
+
+    With ``method`` "explicit" they are the online fallback's beside the law, which has no
+    chain warm set (``without_chain``: flash first; it only serves steps outside the box).
 
     Cap: ``cap`` or DEFAULT_CAP_FACTOR · nc (nc = one-sided rows: 40 for Ny 20, Nu 4).  The
     dual active-set method adds or removes one row per iteration, and on the δ-MPC FTC QP the
@@ -103,7 +107,8 @@ def solver_data(qp: Any, real: str, cap: int | None = None) -> ActiveSetData:
     n_cap = DEFAULT_CAP_FACTOR * data.nc if cap is None else int(cap)
     if n_cap < 1:
         raise ProgramError("qp_embed: the iteration cap must be >= 1")
-    return replace(data, max_iter=n_cap)
+    data = replace(data, max_iter=n_cap)
+    return without_chain(data) if method == "explicit" else data
 
 
 def declared_box(qp: Any, program: Program) -> tuple[np.ndarray, np.ndarray]:
@@ -175,7 +180,7 @@ def embed_qp(program: Program, method: str, real: str, *, box: Sequence[Any] | N
         if not isinstance(op, QPSolve):
             ops.append(op)
             continue
-        data = solver_data(op.qp, real, cap)
+        data = solver_data(op.qp, real, cap, method)
         t = None
         if method == "explicit":
             t = tree if tree is not None else _build_tree(op.qp, program, box)
@@ -184,7 +189,6 @@ def embed_qp(program: Program, method: str, real: str, *, box: Sequence[Any] | N
             info.append({"regions": len(t.regions), "laws": t.n_laws, "nodes": t.n_nodes,
                          "depth": t.depth, "unresolved": t.n_unresolved,
                          "offline_s": t.offline_s})
-            data = without_chain(data)  # the online fallback beside the law: flash first
         ops.append(replace(op, solver=EmbeddedQP(method, data, t, real)))
     meta = {**program.meta, "qp_method": method, "qp_cap": cap, "qp_explicit": info}
     return replace(program, ops=tuple(ops), meta=meta)
@@ -249,9 +253,7 @@ def embedded_solution(qp: Any, p: Any, method: str = "active-set", real: str = "
     if method not in QP_METHODS:
         raise ProgramError(f"qp: method must be one of {', '.join(QP_METHODS)}, got {method!r}")
     pc = qp.check_p(p)
-    data = solver_data(qp, real, cap)
-    if method == "explicit":  # the online fallback beside the law, as embed_qp has it
-        data = without_chain(data)
+    data = solver_data(qp, real, cap, method)
     r = active_set_solve(data, pc)
     u, status = r.u, r.status
     if method == "explicit":
