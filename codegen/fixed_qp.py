@@ -12,7 +12,7 @@ c-fixed32 (:mod:`codegen.fixed_c`):
   deterministic golden inputs; an entry that stays 0 gets ±1).  The law is taken when it has at
   most :data:`MAX_REGIONS` critical regions (the enumeration stops as soon as there are more)
   and its tables at most :data:`MAX_TABLE_BYTES` (``ExplicitTree.table_bytes`` with 4-byte
-  coefficients, 2-byte indices: what c-fixed16 stores);
+  coefficients: the float law's tables, an estimate of what c-fixed16 stores);
 * ``"fgm"``: the fixed-iteration dual fast gradient (:func:`codegen.program.expand_qp`), the
   fallback when the law is too large or the plant has several inputs, and ``--qp fgm``.
 """
@@ -34,7 +34,7 @@ __all__ = ["MAX_REGIONS", "MAX_TABLE_BYTES", "BOX_MARGIN_BITS", "range_box",
 
 #: the explicit law is the fixed-point default up to this many critical regions
 MAX_REGIONS = 400
-#: … and this table size (bytes, 4-byte coefficients and 2-byte indices)
+#: … and this table size (bytes, ``ExplicitTree.table_bytes`` with 4-byte coefficients)
 MAX_TABLE_BYTES = 32 * 1024
 
 
@@ -85,7 +85,7 @@ def _explicit(program: Program, box: Sequence[Any] | None, strict: bool,
         tree = explicit_mpc(op.qp, lo, hi, max_regions=None if strict else limits[0])
     except ExplicitTooLarge:
         return None
-    if not strict and tree.table_bytes(4, 2) > limits[1]:
+    if not strict and tree.table_bytes(4) > limits[1]:
         return None
     return embed_qp(program, "explicit", "double", tree=tree)
 

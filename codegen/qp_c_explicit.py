@@ -1,8 +1,9 @@
 """C of the explicit law for :mod:`codegen.qp_c`: box test, search tree, affine law.
 
-The statement-by-statement twin of :func:`mpc_qp.explicit.explicit_eval` (the node
-hyperplanes are stored once each and indexed from the nodes; the values are the tree's, so the
-arithmetic is the same; the move is clamped to the tree's first-move box, ``tree.move``).
+The statement-by-statement twin of :func:`mpc_qp.explicit.explicit_eval`: a node names two
+rows a, b of the law table (the laws, then the bound pseudo-laws of the first-move box) and
+tests (K_a − K_b)·p ≤ k_b − k_a, so no plane is stored; the values are the tree's, so the
+arithmetic is the same; the move is clamped to the tree's first-move box, ``tree.move``.
 :func:`explicit_source` returns the C text appended to the solver.
 """
 
@@ -14,6 +15,7 @@ from string import Template
 import numpy as np
 
 from mpc_qp.explicit import ExplicitTree
+from mpc_qp.explicit_tree import child_value
 
 __all__ = ["explicit_source"]
 
@@ -31,15 +33,23 @@ _MOVE = Template("""\
 
 _EXPLICIT = Template("""\
 
-/* explicit law: box test, search tree, affine law (twin of mpc_qp.explicit.explicit_eval) */
+/* explicit law: box test, search tree, affine law (twin of mpc_qp.explicit.explicit_eval).
+ * Node word w = c0 | c1 << EX_BC | q << (2 EX_BC): the children c < EX_NN nodes, else the
+ * leaf of law c - EX_NN; q the node's pair, whose plane is (K_a - K_b) p <= k_b - k_a between
+ * rows a, b of the law table (laws, then pseudo-laws: the bounds of the first-move box). */
+#include <stdint.h>
 #define ${P}EX_NN ${NN}
 #define ${P}EX_NL ${NL}
 #define ${P}EX_DEPTH ${DEPTH}
 #define ${P}EX_ROOT ${ROOT}
+#define ${P}EX_BC ${BC}
 ${TABLES}
 int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
 {
-    int k, d, code, law, q;
+    int k, d, code, law, a, b;
+    ${WORD} w;
+    const ${P}real *ka;
+    const ${P}real *kb;
     ${P}real acc${MOVE_DECL};
     if (p == 0 || u_out == 0) { return ${P}EX_OUTSIDE; }
     *u_out = ${P}ZERO;
@@ -48,43 +58,61 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
     }
     code = ${P}EX_ROOT;
     for (d = 0; d < ${P}EX_DEPTH; ++d) {
-        if (code < 0 || code >= ${P}EX_NN) { break; }
-        q = ${P}NODE_PLANE[code];
-        acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}PLANE_H[q][k] * p[k]; }
-        code = ${P}NODE_NEXT[code][(acc <= ${P}PLANE_C[q]) ? 0 : 1];
+        if (code >= ${P}EX_NN) { break; }
+        w = ${P}NODE[code];
+        k = (int)(w >> (2 * ${P}EX_BC));
+        a = ${P}PAIR[k][0];
+        b = ${P}PAIR[k][1];
+        ka = ${P}LAW_K[a];
+        kb = ${P}LAW_K[b];
+${NODE_SUM}        code = (acc <= ${P}LAW_K0[b] - ${P}LAW_K0[a])
+            ? (int)(w & ((${WORD})${CMASK}))
+            : (int)((w >> ${P}EX_BC) & ((${WORD})${CMASK}));
     }
-    if (code >= 0) { return ${P}EX_NO_REGION; }
-    law = -code - 1;
+    if (code < ${P}EX_NN) { return ${P}EX_NO_REGION; }
+    law = code - ${P}EX_NN;
     if (law >= ${P}EX_NL) { return ${P}EX_NO_REGION; }
-    acc = ${P}ZERO;
-    for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}LAW_K[law][k] * p[k]; }
-    acc = acc + ${P}LAW_K0[law];
+    ka = ${P}LAW_K[law];
+${LAW_SUM}    acc = acc + ${P}LAW_K0[law];
 ${MOVE}    *u_out = acc;
     return ${P}EX_OK;
 }
 """)
 
 
+def _sum(npar: int, term: str) -> str:
+    """acc = Σ_k term(k), unrolled in k (the twin's loop, same order)."""
+    lines = [f"        acc = {term.format(k=0)};\n"]
+    lines += [f"        acc = acc + {term.format(k=k)};\n" for k in range(1, npar)]
+    return "".join(lines)
+
+
+def _ints(name: str, arr: np.ndarray, ctype: str) -> str:
+    """``static const`` integer table (1-D, or rows of a 2-D array in braces)."""
+    a = np.asarray(arr, dtype=np.uint64)
+    if a.ndim == 1:
+        body = ",\n    ".join(", ".join(f"{int(v)}u" for v in a[i:i + 8])
+                              for i in range(0, a.size, 8))
+        return f"static const {ctype} {name}[{a.size}] = {{\n    {body}\n}};\n"
+    rows = ",\n    ".join("{" + ", ".join(str(int(v)) for v in row) + "}" for row in a)
+    return f"static const {ctype} {name}[{a.shape[0]}][{a.shape[1]}] = {{\n    {rows}\n}};\n"
+
 
 def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
                      _table: Callable[..., str]) -> dict[str, str]:
     nn = tree.n_nodes
-    H = tree.node_h if nn else np.zeros((1, npar))
-    c = tree.node_c if nn else np.zeros(1)
-    nxt = tree.node_next if nn else np.full((1, 2), -1)
-    itype = "short" if max(nn, tree.n_laws + 1) < 32000 else "int"  # nodes ≥ planes
-    K = tree.law_K if tree.n_laws else np.zeros((1, npar))
-    k0 = tree.law_k if tree.n_laws else np.zeros(1)
-    # the node hyperplanes, each distinct (h, c) stored once (nodes share region facets)
-    planes, which = np.unique(np.hstack([H, c.reshape(-1, 1)]), axis=0, return_inverse=True)
+    nw = tree.node_words()
+    word = "uint32_t" if nw.word_bytes == 4 else "uint64_t"
+    words = np.array(nw.words if nn else (0,), dtype=np.uint64)
+    pairs = nw.pairs if nn else np.zeros((1, 2), dtype=np.int64)
+    K, k0 = tree.pair_K, tree.pair_k  # the laws, then the bound pseudo-laws
+    if not K.shape[0]:
+        K, k0 = np.zeros((1, npar)), np.zeros(1)
     tabs = "".join([
         _table(f"{P}PMIN", tree.p_min, f"{P}real", real),
         _table(f"{P}PMAX", tree.p_max, f"{P}real", real),
-        _table(f"{P}PLANE_H", planes[:, :-1], f"{P}real", real),
-        _table(f"{P}PLANE_C", planes[:, -1], f"{P}real", real),
-        _table(f"{P}NODE_PLANE", np.asarray(which).reshape(-1), itype, real),
-        _table(f"{P}NODE_NEXT", nxt, itype, real),
+        _ints(f"{P}NODE", words, word),
+        _ints(f"{P}PAIR", pairs, "uint8_t" if nw.pair_bytes == 1 else "uint16_t"),
         _table(f"{P}LAW_K", K, f"{P}real", real),
         _table(f"{P}LAW_K0", k0, f"{P}real", real),
     ])
@@ -95,10 +123,12 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
             f"{P}EX_MOVE", np.array([mv.du_min, mv.du_max, mv.u_min, mv.u_max]), f"{P}real",
             real)
         move, decl = _MOVE.substitute(P=P), ", up, lo, hi"
-    return {"P": P, "NN": str(max(nn, 1) if nn else 0), "NL": str(tree.n_laws),
-            "DEPTH": str(tree.depth), "ROOT": str(int(tree.root)), "TABLES": tabs,
-            "MOVE": move, "MOVE_DECL": decl}
-
+    return {"P": P, "NN": str(nn), "NL": str(tree.n_laws), "DEPTH": str(tree.depth),
+            "ROOT": str(child_value(int(tree.root), nn)), "BC": str(nw.bc),
+            "WORD": word, "CMASK": f"{(1 << nw.bc) - 1}u",
+            "TABLES": tabs, "MOVE": move, "MOVE_DECL": decl,
+            "NODE_SUM": _sum(npar, "(ka[{k}] - kb[{k}]) * p[{k}]"),
+            "LAW_SUM": _sum(npar, "ka[{k}] * p[{k}]").replace("        ", "    ")}
 
 
 def explicit_source(tree: ExplicitTree, P: str, real: str, npar: int,

@@ -55,7 +55,19 @@ import numpy as np
 from .active_set import NO_BOUND, ActiveSetData, active_set_matrices
 from .condensed import CondensedQP
 from .exceptions import ExplicitTooLarge, QPParameterError
-from .explicit_tree import Clip, ScaledBox, TreeBuilder, share_subtrees, tree_items
+from .explicit_tree import (
+    TOL_SIDE,
+    Clip,
+    NodeWords,
+    PairPlanes,
+    ScaledBox,
+    TreeBuilder,
+    bound_laws,
+    condition_pairs,
+    pack_nodes,
+    share_subtrees,
+    tree_items,
+)
 from .polytope import chebyshev, feasible_with_equalities, vertices
 
 __all__ = ["Region", "MoveBox", "ExplicitTree", "explicit_mpc", "explicit_eval",
@@ -123,24 +135,31 @@ class MoveBox:
 class ExplicitTree:
     """Explicit law with its search tree (raw p coordinates).
 
-    ``p_min``, ``p_max`` (np,): the box; ``node_h`` (nn, np), ``node_c`` (nn,): go to child 0
-    if h·p ≤ c else child 1; ``node_next`` (nn, 2) child codes: ≥ 0 node index, < 0 leaf with
-    law −code − 1 (law ``n_laws`` = none); ``root`` the code of the root; ``law_K`` (nl, np),
-    ``law_k`` (nl,): u = K·p + k; ``depth``: longest root-to-leaf path in nodes;
-    ``regions``: the critical regions found; ``n_unresolved``: cells the tree could not split
-    (evaluated as "no_region"); ``offline_s``: wall time of the whole construction [s];
+    ``p_min``, ``p_max`` (np,): the box; ``law_K`` (nl, np), ``law_k`` (nl,): the laws
+    u = K·p + k (the leaves); ``pseudo_K`` (nb, np), ``pseudo_k`` (nb,): pseudo-laws, never
+    leaves: the bounds of the first-move box (:func:`mpc_qp.explicit_tree.bound_laws`), then
+    (if any node needs them, :func:`mpc_qp.explicit_tree.condition_pairs`) the zero law and
+    differences ℓ_a − ℓ_b of near-equal laws; laws and pseudo-laws are the pair table
+    (:attr:`pair_K`, :attr:`pair_k`, laws first);
+    ``node_pair`` (nn, 2): node i tests the plane between two pair-table entries a, b,
+    (K_a − K_b)·p ≤ k_b − k_a (ℓ_a(p) ≤ ℓ_b(p)): true goes to child 0, else child 1;
+    ``node_next`` (nn, 2) child codes: ≥ 0 node index, < 0 leaf with law −code − 1 (law
+    ``n_laws`` = none); ``root`` the code of the root; ``depth``: longest root-to-leaf path in
+    nodes; ``regions``: the critical regions found; ``n_unresolved``: cells the tree could not
+    split (evaluated as "no_region"); ``offline_s``: wall time of the whole construction [s];
     ``move``: the first-move box the law's move is clamped to (:class:`MoveBox`; None: no
     clamp).
     """
 
     p_min: np.ndarray
     p_max: np.ndarray
-    node_h: np.ndarray
-    node_c: np.ndarray
+    node_pair: np.ndarray
     node_next: np.ndarray
     root: int
     law_K: np.ndarray
     law_k: np.ndarray
+    pseudo_K: np.ndarray
+    pseudo_k: np.ndarray
     depth: int
     regions: tuple[Region, ...]
     n_unresolved: int
@@ -148,21 +167,41 @@ class ExplicitTree:
     move: MoveBox | None = None
 
     n_laws = property(lambda self: int(self.law_K.shape[0]), doc="distinct affine laws")
-    n_nodes = property(lambda self: int(self.node_h.shape[0]), doc="search-tree nodes")
+    n_nodes = property(lambda self: int(self.node_pair.shape[0]), doc="search-tree nodes")
+    pair_K = property(lambda self: np.vstack([self.law_K, self.pseudo_K]),
+                      doc="gains of the pair table: the laws, then the bound pseudo-laws")
+    pair_k = property(lambda self: np.concatenate([self.law_k, self.pseudo_k]),
+                      doc="offsets of the pair table")
+
+    @property
+    def node_h(self) -> np.ndarray:
+        """(nn, np): the node normals K_a − K_b (derived from the pairs)."""
+        K = self.pair_K
+        return K[self.node_pair[:, 0]] - K[self.node_pair[:, 1]]
+
+    @property
+    def node_c(self) -> np.ndarray:
+        """(nn,): the node thresholds k_b − k_a (derived from the pairs)."""
+        k = self.pair_k
+        return k[self.node_pair[:, 1]] - k[self.node_pair[:, 0]]
 
     @property
     def n_planes(self) -> int:
-        """Distinct node hyperplanes (h, c): the emitted C stores each once."""
-        if not self.n_nodes:
-            return 0
-        return int(np.unique(np.hstack([self.node_h, self.node_c.reshape(-1, 1)]),
-                             axis=0).shape[0])
+        """Distinct node planes, i.e. distinct law pairs."""
+        return int(np.unique(self.node_pair, axis=0).shape[0]) if self.n_nodes else 0
 
-    def table_bytes(self, real_bytes: int = 8, int_bytes: int = 2) -> int:
-        """Size of the C tables: box, distinct planes, node plane index and children, laws."""
+    def node_words(self) -> NodeWords:
+        """The packed node table of the emitted C (:func:`mpc_qp.explicit_tree.pack_nodes`)."""
+        return pack_nodes(self.node_pair, self.node_next, self.n_laws,
+                          self.n_laws + self.pseudo_k.shape[0])
+
+    def table_bytes(self, real_bytes: int = 8) -> int:
+        """Size of the C tables (:mod:`codegen.qp_c_explicit`): box, pair table (laws and
+        bound pseudo-laws, gains and offsets), first-move box, node words and their pairs."""
         npar = self.p_min.shape[0]
-        reals = 2 * npar + self.n_planes * (npar + 1) + self.n_laws * (npar + 1)
-        return reals * real_bytes + 3 * self.n_nodes * int_bytes
+        rows = max(self.n_laws + self.pseudo_k.shape[0], 1)
+        reals = 2 * npar + rows * (npar + 1) + (4 if self.move is not None else 0)
+        return reals * real_bytes + self.node_words().table_bytes()
 
 
 # --------------------------------------------------------------------------------------------
@@ -380,27 +419,30 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     regions, _ = enumerate_regions(qp, box.lo, box.hi, data=data, r_min=r_min,
                                    max_regions=max_regions)
     regions, law_K, law_k = _merge_laws(regions, box, tol_law)
-    regions += _infeasible_pseudo(data, box, law_K.shape[0])
-    items, facets = tree_items(regions, box)
+    nl = law_K.shape[0]
+    regions += _infeasible_pseudo(data, box, nl)
     mv = MoveBox.of(data)
+    bK, bk, _ = bound_laws(mv, box.c.size) if mv is not None else (
+        np.zeros((0, box.c.size)), np.zeros(0), None)
+    planes = PairPlanes(np.vstack([law_K, bK]), np.concatenate([law_k, bk]), nl, box, tol_law)
+    items, facets = tree_items(regions, box, planes)
     clip = None if mv is None else Clip(mv, law_K, law_k, box, tol_law)
-    tb = TreeBuilder(facets, law_K.shape[0], 1e-9, r_min, max_depth, clip)
+    tb = TreeBuilder(facets, nl, TOL_SIDE, r_min, max_depth, clip)
     root = tb.build(items, 0)
-    nn = len(tb.h)
-    Hs = np.array(tb.h).reshape(nn, box.c.size)
-    Hr, cr = box.to_raw(Hs, np.array(tb.c, dtype=float))
-    Hr, cr, nxt, root = share_subtrees(Hr, cr, np.array(tb.next, dtype=int).reshape(nn, 2),
-                                       root)
-    return ExplicitTree(p_min=box.lo, p_max=box.hi, node_h=Hr, node_c=cr, node_next=nxt,
-                        root=root,
-                        law_K=law_K, law_k=law_k, depth=tb.depth, regions=tuple(regions),
-                        n_unresolved=tb.unresolved, offline_s=time.perf_counter() - t0,
-                        move=mv)
+    pairs, nxt, root = share_subtrees(np.array(tb.pair, dtype=np.int64).reshape(-1, 2),
+                                      np.array(tb.next, dtype=int).reshape(-1, 2), root)
+    pairs, dK, dk = condition_pairs(pairs, np.vstack([law_K, bK]), np.concatenate([law_k, bk]),
+                                    box)
+    bK, bk = np.vstack([bK, dK]), np.concatenate([bk, dk])
+    return ExplicitTree(p_min=box.lo, p_max=box.hi, node_pair=pairs, node_next=nxt, root=root,
+                        law_K=law_K, law_k=law_k, pseudo_K=bK, pseudo_k=bk, depth=tb.depth,
+                        regions=tuple(regions), n_unresolved=tb.unresolved,
+                        offline_s=time.perf_counter() - t0, move=mv)
 
 
 def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
     """u = K_law·p + k_law at the leaf of p, clamped to ``tree.move`` (twin of the emitted C;
-    NaN u unless "ok")."""
+    NaN u unless "ok").  Node test of pair (a, b): Σ_k (K_ak − K_bk)·p_k ≤ k_b − k_a."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     npar = tree.p_min.shape[0]
     if len(pc) != npar:
@@ -408,19 +450,21 @@ def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
     for k in range(npar):
         if not (pc[k] >= float(tree.p_min[k]) and pc[k] <= float(tree.p_max[k])):
             return float("nan"), "outside_box"
+    K, k0 = tree.pair_K, tree.pair_k
     code = tree.root
     for _ in range(tree.depth):
         if code < 0:
             break
-        acc = 0.0
-        for k in range(npar):
-            acc = acc + float(tree.node_h[code, k]) * pc[k]
-        code = int(tree.node_next[code, 0 if acc <= float(tree.node_c[code]) else 1])
+        a, b = int(tree.node_pair[code, 0]), int(tree.node_pair[code, 1])
+        acc = (float(K[a, 0]) - float(K[b, 0])) * pc[0]
+        for k in range(1, npar):
+            acc = acc + (float(K[a, k]) - float(K[b, k])) * pc[k]
+        code = int(tree.node_next[code, 0 if acc <= float(k0[b]) - float(k0[a]) else 1])
     law = -code - 1
     if code >= 0 or law >= tree.n_laws:
         return float("nan"), "no_region"
-    acc = 0.0
-    for k in range(npar):
+    acc = float(tree.law_K[law, 0]) * pc[0]
+    for k in range(1, npar):
         acc = acc + float(tree.law_K[law, k]) * pc[k]
     u = acc + float(tree.law_k[law])
     return (u if tree.move is None else tree.move.clamp(u, pc)), "ok"

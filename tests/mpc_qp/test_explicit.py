@@ -229,7 +229,8 @@ def test_shared_subtrees_route_every_point_as_the_tree():
             code = int(nxt[code, 0 if h[code] @ p <= c[code] else 1])
         return code
 
-    h2, c2, n2, r2 = share_subtrees(h, c, nxt, 0)
+    t2, n2, r2 = share_subtrees(np.hstack([h, c[:, None]]), nxt, 0)
+    h2, c2 = t2[:, :-1], t2[:, -1]
     assert len(c2) == 3 and n2[r2, 0] == n2[r2, 1]
     for p in np.stack(np.meshgrid(np.linspace(-1, 1, 9), np.linspace(-1, 1, 9)), -1
                       ).reshape(-1, 2):
