@@ -15,7 +15,7 @@ from string import Template
 import numpy as np
 
 from mpc_qp.explicit import ExplicitTree
-from mpc_qp.explicit_tree import child_value
+from mpc_qp.explicit_tables import Reduction, child_value
 
 __all__ = ["explicit_source"]
 
@@ -50,13 +50,13 @@ int ${P}explicit_eval(const ${P}real *p, ${P}real *u_out)
     ${WORD} w;
     const ${P}real *ka;
     const ${P}real *kb;
-    ${P}real acc${MOVE_DECL};
+    ${P}real acc${MOVE_DECL}${FOLD_DECL};
     if (p == 0 || u_out == 0) { return ${P}EX_OUTSIDE; }
     *u_out = ${P}ZERO;
     for (k = 0; k < ${P}NP; ++k) {
         if (!(p[k] >= ${P}PMIN[k] && p[k] <= ${P}PMAX[k])) { return ${P}EX_OUTSIDE; }
     }
-    code = ${P}EX_ROOT;
+${FOLD}    code = ${P}EX_ROOT;
     for (d = 0; d < ${P}EX_DEPTH; ++d) {
         if (code >= ${P}EX_NN) { break; }
         w = ${P}NODE[code];
@@ -80,11 +80,26 @@ ${MOVE}    *u_out = acc;
 """)
 
 
-def _sum(npar: int, term: str) -> str:
-    """acc = Σ_k term(k), unrolled in k (the twin's loop, same order)."""
-    lines = [f"        acc = {term.format(k=0)};\n"]
-    lines += [f"        acc = acc + {term.format(k=k)};\n" for k in range(1, npar)]
+def _sum(xs: list[str], term: str, indent: str) -> str:
+    """acc = Σ_t term(t, x_t) unrolled (the twin's ``_sum``, same order; 0 if no term)."""
+    if not xs:
+        return f"{indent}acc = 0;\n"
+    lines = [f"{indent}acc = {term.format(t=0, x=xs[0])};\n"]
+    lines += [f"{indent}acc = acc + {term.format(t=t, x=x)};\n" for t, x in
+              enumerate(xs) if t > 0]
     return "".join(lines)
+
+
+def _fold(red: Reduction, P: str) -> tuple[list[str], str, str]:
+    """(the C expression of each q_t, the fold statements, their declaration): q_t is p[i]
+    itself unless a column folds into it (twin: Reduction.q)."""
+    xs = [f"p[{i}]" for i in red.keep]
+    lines = []
+    for f, (t, j, _) in enumerate(red.fold):
+        lines.append(f"    x{t} = {xs[t]} + {P}EX_FOLD[{f}] * p[{j}];\n")
+        xs[t] = f"x{t}"
+    names = sorted({f"x{t}" for t, _, _ in red.fold})
+    return xs, "".join(lines), "".join(f", {n}" for n in names)
 
 
 def _ints(name: str, arr: np.ndarray, ctype: str) -> str:
@@ -105,9 +120,10 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
     word = "uint32_t" if nw.word_bytes == 4 else "uint64_t"
     words = np.array(nw.words if nn else (0,), dtype=np.uint64)
     pairs = nw.pairs if nn else np.zeros((1, 2), dtype=np.int64)
-    K, k0 = tree.pair_K, tree.pair_k  # the laws, then the bound pseudo-laws
-    if not K.shape[0]:
-        K, k0 = np.zeros((1, npar)), np.zeros(1)
+    red = tree.columns
+    K, k0 = tree.pair_K[:, list(red.keep)], tree.pair_k  # the laws, then the pseudo-laws
+    if not K.shape[0] or not K.shape[1]:
+        K, k0 = np.zeros((max(K.shape[0], 1), 1)), np.zeros(max(K.shape[0], 1))
     tabs = "".join([
         _table(f"{P}PMIN", tree.p_min, f"{P}real", real),
         _table(f"{P}PMAX", tree.p_max, f"{P}real", real),
@@ -116,6 +132,9 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
         _table(f"{P}LAW_K", K, f"{P}real", real),
         _table(f"{P}LAW_K0", k0, f"{P}real", real),
     ])
+    if red.fold:
+        tabs += _table(f"{P}EX_FOLD", np.array([c for _, _, c in red.fold]), f"{P}real", real)
+    xs, fold, fold_decl = _fold(red, P)
     mv = tree.move
     move, decl = "", ""
     if mv is not None:
@@ -127,8 +146,9 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
             "ROOT": str(child_value(int(tree.root), nn)), "BC": str(nw.bc),
             "WORD": word, "CMASK": f"{(1 << nw.bc) - 1}u",
             "TABLES": tabs, "MOVE": move, "MOVE_DECL": decl,
-            "NODE_SUM": _sum(npar, "(ka[{k}] - kb[{k}]) * p[{k}]"),
-            "LAW_SUM": _sum(npar, "ka[{k}] * p[{k}]").replace("        ", "    ")}
+            "FOLD": fold, "FOLD_DECL": fold_decl,
+            "NODE_SUM": _sum(xs, "(ka[{t}] - kb[{t}]) * {x}", "        "),
+            "LAW_SUM": _sum(xs, "ka[{t}] * {x}", "    ")}
 
 
 def explicit_source(tree: ExplicitTree, P: str, real: str, npar: int,

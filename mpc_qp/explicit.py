@@ -55,16 +55,14 @@ import numpy as np
 from .active_set import NO_BOUND, ActiveSetData, active_set_matrices
 from .condensed import CondensedQP
 from .exceptions import ExplicitTooLarge, QPParameterError
+from .explicit_tables import NodeWords, Reduction, condition_pairs, pack_nodes, reduce_columns
 from .explicit_tree import (
     TOL_SIDE,
     Clip,
-    NodeWords,
     PairPlanes,
     ScaledBox,
     TreeBuilder,
     bound_laws,
-    condition_pairs,
-    pack_nodes,
     share_subtrees,
     tree_items,
 )
@@ -138,7 +136,7 @@ class ExplicitTree:
     ``p_min``, ``p_max`` (np,): the box; ``law_K`` (nl, np), ``law_k`` (nl,): the laws
     u = K·p + k (the leaves); ``pseudo_K`` (nb, np), ``pseudo_k`` (nb,): pseudo-laws, never
     leaves: the bounds of the first-move box (:func:`mpc_qp.explicit_tree.bound_laws`), then
-    (if any node needs them, :func:`mpc_qp.explicit_tree.condition_pairs`) the zero law and
+    (if any node needs them, :func:`mpc_qp.explicit_tables.condition_pairs`) the zero law and
     differences ℓ_a − ℓ_b of near-equal laws; laws and pseudo-laws are the pair table
     (:attr:`pair_K`, :attr:`pair_k`, laws first);
     ``node_pair`` (nn, 2): node i tests the plane between two pair-table entries a, b,
@@ -148,7 +146,8 @@ class ExplicitTree:
     nodes; ``regions``: the critical regions found; ``n_unresolved``: cells the tree could not
     split (evaluated as "no_region"); ``offline_s``: wall time of the whole construction [s];
     ``move``: the first-move box the law's move is clamped to (:class:`MoveBox`; None: no
-    clamp).
+    clamp); ``reduction``: the parameter columns the pair table's gains depend on
+    (:class:`mpc_qp.explicit_tables.Reduction`; None: all), over which the law is evaluated.
     """
 
     p_min: np.ndarray
@@ -165,6 +164,7 @@ class ExplicitTree:
     n_unresolved: int
     offline_s: float
     move: MoveBox | None = None
+    reduction: Reduction | None = None
 
     n_laws = property(lambda self: int(self.law_K.shape[0]), doc="distinct affine laws")
     n_nodes = property(lambda self: int(self.node_pair.shape[0]), doc="search-tree nodes")
@@ -190,17 +190,26 @@ class ExplicitTree:
         """Distinct node planes, i.e. distinct law pairs."""
         return int(np.unique(self.node_pair, axis=0).shape[0]) if self.n_nodes else 0
 
+    @property
+    def columns(self) -> Reduction:
+        """The reduction the law is evaluated over (all columns if none was found)."""
+        if self.reduction is not None:
+            return self.reduction
+        return Reduction(tuple(range(self.p_min.shape[0])))
+
     def node_words(self) -> NodeWords:
-        """The packed node table of the emitted C (:func:`mpc_qp.explicit_tree.pack_nodes`)."""
+        """The packed node table of the emitted C (:func:`mpc_qp.explicit_tables.pack_nodes`)."""
         return pack_nodes(self.node_pair, self.node_next, self.n_laws,
                           self.n_laws + self.pseudo_k.shape[0])
 
     def table_bytes(self, real_bytes: int = 8) -> int:
-        """Size of the C tables (:mod:`codegen.qp_c_explicit`): box, pair table (laws and
-        bound pseudo-laws, gains and offsets), first-move box, node words and their pairs."""
+        """Size of the C's indexed tables (:mod:`codegen.qp_c_explicit`): box, pair table
+        (laws and pseudo-laws: gains over the kept columns, offsets), node words and their
+        pairs.  The first-move box and the fold coefficients (at most np + 4 constants, read
+        at fixed indices) the compiler folds into the code."""
         npar = self.p_min.shape[0]
         rows = max(self.n_laws + self.pseudo_k.shape[0], 1)
-        reals = 2 * npar + rows * (npar + 1) + (4 if self.move is not None else 0)
+        reals = 2 * npar + rows * (max(len(self.columns.keep), 1) + 1)
         return reals * real_bytes + self.node_words().table_bytes()
 
 
@@ -437,12 +446,22 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     return ExplicitTree(p_min=box.lo, p_max=box.hi, node_pair=pairs, node_next=nxt, root=root,
                         law_K=law_K, law_k=law_k, pseudo_K=bK, pseudo_k=bk, depth=tb.depth,
                         regions=tuple(regions), n_unresolved=tb.unresolved,
-                        offline_s=time.perf_counter() - t0, move=mv)
+                        offline_s=time.perf_counter() - t0, move=mv,
+                        reduction=reduce_columns(np.vstack([law_K, bK]), box))
+
+
+def _sum(terms: list[float]) -> float:
+    """acc = terms[0]; acc = acc + terms[1]; … (0 if none): the C's unrolled sum."""
+    acc = terms[0] if terms else 0.0
+    for t in terms[1:]:
+        acc = acc + t
+    return acc
 
 
 def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
-    """u = K_law·p + k_law at the leaf of p, clamped to ``tree.move`` (twin of the emitted C;
-    NaN u unless "ok").  Node test of pair (a, b): Σ_k (K_ak − K_bk)·p_k ≤ k_b − k_a."""
+    """u = K_law·q + k_law at the leaf of p, clamped to ``tree.move`` (twin of the emitted C;
+    NaN u unless "ok"); q: the reduced parameters (:attr:`ExplicitTree.columns`), the gains
+    over them.  Node test of pair (a, b): Σ_t (K_at − K_bt)·q_t ≤ k_b − k_a."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     npar = tree.p_min.shape[0]
     if len(pc) != npar:
@@ -450,21 +469,18 @@ def explicit_eval(tree: ExplicitTree, p) -> tuple[float, str]:
     for k in range(npar):
         if not (pc[k] >= float(tree.p_min[k]) and pc[k] <= float(tree.p_max[k])):
             return float("nan"), "outside_box"
-    K, k0 = tree.pair_K, tree.pair_k
+    red = tree.columns
+    q = red.q(pc)
+    K, k0 = tree.pair_K[:, list(red.keep)].tolist(), tree.pair_k.tolist()
     code = tree.root
     for _ in range(tree.depth):
         if code < 0:
             break
         a, b = int(tree.node_pair[code, 0]), int(tree.node_pair[code, 1])
-        acc = (float(K[a, 0]) - float(K[b, 0])) * pc[0]
-        for k in range(1, npar):
-            acc = acc + (float(K[a, k]) - float(K[b, k])) * pc[k]
-        code = int(tree.node_next[code, 0 if acc <= float(k0[b]) - float(k0[a]) else 1])
+        acc = _sum([(K[a][t] - K[b][t]) * q[t] for t in range(len(q))])
+        code = int(tree.node_next[code, 0 if acc <= k0[b] - k0[a] else 1])
     law = -code - 1
     if code >= 0 or law >= tree.n_laws:
         return float("nan"), "no_region"
-    acc = float(tree.law_K[law, 0]) * pc[0]
-    for k in range(1, npar):
-        acc = acc + float(tree.law_K[law, k]) * pc[k]
-    u = acc + float(tree.law_k[law])
+    u = _sum([K[law][t] * q[t] for t in range(len(q))]) + k0[law]
     return (u if tree.move is None else tree.move.clamp(u, pc)), "ok"

@@ -132,6 +132,37 @@ def test_neighbouring_laws_agree_on_shared_facets(T):
     assert checked >= 10
 
 
+def _unit_scaled(A, b, tree):
+    """Rows A p ≤ b in box-scaled coordinates with unit normals, as [h, c] rows."""
+    half, mid = 0.5 * (tree.p_max - tree.p_min), 0.5 * (tree.p_max + tree.p_min)
+    As, bs = A * half[None, :], b - A @ mid
+    n = np.linalg.norm(As, axis=1)
+    return np.hstack([As / n[:, None], (bs / n)[:, None]])
+
+
+@pytest.mark.parametrize("T", TS)
+def test_every_node_plane_is_a_facet_where_its_two_laws_agree(T):
+    """The plane of each node pair (a, b), (K_a − K_b)·p ≤ k_b − k_a, is the hyperplane of a
+    facet of some critical region (unit normals in box-scaled coordinates within 1e-6, either
+    orientation), and at that facet's centre the two entries of the pair table agree: the
+    facet lies on ℓ_a = ℓ_b (the law is continuous), which is why a node need store no
+    plane."""
+    _, _, tree = _tree(T)
+    rows = [(ri, i) for ri, r in enumerate(tree.regions) for i in range(len(r.b))]
+    F = np.vstack([_unit_scaled(r.A, r.b, tree) for r in tree.regions])
+    K, k = tree.pair_K, tree.pair_k
+    for a, b in np.unique(tree.node_pair, axis=0):
+        hc = _unit_scaled((K[a] - K[b])[None, :], np.array([k[b] - k[a]]), tree)[0]
+        gap = np.minimum(np.abs(F - hc).max(axis=1), np.abs(F + hc).max(axis=1))
+        j = int(np.argmin(gap))
+        assert gap[j] <= 1e-6, (a, b, gap[j])
+        ri, i = rows[j]
+        pf = _facet_point(tree.regions[ri], i)
+        assert pf is not None
+        la, lb = K[a] @ pf + k[a], K[b] @ pf + k[b]
+        assert abs(la - lb) <= 1e-9 * (1.0 + abs(la))
+
+
 def _leaf_law(tree, p) -> int:
     """The law index of the leaf holding p (a walk of the tree written here, not the
     module's)."""

@@ -119,6 +119,29 @@ def test_explicit_c_equals_python_twin(builds, T):
     assert n_ok > 300
 
 
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_explicit_tables_are_the_size_table_bytes_reports(tmp_path, real):
+    """The explicit law's indexed tables in the compiled object (gcc, nm sizes) add up to
+    ``ExplicitTree.table_bytes`` of the real type, at every T."""
+    import subprocess
+
+    tables = ("PMIN", "PMAX", "NODE", "PAIR", "LAW_K", "LAW_K0")
+    for T in mh.TS:
+        tree = mh.motor_tree(T)
+        src = emit_qp_c(mh.motor_solver(T), tree, prefix="ts_", real=real)
+        c = tmp_path / f"{T}_{src.source_name}"
+        (tmp_path / src.header_name).write_text(src.header)
+        c.write_text(src.source)
+        subprocess.run(["gcc", "-O2", "-std=c99", "-c", str(c), "-o", str(c.with_suffix(".o"))],
+                       check=True, capture_output=True, text=True)
+        nm = subprocess.run(["nm", "-S", str(c.with_suffix(".o"))], check=True,
+                            capture_output=True, text=True).stdout.split("\n")
+        size = {ln.split()[3]: int(ln.split()[1], 16) for ln in nm if len(ln.split()) == 4}
+        got = sum(size.get(f"ts_{t}", 0) for t in tables)
+        assert "ts_NODE" in size and "ts_PAIR" in size
+        assert got == tree.table_bytes(8 if real == "double" else 4), (T, size)
+
+
 def test_cap_bad_input_and_infeasible_paths(tmp_path):
     T = 0.01
     d = mh.motor_solver(T)
