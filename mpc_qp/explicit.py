@@ -18,24 +18,45 @@ enumeration with pruning, Tøndel, Johansen & Bemporad 2003 for the search tree)
   degenerate duplicates (same law) merge below.
 * Merging: regions with the same first-move law (max |ΔK|·half-width + |Δk| ≤ ``tol_law``,
   input units) share one law; only u is stored.
-* Point location: a binary search tree over hyperplanes h·p ≤ c chosen among region facets
-  (the one minimising the larger child, counted in law classes, then in regions, whose part
-  inside the node cell is full dimensional, tested on the vertices of region ∩ cell); a leaf
-  is a cell where one law serves every region.  With one input the evaluated move is clamped
-  to the first-move box (:class:`MoveBox`), so a law also serves a region whose move sits on
-  a bound of that box (u_max or u_prev + du_max, likewise below) when it lies beyond that
-  bound at every vertex of the region's part in the cell (clipping, Kvasnica & Fikar 2012,
-  "Clipping-based complexity reduction in explicit MPC"); the laws on one bound form one
-  class.  On the δ-MPC FTC (Ny 20, Nu 4) this cut the tree from 857 to 306 nodes at
-  T = 0.01 and from 6 188 to 1 428 at T = 0.1; storing equal subtrees once
-  (:func:`mpc_qp.explicit_tree.share_subtrees`) then leaves 252 and 1 079.  Parameters
-  with u_prev outside [u_min − du_max, u_max − du_min] make the QP infeasible and get the
-  pseudo-law "none".
+* Point location: a binary search tree whose nodes name two entries a, b of the pair table
+  (the laws, then pseudo-laws that are never leaves: the bounds u_max, u_min, u_prev + du_max,
+  u_prev + du_min of the first-move box) and test (K_a − K_b)·p ≤ k_b − k_a, i.e.
+  ℓ_a(p) ≤ ℓ_b(p): the law is continuous, so a facet between regions of different laws lies
+  on the plane ℓ_a = ℓ_b, and one against a region whose move sits on a bound on ℓ_a = that
+  bound; no plane is stored.  The candidates at a node are the pair planes of the facets of
+  the regions meeting its cell (:meth:`mpc_qp.explicit_tree.PairPlanes.facet_pair`: the pair
+  whose plane is the facet; a facet between regions of one law has none and is never needed
+  as a split); the one taken minimises the larger child, counted in law classes, then in
+  regions, whose part inside the node cell is full dimensional, tested on the vertices of
+  region ∩ cell; a leaf is a cell where one law serves every region.  With one input the
+  evaluated move is clamped to the first-move box (:class:`MoveBox`), so a law also serves a
+  region whose move sits on a bound of that box (u_max or u_prev + du_max, likewise below)
+  when it lies beyond that bound at every vertex of the region's part in the cell (clipping,
+  Kvasnica & Fikar 2012, "Clipping-based complexity reduction in explicit MPC"), and a region
+  of another law that agrees with it there within ``tol_law``; the laws on one bound form one
+  class.  Equal subtrees are stored once (:func:`mpc_qp.explicit_tree.share_subtrees`).  Two
+  near-equal laws (at T = 0.001 s laws 3e-7 apart in their gains) leave a plane that float32
+  rounding of their coefficients would tilt across the box: such a node names their
+  difference, formed in double, against the zero law instead
+  (:func:`mpc_qp.explicit_tables.condition_pairs`; the same plane bit for bit in double).
+  Parameters with u_prev outside [u_min − du_max, u_max − du_min] make the QP infeasible and
+  get the pseudo-law "none".
+* Storage (:mod:`mpc_qp.explicit_tables`): the gains keep only the parameter columns they
+  depend on (:class:`~mpc_qp.explicit_tables.Reduction`: the δ-MPC law sees angle and
+  reference only through their difference, f̂ and τ_a through one combination: 4 of 6
+  columns); a node is one 32-bit word, two children of ⌈log₂(nodes + laws + 1)⌉ bits and the
+  index of its pair in a table of distinct pairs (two bytes each).  On the δ-MPC FTC (Ny 20,
+  Nu 4) over the boxes of ``benchmarks/qp_peers.py``: 471 regions, 143 laws, 1 269 nodes
+  (990 with equal subtrees shared), 437 distinct pairs, depth 14 at T = 0.1 (the facet-plane
+  tree had 1 079 nodes over 464 stored planes); 222 nodes, depth 13 at T = 0.01; 26 nodes,
+  depth 6 at T = 0.001.  Tables (:meth:`ExplicitTree.table_bytes`, float): 7.8 kB, 3.1 kB and
+  0.9 kB (the plane tree's were 23.5 kB at T = 0.1).
 
-Evaluation (:func:`explicit_eval`, twin of the emitted C): box test, at most ``depth`` inner
-products of length np, one affine law, its move clamped to the first-move box
-(:class:`MoveBox`: inside a region it removes only rounding, or puts a clipped law onto its
-bound).  Statuses: "ok", "outside_box"
+Evaluation (:func:`explicit_eval`, twin of the emitted C): box test, the reduced parameters
+q (:meth:`~mpc_qp.explicit_tables.Reduction.q`), at most ``depth`` node tests
+Σ_t (K_at − K_bt)·q_t ≤ k_b − k_a, one affine law over q, its move clamped to the first-move
+box (:class:`MoveBox`: inside a region it removes only rounding, or puts a clipped law onto
+its bound).  Statuses: "ok", "outside_box"
 (also NaN) and "no_region" (infeasible parameter, or an unresolved cell): the caller falls
 back to the online solver.  Where it blows up: the candidate count Σ_{k ≤ nz} C(nr, k) 2^k
 (12 585 for nz = 5, nr = 10) and the number of regions grow combinatorially with Nu (and with
