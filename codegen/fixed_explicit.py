@@ -4,7 +4,8 @@ A :class:`~codegen.program.QPSolve` op whose solver is the explicit law
 (:class:`codegen.qp_embed.EmbeddedQP` with method "explicit", tree of :mod:`mpc_qp.explicit`)
 is planned by :func:`plan_explicit` into an :class:`ExplicitPlan` and run by
 :func:`explicit_fixed_step` (the bit-true twin of the C of :mod:`codegen.fixed_c_explicit`):
-comparisons against the tree's hyperplanes and one affine law, integers only.
+comparisons against the tree's hyperplanes (materialised from its law pairs,
+``ExplicitTree.node_h``/``node_c``) and one affine law, integers only.
 
 Arithmetic (p: the QP parameter signal in its format Q(Wp, Fp), raw integers p_j; u: the
 move signal in Q(Wu, Fu); W = the config's coefficient ``word``)
