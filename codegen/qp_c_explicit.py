@@ -122,8 +122,10 @@ def _explicit_tables(tree: ExplicitTree, P: str, real: str, npar: int,
     pairs = nw.pairs if nn else np.zeros((1, 2), dtype=np.int64)
     red = tree.columns
     K, k0 = tree.pair_K[:, list(red.keep)], tree.pair_k  # the laws, then the pseudo-laws
-    if not K.shape[0] or not K.shape[1]:
-        K, k0 = np.zeros((max(K.shape[0], 1), 1)), np.zeros(max(K.shape[0], 1))
+    if not K.shape[1]:  # no gain column: constant laws (one zero column keeps C valid)
+        K = np.zeros((K.shape[0], 1))
+    if not K.shape[0]:
+        K, k0 = np.zeros((1, K.shape[1])), np.zeros(1)
     tabs = "".join([
         _table(f"{P}PMIN", tree.p_min, f"{P}real", real),
         _table(f"{P}PMAX", tree.p_max, f"{P}real", real),

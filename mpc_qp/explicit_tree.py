@@ -107,7 +107,6 @@ class Clip:
         gap = V @ (self.Ks[law] - self.Ks[bound_law]) + (self.ks[law] - self.ks[bound_law])
         return bool(np.all(sd * gap >= -self.tol))
 
-
     def agrees(self, law: int, other: int, V: np.ndarray) -> bool:
         """Do the two laws agree within the tolerance on the vertices V (scaled)?"""
         gap = V @ (self.Ks[law] - self.Ks[other]) + (self.ks[law] - self.ks[other])
@@ -231,8 +230,8 @@ class TreeBuilder:
         """The one law serving every region of the cell, or None (split further).  With a
         clip, a law serves a region whose move sits on a bound if it lies beyond that bound
         at every vertex of the region's part in the cell (the clamp then gives the bound),
-        and a region of another law if the two agree within the law tolerance there (near
-        equal laws of tiny regions: their plane is ill-conditioned in float)."""
+        and a region of another law if the two agree within the law tolerance there (so
+        near-equal laws, whose planes are ill-conditioned, need no split where they agree)."""
         laws = {it.law for it in items}
         if len(laws) <= 1:
             return laws.pop() if laws else self.none_law
