@@ -343,7 +343,7 @@ ${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
             /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) */
-            if (it == 0 && ${P}switch_chain(p, 0)) { continue; }
+            if (it == 0 && ${P}switch_chain(p, dhi, 0)) { continue; }
 ${DROP}            continue;
         }
         n = ${P}nw();
@@ -352,7 +352,7 @@ ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
             *iters = it + 1;
             return ${P}OPTIMAL;
         }
-        if (it == 0 && ${P}switch_chain(p, 1)) {
+        if (it == 0 && ${P}switch_chain(p, dhi, 1)) {
             prow = -1;
             continue;
         }

@@ -21,11 +21,12 @@ __all__ = ["chain_source", "drop_source"]
 
 _SWITCH = Template("""\
 /* replace W by the chain warm set (mu = 0) unless it is W already: per sample c (input q), the
- * unconstrained sample clipped to [max(UMIN, s + DUMIN), min(UMAX, s + DUMAX)], s the previous
- * clipped sample of that input (u_prev first); where the clip binds, the u row (its bound the
- * tighter) or the du row of that sample, on that side; with grow a non-empty W within that set
- * is kept as well.  1 if W was replaced (its leading entries shared with the set kept). */
-static int ${P}switch_chain(const ${P}real *p, int grow)
+ * unconstrained sample ((dhi - DHI0) * CHK on its u row) clipped to [max(UMIN, s + DUMIN),
+ * min(UMAX, s + DUMAX)], s the previous clipped sample of that input (u_prev first); where
+ * the clip binds, the u row (its bound the tighter) or the du row of that sample, on that
+ * side; with grow a non-empty W within that set is kept as well.  1 if W was replaced (its
+ * leading entries shared with the set kept). */
+static int ${P}switch_chain(const ${P}real *p, const ${P}real *dhi, int grow)
 {
     ${P}work *w = &${P}wk;
     int want[${P}NR];
@@ -44,8 +45,8 @@ static int ${P}switch_chain(const ${P}real *p, int grow)
     for (q = 0; q < ${P}NM; ++q) { prev[q] = p[${P}IUP + q]; }
     for (c = 0; c < ${P}NCH; ++c) {
         q = c % ${P}NM;
-        acc = ${P}ZERO;
-        for (k = 0; k < ${P}NP; ++k) { acc = acc + ${P}CHS[c][k] * p[k]; }
+        k = ${P}CHR[c][0];
+        acc = (dhi[k] - ${P}DHI0[k]) * ${P}CHK[c];
         ua = prev[q] + ${P}DUMIN[q];
         ub = prev[q] + ${P}DUMAX[q];
         lo = (${P}UMIN[q] > ua) ? ${P}UMIN[q] : ua;
@@ -84,9 +85,10 @@ static int ${P}switch_chain(const ${P}real *p, int grow)
 
 _NO_CHAIN = Template("""\
 /* no chain warm set for this QP (its rows are not the u/du rows of every sample) */
-static int ${P}switch_chain(const ${P}real *p, int grow)
+static int ${P}switch_chain(const ${P}real *p, const ${P}real *dhi, int grow)
 {
     (void)p;
+    (void)dhi;
     (void)grow;
     return 0;
 }
@@ -100,7 +102,7 @@ def chain_source(data: ActiveSetData, P: str, real: str,
     nch = int(data.chain_s.shape[0])
     if nch == 0:
         return _NO_CHAIN.substitute(P=P)
-    tabs = (f"#define {P}NCH {nch}\n" + table(f"{P}CHS", data.chain_s, f"{P}real", real)
+    tabs = (f"#define {P}NCH {nch}\n" + table(f"{P}CHK", data.chain_k, f"{P}real", real)
             + table(f"{P}CHR", data.chain_rows, "int", real))
     return tabs + _SWITCH.substitute(P=P)
 

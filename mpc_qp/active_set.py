@@ -183,9 +183,12 @@ class ActiveSetData:
     #: chain warm set (module docstring): ``chain_s`` (nch, np) the input samples of the
     #: unconstrained optimum, s = chain_s p, row k·m + i = u_i(t_{k+j}) (nch = (Nu+1)·m);
     #: ``chain_rows`` (nch, 2) the two-sided rows of u_i and of Δu_i at that sample (side +1
-    #: the max bound); nch = 0 (rows not recognised): no chain warm set
+    #: the max bound); nch = 0 (rows not recognised): no chain warm set; ``chain_k`` (nch,)
+    #: −1 / row_scale of each sample's u row: the sample is s = (dhi_r − dhi0_r)·chain_k (the
+    #: u row's E p, so the solver reads it off its bounds instead of an nch × np product)
     chain_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     chain_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
+    chain_k: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
     nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
@@ -253,6 +256,11 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
     hold = np.kron(np.ones((qp.Nu + 1, 1)), np.eye(m))  # U = [u; u; …] (sample-major)
     kind, inp = _first_kinds(qp, iu)
     chain_s, chain_rows = _chain_tables(qp, pairs, Z0)
+    chain_k = -1.0 / rs[chain_rows[:, 0]]
+    if not np.allclose(E[chain_rows[:, 0]] * chain_k[:, None], chain_s, rtol=1e-9,
+                       atol=1e-9 * max(1.0, float(np.abs(chain_s).max(initial=0.0)))):
+        chain_s, chain_rows, chain_k = np.zeros((0, qp.np_)), np.zeros((0, 2), dtype=int), \
+            np.zeros(0)
     nc = qp.nc
     return ActiveSetData(
         G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=qp.u_z @ Z0 + qp.u_p,
@@ -262,7 +270,8 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
         du_min=lim["du_min"], du_max=lim["du_max"], tol_primal=float(tol_primal),
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
         max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
-        first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows)
+        first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows,
+        chain_k=chain_k)
 
 
 def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -317,7 +326,8 @@ def _chain_tables(qp: CondensedQP, pairs: list[tuple[int, int]], Z0: np.ndarray
 def without_chain(data: ActiveSetData) -> ActiveSetData:
     """A copy of ``data`` without the chain warm set (the earlier warm-start rule; smaller C,
     e.g. for the fallback beside an explicit law)."""
-    return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int))
+    return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int),
+                   chain_k=np.zeros(0))
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:

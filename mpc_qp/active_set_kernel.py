@@ -330,20 +330,20 @@ def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> list[float]:
     return out
 
 
-def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
+def _chain_set(data: ActiveSetData, pc: list[float], dhi: list[float]
+               ) -> list[tuple[int, int]]:
     """The chain warm set: per sample k (and input i, k outer), the unconstrained sample
-    s = chain_s[k·m+i]·p (sum in p order) clipped to [max(u_min, s⁻ + du_min), min(u_max,
-    s⁻ + du_max)] with s⁻ the previous clipped sample (u_prev at k = 0); where the clip binds,
-    the u row (its bound is the tighter, ties included) or else the Δu row, on that side."""
+    s = (dhi_r − dhi0_r)·chain_k (r its u row: dhi_r − dhi0_r = E_r p = −s / chain_k) clipped to
+    [max(u_min, s⁻ + du_min), min(u_max, s⁻ + du_max)] with s⁻ the previous clipped sample
+    (u_prev at k = 0); where the clip binds, the u row (its bound is the tighter, ties included)
+    or else the Δu row, on that side."""
     m = data.m
     prev = [pc[data.i_uprev + i] for i in range(m)]
     out = []
     for c in range(data.chain_s.shape[0]):
         i = c % m
-        cs = data.chain_s[c]
-        acc = 0.0
-        for k in range(data.np_):
-            acc = acc + float(cs[k]) * pc[k]
+        r = int(data.chain_rows[c][0])
+        acc = (dhi[r] - float(data.dhi0[r])) * float(data.chain_k[c])
         ua = prev[i] + float(data.du_min[i])
         ub = prev[i] + float(data.du_max[i])
         umin, umax = float(data.u_min[i]), float(data.u_max[i])
@@ -360,14 +360,14 @@ def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
 
 
 def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list[float],
-                  grow: int) -> int:
+                  dhi: list[float], grow: int) -> int:
     """Replace W by the chain warm set (re-factored after the leading entries W shares with
     it, μ = 0) unless it is W already (same rows and sides, any order), or with ``grow``
     contains a non-empty W (the dual method then adds the rest), or there is none (nch = 0);
     returns 1 if W was replaced."""
     if data.chain_s.shape[0] == 0:
         return 0
-    ch = _chain_set(data, pc)
+    ch = _chain_set(data, pc, dhi)
     want = [0] * data.nr
     for row, side in ch:
         want[row] = side
@@ -420,7 +420,7 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         added = 0
         blk = _dual_step(wk, lam)
         if blk >= 0:  # some μ* < 0: a first pass switches to the chain set (μ dropped with W)
-            if it == 0 and _switch_chain(data, wk, G, pc, 0):
+            if it == 0 and _switch_chain(data, wk, G, pc, dhi, 0):
                 continue
             if data.chain_s.shape[0] > 0:  # with the chain warm set: the blocking entry only
                 _remove_row(wk, blk, nz, data.eps_dep)
@@ -432,7 +432,7 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
         if prow < 0:
             return "optimal", it + 1
-        if it == 0 and _switch_chain(data, wk, G, pc, 1):
+        if it == 0 and _switch_chain(data, wk, G, pc, dhi, 1):
             prow = -1
             continue
         pmu = 0.0

@@ -163,7 +163,7 @@ def test_chain_warm_set_same_answer_no_more_iterations(T):
             prev = r
     for p in box_samples(np.random.default_rng(8), 200):
         sample = {int(r): c for c, pair in enumerate(d.chain_rows) for r in pair}
-        rows = [r for r, _ in _chain_set(d, _params(d, p)[0])]
+        rows = [r for r, _ in _chain_set(d, *_params(d, p)[:2])]
         assert len({sample[r] for r in rows}) == len(rows)
         rc, rn = active_set_solve(d, p), active_set_solve(d0, p)
         assert rc.status == rn.status
