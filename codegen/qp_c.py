@@ -188,6 +188,12 @@ static ${P}real ${P}sat(${P}real v)
     return ${P}clamp(v, -${P}SAT, ${P}SAT);
 }
 
+/* min(v, hi): the saturation of a value known to be >= 0 (one comparison) */
+static ${P}real ${P}cap(${P}real v, ${P}real hi)
+{
+    return (v > hi) ? hi : v;
+}
+
 /* append (row, side) if independent of the working set: 1 appended, 0 dependent */
 static int ${P}add_row(int row, int side, ${P}real mu0)
 {
@@ -196,7 +202,7 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 ${ADD_VARS}    ${P}real acc, dn;
 ${ADD_FWD}    dn = ${P}G[row][row];
 ${ADD_DN}    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
-${ADD_COPY}    w->D[n] = ${P}sat(dn);
+${ADD_COPY}    w->D[n] = ${P}cap(dn, ${P}SAT);
     w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
@@ -266,7 +272,7 @@ ${ADDED_VARS}    ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, t;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
     if (m < 0) { return; }
-${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
+${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}cap(viol / w->D[m], ${P}SAT) : ${P}ZERO;
 ${ADDED_STEP}    x[m] = t;
 }
 
@@ -290,7 +296,7 @@ ${NULL_BACK}    for (i = 0; i < n; ++i) {
     if (blk < 0) { return -1; }
     for (i = 0; i < n; ++i) {
         m = w->mu[i] - t * c[i];
-        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
+        w->mu[i] = (m > ${P}ZERO) ? ${P}cap(m, ${P}SAT) : ${P}ZERO;
     }
     w->mu[blk] = ${P}ZERO;
     *t_out = t;
@@ -329,7 +335,7 @@ ${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
                 *iters = it + 1;
                 return ${P}INFEASIBLE;
             }
-            pmu = ${P}sat(pmu + t);
+            pmu = ${P}cap(pmu + t, ${P}SAT);
             ${P}remove_row(blk);
             if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;

@@ -66,8 +66,9 @@ def rank_one(P: str, nz: int, rolled: bool = False) -> str:
     ``i``, r is ``c`` (remove_row's own indices)."""
     col = (f"        pj = v[{{j}}];\n        dn = w->D[{{j}}] + alpha * pj * pj;\n"
            f"        beta = (dn > {P}EPS_DEP) ? {P}sat(pj * alpha / dn) : {P}ZERO;\n"
-           f"        alpha = (dn > {P}EPS_DEP) ? {P}sat(w->D[{{j}}] * alpha / dn) : alpha;\n"
-           f"        w->D[{{j}}] = {P}sat(dn);\n")
+           f"        alpha = (dn > {P}EPS_DEP) ? {P}cap(w->D[{{j}}] * alpha / dn, {P}SAT)"
+           " : alpha;\n"
+           f"        w->D[{{j}}] = {P}cap(dn, {P}SAT);\n")
     row = (f"v[{{r}}] = {P}sat(v[{{r}}] - pj * w->L[{{r}}][{{j}}]);\n"
            f"{{ind}}w->L[{{r}}][{{j}}] = {P}sat(w->L[{{r}}][{{j}}] + beta * v[{{r}}]);\n")
     if rolled:
@@ -168,11 +169,11 @@ def short_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
     """The short loops over the working set (``guarded``): the dual step's ratio test and
     step, the μ = max(μ*, 0) copy, lam_added's step and add_row's pivot and new factor row."""
     ratio = (f"if (lam[{{i}}] < {P}ZERO) {{ den = w->mu[{{i}}] - lam[{{i}}]; "
-             f"r = (den > {P}DEN_MIN) ? {P}clamp(w->mu[{{i}}] / den, {P}ZERO, {P}ONE) : "
+             f"r = (den > {P}DEN_MIN) ? {P}cap(w->mu[{{i}}] / den, {P}ONE) : "
              f"{P}ZERO; if (blk < 0 || r < amin || (r == amin && lam[{{i}}] < lam[blk])) "
              "{ blk = {i}; amin = r; } }")
     step = (f"m = w->mu[{{i}}] + amin * (lam[{{i}}] - w->mu[{{i}}]); "
-            f"w->mu[{{i}}] = (m > {P}ZERO) ? {P}sat(m) : {P}ZERO;")
+            f"w->mu[{{i}}] = (m > {P}ZERO) ? {P}cap(m, {P}SAT) : {P}ZERO;")
     mu = f"w->mu[{{i}}] = (lam[{{i}}] > {P}ZERO) ? lam[{{i}}] : {P}ZERO;"
     return {
         "DS_RATIO": guarded(nz, "n", ratio, rolled=rolled),

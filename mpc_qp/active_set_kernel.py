@@ -87,7 +87,7 @@ def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, n
         return 0
     for i in range(n):
         wk.L[n][i] = wk.l[i]
-    wk.D[n] = _clamp(dn, -s, s)
+    wk.D[n] = _cap(dn, s)  # dn > eps_dep > 0: the upper bound only
     wk.wr[n] = row
     wk.ws[n] = side
     wk.mu[n] = mu0
@@ -120,10 +120,10 @@ def _remove_row(wk: _Work, k: int, nz: int, eps_dep: float) -> None:
         dn = wk.D[j] + alpha * pj * pj
         if dn > eps_dep:
             beta = _clamp(pj * alpha / dn, -s, s)
-            alpha = _clamp(wk.D[j] * alpha / dn, -s, s)
+            alpha = _cap(wk.D[j] * alpha / dn, s)  # D, α ≥ 0, dn > 0
         else:
             beta = 0.0
-        wk.D[j] = _clamp(dn, -s, s)
+        wk.D[j] = _cap(dn, s)  # D + α p² ≥ 0
         for r in range(j + 1, n):
             w[r] = _clamp(w[r] - pj * wk.L[r][j], -s, s)
             wk.L[r][j] = _clamp(wk.L[r][j] + beta * w[r], -s, s)
@@ -207,7 +207,7 @@ def _lam_added(wk: _Work, viol: float, nz: int, eps_dep: float) -> list[float]:
     m = wk.nw - 1
     s = wk.sat
     c = _solve_lt(wk, m, nz)
-    t = _clamp(viol / wk.D[m], -s, s) if wk.D[m] > eps_dep else 0.0
+    t = _cap(viol / wk.D[m], s) if wk.D[m] > eps_dep else 0.0  # viol > tol_primal ≥ 0
     x = [0.0] * nz
     for i in range(m):
         x[i] = _clamp(wk.mu[i] - t * c[i], -s, s)
@@ -236,7 +236,7 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
         return -1, 0.0
     for i in range(n):
         m = wk.mu[i] - t * c[i]
-        wk.mu[i] = _clamp(m, -s, s) if m > 0.0 else 0.0
+        wk.mu[i] = _cap(m, s) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk, t
 
@@ -252,7 +252,7 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
     for i in range(n):
         if lam[i] < 0.0:
             den = wk.mu[i] - lam[i]
-            r = _clamp(wk.mu[i] / den, 0.0, 1.0) if den > DEN_MIN else 0.0
+            r = _cap(wk.mu[i] / den, 1.0) if den > DEN_MIN else 0.0  # μ ≥ 0, den > 0
             if blk < 0 or r < amin or (r == amin and lam[i] < lam[blk]):
                 blk = i
                 amin = r
@@ -260,7 +260,7 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
         return -1
     for i in range(n):
         m = wk.mu[i] + amin * (lam[i] - wk.mu[i])
-        wk.mu[i] = _clamp(m, -wk.sat, wk.sat) if m > 0.0 else 0.0
+        wk.mu[i] = _cap(m, wk.sat) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk
 
@@ -298,6 +298,12 @@ def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float
 
 def _clamp(v: float, lo: float, hi: float) -> float:
     v = lo if v < lo else v
+    return hi if v > hi else v
+
+
+def _cap(v: float, hi: float) -> float:
+    """min(v, hi): the saturation of a value known to be ≥ 0 (C: P_cap, one comparison where
+    the two-sided saturation takes two)."""
     return hi if v > hi else v
 
 
@@ -408,7 +414,7 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             blk, t = _null_step(wk, nz, data.tol_ratio)
             if blk < 0:
                 return "infeasible", it + 1
-            pmu = _clamp(pmu + t, -wk.sat, wk.sat)
+            pmu = _cap(pmu + t, wk.sat)  # pmu, t ≥ 0
             _remove_row(wk, blk, nz, data.eps_dep)
             if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
                 prow = -1
