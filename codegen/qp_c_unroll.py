@@ -131,17 +131,15 @@ def fwd_solve(nz: int, init: str, x: str, tail: str, rolled: bool = False) -> st
 def lam_solves(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
     """The two triangular solves of lam_star, forward and back with the D⁻¹ scaling between
     (not saturated: the back solve saturates each entry), and the back solves c = L⁻ᵀ l of
-    lam_added (over the m entries before the appended one) and of null_step.  Rolled, entry
-    i is scaled into acc as it starts its back-solve step (it reads only x_i of the forward
-    solve and D_i: the same operands, the same bits) instead of in a loop of its own before:
-    x then never holds an unsaturated value, which Frama-C's EVA cannot follow through the
-    rolled loops (the written-out guards keep the working-set sizes apart)."""
+    lam_added (over the m entries before the appended one) and of null_step.  Entry i is
+    scaled into acc as it starts its back-solve step (it reads only x_i of the forward solve
+    and D_i: the same operands, the same bits as the twin's scaling loop before the back
+    solve): x then never holds an unsaturated value, which Frama-C's EVA cannot follow
+    through the rolled loops, and the written-out form saves the loop."""
     fwd = fwd_solve(nz, "(w->wsd[{i}] > 0) ? -dhi[w->wr[{i}]] : dlo[w->wr[{i}]]", "x",
                     f"        x[{{i}}] = {P}sat(acc);\n", rolled)
     scaled = f"(w->D[{{i}}] > {P}EPS_DEP) ? x[{{i}}] / w->D[{{i}}] : {P}ZERO"
-    back = (back_solve(P, nz, "n", "x", scaled, True) if rolled else
-            f"    for (i = 0; i < n; ++i) {{\n        x[i] = {scaled.format(i='i')}; "
-            "/* saturated below */\n    }\n" + back_solve(P, nz, "n", "x", "x[{i}]"))
+    back = back_solve(P, nz, "n", "x", scaled, rolled)
     return {"LAM_FWD": fwd, "LAM_BACK": back,
             "ADDED_BACK": back_solve(P, nz - 1, "m", "c", "w->l[{i}]", rolled),
             "NULL_BACK": back_solve(P, nz, "n", "c", "w->l[{i}]", rolled)}
