@@ -56,6 +56,7 @@ from .qp_c_unroll import (
     param_loops,
     rank_one,
     scan,
+    shift,
     short_loops,
 )
 
@@ -216,22 +217,10 @@ static void ${P}remove_row(int k)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, c;
-    ${P}real v[${P}NZ] = {${P}ZERO};
+${RM_VARS}    ${P}real v[${P}NZ] = {${P}ZERO};
     ${P}real alpha, pj, dn, beta;
     if (k < 0 || k >= n || n > ${P}NZ) { return; }
-    for (i = k + 1; i < n; ++i) { v[i - 1] = w->L[i][k]; }
-    alpha = w->D[k];
-    w->inw[w->wr[k]] = 0;
-    for (i = k; i < n - 1; ++i) {
-        w->wr[i] = w->wr[i + 1];
-        w->wsd[i] = w->wsd[i + 1];
-        w->mu[i] = w->mu[i + 1];
-        w->D[i] = w->D[i + 1];
-        for (c = 0; c < k; ++c) { w->L[i][c] = w->L[i + 1][c]; }
-        for (c = k; c < i; ++c) { w->L[i][c] = w->L[i + 1][c + 1]; }
-    }
-    n = n - 1;
+${RM_SHIFT}    n = n - 1;
 ${RANK_ONE}    w->nw = n;
 }
 
@@ -558,6 +547,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
+                             RM_SHIFT=shift(P, data.nz, rolled),
                              CHAIN=chain_source(data, P, real, _table), DROP=drop_source(data, P),
                              ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
                                         else ""),

@@ -14,14 +14,14 @@ that only the rolled form uses."""
 from __future__ import annotations
 
 __all__ = ["acc_a", "add_solve", "lam_solves", "loop_vars", "param_loops", "rank_one", "scan",
-           "short_loops"]
+           "shift", "short_loops"]
 
 
 def loop_vars(rolled: bool) -> dict[str, str]:
     """Declarations of the rolled loops' index variables per C function (none written out;
     remove_row and qp_solve_ws reuse indices they declare anyway)."""
     names = {"ADD_VARS": "i, k", "LAM_VARS": "k", "MV_VARS": "i, j", "ADDED_VARS": "k",
-             "NULL_VARS": "k", "DS_VARS": "i"}
+             "NULL_VARS": "k", "DS_VARS": "i", "RM_VARS": "i, c"}
     return {key: f"    int {v};\n" if rolled else "" for key, v in names.items()}
 
 
@@ -82,6 +82,33 @@ def rank_one(P: str, nz: int, rolled: bool = False) -> str:
                        for r in range(j + 1, nz - 1))
         out.append(f"    if (k <= {j} && n > {j}) {{\n{col.format(j=j)}{rows}    }}\n")
     return "".join(out)
+
+
+def shift(P: str, nz: int, rolled: bool = False) -> str:
+    """remove_row's start: v = the column k of L below the diagonal (v_{i−1} = L[i][k], i = k+1
+    … n−1), then the entries i = k … n−2 take entry i+1's row, side, multiplier, pivot and its
+    factor row without column k (columns c < k as they are, c ≥ k from c + 1).  Written out:
+    v_{i−1} under ``if (k < i && n > i)``, entry i under ``if (k <= i && n - 1 > i)`` with each
+    column c < i taken from c or c + 1 as c < k or not (the same copies)."""
+    if rolled:
+        return ("    for (i = k + 1; i < n; ++i) { v[i - 1] = w->L[i][k]; }\n"
+                "    alpha = w->D[k];\n    w->inw[w->wr[k]] = 0;\n"
+                "    for (i = k; i < n - 1; ++i) {\n"
+                "        w->wr[i] = w->wr[i + 1];\n        w->wsd[i] = w->wsd[i + 1];\n"
+                "        w->mu[i] = w->mu[i + 1];\n        w->D[i] = w->D[i + 1];\n"
+                "        for (c = 0; c < k; ++c) { w->L[i][c] = w->L[i + 1][c]; }\n"
+                "        for (c = k; c < i; ++c) { w->L[i][c] = w->L[i + 1][c + 1]; }\n    }\n")
+    col = "".join(f"    if (k < {i} && n > {i}) {{ v[{i - 1}] = w->L[{i}][k]; }}\n"
+                  for i in range(1, nz))
+    ent = []
+    for i in range(nz - 1):
+        cols = "".join(f"        w->L[{i}][{c}] = (k > {c}) ? w->L[{i + 1}][{c}] : "
+                       f"w->L[{i + 1}][{c + 1}];\n" for c in range(i))
+        ent.append(f"    if (k <= {i} && n - 1 > {i}) {{\n"
+                   f"        w->wr[{i}] = w->wr[{i + 1}];\n        w->wsd[{i}] = w->wsd[{i + 1}];\n"
+                   f"        w->mu[{i}] = w->mu[{i + 1}];\n        w->D[{i}] = w->D[{i + 1}];\n"
+                   f"{cols}    }}\n")
+    return (col + "    alpha = w->D[k];\n    w->inw[w->wr[k]] = 0;\n" + "".join(ent))
 
 
 def scan(P: str, nr: int, rolled: bool = False) -> str:
