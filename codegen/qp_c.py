@@ -292,6 +292,14 @@ ${NULL_BACK}    for (i = 0; i < n; ++i) {
     return blk;
 }
 
+/* 1 if some entry of lam over the working set is < 0 (a dual step would block) */
+static int ${P}any_neg(const ${P}real *lam)
+{
+    int n = ${P}nw();
+${DS_VARS}    int neg = 0;
+${ANY_NEG}    return neg;
+}
+
 /* step toward lam (= mu*) to the first blocking entry; returns it, -1 if lam >= 0 */
 static int ${P}dual_step(const ${P}real *lam)
 {
@@ -335,10 +343,11 @@ ${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
             ${P}lam_star(dhi, dlo, lam);
         }
         added = 0;
+        /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) before
+         * the dual step */
+        if (it == 0 && ${P}any_neg(lam) && ${P}switch_chain(p, dhi, 0)) { continue; }
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
-            /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) */
-            if (it == 0 && ${P}switch_chain(p, dhi, 0)) { continue; }
 ${DROP}            continue;
         }
         n = ${P}nw();

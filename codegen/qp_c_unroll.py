@@ -192,7 +192,8 @@ def guarded(nz: int, n: str, body: str, indent: str = "    ", rolled: bool = Fal
 
 def short_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
     """The short loops over the working set (``guarded``): the dual step's ratio test and
-    step, the μ = max(μ*, 0) copy, lam_added's step and add_row's pivot and new factor row."""
+    step, the μ = max(μ*, 0) copy, the first pass's test for a μ* < 0, lam_added's step and
+    add_row's pivot and new factor row."""
     ratio = (f"if (lam[{{i}}] < {P}ZERO) {{ den = w->mu[{{i}}] - lam[{{i}}]; "
              f"r = (den > {P}DEN_MIN) ? {P}cap(w->mu[{{i}}] / den, {P}ONE) : "
              f"{P}ZERO; if (blk < 0 || r < amin || (r == amin && lam[{{i}}] < lam[blk])) "
@@ -204,6 +205,7 @@ def short_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
         "DS_RATIO": guarded(nz, "n", ratio, rolled=rolled),
         "DS_STEP": guarded(nz, "n", step, rolled=rolled),
         "MU_COPY": guarded(nz, "n", mu, "        ", rolled),
+        "ANY_NEG": guarded(nz, "n", f"neg = (lam[{{i}}] < {P}ZERO) ? 1 : neg;", rolled=rolled),
         "ADDED_STEP": guarded(nz - 1, "m", f"x[{{i}}] = {P}sat(w->mu[{{i}}] - t * c[{{i}}]);",
                               rolled=rolled),
         "ADD_DN": guarded(nz, "n", "dn = dn - w->l[{i}] * w->y[{i}];", rolled=rolled),

@@ -241,6 +241,14 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
     return blk, t
 
 
+def _any_negative(wk: _Work, lam: list[float]) -> int:
+    """1 if some μ*_i < 0 over the working set (the dual step would block), else 0."""
+    neg = 0
+    for i in range(wk.nw):
+        neg = 1 if lam[i] < 0.0 else neg
+    return neg
+
+
 def _dual_step(wk: _Work, lam: list[float]) -> int:
     """Blocking test toward μ*: α = min_{μ*_i<0} μ_i/(μ_i − μ*_i); step and return its entry.
 
@@ -424,10 +432,12 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         else:
             lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         added = 0
+        # some μ* < 0 on a first pass: switch to the chain set before the dual step (whose μ
+        # would be dropped with W)
+        if it == 0 and _any_negative(wk, lam) and _switch_chain(data, wk, G, pc, dhi, 0):
+            continue
         blk = _dual_step(wk, lam)
-        if blk >= 0:  # some μ* < 0: a first pass switches to the chain set (μ dropped with W)
-            if it == 0 and _switch_chain(data, wk, G, pc, dhi, 0):
-                continue
+        if blk >= 0:
             if data.chain_s.shape[0] > 0:  # with the chain warm set: the blocking entry only
                 _remove_row(wk, blk, nz, data.eps_dep)
             else:
