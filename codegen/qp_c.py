@@ -557,7 +557,8 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
                              RM_SHIFT=shift(P, data.nz, rolled),
-                             CHAIN=chain_source(data, P, real, _table), DROP=drop_source(data, P),
+                             CHAIN=chain_source(data, P, real, _table, rolled),
+                             DROP=drop_source(data, P),
                              ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
                                         else ""),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),

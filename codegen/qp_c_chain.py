@@ -34,7 +34,8 @@ static int ${P}switch_chain(const ${P}real *p, const ${P}real *dhi, int grow)
     int cside[${P}NCH];
     ${P}real prev[${P}NM];
     ${P}real acc, ua, ub, lo, hi;
-    int c, k, q, same, keep;
+    int c, k, same, keep;
+${Q_VAR}
     int m = 0;
     int n = ${P}nw();
     for (k = 0; k < ${P}NR; ++k) { want[k] = 0; }
@@ -42,35 +43,9 @@ static int ${P}switch_chain(const ${P}real *p, const ${P}real *dhi, int grow)
         crow[c] = 0;
         cside[c] = 1;
     }
-    for (q = 0; q < ${P}NM; ++q) { prev[q] = p[${P}IUP + q]; }
-    for (c = 0; c < ${P}NCH; ++c) {
-        q = c % ${P}NM;
-        k = ${P}CHR[c][0];
-        acc = (dhi[k] - ${P}DHI0[k]) * ${P}CHK[c];
-        ua = prev[q] + ${P}DUMIN[q];
-        ub = prev[q] + ${P}DUMAX[q];
-        lo = (${P}UMIN[q] > ua) ? ${P}UMIN[q] : ua;
-        hi = (${P}UMAX[q] < ub) ? ${P}UMAX[q] : ub;
-        if (acc > hi) {
-            acc = hi;
-            crow[m] = (${P}UMAX[q] <= ub) ? ${P}CHR[c][0] : ${P}CHR[c][1];
-            cside[m] = 1;
-            want[crow[m]] = 1;
-            m = m + 1;
-        } else if (acc < lo) {
-            acc = lo;
-            crow[m] = (${P}UMIN[q] >= ua) ? ${P}CHR[c][0] : ${P}CHR[c][1];
-            cside[m] = -1;
-            want[crow[m]] = -1;
-            m = m + 1;
-        }
-        prev[q] = acc;
-    }
-    same = (m == n) || (grow && n > 0);
-    for (k = 0; k < n; ++k) {
-        if (want[w->wr[k]] != w->wsd[k]) { same = 0; }
-    }
-    if (same) { return 0; }
+    for (c = 0; c < ${P}NM; ++c) { prev[c] = p[${P}IUP + c]; }
+${SAMPLES}    same = (m == n) || (grow && n > 0);
+${SAME}    if (same) { return 0; }
     /* the leading entries W shares with the set keep their factor rows (mu = 0) */
     for (keep = 0; keep < n && keep < m; ++keep) {
         if (w->wr[keep] != crow[keep] || w->wsd[keep] != cside[keep]) { break; }
@@ -95,16 +70,62 @@ static int ${P}switch_chain(const ${P}real *p, const ${P}real *dhi, int grow)
 """)
 
 
+_SAMPLE = """\
+        acc = (dhi[${R0}] - ${P}DHI0[${R0}]) * ${P}CHK[${C}];
+        ua = prev[${Q}] + ${P}DUMIN[${Q}];
+        ub = prev[${Q}] + ${P}DUMAX[${Q}];
+        lo = (${P}UMIN[${Q}] > ua) ? ${P}UMIN[${Q}] : ua;
+        hi = (${P}UMAX[${Q}] < ub) ? ${P}UMAX[${Q}] : ub;
+        if (acc > hi) {
+            acc = hi;
+            crow[m] = (${P}UMAX[${Q}] <= ub) ? ${R0} : ${R1};
+            cside[m] = 1;
+            want[crow[m]] = 1;
+            m = m + 1;
+        } else if (acc < lo) {
+            acc = lo;
+            crow[m] = (${P}UMIN[${Q}] >= ua) ? ${R0} : ${R1};
+            cside[m] = -1;
+            want[crow[m]] = -1;
+            m = m + 1;
+        }
+        prev[${Q}] = acc;
+"""
+
+
+def _samples(data: ActiveSetData, P: str, rolled: bool) -> dict[str, str]:
+    """The clip of the samples c = 0 … NCH−1 (input q = c mod NM) and the test that W is the
+    set: a loop (rolled) or written out, sample c with its rows and input as literals, each
+    entry k of W under ``if (n > k)`` (the same statements in the same order)."""
+    same = "        if (want[w->wr[{k}]] != w->wsd[{k}]) {{ same = 0; }}\n"
+    if rolled:
+        body = Template(_SAMPLE).substitute(P=P, R0=f"{P}CHR[c][0]", R1=f"{P}CHR[c][1]",
+                                            C="c", Q="q")
+        return {"SAMPLES": (f"    for (c = 0; c < {P}NCH; ++c) {{\n        q = c % {P}NM;\n"
+                            f"{body}    }}\n"),
+                "SAME": f"    for (k = 0; k < n; ++k) {{\n{same.format(k='k')}    }}\n",
+                "Q_VAR": "    int q;\n"}
+    m, rows = data.m, data.chain_rows
+    text = "".join(f"    /* sample {c} */\n    {{\n"
+                   + Template(_SAMPLE).substitute(P=P, R0=int(rows[c][0]), R1=int(rows[c][1]),
+                                                  C=c, Q=c % m) + "    }\n"
+                   for c in range(rows.shape[0]))
+    checks = "".join(f"    if (n > {k}) {{\n{same.format(k=k)}    }}\n" for k in range(data.nz))
+    return {"SAMPLES": text, "SAME": checks, "Q_VAR": ""}
+
+
 def chain_source(data: ActiveSetData, P: str, real: str,
-                 table: Callable[[str, np.ndarray, str, str], str]) -> str:
+                 table: Callable[[str, np.ndarray, str, str], str],
+                 rolled: bool = False) -> str:
     """The C text (tables and ``P_switch_chain``) for ``data``; ``table`` is
-    codegen.qp_c's table emitter (name, array, C type, real)."""
+    codegen.qp_c's table emitter (name, array, C type, real); ``rolled``: its loops as loops
+    (beside an explicit law) or written out (codegen.qp_c_unroll)."""
     nch = int(data.chain_s.shape[0])
     if nch == 0:
         return _NO_CHAIN.substitute(P=P)
     tabs = (f"#define {P}NCH {nch}\n" + table(f"{P}CHK", data.chain_k, f"{P}real", real)
-            + table(f"{P}CHR", data.chain_rows, "int", real))
-    return tabs + _SWITCH.substitute(P=P)
+            + (table(f"{P}CHR", data.chain_rows, "int", real) if rolled else ""))
+    return tabs + _SWITCH.substitute(P=P, **_samples(data, P, rolled))
 
 
 def drop_source(data: ActiveSetData, P: str) -> str:
