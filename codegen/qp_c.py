@@ -58,6 +58,7 @@ from .qp_c_unroll import (
     scan,
     shift,
     short_loops,
+    tail_loops,
 )
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
@@ -373,13 +374,9 @@ ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
 /* is ws the working set kept in the work storage (same entries, same order)? */
 static int ${P}same_set(const ${P}ws *ws)
 {
-    int i;
-    int n = ${P}nw();
+${SS_VARS}    int n = ${P}nw();
     if (ws->n != n) { return 0; }
-    for (i = 0; i < n; ++i) {
-        if (ws->row[i] != ${P}wk.wr[i] || ws->side[i] != ${P}wk.wsd[i]) { return 0; }
-    }
-    return 1;
+${SAME_SET}    return 1;
 }
 
 static void ${P}warm_start(const ${P}ws *ws)
@@ -402,23 +399,13 @@ static void ${P}move(const ${P}real *uunc, const ${P}real *a, const ${P}real *b,
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k, q;
+${SS_VARS}    int k, q;
     ${P}real acc, t;
     for (q = 0; q < ${P}NM; ++q) {
         acc = uunc[q];
-        for (i = 0; i < n; ++i) {
-            t = w->mu[i] * ${P}KU[q][w->wr[i]];
-            acc = (w->wsd[i] > 0) ? acc - t : acc + t;
-        }
-        u[q] = acc;
+${MOVE_SUM}        u[q] = acc;
     }
-    for (i = 0; i < n; ++i) {
-        k = ${P}FIRST_KIND[w->wr[i]];
-        q = ${P}FIRST_IN[w->wr[i]];
-        if (k == 1) { u[q] = (w->wsd[i] > 0) ? ${P}UMAX[q] : ${P}UMIN[q]; }
-        if (k == 2) { u[q] = (w->wsd[i] > 0) ? b[q] : a[q]; }
-    }
-}
+${MOVE_FIRST}}
 """)
 
 _SOLVE = Template("""\
@@ -498,11 +485,7 @@ ${KUPS}    if (!ok) {
     n0 = ${P}nw();
     ws->n = n0;
     ws->key = w->stamp;
-    for (i = 0; i < ${P}NZ; ++i) {
-        ws->row[i] = (i < n0) ? w->wr[i] : 0;
-        ws->side[i] = (i < n0) ? w->wsd[i] : 1;
-    }
-    return ${P}OPTIMAL;
+${WS_COPY}    return ${P}OPTIMAL;
 }
 
 int ${P}qp_solve(const ${P}real *p, ${P}real *u_out, int *iters_out)
@@ -557,6 +540,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
                              RM_SHIFT=shift(P, data.nz, rolled),
+                             **tail_loops(P, data.nz, rolled),
                              CHAIN=chain_source(data, P, real, _table, rolled),
                              DROP=drop_source(data, P),
                              ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
@@ -565,7 +549,8 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **param_loops(P, data.np_, data.m, rolled))
+    src += "\n" + _SOLVE.substitute(P=P, **param_loops(P, data.np_, data.m, rolled),
+                                     WS_COPY=tail_loops(P, data.nz, rolled)["WS_COPY"])
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

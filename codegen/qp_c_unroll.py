@@ -14,14 +14,14 @@ that only the rolled form uses."""
 from __future__ import annotations
 
 __all__ = ["acc_a", "add_solve", "lam_solves", "loop_vars", "param_loops", "rank_one", "scan",
-           "shift", "short_loops"]
+           "shift", "short_loops", "tail_loops"]
 
 
 def loop_vars(rolled: bool) -> dict[str, str]:
     """Declarations of the rolled loops' index variables per C function (none written out;
     remove_row and qp_solve_ws reuse indices they declare anyway)."""
     names = {"ADD_VARS": "i, k", "LAM_VARS": "k", "MV_VARS": "i, j", "ADDED_VARS": "k",
-             "NULL_VARS": "k", "DS_VARS": "i", "RM_VARS": "i, c"}
+             "NULL_VARS": "k", "DS_VARS": "i", "RM_VARS": "i, c", "SS_VARS": "i"}
     return {key: f"    int {v};\n" if rolled else "" for key, v in names.items()}
 
 
@@ -211,3 +211,27 @@ def short_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
         "ADD_DN": guarded(nz, "n", "dn = dn - w->l[{i}] * w->y[{i}];", rolled=rolled),
         "ADD_COPY": guarded(nz, "n", "w->L[n][{i}] = w->l[{i}];", rolled=rolled),
     }
+
+
+def tail_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
+    """The loops over the working set outside the iteration (``guarded``): the test that the
+    caller's set is the kept one, the optimal move's sum over W (input q) and its first-move
+    rows, and the copy of W into the caller's set (every entry: W's, then row 0 side +1)."""
+    same = (f"if (ws->row[{{i}}] != {P}wk.wr[{{i}}] || ws->side[{{i}}] != {P}wk.wsd[{{i}}]) "
+            "{ return 0; }")
+    msum = (f"t = w->mu[{{i}}] * {P}KU[q][w->wr[{{i}}]]; "
+            "acc = (w->wsd[{i}] > 0) ? acc - t : acc + t;")
+    first = (f"k = {P}FIRST_KIND[w->wr[{{i}}]]; q = {P}FIRST_IN[w->wr[{{i}}]]; "
+             f"if (k == 1) {{{{ u[q] = (w->wsd[{{i}}] > 0) ? {P}UMAX[q] : {P}UMIN[q]; }}}} "
+             "if (k == 2) {{ u[q] = (w->wsd[{i}] > 0) ? b[q] : a[q]; }}")
+    copy = ("ws->row[{i}] = (n0 > {i}) ? w->wr[{i}] : 0; "
+            "ws->side[{i}] = (n0 > {i}) ? w->wsd[{i}] : 1;")
+    if rolled:
+        cp = f"    for (i = 0; i < {P}NZ; ++i) {{ {copy.replace('{i}', 'i')} }}\n"
+    else:
+        cp = "".join(f"    {copy.replace('{i}', str(i))}\n" for i in range(nz))
+    return {"SAME_SET": guarded(nz, "n", same, rolled=rolled),
+            "MOVE_SUM": guarded(nz, "n", msum, "        ", rolled),
+            "MOVE_FIRST": guarded(nz, "n", first.replace("{{", "{").replace("}}", "}"),
+                                  rolled=rolled),
+            "WS_COPY": cp}
