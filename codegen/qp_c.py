@@ -51,6 +51,7 @@ from .qp_c_prove import prove_hooks
 from .qp_c_unroll import (
     acc_a,
     add_solve,
+    bound_rows,
     lam_solves,
     loop_vars,
     param_loops,
@@ -438,12 +439,7 @@ ${PCHECK}    if (!ok) {
         for (q = 0; q < ${P}NM; ++q) { u_out[q] = ${P}clamp(${P}ZERO, ${P}UMIN[q], ${P}UMAX[q]); }
         return ${P}BAD_INPUT;
     }
-    for (j = 0; j < ${P}NR; ++j) {
-        acc = ${P}ZERO;
-${EP}        dhi[j] = ${P}DHI0[j] + acc;
-        dlo[j] = ${P}DLO0[j] + acc;
-    }
-    ok = 1;
+${EP_ROWS}    ok = 1;
     for (q = 0; q < ${P}NM; ++q) {
         up = p[${P}IUP + q];
         a[q] = up + ${P}DUMIN[q];
@@ -531,6 +527,8 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
               ("KUP", data.ku_p), ("KU", data.ku), ("FIRST_KIND", data.first_kind),
               ("FIRST_IN", data.first_input), ("UMIN", data.u_min), ("UMAX", data.u_max),
               ("DUMIN", data.du_min), ("DUMAX", data.du_max))
+    if data.ep_src.shape[0]:
+        tables += (("EPC", data.ep_coef),)
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
@@ -550,6 +548,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
     src += "\n" + _SOLVE.substitute(P=P, **param_loops(P, data.np_, data.m, rolled),
+                                     EP_ROWS=bound_rows(P, data, rolled),
                                      WS_COPY=tail_loops(P, data.nz, rolled)["WS_COPY"])
     src += prove_hooks(P, real)
     decl = ""

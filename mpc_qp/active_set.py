@@ -189,6 +189,12 @@ class ActiveSetData:
     chain_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     chain_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
     chain_k: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: rows whose E p follows from earlier ones (with the chain tables; the Δu row of a sample
+    #: from the u rows of it and of the sample before, or u_prev): ``ep_src`` (nr, 3) int
+    #: (ra, rb, kp), ``ep_coef`` (nr, 2): E_j p = A·(E p)_ra + B·((E p)_rb, or p_kp if rb < 0);
+    #: ra = −1: E_j p summed over p (empty tables: every row so)
+    ep_src: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
+    ep_coef: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
     nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
@@ -261,6 +267,7 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
                        atol=1e-9 * max(1.0, float(np.abs(chain_s).max(initial=0.0)))):
         chain_s, chain_rows, chain_k = np.zeros((0, qp.np_)), np.zeros((0, 2), dtype=int), \
             np.zeros(0)
+    ep_src, ep_coef = _derived_rows(E, rs, chain_rows, m, qp.slice_of("u_prev").start)
     nc = qp.nc
     return ActiveSetData(
         G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=qp.u_z @ Z0 + qp.u_p,
@@ -271,7 +278,7 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
         max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
         first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows,
-        chain_k=chain_k)
+        chain_k=chain_k, ep_src=ep_src, ep_coef=ep_coef)
 
 
 def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -323,11 +330,39 @@ def _chain_tables(qp: CondensedQP, pairs: list[tuple[int, int]], Z0: np.ndarray
     return qp.U_z @ Z0 + qp.U_p, rows
 
 
+def _derived_rows(E: np.ndarray, rs: np.ndarray, chain_rows: np.ndarray, m: int, i_up: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(ep_src, ep_coef): the Δu row d of sample c from the u rows (Δu_c = s_c − s_{c−m},
+    s_c = −(E p)_u / rs_u; s_{−m…−1} = u_prev), checked on E (1e-9 relative; else, or without
+    chain rows, empty tables)."""
+    nr = E.shape[0]
+    src = np.full((nr, 3), -1, dtype=int)
+    coef = np.zeros((nr, 2))
+    for c, (ru, rd) in enumerate(chain_rows):
+        src[rd, 0], coef[rd, 0] = ru, rs[rd] / rs[ru]
+        if c >= m:
+            rp = chain_rows[c - m][0]
+            src[rd, 1], coef[rd, 1] = rp, -rs[rd] / rs[rp]
+            pred = coef[rd, 0] * E[ru] + coef[rd, 1] * E[rp]
+        else:
+            src[rd, 2], coef[rd, 1] = i_up + c, rs[rd]
+            pred = coef[rd, 0] * E[ru]
+            pred[i_up + c] += rs[rd]
+        if not np.allclose(pred, E[rd], rtol=0.0, atol=1e-9 * np.abs(E[rd]).max()):
+            return np.zeros((0, 3), dtype=int), np.zeros((0, 2))
+    derived = src[:, 0] >= 0
+    used = src[derived, :2]
+    if chain_rows.shape[0] == 0 or np.any(derived[used[used >= 0]]):  # sources summed over p
+        return np.zeros((0, 3), dtype=int), np.zeros((0, 2))
+    return src, coef
+
+
 def without_chain(data: ActiveSetData) -> ActiveSetData:
     """A copy of ``data`` without the chain warm set (the earlier warm-start rule; smaller C,
     e.g. for the fallback beside an explicit law)."""
     return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int),
-                   chain_k=np.zeros(0))
+                   chain_k=np.zeros(0), ep_src=np.zeros((0, 3), dtype=int),
+                   ep_coef=np.zeros((0, 2)))
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:

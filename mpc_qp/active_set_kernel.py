@@ -286,21 +286,34 @@ def _drop_blocking(wk: _Work, lam: list[float], nz: int, eps_dep: float) -> None
 
 
 def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
-    """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order)."""
+    """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order,
+    or for a derived row (``ep_src``) A·(E p)_ra + B·((E p)_rb or p_kp), after the others)."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     if len(pc) != data.np_:
         raise QPParameterError(f"p has {len(pc)} entries, expected {data.np_}")
     if not all(-P_LIMIT <= v <= P_LIMIT for v in pc):
         raise QPParameterError(f"non-finite parameter entry or |p_k| > {P_LIMIT:g}")
     E = data.E.tolist()
+    src = data.ep_src.tolist() if data.ep_src.shape[0] else [[-1, -1, -1]] * data.nr
     dhi = [0.0] * data.nr
     dlo = [0.0] * data.nr
-    for j in range(data.nr):
-        acc = 0.0
-        for k in range(data.np_):
-            acc = acc + E[j][k] * pc[k]
-        dhi[j] = float(data.dhi0[j]) + acc
-        dlo[j] = float(data.dlo0[j]) + acc
+    ep = [0.0] * data.nr
+    for j in range(data.nr):  # the rows summed over p first, in row order
+        if src[j][0] < 0:
+            acc = 0.0
+            for k in range(data.np_):
+                acc = acc + E[j][k] * pc[k]
+            ep[j] = acc
+            dhi[j] = float(data.dhi0[j]) + acc
+            dlo[j] = float(data.dlo0[j]) + acc
+    for j in range(data.nr):  # then the derived rows (ActiveSetData.ep_src), in row order
+        ra, rb, kp = src[j]
+        if ra >= 0:
+            a, b = float(data.ep_coef[j][0]), float(data.ep_coef[j][1])
+            acc = a * ep[ra]
+            acc = acc + b * (ep[rb] if rb >= 0 else pc[kp])
+            dhi[j] = float(data.dhi0[j]) + acc
+            dlo[j] = float(data.dlo0[j]) + acc
     return pc, dhi, dlo
 
 
