@@ -529,11 +529,13 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
               ("DUMIN", data.du_min), ("DUMAX", data.du_max))
     if data.ep_src.shape[0]:
         tables += (("EPC", data.ep_coef),)
+    if data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
+        tables += (("SUMK", data.sum_k),)
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
     rolled = tree is not None  # beside an explicit law the solver is only the fallback: small
-    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr, data.nz, rolled),
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data, rolled),
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),

@@ -49,16 +49,34 @@ def param_loops(P: str, npar: int, m: int, rolled: bool = False) -> dict[str, st
     return {"EP": ep, "KUPS": kup, "PCHECK": f"    ok = {chk};\n"}
 
 
-def acc_a(P: str, nr: int, nz: int, rolled: bool = False) -> str:
+def acc_a(P: str, data: ActiveSetData, rolled: bool = False) -> str:
     """a = Σ_i y_i Ĝ[r_i, :]: entry i (i = 0 … n−1 in order) adds y_i Ĝ[r_i, j] to each a_j
-    (j = 0 … nr−1).  Written out: entry i under ``if (n > i)``, one statement per row."""
+    (j = 0 … nr−1).  Written out: entry i under ``if (n > i)``, one statement per row.  With
+    ``data.sum_k`` the u rows are then set from the Δu rows (the twin's _u_rows_from_du: per
+    sample c, cum += a[du]·SUMK[c][0], a[u] = cum·SUMK[c][1], statements with the rows as
+    literals); written out, the u rows' sums, overwritten there, are left out."""
+    nr, nz, rows = data.nr, data.nz, data.chain_rows
+    pre = data.sum_k.shape[0] == rows.shape[0] > 0
     head = ("        yi = (w->wsd[{i}] > 0) ? w->mu[{i}] : -w->mu[{i}];\n"
             f"        g = {P}G[w->wr[{{i}}]];\n")
+    decl = f"    {P}real cum[{P}NM];\n" if pre else ""  # ends the declarations
     if rolled:
-        return (f"    for (i = 0; i < n; ++i) {{\n{head.format(i='i')}"
-                f"        for (j = 0; j < {P}NR; ++j) {{ a[j] = a[j] + yi * g[j]; }}\n    }}\n")
-    rows = "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr))
-    return "".join(f"    if (n > {i}) {{\n{head.format(i=i)}{rows}    }}\n" for i in range(nz))
+        out = decl + (f"    for (i = 0; i < n; ++i) {{\n{head.format(i='i')}"
+                      f"        for (j = 0; j < {P}NR; ++j) {{ a[j] = a[j] + yi * g[j]; }}\n"
+                      "    }\n")
+    else:
+        skip = {int(r) for r in rows[:, 0]} if pre else set()
+        body = "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr)
+                       if j not in skip)
+        out = decl + "".join(f"    if (n > {i}) {{\n{head.format(i=i)}{body}    }}\n"
+                             for i in range(nz))
+    if pre:  # the prefix sums written out in either form (a few statements per sample)
+        out += "".join(f"    cum[{q}] = {P}ZERO;\n" for q in range(data.m))
+        for c in range(rows.shape[0]):
+            q = c % data.m
+            out += (f"    cum[{q}] = cum[{q}] + a[{int(rows[c][1])}] * {P}SUMK[{c}][0];\n"
+                    f"    a[{int(rows[c][0])}] = cum[{q}] * {P}SUMK[{c}][1];\n")
+    return out
 
 
 def rank_one(P: str, nz: int, rolled: bool = False) -> str:

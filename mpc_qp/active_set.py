@@ -195,6 +195,9 @@ class ActiveSetData:
     #: ra = −1: E_j p summed over p (empty tables: every row so)
     ep_src: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
     ep_coef: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: (nch, 2) [1 / rs of the sample's Δu row, rs of its u row]: the violation scan sets the
+    #: u rows' values from the Δu rows' (prefix sums per input); empty: every row summed
+    sum_k: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
     nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
@@ -278,7 +281,7 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
         max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
         first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows,
-        chain_k=chain_k, ep_src=ep_src, ep_coef=ep_coef)
+        chain_k=chain_k, ep_src=ep_src, ep_coef=ep_coef, sum_k=_prefix_rows(G, rs, chain_rows, m))
 
 
 def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -357,12 +360,25 @@ def _derived_rows(E: np.ndarray, rs: np.ndarray, chain_rows: np.ndarray, m: int,
     return src, coef
 
 
+def _prefix_rows(G: np.ndarray, rs: np.ndarray, chain_rows: np.ndarray, m: int) -> np.ndarray:
+    """sum_k: Ĝ's column of the u row of sample c is rs_u Σ_{l≤c, same input} Ĝ[:, du_l] /
+    rs_du (u = u_prev + Σ Δu), checked to 1e-9; else (or no chain rows) empty."""
+    n = chain_rows.shape[0]
+    k = np.column_stack([1.0 / rs[chain_rows[:, 1]], rs[chain_rows[:, 0]]]) if n else None
+    cum = np.zeros((m, G.shape[0]))
+    for c in range(n):
+        cum[c % m] += G[:, chain_rows[c, 1]] * k[c, 0]
+        if not np.allclose(cum[c % m] * k[c, 1], G[:, chain_rows[c, 0]], rtol=0.0, atol=1e-9):
+            return np.zeros((0, 2))
+    return k if n else np.zeros((0, 2))
+
+
 def without_chain(data: ActiveSetData) -> ActiveSetData:
     """A copy of ``data`` without the chain warm set (the earlier warm-start rule; smaller C,
     e.g. for the fallback beside an explicit law)."""
     return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int),
                    chain_k=np.zeros(0), ep_src=np.zeros((0, 3), dtype=int),
-                   ep_coef=np.zeros((0, 2)))
+                   ep_coef=np.zeros((0, 2)), sum_k=np.zeros((0, 2)))
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:

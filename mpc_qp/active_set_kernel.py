@@ -156,12 +156,15 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
 
 
 def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
-                   nr: int, tol: float) -> tuple[int, int, float]:
+                   nr: int, tol: float, data: ActiveSetData | None = None
+                   ) -> tuple[int, int, float]:
     """(row, side, violation) of the largest scaled violation above ``tol``; (−1, 0, tol) if
     none.
 
     Row values â_j w = −a_j with a = Σ_i (s_i μ_i) Ĝ[r_i, :] accumulated over i (one
-    contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).
+    contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).  With
+    ``data.sum_k`` the u rows are then set from the Δu rows (:func:`_u_rows_from_du`; the C
+    skips their sums, which this overwrites).
     """
     a = [0.0] * nr
     for i in range(wk.nw):
@@ -169,6 +172,8 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
         g = G[wk.wr[i]]
         for j in range(nr):
             a[j] = a[j] + yi * g[j]
+    if data is not None and data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
+        _u_rows_from_du(data, a)
     best = tol
     brow = -1
     bside = 0
@@ -186,6 +191,17 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
             brow = j
             bside = -1
     return brow, bside, best
+
+
+def _u_rows_from_du(data: ActiveSetData, a: list[float]) -> None:
+    """u_k = u_prev + Σ_{l≤k} Δu_l (per input), so a_u(c) = rs_u·Σ_{l≤c} a_du(l) / rs_du: per
+    sample c (input c mod m) cum += a[du row]·sum_k[c][0], a[u row] = cum·sum_k[c][1]."""
+    cum = [0.0] * data.m
+    for c in range(data.sum_k.shape[0]):
+        i = c % data.m
+        ru, rd = int(data.chain_rows[c][0]), int(data.chain_rows[c][1])
+        cum[i] = cum[i] + a[rd] * float(data.sum_k[c][0])
+        a[ru] = cum[i] * float(data.sum_k[c][1])
 
 
 def _solve_lt(wk: _Work, n: int, nz: int) -> list[float]:
@@ -458,7 +474,7 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             continue
         for i in range(wk.nw):
             wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0
-        prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
+        prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal, data)
         if prow < 0:
             return "optimal", it + 1
         if it == 0 and _switch_chain(data, wk, G, pc, dhi, 1):
