@@ -243,7 +243,7 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
     int lw, rb = -1, sb = 0;
-${MV_VARS}    ${P}real a[${P}NR] = {${P}ZERO};
+${MV_VARS}    ${P}real a[${P}NR]${A_INIT};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
     const ${P}real *g;
@@ -536,6 +536,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
     num = lambda v: _num(v, real)  # noqa: E731
     rolled = tree is not None  # beside an explicit law the solver is only the fallback: small
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data, rolled),
+                             A_INIT=(f" = {{{P}ZERO}}" if rolled else ""),
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),

@@ -65,11 +65,8 @@ def acc_a(P: str, data: ActiveSetData, rolled: bool = False) -> str:
                       f"        for (j = 0; j < {P}NR; ++j) {{ a[j] = a[j] + yi * g[j]; }}\n"
                       "    }\n")
     else:
-        skip = {int(r) for r in rows[:, 0]} if pre else set()
-        body = "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in range(nr)
-                       if j not in skip)
-        out = decl + "".join(f"    if (n > {i}) {{\n{head.format(i=i)}{body}    }}\n"
-                             for i in range(nz))
+        out = decl + _acc_written(head, nr, nz, {int(r) for r in rows[:, 0]} if pre else set(),
+                                  P)
     if pre:  # the prefix sums written out in either form (a few statements per sample)
         out += "".join(f"    cum[{q}] = {P}ZERO;\n" for q in range(data.m))
         for c in range(rows.shape[0]):
@@ -77,6 +74,18 @@ def acc_a(P: str, data: ActiveSetData, rolled: bool = False) -> str:
             out += (f"    cum[{q}] = cum[{q}] + a[{int(rows[c][1])}] * {P}SUMK[{c}][0];\n"
                     f"    a[{int(rows[c][0])}] = cum[{q}] * {P}SUMK[{c}][1];\n")
     return out
+
+
+def _acc_written(head: str, nr: int, nz: int, skip: set[int], P: str) -> str:
+    """acc_a written out over the rows not in ``skip``: entry 0 stores a = y_0 Ĝ[r_0, :]
+    (0 + x is x) and an empty W stores zeros (no memset of a), entries 1 … nz−1 add."""
+    rows = [j for j in range(nr) if j not in skip]
+    first = "".join(f"        a[{j}] = yi * g[{j}];\n" for j in rows)
+    zero = "".join(f"        a[{j}] = {P}ZERO;\n" for j in rows)
+    body = "".join(f"        a[{j}] = a[{j}] + yi * g[{j}];\n" for j in rows)
+    return (f"    if (n > 0) {{\n{head.format(i=0)}{first}    }} else {{\n{zero}    }}\n"
+            + "".join(f"    if (n > {i}) {{\n{head.format(i=i)}{body}    }}\n"
+                      for i in range(1, nz)))
 
 
 def rank_one(P: str, nz: int, rolled: bool = False) -> str:
