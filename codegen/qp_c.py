@@ -42,6 +42,7 @@ from string import Template
 import numpy as np
 
 from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
+from mpc_qp.active_set_kernel import uunc_from_ep
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
@@ -529,6 +530,8 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
               ("DUMIN", data.du_min), ("DUMAX", data.du_max))
     if data.ep_src.shape[0]:
         tables += (("EPC", data.ep_coef),)
+    if uunc_from_ep(data):  # uunc read off the u rows' E p (qp_c_unroll.bound_rows)
+        tables = tuple(t for t in tables if t[0] != "KUP")
     if data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
         tables += (("SUMK", data.sum_k),)
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
@@ -550,8 +553,8 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **param_loops(P, data.np_, data.m, rolled),
-                                     EP_ROWS=bound_rows(P, data, rolled),
+    src += "\n" + _SOLVE.substitute(P=P, **{**param_loops(P, data.np_, data.m, rolled),
+                                             **bound_rows(P, data, rolled)},
                                      WS_COPY=tail_loops(P, data.nz, rolled)["WS_COPY"])
     src += prove_hooks(P, real)
     decl = ""

@@ -14,6 +14,7 @@ that only the rolled form uses."""
 from __future__ import annotations
 
 from mpc_qp.active_set import ActiveSetData
+from mpc_qp.active_set_kernel import uunc_from_ep
 
 __all__ = ["acc_a", "add_solve", "bound_rows", "lam_solves", "loop_vars", "param_loops",
            "rank_one", "scan", "shift", "short_loops", "tail_loops"]
@@ -266,16 +267,19 @@ def tail_loops(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
             "WS_COPY": cp}
 
 
-def bound_rows(P: str, data: ActiveSetData, rolled: bool = False) -> str:
+def bound_rows(P: str, data: ActiveSetData, rolled: bool = False) -> dict[str, str]:
     """dhi = DHI0 + E p, dlo = DLO0 + E p, the twin's order: without ``data.ep_src`` a loop
     over the rows j, each summed over p (``param_loops``' EP); with it (a block of its own)
     the rows summed over p one after the other, their E p kept in ep, then each derived row
-    j as A·ep[ra] + B·ep[rb] (or B·p[kp]), A, B = EPC[j]."""
+    j as A·ep[ra] + B·ep[rb] (or B·p[kp]), A, B = EPC[j], and the unconstrained first move
+    uunc_q = ep[u row of sample q]·CHK[q] (``uunc_from_ep``: in place of param_loops' KUPS,
+    which it empties)."""
     tail = (f"        dhi[j] = {P}DHI0[j] + acc;\n        dlo[j] = {P}DLO0[j] + acc;\n")
     ep = param_loops(P, data.np_, data.m, rolled)["EP"]
     src = data.ep_src
     if src.shape[0] == 0:
-        return f"    for (j = 0; j < {P}NR; ++j) {{\n        acc = {P}ZERO;\n{ep}{tail}    }}\n"
+        return {"EP_ROWS": (f"    for (j = 0; j < {P}NR; ++j) {{\n        acc = {P}ZERO;\n"
+                            f"{ep}{tail}    }}\n")}
     plain = [j for j in range(data.nr) if src[j][0] < 0]
     out = []
     for j in plain:
@@ -287,5 +291,10 @@ def bound_rows(P: str, data: ActiveSetData, rolled: bool = False) -> str:
         second = f"ep[{rb}]" if rb >= 0 else f"p[{kp}]"
         out.append(f"    j = {j};\n    acc = {P}EPC[{j}][0] * ep[{ra}];\n"
                    f"    acc = acc + {P}EPC[{j}][1] * {second};\n{tail}")
-    return (f"    {{\n    {P}real ep[{P}NR];\n"
-            f"    for (j = 0; j < {P}NR; ++j) {{ ep[j] = {P}ZERO; }}\n" + "".join(out) + "    }\n")
+    own = uunc_from_ep(data)
+    kups = "".join(f"    uunc[{q}] = ep[{int(data.chain_rows[q][0])}] * {P}CHK[{q}];\n"
+                   for q in range(data.m)) if own else ""
+    rows = {"EP_ROWS": (f"    {{\n    {P}real ep[{P}NR];\n"
+                        f"    for (j = 0; j < {P}NR; ++j) {{ ep[j] = {P}ZERO; }}\n"
+                        + "".join(out) + kups + "    }\n")}
+    return {**rows, "KUPS": ""} if own else rows

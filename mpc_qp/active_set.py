@@ -105,7 +105,7 @@ from .active_set_kernel import (
     _clamp,
     _first_box,
     _iterate,
-    _params,
+    _params_ep,
     _u_unconstrained,
     _Work,
 )
@@ -402,9 +402,9 @@ def active_set_solve(data: ActiveSetData, p,
     cap = data.max_iter if max_iter is None else int(max_iter)
     if cap < 1:
         raise QPParameterError("max_iter must be >= 1")
-    pc, dhi, dlo = _params(data, p)
+    pc, dhi, dlo, ep = _params_ep(data, p)
     a, b, lo1, hi1 = _first_box(data, pc)
-    u_unc = _u_unconstrained(data, pc)
+    u_unc = _u_unconstrained(data, pc, ep)
     if not all(lo1[i] <= hi1[i] for i in range(data.m)):
         return _fallback(data, pc, _clamp_box(u_unc, a, b, data), "infeasible", 0)
     wk = _warm_work(data, warm)

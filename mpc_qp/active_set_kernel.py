@@ -302,8 +302,16 @@ def _drop_blocking(wk: _Work, lam: list[float], nz: int, eps_dep: float) -> None
 
 
 def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
-    """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order,
-    or for a derived row (``ep_src``) A·(E p)_ra + B·((E p)_rb or p_kp), after the others)."""
+    """p as floats and the bounds dhi, dlo (:func:`_params_ep` without E p)."""
+    pc, dhi, dlo, _ = _params_ep(data, p)
+    return pc, dhi, dlo
+
+
+def _params_ep(data: ActiveSetData, p: np.ndarray
+               ) -> tuple[list[float], list[float], list[float], list[float]]:
+    """p as floats, the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order,
+    or for a derived row (``ep_src``) A·(E p)_ra + B·((E p)_rb or p_kp), after the others) and
+    E p of the rows summed over p (0 on the derived rows)."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     if len(pc) != data.np_:
         raise QPParameterError(f"p has {len(pc)} entries, expected {data.np_}")
@@ -330,7 +338,7 @@ def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float
             acc = acc + b * (ep[rb] if rb >= 0 else pc[kp])
             dhi[j] = float(data.dhi0[j]) + acc
             dlo[j] = float(data.dlo0[j]) + acc
-    return pc, dhi, dlo
+    return pc, dhi, dlo, ep
 
 
 def _clamp(v: float, lo: float, hi: float) -> float:
@@ -361,8 +369,20 @@ def _first_box(data: ActiveSetData, pc: list[float]
     return a, b, lo1, hi1
 
 
-def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> list[float]:
-    """The unconstrained optimum's first move ku_p p, per input (sum in k order)."""
+def uunc_from_ep(data: ActiveSetData) -> bool:
+    """Is the unconstrained first move read off the u rows' E p (derived rows and the chain
+    tables present)?  The C emitter (codegen.qp_c) asks the same."""
+    return bool(data.ep_src.shape[0]) and data.chain_rows.shape[0] == data.chain_k.shape[0] \
+        >= data.m
+
+
+def _u_unconstrained(data: ActiveSetData, pc: list[float],
+                     ep: list[float] | None = None) -> list[float]:
+    """The unconstrained optimum's first move ku_p p, per input (sum in k order); with the
+    derived rows (``ep_src``) and ``ep`` given, the first sample of each input read off its u
+    row instead, ep_r · chain_k (ku_p = chain_s's first m rows)."""
+    if ep is not None and uunc_from_ep(data):
+        return [ep[int(data.chain_rows[i][0])] * float(data.chain_k[i]) for i in range(data.m)]
     out = []
     for i in range(data.m):
         kp = data.ku_p[i]
