@@ -24,8 +24,9 @@ def loop_vars(rolled: bool) -> dict[str, str]:
     """Declarations of the rolled loops' index variables per C function (none written out;
     remove_row and qp_solve_ws reuse indices they declare anyway)."""
     names = {"ADD_VARS": "i, k", "LAM_VARS": "k", "MV_VARS": "i, j", "ADDED_VARS": "k",
-             "NULL_VARS": "k", "DS_VARS": "i", "RM_VARS": "i, c", "SS_VARS": "i"}
-    return {key: f"    int {v};\n" if rolled else "" for key, v in names.items()}
+             "DS_VARS": "i", "RM_VARS": "i, c", "SS_VARS": "i"}
+    return {"NULL_VARS": "    int k;\n",
+            **{key: f"    int {v};\n" if rolled else "" for key, v in names.items()}}
 
 
 def param_loops(P: str, npar: int, m: int, rolled: bool = False) -> dict[str, str]:
@@ -199,7 +200,7 @@ def lam_solves(P: str, nz: int, rolled: bool = False) -> dict[str, str]:
     back = back_solve(P, nz, "n", "x", scaled, rolled)
     return {"LAM_FWD": fwd, "LAM_BACK": back,
             "ADDED_BACK": back_solve(P, nz - 1, "m", "c", "w->l[{i}]", rolled),
-            "NULL_BACK": back_solve(P, nz, "n", "c", "w->l[{i}]", rolled)}
+            "NULL_BACK": back_solve(P, nz, "n", "c", "w->l[{i}]", True)}
 
 
 def add_solve(P: str, nz: int, rolled: bool = False) -> str:
