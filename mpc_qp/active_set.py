@@ -84,7 +84,26 @@ thus starts from it after its first pass too.  With the chain set a blocking dua
 its blocking entry only (a wholly wrong warm set is replaced instead; without it every entry
 with μ* < 0 and μ = 0 is dropped, as above).  On the δ-MPC FTC the answer then differs from
 that set in one or two rows where the previous step's set needed up to 14 iterations (its rows
-changing side one by one, or all dropped at once).
+changing side one by one, or all dropped at once).  The switch comes before the dual step of
+that first pass (its ratio test and step would be dropped with W).  Each sample is read off its
+u row's bound, s = (dhi_r − dhi0_r)·chain_k (that row's E p is −s / chain_k), not from an
+nch × np product.
+
+Structure of the u/Δu rows (with the chain tables, each checked offline to 1e-9): the E p of
+the Δu row of sample c follows from the u rows of c and of the sample before (Δu_c = s_c −
+s_{c−m}, s_{−m…−1} = u_prev), two products instead of np (``ep_src``, ``ep_coef``), and the
+unconstrained first move is read off the u rows' E p likewise; the violation scan sums
+a = Σ s μ Ĝ[r, :] over the Δu rows only and sets the u rows from them by prefix sums per input
+(u = u_prev + Σ Δu: a_u(c) = rs_u Σ_{l≤c} a_du(l) / rs_du, ``sum_k``).  A value ≥ 0 by
+construction (a pivot, α of the rank-one update, a multiplier after its max(·, 0) test, the
+dual ratio μ/(μ − μ*)) is saturated on one side only.
+
+Measured (``benchmarks/qp_peers.py``, Cortex-M4F float under qemu -icount, 1 000 golden
+closed-loop steps, warm): the QP call takes median / worst 1 240 / 4 760 instructions at T = 0.1
+(1 520 / 5 920 before these changes and the written-out loops of ``codegen.qp_c_unroll``),
+1 240 / 3 360 at T = 0.01 and 560 / 2 880 at T = 0.001; the whole c-float controller step
+1 440 / 5 000, 1 440 / 3 560 and 800 / 3 160 (1 760 / 6 160, 1 720 / 4 280, 1 000 / 3 800
+before; iterations unchanged, worst 6 at T = 0.1), its objects 16 579 B of flash (15 315 B).
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """
