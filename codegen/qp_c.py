@@ -42,6 +42,7 @@ from string import Template
 import numpy as np
 
 from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
+from mpc_qp.active_set_kernel import uunc_from_ep
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
@@ -51,12 +52,15 @@ from .qp_c_prove import prove_hooks
 from .qp_c_unroll import (
     acc_a,
     add_solve,
+    bound_rows,
     lam_solves,
     loop_vars,
     param_loops,
     rank_one,
     scan,
+    shift,
     short_loops,
+    tail_loops,
 )
 
 __all__ = ["CSource", "emit_qp_c", "FLOAT_TOLERANCES"]
@@ -188,6 +192,12 @@ static ${P}real ${P}sat(${P}real v)
     return ${P}clamp(v, -${P}SAT, ${P}SAT);
 }
 
+/* min(v, hi): the saturation of a value known to be >= 0 (one comparison) */
+static ${P}real ${P}cap(${P}real v, ${P}real hi)
+{
+    return (v > hi) ? hi : v;
+}
+
 /* append (row, side) if independent of the working set: 1 appended, 0 dependent */
 static int ${P}add_row(int row, int side, ${P}real mu0)
 {
@@ -196,7 +206,7 @@ static int ${P}add_row(int row, int side, ${P}real mu0)
 ${ADD_VARS}    ${P}real acc, dn;
 ${ADD_FWD}    dn = ${P}G[row][row];
 ${ADD_DN}    if (n >= ${P}NZ || n < 0 || !(dn > ${P}EPS_DEP)) { return 0; }
-${ADD_COPY}    w->D[n] = ${P}sat(dn);
+${ADD_COPY}    w->D[n] = ${P}cap(dn, ${P}SAT);
     w->mu[n] = mu0;
     w->wr[n] = row;
     w->wsd[n] = side;
@@ -210,22 +220,10 @@ static void ${P}remove_row(int k)
 {
     ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, c;
-    ${P}real v[${P}NZ] = {${P}ZERO};
+${RM_VARS}    ${P}real v[${P}NZ] = {${P}ZERO};
     ${P}real alpha, pj, dn, beta;
     if (k < 0 || k >= n || n > ${P}NZ) { return; }
-    for (i = k + 1; i < n; ++i) { v[i - 1] = w->L[i][k]; }
-    alpha = w->D[k];
-    w->inw[w->wr[k]] = 0;
-    for (i = k; i < n - 1; ++i) {
-        w->wr[i] = w->wr[i + 1];
-        w->wsd[i] = w->wsd[i + 1];
-        w->mu[i] = w->mu[i + 1];
-        w->D[i] = w->D[i + 1];
-        for (c = 0; c < k; ++c) { w->L[i][c] = w->L[i + 1][c]; }
-        for (c = k; c < i; ++c) { w->L[i][c] = w->L[i + 1][c + 1]; }
-    }
-    n = n - 1;
+${RM_SHIFT}    n = n - 1;
 ${RANK_ONE}    w->nw = n;
 }
 
@@ -246,7 +244,7 @@ static void ${P}most_violated(const ${P}real *dhi, const ${P}real *dlo, int *bro
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
     int lw, rb = -1, sb = 0;
-${MV_VARS}    ${P}real a[${P}NR] = {${P}ZERO};
+${MV_VARS}    ${P}real a[${P}NR]${A_INIT};
     ${P}real best = ${P}TOL_PRIMAL;
     ${P}real vhi, vlo, yi;
     const ${P}real *g;
@@ -266,7 +264,7 @@ ${ADDED_VARS}    ${P}real c[${P}NZ] = {${P}ZERO};
     ${P}real acc, t;
     for (i = 0; i < ${P}NZ; ++i) { x[i] = ${P}ZERO; }
     if (m < 0) { return; }
-${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}sat(viol / w->D[m]) : ${P}ZERO;
+${ADDED_BACK}    t = (w->D[m] > ${P}EPS_DEP) ? ${P}cap(viol / w->D[m], ${P}SAT) : ${P}ZERO;
 ${ADDED_STEP}    x[m] = t;
 }
 
@@ -290,11 +288,19 @@ ${NULL_BACK}    for (i = 0; i < n; ++i) {
     if (blk < 0) { return -1; }
     for (i = 0; i < n; ++i) {
         m = w->mu[i] - t * c[i];
-        w->mu[i] = (m > ${P}ZERO) ? ${P}sat(m) : ${P}ZERO;
+        w->mu[i] = (m > ${P}ZERO) ? ${P}cap(m, ${P}SAT) : ${P}ZERO;
     }
     w->mu[blk] = ${P}ZERO;
     *t_out = t;
     return blk;
+}
+
+/* 1 if some entry of lam over the working set is < 0 (a dual step would block) */
+static int ${P}any_neg(const ${P}real *lam)
+{
+    int n = ${P}nw();
+${DS_VARS}    int neg = 0;
+${ANY_NEG}    return neg;
 }
 
 /* step toward lam (= mu*) to the first blocking entry; returns it, -1 if lam >= 0 */
@@ -329,7 +335,7 @@ ${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
                 *iters = it + 1;
                 return ${P}INFEASIBLE;
             }
-            pmu = ${P}sat(pmu + t);
+            pmu = ${P}cap(pmu + t, ${P}SAT);
             ${P}remove_row(blk);
             if (${P}add_row(prow, pside, pmu)) { prow = -1; }
             continue;
@@ -340,10 +346,11 @@ ${ITER_VARS}    for (it = 0; it < ${P}MAXIT; ++it) {
             ${P}lam_star(dhi, dlo, lam);
         }
         added = 0;
+        /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) before
+         * the dual step */
+        if (it == 0 && ${P}any_neg(lam) && ${P}switch_chain(p, dhi, 0)) { continue; }
         blk = ${P}dual_step(lam);
         if (blk >= 0) {
-            /* some lam < 0 on a first pass: switch to the chain warm set (unless W is it) */
-            if (it == 0 && ${P}switch_chain(p, 0)) { continue; }
 ${DROP}            continue;
         }
         n = ${P}nw();
@@ -352,7 +359,7 @@ ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
             *iters = it + 1;
             return ${P}OPTIMAL;
         }
-        if (it == 0 && ${P}switch_chain(p, 1)) {
+        if (it == 0 && ${P}switch_chain(p, dhi, 1)) {
             prow = -1;
             continue;
         }
@@ -369,13 +376,9 @@ ${MU_COPY}        ${P}most_violated(dhi, dlo, &prow, &pside, &viol);
 /* is ws the working set kept in the work storage (same entries, same order)? */
 static int ${P}same_set(const ${P}ws *ws)
 {
-    int i;
-    int n = ${P}nw();
+${SS_VARS}    int n = ${P}nw();
     if (ws->n != n) { return 0; }
-    for (i = 0; i < n; ++i) {
-        if (ws->row[i] != ${P}wk.wr[i] || ws->side[i] != ${P}wk.wsd[i]) { return 0; }
-    }
-    return 1;
+${SAME_SET}    return 1;
 }
 
 static void ${P}warm_start(const ${P}ws *ws)
@@ -398,23 +401,13 @@ static void ${P}move(const ${P}real *uunc, const ${P}real *a, const ${P}real *b,
 {
     const ${P}work *w = &${P}wk;
     int n = ${P}nw();
-    int i, k, q;
+${SS_VARS}    int k, q;
     ${P}real acc, t;
     for (q = 0; q < ${P}NM; ++q) {
         acc = uunc[q];
-        for (i = 0; i < n; ++i) {
-            t = w->mu[i] * ${P}KU[q][w->wr[i]];
-            acc = (w->wsd[i] > 0) ? acc - t : acc + t;
-        }
-        u[q] = acc;
+${MOVE_SUM}        u[q] = acc;
     }
-    for (i = 0; i < n; ++i) {
-        k = ${P}FIRST_KIND[w->wr[i]];
-        q = ${P}FIRST_IN[w->wr[i]];
-        if (k == 1) { u[q] = (w->wsd[i] > 0) ? ${P}UMAX[q] : ${P}UMIN[q]; }
-        if (k == 2) { u[q] = (w->wsd[i] > 0) ? b[q] : a[q]; }
-    }
-}
+${MOVE_FIRST}}
 """)
 
 _SOLVE = Template("""\
@@ -447,12 +440,7 @@ ${PCHECK}    if (!ok) {
         for (q = 0; q < ${P}NM; ++q) { u_out[q] = ${P}clamp(${P}ZERO, ${P}UMIN[q], ${P}UMAX[q]); }
         return ${P}BAD_INPUT;
     }
-    for (j = 0; j < ${P}NR; ++j) {
-        acc = ${P}ZERO;
-${EP}        dhi[j] = ${P}DHI0[j] + acc;
-        dlo[j] = ${P}DLO0[j] + acc;
-    }
-    ok = 1;
+${EP_ROWS}    ok = 1;
     for (q = 0; q < ${P}NM; ++q) {
         up = p[${P}IUP + q];
         a[q] = up + ${P}DUMIN[q];
@@ -494,11 +482,7 @@ ${KUPS}    if (!ok) {
     n0 = ${P}nw();
     ws->n = n0;
     ws->key = w->stamp;
-    for (i = 0; i < ${P}NZ; ++i) {
-        ws->row[i] = (i < n0) ? w->wr[i] : 0;
-        ws->side[i] = (i < n0) ? w->wsd[i] : 1;
-    }
-    return ${P}OPTIMAL;
+${WS_COPY}    return ${P}OPTIMAL;
 }
 
 int ${P}qp_solve(const ${P}real *p, ${P}real *u_out, int *iters_out)
@@ -544,22 +528,34 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
               ("KUP", data.ku_p), ("KU", data.ku), ("FIRST_KIND", data.first_kind),
               ("FIRST_IN", data.first_input), ("UMIN", data.u_min), ("UMAX", data.u_max),
               ("DUMIN", data.du_min), ("DUMAX", data.du_max))
+    if data.ep_src.shape[0]:
+        tables += (("EPC", data.ep_coef),)
+    if uunc_from_ep(data):  # uunc read off the u rows' E p (qp_c_unroll.bound_rows)
+        tables = tuple(t for t in tables if t[0] != "KUP")
+    if data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
+        tables += (("SUMK", data.sum_k),)
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
     rolled = tree is not None  # beside an explicit law the solver is only the fallback: small
-    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data.nr, data.nz, rolled),
+    src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data, rolled),
+                             A_INIT=(f" = {{{P}ZERO}}" if rolled else ""),
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
-                             CHAIN=chain_source(data, P, real, _table), DROP=drop_source(data, P),
+                             RM_SHIFT=shift(P, data.nz, rolled),
+                             **tail_loops(P, data.nz, rolled),
+                             CHAIN=chain_source(data, P, real, _table, rolled),
+                             DROP=drop_source(data, P),
                              ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
                                         else ""),
                              TOLP=num(tolerances[0]), EPSD=num(tolerances[1]),
                              TOLR=num(tolerances[2]), PLIM=num(P_LIMIT), IUP=str(data.i_uprev),
                              SAT=num(min(data.sat, saturation(real))),
                              DENMIN=num(DEN_MIN))
-    src += "\n" + _SOLVE.substitute(P=P, **param_loops(P, data.np_, data.m, rolled))
+    src += "\n" + _SOLVE.substitute(P=P, **{**param_loops(P, data.np_, data.m, rolled),
+                                             **bound_rows(P, data, rolled)},
+                                     WS_COPY=tail_loops(P, data.nz, rolled)["WS_COPY"])
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

@@ -84,7 +84,26 @@ thus starts from it after its first pass too.  With the chain set a blocking dua
 its blocking entry only (a wholly wrong warm set is replaced instead; without it every entry
 with μ* < 0 and μ = 0 is dropped, as above).  On the δ-MPC FTC the answer then differs from
 that set in one or two rows where the previous step's set needed up to 14 iterations (its rows
-changing side one by one, or all dropped at once).
+changing side one by one, or all dropped at once).  The switch comes before the dual step of
+that first pass (its ratio test and step would be dropped with W).  Each sample is read off its
+u row's bound, s = (dhi_r − dhi0_r)·chain_k (that row's E p is −s / chain_k), not from an
+nch × np product.
+
+Structure of the u/Δu rows (with the chain tables, each checked offline to 1e-9): the E p of
+the Δu row of sample c follows from the u rows of c and of the sample before (Δu_c = s_c −
+s_{c−m}, s_{−m…−1} = u_prev), two products instead of np (``ep_src``, ``ep_coef``), and the
+unconstrained first move is read off the u rows' E p likewise; the violation scan sums
+a = Σ s μ Ĝ[r, :] over the Δu rows only and sets the u rows from them by prefix sums per input
+(u = u_prev + Σ Δu: a_u(c) = rs_u Σ_{l≤c} a_du(l) / rs_du, ``sum_k``).  A value ≥ 0 by
+construction (a pivot, α of the rank-one update, a multiplier after its max(·, 0) test, the
+dual ratio μ/(μ − μ*)) is saturated on one side only.
+
+Measured (``benchmarks/qp_peers.py``, Cortex-M4F float under qemu -icount, 1 000 golden
+closed-loop steps, warm): the QP call takes median / worst 1 240 / 4 760 instructions at T = 0.1
+(1 520 / 5 920 before these changes and the written-out loops of ``codegen.qp_c_unroll``),
+1 240 / 3 360 at T = 0.01 and 560 / 2 880 at T = 0.001; the whole c-float controller step
+1 440 / 5 000, 1 440 / 3 560 and 800 / 3 160 (1 760 / 6 160, 1 720 / 4 280, 1 000 / 3 800
+before; iterations unchanged, worst 6 at T = 0.1), its objects 16 579 B of flash (15 315 B).
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """
@@ -105,7 +124,7 @@ from .active_set_kernel import (
     _clamp,
     _first_box,
     _iterate,
-    _params,
+    _params_ep,
     _u_unconstrained,
     _Work,
 )
@@ -183,9 +202,21 @@ class ActiveSetData:
     #: chain warm set (module docstring): ``chain_s`` (nch, np) the input samples of the
     #: unconstrained optimum, s = chain_s p, row k·m + i = u_i(t_{k+j}) (nch = (Nu+1)·m);
     #: ``chain_rows`` (nch, 2) the two-sided rows of u_i and of Δu_i at that sample (side +1
-    #: the max bound); nch = 0 (rows not recognised): no chain warm set
+    #: the max bound); nch = 0 (rows not recognised): no chain warm set; ``chain_k`` (nch,)
+    #: −1 / row_scale of each sample's u row: the sample is s = (dhi_r − dhi0_r)·chain_k (the
+    #: u row's E p, so the solver reads it off its bounds instead of an nch × np product)
     chain_s: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     chain_rows: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
+    chain_k: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: rows whose E p follows from earlier ones (with the chain tables; the Δu row of a sample
+    #: from the u rows of it and of the sample before, or u_prev): ``ep_src`` (nr, 3) int
+    #: (ra, rb, kp), ``ep_coef`` (nr, 2): E_j p = A·(E p)_ra + B·((E p)_rb, or p_kp if rb < 0);
+    #: ra = −1: E_j p summed over p (empty tables: every row so)
+    ep_src: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int))
+    ep_coef: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: (nch, 2) [1 / rs of the sample's Δu row, rs of its u row]: the violation scan sets the
+    #: u rows' values from the Δu rows' (prefix sums per input); empty: every row summed
+    sum_k: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     m = property(lambda self: int(self.ku_p.shape[0]), doc="number of inputs")
     nz = property(lambda self: int(self.Zp.shape[0]), doc="number of QP variables")
@@ -253,6 +284,12 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
     hold = np.kron(np.ones((qp.Nu + 1, 1)), np.eye(m))  # U = [u; u; …] (sample-major)
     kind, inp = _first_kinds(qp, iu)
     chain_s, chain_rows = _chain_tables(qp, pairs, Z0)
+    chain_k = -1.0 / rs[chain_rows[:, 0]]
+    if not np.allclose(E[chain_rows[:, 0]] * chain_k[:, None], chain_s, rtol=1e-9,
+                       atol=1e-9 * max(1.0, float(np.abs(chain_s).max(initial=0.0)))):
+        chain_s, chain_rows, chain_k = np.zeros((0, qp.np_)), np.zeros((0, 2), dtype=int), \
+            np.zeros(0)
+    ep_src, ep_coef = _derived_rows(E, rs, chain_rows, m, qp.slice_of("u_prev").start)
     nc = qp.nc
     return ActiveSetData(
         G=G, E=E, dhi0=dhi0, dlo0=dlo0, ku_p=qp.u_z @ Z0 + qp.u_p,
@@ -262,7 +299,8 @@ def active_set_matrices(qp: CondensedQP, *, tol_primal: float = 1e-9, eps_dep: f
         du_min=lim["du_min"], du_max=lim["du_max"], tol_primal=float(tol_primal),
         eps_dep=float(eps_dep), tol_ratio=float(tol_ratio),
         max_iter=int(2 * nc if max_iter is None else max_iter), nc=nc,
-        first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows)
+        first_kind=kind, first_input=inp, chain_s=chain_s, chain_rows=chain_rows,
+        chain_k=chain_k, ep_src=ep_src, ep_coef=ep_coef, sum_k=_prefix_rows(G, rs, chain_rows, m))
 
 
 def _first_kinds(qp: CondensedQP, iu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -314,10 +352,52 @@ def _chain_tables(qp: CondensedQP, pairs: list[tuple[int, int]], Z0: np.ndarray
     return qp.U_z @ Z0 + qp.U_p, rows
 
 
+def _derived_rows(E: np.ndarray, rs: np.ndarray, chain_rows: np.ndarray, m: int, i_up: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(ep_src, ep_coef): the Δu row d of sample c from the u rows (Δu_c = s_c − s_{c−m},
+    s_c = −(E p)_u / rs_u; s_{−m…−1} = u_prev), checked on E (1e-9 relative; else, or without
+    chain rows, empty tables)."""
+    nr = E.shape[0]
+    src = np.full((nr, 3), -1, dtype=int)
+    coef = np.zeros((nr, 2))
+    for c, (ru, rd) in enumerate(chain_rows):
+        src[rd, 0], coef[rd, 0] = ru, rs[rd] / rs[ru]
+        if c >= m:
+            rp = chain_rows[c - m][0]
+            src[rd, 1], coef[rd, 1] = rp, -rs[rd] / rs[rp]
+            pred = coef[rd, 0] * E[ru] + coef[rd, 1] * E[rp]
+        else:
+            src[rd, 2], coef[rd, 1] = i_up + c, rs[rd]
+            pred = coef[rd, 0] * E[ru]
+            pred[i_up + c] += rs[rd]
+        if not np.allclose(pred, E[rd], rtol=0.0, atol=1e-9 * np.abs(E[rd]).max()):
+            return np.zeros((0, 3), dtype=int), np.zeros((0, 2))
+    derived = src[:, 0] >= 0
+    used = src[derived, :2]
+    if chain_rows.shape[0] == 0 or np.any(derived[used[used >= 0]]):  # sources summed over p
+        return np.zeros((0, 3), dtype=int), np.zeros((0, 2))
+    return src, coef
+
+
+def _prefix_rows(G: np.ndarray, rs: np.ndarray, chain_rows: np.ndarray, m: int) -> np.ndarray:
+    """sum_k: Ĝ's column of the u row of sample c is rs_u Σ_{l≤c, same input} Ĝ[:, du_l] /
+    rs_du (u = u_prev + Σ Δu), checked to 1e-9; else (or no chain rows) empty."""
+    n = chain_rows.shape[0]
+    k = np.column_stack([1.0 / rs[chain_rows[:, 1]], rs[chain_rows[:, 0]]]) if n else None
+    cum = np.zeros((m, G.shape[0]))
+    for c in range(n):
+        cum[c % m] += G[:, chain_rows[c, 1]] * k[c, 0]
+        if not np.allclose(cum[c % m] * k[c, 1], G[:, chain_rows[c, 0]], rtol=0.0, atol=1e-9):
+            return np.zeros((0, 2))
+    return k if n else np.zeros((0, 2))
+
+
 def without_chain(data: ActiveSetData) -> ActiveSetData:
     """A copy of ``data`` without the chain warm set (the earlier warm-start rule; smaller C,
     e.g. for the fallback beside an explicit law)."""
-    return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int))
+    return replace(data, chain_s=np.zeros((0, data.np_)), chain_rows=np.zeros((0, 2), dtype=int),
+                   chain_k=np.zeros(0), ep_src=np.zeros((0, 3), dtype=int),
+                   ep_coef=np.zeros((0, 2)), sum_k=np.zeros((0, 2)))
 
 
 def with_cap(data: ActiveSetData, max_iter: int) -> ActiveSetData:
@@ -341,9 +421,9 @@ def active_set_solve(data: ActiveSetData, p,
     cap = data.max_iter if max_iter is None else int(max_iter)
     if cap < 1:
         raise QPParameterError("max_iter must be >= 1")
-    pc, dhi, dlo = _params(data, p)
+    pc, dhi, dlo, ep = _params_ep(data, p)
     a, b, lo1, hi1 = _first_box(data, pc)
-    u_unc = _u_unconstrained(data, pc)
+    u_unc = _u_unconstrained(data, pc, ep)
     if not all(lo1[i] <= hi1[i] for i in range(data.m)):
         return _fallback(data, pc, _clamp_box(u_unc, a, b, data), "infeasible", 0)
     wk = _warm_work(data, warm)

@@ -87,7 +87,7 @@ def _add_row(wk: _Work, G: list[list[float]], row: int, side: int, mu0: float, n
         return 0
     for i in range(n):
         wk.L[n][i] = wk.l[i]
-    wk.D[n] = _clamp(dn, -s, s)
+    wk.D[n] = _cap(dn, s)  # dn > eps_dep > 0: the upper bound only
     wk.wr[n] = row
     wk.ws[n] = side
     wk.mu[n] = mu0
@@ -120,10 +120,10 @@ def _remove_row(wk: _Work, k: int, nz: int, eps_dep: float) -> None:
         dn = wk.D[j] + alpha * pj * pj
         if dn > eps_dep:
             beta = _clamp(pj * alpha / dn, -s, s)
-            alpha = _clamp(wk.D[j] * alpha / dn, -s, s)
+            alpha = _cap(wk.D[j] * alpha / dn, s)  # D, α ≥ 0, dn > 0
         else:
             beta = 0.0
-        wk.D[j] = _clamp(dn, -s, s)
+        wk.D[j] = _cap(dn, s)  # D + α p² ≥ 0
         for r in range(j + 1, n):
             w[r] = _clamp(w[r] - pj * wk.L[r][j], -s, s)
             wk.L[r][j] = _clamp(wk.L[r][j] + beta * w[r], -s, s)
@@ -156,12 +156,15 @@ def _lam_star(wk: _Work, dhi: list[float], dlo: list[float], nz: int,
 
 
 def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[float],
-                   nr: int, tol: float) -> tuple[int, int, float]:
+                   nr: int, tol: float, data: ActiveSetData | None = None
+                   ) -> tuple[int, int, float]:
     """(row, side, violation) of the largest scaled violation above ``tol``; (−1, 0, tol) if
     none.
 
     Row values â_j w = −a_j with a = Σ_i (s_i μ_i) Ĝ[r_i, :] accumulated over i (one
-    contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).
+    contiguous row of Ĝ per working-set entry; Ĝ is exactly symmetric).  With
+    ``data.sum_k`` the u rows are then set from the Δu rows (:func:`_u_rows_from_du`; the C
+    skips their sums, which this overwrites).
     """
     a = [0.0] * nr
     for i in range(wk.nw):
@@ -169,6 +172,8 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
         g = G[wk.wr[i]]
         for j in range(nr):
             a[j] = a[j] + yi * g[j]
+    if data is not None and data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
+        _u_rows_from_du(data, a)
     best = tol
     brow = -1
     bside = 0
@@ -186,6 +191,17 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
             brow = j
             bside = -1
     return brow, bside, best
+
+
+def _u_rows_from_du(data: ActiveSetData, a: list[float]) -> None:
+    """u_k = u_prev + Σ_{l≤k} Δu_l (per input), so a_u(c) = rs_u·Σ_{l≤c} a_du(l) / rs_du: per
+    sample c (input c mod m) cum += a[du row]·sum_k[c][0], a[u row] = cum·sum_k[c][1]."""
+    cum = [0.0] * data.m
+    for c in range(data.sum_k.shape[0]):
+        i = c % data.m
+        ru, rd = int(data.chain_rows[c][0]), int(data.chain_rows[c][1])
+        cum[i] = cum[i] + a[rd] * float(data.sum_k[c][0])
+        a[ru] = cum[i] * float(data.sum_k[c][1])
 
 
 def _solve_lt(wk: _Work, n: int, nz: int) -> list[float]:
@@ -207,7 +223,7 @@ def _lam_added(wk: _Work, viol: float, nz: int, eps_dep: float) -> list[float]:
     m = wk.nw - 1
     s = wk.sat
     c = _solve_lt(wk, m, nz)
-    t = _clamp(viol / wk.D[m], -s, s) if wk.D[m] > eps_dep else 0.0
+    t = _cap(viol / wk.D[m], s) if wk.D[m] > eps_dep else 0.0  # viol > tol_primal ≥ 0
     x = [0.0] * nz
     for i in range(m):
         x[i] = _clamp(wk.mu[i] - t * c[i], -s, s)
@@ -236,9 +252,17 @@ def _null_step(wk: _Work, nz: int, tol_ratio: float) -> tuple[int, float]:
         return -1, 0.0
     for i in range(n):
         m = wk.mu[i] - t * c[i]
-        wk.mu[i] = _clamp(m, -s, s) if m > 0.0 else 0.0
+        wk.mu[i] = _cap(m, s) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk, t
+
+
+def _any_negative(wk: _Work, lam: list[float]) -> int:
+    """1 if some μ*_i < 0 over the working set (the dual step would block), else 0."""
+    neg = 0
+    for i in range(wk.nw):
+        neg = 1 if lam[i] < 0.0 else neg
+    return neg
 
 
 def _dual_step(wk: _Work, lam: list[float]) -> int:
@@ -252,7 +276,7 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
     for i in range(n):
         if lam[i] < 0.0:
             den = wk.mu[i] - lam[i]
-            r = _clamp(wk.mu[i] / den, 0.0, 1.0) if den > DEN_MIN else 0.0
+            r = _cap(wk.mu[i] / den, 1.0) if den > DEN_MIN else 0.0  # μ ≥ 0, den > 0
             if blk < 0 or r < amin or (r == amin and lam[i] < lam[blk]):
                 blk = i
                 amin = r
@@ -260,7 +284,7 @@ def _dual_step(wk: _Work, lam: list[float]) -> int:
         return -1
     for i in range(n):
         m = wk.mu[i] + amin * (lam[i] - wk.mu[i])
-        wk.mu[i] = _clamp(m, -wk.sat, wk.sat) if m > 0.0 else 0.0
+        wk.mu[i] = _cap(m, wk.sat) if m > 0.0 else 0.0
     wk.mu[blk] = 0.0
     return blk
 
@@ -278,26 +302,53 @@ def _drop_blocking(wk: _Work, lam: list[float], nz: int, eps_dep: float) -> None
 
 
 def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
-    """p as floats and the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order)."""
+    """p as floats and the bounds dhi, dlo (:func:`_params_ep` without E p)."""
+    pc, dhi, dlo, _ = _params_ep(data, p)
+    return pc, dhi, dlo
+
+
+def _params_ep(data: ActiveSetData, p: np.ndarray
+               ) -> tuple[list[float], list[float], list[float], list[float]]:
+    """p as floats, the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order,
+    or for a derived row (``ep_src``) A·(E p)_ra + B·((E p)_rb or p_kp), after the others) and
+    E p of the rows summed over p (0 on the derived rows)."""
     pc = [float(v) for v in np.asarray(p, dtype=float).reshape(-1)]
     if len(pc) != data.np_:
         raise QPParameterError(f"p has {len(pc)} entries, expected {data.np_}")
     if not all(-P_LIMIT <= v <= P_LIMIT for v in pc):
         raise QPParameterError(f"non-finite parameter entry or |p_k| > {P_LIMIT:g}")
     E = data.E.tolist()
+    src = data.ep_src.tolist() if data.ep_src.shape[0] else [[-1, -1, -1]] * data.nr
     dhi = [0.0] * data.nr
     dlo = [0.0] * data.nr
-    for j in range(data.nr):
-        acc = 0.0
-        for k in range(data.np_):
-            acc = acc + E[j][k] * pc[k]
-        dhi[j] = float(data.dhi0[j]) + acc
-        dlo[j] = float(data.dlo0[j]) + acc
-    return pc, dhi, dlo
+    ep = [0.0] * data.nr
+    for j in range(data.nr):  # the rows summed over p first, in row order
+        if src[j][0] < 0:
+            acc = 0.0
+            for k in range(data.np_):
+                acc = acc + E[j][k] * pc[k]
+            ep[j] = acc
+            dhi[j] = float(data.dhi0[j]) + acc
+            dlo[j] = float(data.dlo0[j]) + acc
+    for j in range(data.nr):  # then the derived rows (ActiveSetData.ep_src), in row order
+        ra, rb, kp = src[j]
+        if ra >= 0:
+            a, b = float(data.ep_coef[j][0]), float(data.ep_coef[j][1])
+            acc = a * ep[ra]
+            acc = acc + b * (ep[rb] if rb >= 0 else pc[kp])
+            dhi[j] = float(data.dhi0[j]) + acc
+            dlo[j] = float(data.dlo0[j]) + acc
+    return pc, dhi, dlo, ep
 
 
 def _clamp(v: float, lo: float, hi: float) -> float:
     v = lo if v < lo else v
+    return hi if v > hi else v
+
+
+def _cap(v: float, hi: float) -> float:
+    """min(v, hi): the saturation of a value known to be ≥ 0 (C: P_cap, one comparison where
+    the two-sided saturation takes two)."""
     return hi if v > hi else v
 
 
@@ -318,8 +369,20 @@ def _first_box(data: ActiveSetData, pc: list[float]
     return a, b, lo1, hi1
 
 
-def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> list[float]:
-    """The unconstrained optimum's first move ku_p p, per input (sum in k order)."""
+def uunc_from_ep(data: ActiveSetData) -> bool:
+    """Is the unconstrained first move read off the u rows' E p (derived rows and the chain
+    tables present)?  The C emitter (codegen.qp_c) asks the same."""
+    return bool(data.ep_src.shape[0]) and data.chain_rows.shape[0] == data.chain_k.shape[0] \
+        >= data.m
+
+
+def _u_unconstrained(data: ActiveSetData, pc: list[float],
+                     ep: list[float] | None = None) -> list[float]:
+    """The unconstrained optimum's first move ku_p p, per input (sum in k order); with the
+    derived rows (``ep_src``) and ``ep`` given, the first sample of each input read off its u
+    row instead, ep_r · chain_k (ku_p = chain_s's first m rows)."""
+    if ep is not None and uunc_from_ep(data):
+        return [ep[int(data.chain_rows[i][0])] * float(data.chain_k[i]) for i in range(data.m)]
     out = []
     for i in range(data.m):
         kp = data.ku_p[i]
@@ -330,20 +393,20 @@ def _u_unconstrained(data: ActiveSetData, pc: list[float]) -> list[float]:
     return out
 
 
-def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
+def _chain_set(data: ActiveSetData, pc: list[float], dhi: list[float]
+               ) -> list[tuple[int, int]]:
     """The chain warm set: per sample k (and input i, k outer), the unconstrained sample
-    s = chain_s[k·m+i]·p (sum in p order) clipped to [max(u_min, s⁻ + du_min), min(u_max,
-    s⁻ + du_max)] with s⁻ the previous clipped sample (u_prev at k = 0); where the clip binds,
-    the u row (its bound is the tighter, ties included) or else the Δu row, on that side."""
+    s = (dhi_r − dhi0_r)·chain_k (r its u row: dhi_r − dhi0_r = E_r p = −s / chain_k) clipped to
+    [max(u_min, s⁻ + du_min), min(u_max, s⁻ + du_max)] with s⁻ the previous clipped sample
+    (u_prev at k = 0); where the clip binds, the u row (its bound is the tighter, ties included)
+    or else the Δu row, on that side."""
     m = data.m
     prev = [pc[data.i_uprev + i] for i in range(m)]
     out = []
     for c in range(data.chain_s.shape[0]):
         i = c % m
-        cs = data.chain_s[c]
-        acc = 0.0
-        for k in range(data.np_):
-            acc = acc + float(cs[k]) * pc[k]
+        r = int(data.chain_rows[c][0])
+        acc = (dhi[r] - float(data.dhi0[r])) * float(data.chain_k[c])
         ua = prev[i] + float(data.du_min[i])
         ub = prev[i] + float(data.du_max[i])
         umin, umax = float(data.u_min[i]), float(data.u_max[i])
@@ -360,14 +423,14 @@ def _chain_set(data: ActiveSetData, pc: list[float]) -> list[tuple[int, int]]:
 
 
 def _switch_chain(data: ActiveSetData, wk: _Work, G: list[list[float]], pc: list[float],
-                  grow: int) -> int:
+                  dhi: list[float], grow: int) -> int:
     """Replace W by the chain warm set (re-factored after the leading entries W shares with
     it, μ = 0) unless it is W already (same rows and sides, any order), or with ``grow``
     contains a non-empty W (the dual method then adds the rest), or there is none (nch = 0);
     returns 1 if W was replaced."""
     if data.chain_s.shape[0] == 0:
         return 0
-    ch = _chain_set(data, pc)
+    ch = _chain_set(data, pc, dhi)
     want = [0] * data.nr
     for row, side in ch:
         want[row] = side
@@ -408,7 +471,7 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             blk, t = _null_step(wk, nz, data.tol_ratio)
             if blk < 0:
                 return "infeasible", it + 1
-            pmu = _clamp(pmu + t, -wk.sat, wk.sat)
+            pmu = _cap(pmu + t, wk.sat)  # pmu, t ≥ 0
             _remove_row(wk, blk, nz, data.eps_dep)
             if _add_row(wk, G, prow, pside, pmu, nz, data.eps_dep):
                 prow = -1
@@ -418,10 +481,12 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
         else:
             lam = _lam_star(wk, dhi, dlo, nz, data.eps_dep)
         added = 0
+        # some μ* < 0 on a first pass: switch to the chain set before the dual step (whose μ
+        # would be dropped with W)
+        if it == 0 and _any_negative(wk, lam) and _switch_chain(data, wk, G, pc, dhi, 0):
+            continue
         blk = _dual_step(wk, lam)
-        if blk >= 0:  # some μ* < 0: a first pass switches to the chain set (μ dropped with W)
-            if it == 0 and _switch_chain(data, wk, G, pc, 0):
-                continue
+        if blk >= 0:
             if data.chain_s.shape[0] > 0:  # with the chain warm set: the blocking entry only
                 _remove_row(wk, blk, nz, data.eps_dep)
             else:
@@ -429,10 +494,10 @@ def _iterate(data: ActiveSetData, wk: _Work, dhi: list[float], dlo: list[float],
             continue
         for i in range(wk.nw):
             wk.mu[i] = lam[i] if lam[i] > 0.0 else 0.0
-        prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal)
+        prow, pside, viol = _most_violated(wk, G, dhi, dlo, nr, data.tol_primal, data)
         if prow < 0:
             return "optimal", it + 1
-        if it == 0 and _switch_chain(data, wk, G, pc, 1):
+        if it == 0 and _switch_chain(data, wk, G, pc, dhi, 1):
             prow = -1
             continue
         pmu = 0.0
