@@ -23,7 +23,9 @@ HERE = Path(__file__).resolve().parent
 TS = (0.1, 0.01, 0.001)
 HOST = ("gcc", "-O2", "-std=c99")
 MCU = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
-M4 = ("arm-none-eabi-gcc", "-O2", "-std=c99", *MCU)
+#: the M4 objects in sections of their own and the link keeps what the image reaches
+#: (--gc-sections), as the generated firmware Makefile builds: flash is what the image holds
+M4 = ("arm-none-eabi-gcc", "-O2", "-std=c99", *MCU, "-ffunction-sections", "-fdata-sections")
 QEMU = ("qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial",
         "none", "-icount", "shift=0", "-semihosting-config", "enable=on,target=native",
         "-kernel")
@@ -213,18 +215,24 @@ def build_m4(wd: Path, srcs: list[Path], defs: list[str], incs: list[Path],
         objs.append(str(o))
     elf, mp = wd / "bench.elf", wd / "bench.map"
     extra = ["-Wl,--wrap=malloc,--wrap=calloc"] if wrap else []
-    _run(["arm-none-eabi-gcc", *MCU, "--specs=rdimon.specs", "-nostartfiles", "-T",
-          str(wd / "mps2_an386.ld"), f"-Wl,-Map={mp}", *extra, "-o", str(elf), *objs, "-lm"],
+    _run(["arm-none-eabi-gcc", *MCU, "--specs=rdimon.specs", "-nostartfiles",
+          "-Wl,--gc-sections", "-T", str(wd / "mps2_an386.ld"), f"-Wl,-Map={mp}", *extra,
+          "-o", str(elf), *objs, "-lm"],
          wd)
     return elf, mp.read_text()
 
 
 def map_sizes(link_map: str, objs: list[str]) -> tuple[int, int]:
-    """(flash, static RAM) bytes of the objects whose file names are in ``objs``."""
+    """(flash, static RAM) bytes of the objects whose file names are in ``objs``: the input
+    sections the link kept (the map's memory map; the sections --gc-sections discarded are
+    listed before it)."""
     flash = ram = 0
     sec = None
     pat = re.compile(r"^\s*(\.\S+)?\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s+(\S+\.o)\s*$")
-    for ln in link_map.splitlines():
+    kept = link_map.split("Linker script and memory map", 1)
+    if len(kept) != 2:
+        raise BenchError("link map without its memory map")
+    for ln in kept[1].splitlines():
         s = ln.strip()
         if s.startswith(".") and len(s.split()) == 1:
             sec = s
