@@ -103,7 +103,8 @@ closed-loop steps, warm): the QP call takes median / worst 1 240 / 4 760 instruc
 (1 520 / 5 920 before these changes and the written-out loops of ``codegen.qp_c_unroll``),
 1 240 / 3 360 at T = 0.01 and 560 / 2 880 at T = 0.001; the whole c-float controller step
 1 440 / 5 000, 1 440 / 3 560 and 800 / 3 160 (1 760 / 6 160, 1 720 / 4 280, 1 000 / 3 800
-before; iterations unchanged, worst 6 at T = 0.1), its objects 16 579 B of flash (15 315 B).
+before; iterations unchanged, worst 6 at T = 0.1), its objects 16 032 B of flash in the
+linked image (the sections ``--gc-sections`` keeps).
 
 Iteration cap: ``2·nc`` until :func:`calibrate_cap` sets 2 × the measured worst case.
 """
