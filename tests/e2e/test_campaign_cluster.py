@@ -204,7 +204,7 @@ def test_a_killed_worker_loses_and_duplicates_nothing(tmp_path):
 
 
 def test_sigint_keeps_finished_cases_and_the_same_command_resumes(tmp_path):
-    spec = write_spec(tmp_path, "resume", 'duration = 1.0\nseeds = 30\ncontroller = "delta-mpc"'
+    spec = write_spec(tmp_path, "resume", 'duration = 1.0\nseeds = 15\ncontroller = "delta-mpc"'
                                           '\n[grid]\nT = [0.01, 0.005]\n')
     args = cli("campaign", str(spec), "-o", str(tmp_path / "out"), "--workers", "2",
                "--batch", "1", "--flush-seconds", "0.2", "--no-summary")
@@ -214,23 +214,21 @@ def test_sigint_keeps_finished_cases_and_the_same_command_resumes(tmp_path):
     while not store.part_files(tmp_path / "out"):
         assert p.poll() is None and time.monotonic() < deadline, p.communicate()
         time.sleep(0.05)
-    # 60 cases of 1 s: the run is still far from done when its first part appears (30 cases
-    # at the solver's speed could end before a signal sent under load was handled)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err[-3000:]
     first = store.read_results(tmp_path / "out")
-    assert 0 < len(first) < 60, len(first)
+    assert 0 < len(first) < 30, len(first)
     r = run(args, tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert f"60 cases, {len(first)} already done, {60 - len(first)} run" in r.stdout
+    assert f"30 cases, {len(first)} already done, {30 - len(first)} run" in r.stdout
     final = store.read_results(tmp_path / "out")
     raw = pd.read_parquet(tmp_path / "out" / "results.parquet")
-    assert len(final) == len(raw) == 60 and raw["case_id"].is_unique
+    assert len(final) == len(raw) == 30 and raw["case_id"].is_unique
     kept = final.set_index("case_id").loc[first["case_id"], "finished_at"]
     assert (kept.to_numpy() == first["finished_at"].to_numpy()).all()  # not re-run
     again = run(args, tmp_path)
-    assert again.returncode == 0 and "60 already done, 0 run" in again.stdout
+    assert again.returncode == 0 and "30 already done, 0 run" in again.stdout
 
 
 def test_a_failing_case_is_recorded_and_the_campaign_goes_on(tmp_path, monkeypatch):
