@@ -208,8 +208,11 @@ def test_sigint_keeps_finished_cases_and_the_same_command_resumes(tmp_path):
                                           '\n[grid]\nT = [0.01, 0.005]\n')
     args = cli("campaign", str(spec), "-o", str(tmp_path / "out"), "--workers", "2",
                "--batch", "1", "--flush-seconds", "0.2", "--no-summary")
+    # Ctrl-C as a terminal delivers it: a suite started in the background (e.g. `cmd &` from a
+    # script) passes SIGINT down ignored, and Python then installs no KeyboardInterrupt
     p = subprocess.Popen(args, env=env(tmp_path), stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not store.part_files(tmp_path / "out"):
         assert p.poll() is None and time.monotonic() < deadline, p.communicate()
