@@ -42,7 +42,7 @@ from string import Template
 import numpy as np
 
 from mpc_qp.active_set import DEN_MIN, P_LIMIT, ActiveSetData, saturation
-from mpc_qp.active_set_kernel import uunc_from_ep
+from mpc_qp.active_set_kernel import u_rows_from_du, uunc_from_ep
 from mpc_qp.explicit import ExplicitTree
 
 from .exceptions import ProgramError
@@ -532,19 +532,20 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
         tables += (("EPC", data.ep_coef),)
     if uunc_from_ep(data):  # uunc read off the u rows' E p (qp_c_unroll.bound_rows)
         tables = tuple(t for t in tables if t[0] != "KUP")
-    if data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
+    if u_rows_from_du(data):
         tables += (("SUMK", data.sum_k),)
     tabs = "".join(_table(P + name, a, "int" if name.startswith("FIRST") else rt, real)
                    for name, a in tables)
     num = lambda v: _num(v, real)  # noqa: E731
     rolled = tree is not None  # beside an explicit law the solver is only the fallback: small
+    tails = tail_loops(P, data.nz, rolled)
     src = _SOLVER.substitute(P=P, TABLES=tabs, ACC_A=acc_a(P, data, rolled),
                              A_INIT=(f" = {{{P}ZERO}}" if rolled else ""),
                              SCAN=scan(P, data.nr, rolled), ADD_FWD=add_solve(P, data.nz, rolled),
                              **lam_solves(P, data.nz, rolled), **short_loops(P, data.nz, rolled),
                              RANK_ONE=rank_one(P, data.nz, rolled), **loop_vars(rolled),
                              RM_SHIFT=shift(P, data.nz, rolled),
-                             **tail_loops(P, data.nz, rolled),
+                             **tails,
                              CHAIN=chain_source(data, P, real, _table, rolled),
                              DROP=drop_source(data, P),
                              ITER_VARS=("    int i;\n" if rolled or not data.chain_s.shape[0]
@@ -555,7 +556,7 @@ def emit_qp_c(data: ActiveSetData, tree: ExplicitTree | None = None, *, prefix: 
                              DENMIN=num(DEN_MIN))
     src += "\n" + _SOLVE.substitute(P=P, **{**param_loops(P, data.np_, data.m, rolled),
                                              **bound_rows(P, data, rolled)},
-                                     WS_COPY=tail_loops(P, data.nz, rolled)["WS_COPY"])
+                                     WS_COPY=tails["WS_COPY"])
     src += prove_hooks(P, real)
     decl = ""
     if tree is not None:

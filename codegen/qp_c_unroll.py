@@ -14,7 +14,7 @@ that only the rolled form uses."""
 from __future__ import annotations
 
 from mpc_qp.active_set import ActiveSetData
-from mpc_qp.active_set_kernel import uunc_from_ep
+from mpc_qp.active_set_kernel import u_rows_from_du, uunc_from_ep
 
 __all__ = ["acc_a", "add_solve", "bound_rows", "lam_solves", "loop_vars", "param_loops",
            "rank_one", "scan", "shift", "short_loops", "tail_loops"]
@@ -58,7 +58,7 @@ def acc_a(P: str, data: ActiveSetData, rolled: bool = False) -> str:
     sample c, cum += a[du]·SUMK[c][0], a[u] = cum·SUMK[c][1], statements with the rows as
     literals); written out, the u rows' sums, overwritten there, are left out."""
     nr, nz, rows = data.nr, data.nz, data.chain_rows
-    pre = data.sum_k.shape[0] == rows.shape[0] > 0
+    pre = u_rows_from_du(data)
     head = ("        yi = (w->wsd[{i}] > 0) ? w->mu[{i}] : -w->mu[{i}];\n"
             f"        g = {P}G[w->wr[{{i}}]];\n")
     decl = f"    {P}real cum[{P}NM];\n" if pre else ""  # ends the declarations

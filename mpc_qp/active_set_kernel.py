@@ -172,7 +172,7 @@ def _most_violated(wk: _Work, G: list[list[float]], dhi: list[float], dlo: list[
         g = G[wk.wr[i]]
         for j in range(nr):
             a[j] = a[j] + yi * g[j]
-    if data is not None and data.sum_k.shape[0] == data.chain_rows.shape[0] > 0:
+    if data is not None and u_rows_from_du(data):
         _u_rows_from_du(data, a)
     best = tol
     brow = -1
@@ -301,12 +301,6 @@ def _drop_blocking(wk: _Work, lam: list[float], nz: int, eps_dep: float) -> None
             _remove_row(wk, i, nz, eps_dep)
 
 
-def _params(data: ActiveSetData, p: np.ndarray) -> tuple[list[float], list[float], list[float]]:
-    """p as floats and the bounds dhi, dlo (:func:`_params_ep` without E p)."""
-    pc, dhi, dlo, _ = _params_ep(data, p)
-    return pc, dhi, dlo
-
-
 def _params_ep(data: ActiveSetData, p: np.ndarray
                ) -> tuple[list[float], list[float], list[float], list[float]]:
     """p as floats, the bounds dhi = dhi0 + E p, dlo = dlo0 + E p (E p summed in k order,
@@ -367,6 +361,12 @@ def _first_box(data: ActiveSetData, pc: list[float]
         lo1.append(umin if umin > ai else ai)
         hi1.append(umax if umax < bi else bi)
     return a, b, lo1, hi1
+
+
+def u_rows_from_du(data: ActiveSetData) -> bool:
+    """Does the violation scan set the u rows from the Δu rows' prefix sums (``sum_k`` for
+    every chain sample)?  The C emitter (codegen.qp_c, qp_c_unroll) asks the same."""
+    return data.sum_k.shape[0] == data.chain_rows.shape[0] > 0
 
 
 def uunc_from_ep(data: ActiveSetData) -> bool:

@@ -16,8 +16,6 @@ Tolerances:
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -144,7 +142,7 @@ def test_chain_warm_set_same_answer_no_more_iterations(T):
     """The chain warm set: at most one row per input sample, and along a closed loop and on
     box samples (cold) the answer of the solver without it (1e-9 V) in no more iterations at
     worst."""
-    from mpc_qp.active_set_kernel import _chain_set, _params
+    from mpc_qp.active_set_kernel import _chain_set, _params_ep
 
     qp = motor_delta_qp(T)
     d = _data(qp)
@@ -163,7 +161,7 @@ def test_chain_warm_set_same_answer_no_more_iterations(T):
             prev = r
     for p in box_samples(np.random.default_rng(8), 200):
         sample = {int(r): c for c, pair in enumerate(d.chain_rows) for r in pair}
-        rows = [r for r, _ in _chain_set(d, *_params(d, p)[:2])]
+        rows = [r for r, _ in _chain_set(d, *_params_ep(d, p)[:2])]
         assert len({sample[r] for r in rows}) == len(rows)
         rc, rn = active_set_solve(d, p), active_set_solve(d0, p)
         assert rc.status == rn.status
@@ -245,11 +243,11 @@ def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
     plus one iteration, with the cold answer's bits (one removal per iteration took
     len(W) − 1 iterations more); with it, W is replaced by the chain set in that iteration,
     where the cold solve's first pass puts it too (the same count and bits)."""
-    from mpc_qp.active_set_kernel import _add_row, _lam_star, _params, _Work
+    from mpc_qp.active_set_kernel import _add_row, _lam_star, _params_ep, _Work
 
     dc = _data(motor_delta_qp(0.01))
     assert dc.chain_s.shape[0] == dc.nz  # one row per input sample
-    d = replace(dc, chain_s=np.zeros((0, dc.np_)), chain_rows=np.zeros((0, 2), dtype=int))
+    d = without_chain(dc)
     G = d.G.tolist()
     found = 0
     for p in box_samples(np.random.default_rng(7), 200):
@@ -258,7 +256,7 @@ def test_wholly_wrong_warm_set_is_dropped_in_one_iteration():
         if len(W) < 3:
             continue
         wk = _Work(d.nz, d.nr, d.sat)
-        _, dhi, dlo = _params(d, p)
+        _, dhi, dlo, _ = _params_ep(d, p)
         if not all(_add_row(wk, G, r, s, 0.0, d.nz, d.eps_dep) for r, s in W):
             continue
         if not all(v < 0.0 for v in _lam_star(wk, dhi, dlo, d.nz, d.eps_dep)[:len(W)]):
@@ -281,7 +279,7 @@ def test_mu_star_after_an_add_matches_a_new_solve():
         _lam_added,
         _lam_star,
         _most_violated,
-        _params,
+        _params_ep,
         _Work,
     )
 
@@ -290,7 +288,7 @@ def test_mu_star_after_an_add_matches_a_new_solve():
     checked = 0
     for p in box_samples(np.random.default_rng(3), 50):
         wk = _Work(d.nz, d.nr, d.sat)
-        _, dhi, dlo = _params(d, p)
+        _, dhi, dlo, _ = _params_ep(d, p)
         for _ in range(d.nz):
             lam = _lam_star(wk, dhi, dlo, d.nz, d.eps_dep)
             if any(v < 0.0 for v in lam[:wk.nw]):
