@@ -454,21 +454,21 @@ def explicit_mpc(qp: CondensedQP, p_min, p_max, *, data: ActiveSetData | None = 
     mv = MoveBox.of(data)
     bK, bk, _ = bound_laws(mv, box.c.size) if mv is not None else (
         np.zeros((0, box.c.size)), np.zeros(0), None)
-    planes = PairPlanes(np.vstack([law_K, bK]), np.concatenate([law_k, bk]), nl, box, tol_law)
+    pair_K, pair_k = np.vstack([law_K, bK]), np.concatenate([law_k, bk])  # the pair table
+    planes = PairPlanes(pair_K, pair_k, nl, box, tol_law)
     items, facets = tree_items(regions, box, planes)
     clip = None if mv is None else Clip(mv, law_K, law_k, box, tol_law)
     tb = TreeBuilder(facets, nl, TOL_SIDE, r_min, max_depth, clip)
     root = tb.build(items, 0)
     pairs, nxt, root = share_subtrees(np.array(tb.pair, dtype=np.int64).reshape(-1, 2),
                                       np.array(tb.next, dtype=int).reshape(-1, 2), root)
-    pairs, dK, dk = condition_pairs(pairs, np.vstack([law_K, bK]), np.concatenate([law_k, bk]),
-                                    box)
+    pairs, dK, dk = condition_pairs(pairs, pair_K, pair_k, box)
     bK, bk = np.vstack([bK, dK]), np.concatenate([bk, dk])
+    reduction = reduce_columns(np.vstack([pair_K, dK]), box)
     return ExplicitTree(p_min=box.lo, p_max=box.hi, node_pair=pairs, node_next=nxt, root=root,
                         law_K=law_K, law_k=law_k, pseudo_K=bK, pseudo_k=bk, depth=tb.depth,
                         regions=tuple(regions), n_unresolved=tb.unresolved,
-                        offline_s=time.perf_counter() - t0, move=mv,
-                        reduction=reduce_columns(np.vstack([law_K, bK]), box))
+                        offline_s=time.perf_counter() - t0, move=mv, reduction=reduction)
 
 
 def _sum(terms: list[float]) -> float:
