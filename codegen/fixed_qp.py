@@ -11,8 +11,9 @@ c-fixed32 (:mod:`codegen.fixed_c`):
   same float run that fills the fixed-point ranges (:data:`codegen.fixed_c.RANGE_STEPS` steps of the
   deterministic golden inputs; an entry that stays 0 gets ±1).  The law is taken when it has at
   most :data:`MAX_REGIONS` critical regions (the enumeration stops as soon as there are more)
-  and its tables at most :data:`MAX_TABLE_BYTES` (``ExplicitTree.table_bytes`` with 4-byte
-  coefficients: the float law's tables, an estimate of what c-fixed16 stores);
+  and its tables at most :data:`MAX_TABLE_BYTES` (:func:`plane_table_bytes`: the tables the
+  fixed-point C stores, one plane per distinct node plane and the laws, at 4-byte coefficients
+  and 2-byte indices: an estimate of what c-fixed16 stores);
 * ``"fgm"``: the fixed-iteration dual fast gradient (:func:`codegen.program.expand_qp`), the
   fallback when the law is too large or the plant has several inputs, and ``--qp fgm``.
 """
@@ -34,8 +35,19 @@ __all__ = ["MAX_REGIONS", "MAX_TABLE_BYTES", "BOX_MARGIN_BITS", "range_box",
 
 #: the explicit law is the fixed-point default up to this many critical regions
 MAX_REGIONS = 400
-#: … and this table size (bytes, ``ExplicitTree.table_bytes`` with 4-byte coefficients)
+#: … and this table size (bytes, :func:`plane_table_bytes`)
 MAX_TABLE_BYTES = 32 * 1024
+
+
+def plane_table_bytes(tree: Any, real_bytes: int = 4, int_bytes: int = 2) -> int:
+    """Bytes of the explicit law's tables in the fixed-point form (:mod:`codegen.fixed_explicit`
+    materialises one plane per distinct node plane, ``tree.node_h``/``node_c``): box, planes,
+    laws (np + 1 coefficients each) and per node a plane index and two children."""
+    npar = tree.p_min.shape[0]
+    planes = (np.unique(np.hstack([tree.node_h, tree.node_c.reshape(-1, 1)]), axis=0).shape[0]
+              if tree.n_nodes else 0)
+    reals = 2 * npar + planes * (npar + 1) + tree.n_laws * (npar + 1)
+    return reals * real_bytes + 3 * tree.n_nodes * int_bytes
 
 
 #: headroom of the box over the float run (×4: the δ-MPC's nominal-model angle reaches 2.2 × its
@@ -85,7 +97,7 @@ def _explicit(program: Program, box: Sequence[Any] | None, strict: bool,
         tree = explicit_mpc(op.qp, lo, hi, max_regions=None if strict else limits[0])
     except ExplicitTooLarge:
         return None
-    if not strict and tree.table_bytes(4) > limits[1]:
+    if not strict and plane_table_bytes(tree) > limits[1]:
         return None
     return embed_qp(program, "explicit", "double", tree=tree)
 

@@ -30,7 +30,7 @@ from codegen.fixed_explicit import (
     error_bound,
     explicit_fixed_step,
 )
-from codegen.fixed_qp import fixed_qp_program, range_box
+from codegen.fixed_qp import fixed_qp_program, plane_table_bytes, range_box
 from codegen.program import QPSolve
 from codegen.qp_embed import embed_qp
 from mpc_qp.explicit import explicit_eval, explicit_mpc
@@ -209,6 +209,19 @@ def test_default_realisation_and_limits():
     np.testing.assert_array_equal(tree.p_max, 0.5 * hi)
     fg, m = fixed_qp_program(scheme54(), "fgm", iters=20)
     assert m == "fgm" and fg.meta["qp_iters"] == 20
+
+
+def test_table_limit_measures_the_fixed_point_tables(law):
+    """The default's table limit is taken on the tables the fixed-point C stores (one plane
+    per distinct node plane): the estimate at 4-byte coefficients and 2-byte indices is within
+    25 % of the c-fixed16 plan's own tables, and above the float law's pair tables, which store
+    no planes (on the fixture: 752 B, against 857 B and 448 B)."""
+    prog, _ = law
+    tree = next(o for o in prog.ops if isinstance(o, QPSolve)).solver.tree
+    real = _eplan(fixed_c_plan(prog, None, None, "c-fixed16")).table_bytes()
+    est = plane_table_bytes(tree)
+    assert 0.75 * real <= est <= 1.25 * real, (est, real)
+    assert est > tree.table_bytes(4)
 
 
 @pytest.mark.slow
